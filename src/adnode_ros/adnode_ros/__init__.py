@@ -1,0 +1,6 @@
+"""adnode_ros: AD-NODE adaptive dynamics learning with neural ODEs inside MPPI, for ROS 2.
+
+Everything in this package except :mod:`adnode_ros.nodes` is ROS-free and imports without rclpy.
+"""
+
+__version__ = "0.1.0"

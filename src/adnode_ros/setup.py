@@ -1,0 +1,35 @@
+"""ament_python package adnode_ros: builds with colcon and installs with pip."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "adnode_ros"
+
+#: One executable per node: `ros2 run adnode_ros <name>` finds it under lib/adnode_ros.
+NODES = {
+    "sim_bridge": "adnode_ros.nodes.sim_bridge:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    package_data={PACKAGE: ["sim/assets/*.xml", "config/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="adnode_ros developers",
+    maintainer_email="dev@adnode-ros.invalid",
+    description="AD-NODE adaptive neural-ODE dynamics + MPPI as a ROS 2 node graph",
+    license="MIT",
+    entry_points={
+        "console_scripts": [f"{name} = {target}" for name, target in NODES.items()]
+        + ["adnode = adnode_ros.cli:main"],
+    },
+)
