@@ -60,6 +60,7 @@ SPEC = RobotSpec(
     dt=DT,
     env_factor_labels=ENV_FACTOR_LABELS,
     history_len=5,
+    command_fields=("linear.x", "angular.z"),
     command_topic="/cmd_vel",
     state_to_odom=state_to_odom,
     odom_to_state=odom_to_state,

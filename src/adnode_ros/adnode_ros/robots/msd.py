@@ -39,6 +39,7 @@ SPEC = RobotSpec(
     dt=DT,
     env_factor_labels=("mass",),
     history_len=5,
+    command_fields=("linear.x",),
     command_topic="/cmd",
     state_to_odom=state_to_odom,
     odom_to_state=odom_to_state,

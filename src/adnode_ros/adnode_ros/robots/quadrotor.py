@@ -17,7 +17,14 @@ ENV_FACTOR_LABELS = ("wind_x", "wind_y", "wind_z")
 
 @dataclass(frozen=True)
 class QuadrotorParams:
-    """Physical parameters (paper appendix / DATT) and the 500 Hz body-rate PI loop."""
+    """Physical parameters (paper appendix / DATT) and the 500 Hz body-rate PI loop.
+
+    mass (kg); inertia diag(J) (kg·m²); arm: motor distance from the centre (m, X layout);
+    yaw_coeff: yaw torque per unit motor thrust (m); motor_min / motor_max: per-motor thrust
+    limits (N); substeps per control step; kp_rate (1/s) and ki_rate (1/s²): per-axis PI gains
+    of τ = J ⊙ (kp ⊙ e + ki ⊙ ∫e), e = ω_des − ω (tuned in ``sim/quadrotor``: a 5 rad/s roll
+    step reaches 90 % in about 0.04 s with about 3 % overshoot).
+    """
 
     mass: float = 1.0
     inertia: tuple[float, float, float] = (0.005, 0.005, 0.009)
@@ -26,8 +33,8 @@ class QuadrotorParams:
     motor_min: float = 0.0
     motor_max: float = 12.0
     substeps: int = 10
-    kp_rate: tuple[float, float, float] = (0.4, 0.4, 0.2)
-    ki_rate: tuple[float, float, float] = (0.5, 0.5, 0.1)
+    kp_rate: tuple[float, float, float] = (60.0, 60.0, 30.0)
+    ki_rate: tuple[float, float, float] = (100.0, 100.0, 50.0)
 
 
 def state_to_odom(state: np.ndarray):
@@ -55,6 +62,7 @@ SPEC = RobotSpec(
     dt=DT,
     env_factor_labels=ENV_FACTOR_LABELS,
     history_len=10,
+    command_fields=("linear.z", "angular.x", "angular.y", "angular.z"),
     command_topic="/cmd",
     state_to_odom=state_to_odom,
     odom_to_state=odom_to_state,

@@ -25,6 +25,8 @@ class RobotSpec:
         state_to_odom: state [nx] -> (position [3], quaternion xyzw [4], linear velocity in
             base_link [3], angular velocity in base_link [3]), REP-105.
         odom_to_state: the inverse of ``state_to_odom``.
+        command_fields: the Twist field carrying each action component, in order
+            (e.g. ``("linear.x", "angular.z")``), for ``/cmd_vel``, ``/cmd`` and ``/cmd_applied``.
         angle_indices: state components that are angles (rad; fed to networks as sin/cos,
             differences wrapped).
         quaternion_slice: (start, stop) of a unit quaternion [w, x, y, z] in the state, if any.
@@ -42,6 +44,7 @@ class RobotSpec:
     command_topic: str
     state_to_odom: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
     odom_to_state: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    command_fields: tuple[str, ...] = ()
     angle_indices: tuple[int, ...] = ()
     quaternion_slice: tuple[int, int] | None = None
 

@@ -1,0 +1,106 @@
+"""Frozen settings dataclasses from YAML or plain mappings, with clear errors.
+
+Every settings class is a frozen dataclass whose fields carry a ``doc`` in their metadata
+(``setting(default, "what it is, units")``). The same class is filled from a ROS params file
+(``{node: {ros__parameters: {...}}}``), from declared ROS parameters (nodes/params.py) or from
+keyword arguments, and an unknown key or a value of the wrong type is an error naming the
+source and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+T = TypeVar("T")
+
+
+class SettingsError(ValueError):
+    """A settings source holds an unknown key, a value of the wrong type or bad YAML."""
+
+
+def setting(default: Any, doc: str, **kwargs) -> Any:
+    """A dataclass field with a default and a one-line description (units included)."""
+    return dataclasses.field(default=default, metadata={"doc": doc, **kwargs})
+
+
+def field_types(cls) -> dict[str, Any]:
+    """Resolved type of every field of the settings class ``cls``."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def coerce(value: Any, tp: Any, where: str) -> Any:
+    """Check ``value`` against the field type ``tp`` (bool, int, float, str, tuple[float, ...],
+    tuple[int, ...], tuple[str, ...]) and return it converted; SettingsError otherwise."""
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        item = typing.get_args(tp)[0]
+        if not isinstance(value, (list, tuple)):
+            raise SettingsError(f"{where}: expected a list of {item.__name__}, got {value!r}")
+        return tuple(coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise SettingsError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SettingsError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SettingsError(f"{where}: expected a number, got {value!r}")
+        if math.isnan(float(value)):
+            raise SettingsError(f"{where}: NaN is not a valid value")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise SettingsError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise SettingsError(f"{where}: unsupported settings type {tp!r}")
+
+
+def from_mapping(cls: type[T], mapping: dict[str, Any], source: str = "settings") -> T:
+    """Build ``cls`` from ``mapping``; unknown keys and ill-typed values raise SettingsError."""
+    types = field_types(cls)
+    unknown = sorted(set(mapping) - set(types))
+    if unknown:
+        raise SettingsError(f"{source}: unknown parameter(s) {', '.join(unknown)}; "
+                            f"known: {', '.join(types)}")
+    values = {k: coerce(v, types[k], f"{source}: parameter {k!r}") for k, v in mapping.items()}
+    try:
+        return cls(**values)
+    except (TypeError, ValueError) as exc:
+        raise SettingsError(f"{source}: {exc}") from exc
+
+
+def read_ros_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node_name`` (or of ``/**``) in a ROS 2 params file."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise SettingsError(f"{path}: cannot read params file: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise SettingsError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(doc, dict):
+        raise SettingsError(f"{path}: a params file maps node names to ros__parameters")
+    params: dict[str, Any] = {}
+    for key in ("/**", node_name, f"/{node_name}"):
+        entry = doc.get(key)
+        if entry is None:
+            continue
+        if not isinstance(entry, dict) or not isinstance(entry.get("ros__parameters"), dict):
+            raise SettingsError(f"{path}: entry {key!r} has no ros__parameters mapping")
+        params.update(entry["ros__parameters"])
+    return params
+
+
+def from_ros_params_file(cls: type[T], path: str | Path, node_name: str) -> T:
+    """Build ``cls`` from the params file's section for ``node_name`` (ROS layout)."""
+    return from_mapping(cls, read_ros_params_file(path, node_name), source=str(path))
