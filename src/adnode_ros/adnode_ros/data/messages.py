@@ -1,0 +1,319 @@
+"""ROS-free adapters between arrays and ROS 2 messages (rosbags Jazzy typestore objects).
+
+Two layers:
+
+* field-level helpers on plain arrays (``state_to_odom_fields``, ``action_to_twist_fields``,
+  ``env_to_joint_fields``, ``latent_to_joint_fields`` and their inverses), which the rclpy nodes
+  reuse with their own message classes;
+* typestore helpers that build / read ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/Twist``,
+  ``geometry_msgs/msg/TwistStamped`` and ``sensor_msgs/msg/JointState`` objects for bags.
+
+Conventions (DESIGN.md, "Frames, messages and rates"): odometry is REP-105 (``frame_id`` ``odom``,
+``child_frame_id`` ``base_link``, twist in ``base_link``), stamps are integer nanoseconds of sim
+(or wall) time, stamped vectors are JointState with ``name`` = labels and ``position`` = values.
+Every function raises ``ValueError`` on NaN/Inf, wrong sizes or wrong labels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+
+from adnode_ros.robots import RobotSpec
+
+ODOMETRY = "nav_msgs/msg/Odometry"
+TWIST = "geometry_msgs/msg/Twist"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+
+GROUND_TRUTH_TOPIC = "/sim/ground_truth"
+ODOM_TOPIC = "/robot/odom"
+ENV_TOPIC = "/sim/env_factors"
+CMD_APPLIED_TOPIC = "/cmd_applied"
+LATENT_TOPIC = "/robot/latent"
+
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+NS_PER_S = 1_000_000_000
+HISTORY_COMPLETE_LABEL = "history_complete"
+
+#: Which of the six Twist components [linear.x, .y, .z, angular.x, .y, .z] carry each action
+#: component, per robot (DESIGN.md: diff-drive linear.x = u_forward, angular.z = u_turn;
+#: quadrotor linear.z = u_f, angular = body rates; mass-spring-damper linear.x = force).
+TWIST_SLOTS: dict[str, tuple[int, ...]] = {
+    "diffdrive": (0, 5),
+    "quadrotor": (2, 3, 4, 5),
+    "msd": (0,),
+}
+TWIST_SIZE = 6
+
+
+@lru_cache(maxsize=1)
+def jazzy_typestore() -> Typestore:
+    """The rosbags ROS 2 Jazzy typestore (cached)."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _finite_vector(name: str, values: Any, size: int | None = None) -> np.ndarray:
+    """``values`` as a float64 vector; ValueError if not 1-D, not ``size`` long or not finite."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 1 or (size is not None and v.shape[0] != size):
+        want = f"[{size}]" if size is not None else "a vector"
+        raise ValueError(f"{name}: expected shape {want}, got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} contains NaN or Inf: {v.tolist()}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------------
+# stamps
+
+
+def stamp_to_sec_nanosec(stamp_ns: int) -> tuple[int, int]:
+    """Split a stamp in ns (≥ 0) into (sec, nanosec) as in ``builtin_interfaces/Time``."""
+    stamp_ns = int(stamp_ns)
+    if stamp_ns < 0:
+        raise ValueError(f"stamp must be >= 0 ns, got {stamp_ns}")
+    return stamp_ns // NS_PER_S, stamp_ns % NS_PER_S
+
+
+def sec_nanosec_to_stamp(sec: int, nanosec: int) -> int:
+    """Join ``builtin_interfaces/Time`` (sec, nanosec) into a stamp in ns."""
+    return int(sec) * NS_PER_S + int(nanosec)
+
+
+def header_stamp_ns(msg: Any) -> int:
+    """The ``header.stamp`` of a stamped message, in ns."""
+    return sec_nanosec_to_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+
+
+# ---------------------------------------------------------------------------------------------
+# field-level helpers (plain arrays; the rclpy nodes use these)
+
+
+@dataclass(frozen=True)
+class OdomFields:
+    """The numeric content of a REP-105 Odometry message.
+
+    position [3] m in ``odom``; orientation [4] quaternion x, y, z, w (``base_link`` in
+    ``odom``); linear [3] m/s and angular [3] rad/s, both in ``base_link``.
+    """
+
+    position: np.ndarray
+    orientation: np.ndarray
+    linear: np.ndarray
+    angular: np.ndarray
+
+
+def state_to_odom_fields(spec: RobotSpec, state: Any) -> OdomFields:
+    """Odometry fields of a state [nx] (via ``spec.state_to_odom``)."""
+    s = _finite_vector(f"{spec.name} state {spec.state_labels}", state, spec.nx)
+    position, orientation, linear, angular = spec.state_to_odom(s)
+    return OdomFields(*(np.asarray(v, dtype=np.float64) for v in
+                        (position, orientation, linear, angular)))
+
+
+def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linear: Any,
+                         angular: Any) -> np.ndarray:
+    """State [nx] from odometry fields (position [3], quaternion xyzw [4], twist in base_link
+    [3] + [3]); ValueError on NaN/Inf, wrong sizes or a zero quaternion."""
+    p = _finite_vector("odometry position", position, 3)
+    q = _finite_vector("odometry orientation (x, y, z, w)", orientation, 4)
+    lin = _finite_vector("odometry linear velocity", linear, 3)
+    ang = _finite_vector("odometry angular velocity", angular, 3)
+    if not np.linalg.norm(q) > 0.0:
+        raise ValueError("odometry orientation is a zero quaternion")
+    return np.asarray(spec.odom_to_state(p, q, lin, ang), dtype=np.float64)
+
+
+def _twist_slots(spec: RobotSpec) -> tuple[int, ...]:
+    try:
+        slots = TWIST_SLOTS[spec.name]
+    except KeyError:
+        raise ValueError(f"no Twist layout for robot {spec.name!r}; known: "
+                         f"{', '.join(TWIST_SLOTS)}") from None
+    if len(slots) != spec.nu:
+        raise ValueError(f"{spec.name}: Twist layout has {len(slots)} slots for {spec.nu} "
+                         "action components")
+    return slots
+
+
+def action_to_twist_fields(spec: RobotSpec, action: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(linear [3], angular [3]) of the Twist carrying an action [nu] (unused components 0)."""
+    a = _finite_vector(f"{spec.name} action {spec.action_labels}", action, spec.nu)
+    twist = np.zeros(TWIST_SIZE)
+    twist[list(_twist_slots(spec))] = a
+    return twist[:3], twist[3:]
+
+
+def twist_fields_to_action(spec: RobotSpec, linear: Any, angular: Any) -> np.ndarray:
+    """Action [nu] from a Twist's linear [3] and angular [3] components."""
+    twist = np.concatenate([_finite_vector("twist linear", linear, 3),
+                            _finite_vector("twist angular", angular, 3)])
+    return twist[list(_twist_slots(spec))]
+
+
+def env_to_joint_fields(spec: RobotSpec, env: Any) -> tuple[list[str], np.ndarray]:
+    """(name, position) of the ``/sim/env_factors`` JointState for env factors [ne]."""
+    e = _finite_vector(f"{spec.name} env factors {spec.env_factor_labels}", env, spec.ne)
+    return list(spec.env_factor_labels), e
+
+
+def joint_fields_to_env(spec: RobotSpec, names: Sequence[str], positions: Any) -> np.ndarray:
+    """Env factors [ne] in ``spec.env_factor_labels`` order from a JointState's name/position
+    (any order of the same labels); ValueError on missing, extra or duplicated labels."""
+    names = list(names)
+    p = _finite_vector("env factor values", positions, len(names))
+    expected = list(spec.env_factor_labels)
+    if sorted(names) != sorted(expected):
+        raise ValueError(f"{spec.name}: env factor labels {names} do not match {expected}")
+    index = {n: i for i, n in enumerate(names)}
+    return p[[index[n] for n in expected]]
+
+
+def latent_labels(nz: int) -> list[str]:
+    """JointState names of ``/robot/latent``: ``z0`` … ``z{nz-1}``, ``history_complete``."""
+    return [f"z{i}" for i in range(nz)] + [HISTORY_COMPLETE_LABEL]
+
+
+def latent_to_joint_fields(z: Any, history_complete: bool) -> tuple[list[str], np.ndarray]:
+    """(name, position) of ``/robot/latent``: position = z [nz] then 1.0 or 0.0."""
+    zv = _finite_vector("latent z", z)
+    return latent_labels(len(zv)), np.append(zv, 1.0 if history_complete else 0.0)
+
+
+def joint_fields_to_latent(names: Sequence[str], positions: Any,
+                           nz: int | None = None) -> tuple[np.ndarray, bool]:
+    """(z [nz], history_complete) from ``/robot/latent`` name/position; ``nz`` checks the size."""
+    names = list(names)
+    p = _finite_vector("latent values", positions, len(names))
+    n = len(names) - 1
+    if n < 0 or names != latent_labels(n) or (nz is not None and n != nz):
+        want = latent_labels(nz) if nz is not None else "z0 … z{nz-1}, history_complete"
+        raise ValueError(f"latent labels {names} do not match {want}")
+    if p[-1] not in (0.0, 1.0):
+        raise ValueError(f"latent history_complete must be 0.0 or 1.0, got {p[-1]}")
+    return p[:-1], bool(p[-1] == 1.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# typestore messages (bags)
+
+
+def command_msgtype(spec: RobotSpec) -> str:
+    """Message type of the robot's command topic: Twist on ``/cmd_vel``, else TwistStamped."""
+    return TWIST if spec.command_topic == "/cmd_vel" else TWIST_STAMPED
+
+
+def _header(stamp_ns: int, frame_id: str, ts: Typestore) -> Any:
+    sec, nanosec = stamp_to_sec_nanosec(stamp_ns)
+    return ts.types["std_msgs/msg/Header"](
+        stamp=ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
+        frame_id=frame_id)
+
+
+def _vector3(v: np.ndarray, ts: Typestore) -> Any:
+    return ts.types["geometry_msgs/msg/Vector3"](x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _twist(linear: np.ndarray, angular: np.ndarray, ts: Typestore) -> Any:
+    return ts.types[TWIST](linear=_vector3(linear, ts), angular=_vector3(angular, ts))
+
+
+def _check_type(msg: Any, msgtype: str) -> None:
+    got = getattr(msg, "__msgtype__", type(msg).__name__)
+    if got != msgtype:
+        raise ValueError(f"expected a {msgtype} message, got {got}")
+
+
+def state_to_odometry(spec: RobotSpec, state: Any, stamp_ns: int,
+                      typestore: Typestore | None = None) -> Any:
+    """``nav_msgs/msg/Odometry`` (REP-105, zero covariances) for a state [nx] at ``stamp_ns``."""
+    ts = typestore or jazzy_typestore()
+    f = state_to_odom_fields(spec, state)
+    pose = ts.types["geometry_msgs/msg/Pose"](
+        position=ts.types["geometry_msgs/msg/Point"](
+            x=float(f.position[0]), y=float(f.position[1]), z=float(f.position[2])),
+        orientation=ts.types["geometry_msgs/msg/Quaternion"](
+            x=float(f.orientation[0]), y=float(f.orientation[1]), z=float(f.orientation[2]),
+            w=float(f.orientation[3])))
+    covariance = np.zeros(36, dtype=np.float64)
+    return ts.types[ODOMETRY](
+        header=_header(stamp_ns, ODOM_FRAME, ts),
+        child_frame_id=BASE_FRAME,
+        pose=ts.types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
+        twist=ts.types["geometry_msgs/msg/TwistWithCovariance"](
+            twist=_twist(f.linear, f.angular, ts), covariance=covariance.copy()))
+
+
+def odometry_to_state(spec: RobotSpec, msg: Any) -> np.ndarray:
+    """State [nx] of a ``nav_msgs/msg/Odometry`` (REP-105: twist in ``base_link``)."""
+    _check_type(msg, ODOMETRY)
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    return odom_fields_to_state(spec, [p.x, p.y, p.z], [q.x, q.y, q.z, q.w],
+                                [lin.x, lin.y, lin.z], [ang.x, ang.y, ang.z])
+
+
+def action_to_twist(spec: RobotSpec, action: Any, typestore: Typestore | None = None) -> Any:
+    """``geometry_msgs/msg/Twist`` carrying an action [nu] (``/cmd_vel``)."""
+    ts = typestore or jazzy_typestore()
+    return _twist(*action_to_twist_fields(spec, action), ts)
+
+
+def action_to_twist_stamped(spec: RobotSpec, action: Any, stamp_ns: int,
+                            frame_id: str = BASE_FRAME,
+                            typestore: Typestore | None = None) -> Any:
+    """``geometry_msgs/msg/TwistStamped`` carrying an action [nu] (``/cmd``, ``/cmd_applied``),
+    stamped with the state stamp it answers."""
+    ts = typestore or jazzy_typestore()
+    return ts.types[TWIST_STAMPED](header=_header(stamp_ns, frame_id, ts),
+                                   twist=_twist(*action_to_twist_fields(spec, action), ts))
+
+
+def twist_to_action(spec: RobotSpec, msg: Any) -> np.ndarray:
+    """Action [nu] from a ``Twist`` or ``TwistStamped``."""
+    twist = msg.twist if getattr(msg, "__msgtype__", None) == TWIST_STAMPED else msg
+    _check_type(twist, TWIST)
+    lin, ang = twist.linear, twist.angular
+    return twist_fields_to_action(spec, [lin.x, lin.y, lin.z], [ang.x, ang.y, ang.z])
+
+
+def _joint_state(names: list[str], positions: np.ndarray, stamp_ns: int,
+                 ts: Typestore) -> Any:
+    empty = np.zeros(0, dtype=np.float64)
+    return ts.types[JOINT_STATE](header=_header(stamp_ns, "", ts), name=names,
+                                 position=positions.astype(np.float64), velocity=empty,
+                                 effort=empty.copy())
+
+
+def env_to_joint_state(spec: RobotSpec, env: Any, stamp_ns: int,
+                       typestore: Typestore | None = None) -> Any:
+    """``/sim/env_factors`` JointState for env factors [ne] of the state stamped ``stamp_ns``."""
+    return _joint_state(*env_to_joint_fields(spec, env), stamp_ns,
+                        typestore or jazzy_typestore())
+
+
+def joint_state_to_env(spec: RobotSpec, msg: Any) -> np.ndarray:
+    """Env factors [ne] from a ``/sim/env_factors`` JointState (labels checked)."""
+    _check_type(msg, JOINT_STATE)
+    return joint_fields_to_env(spec, msg.name, msg.position)
+
+
+def latent_to_joint_state(z: Any, history_complete: bool, stamp_ns: int,
+                          typestore: Typestore | None = None) -> Any:
+    """``/robot/latent`` JointState: z [nz] and the history-complete flag."""
+    return _joint_state(*latent_to_joint_fields(z, history_complete), stamp_ns,
+                        typestore or jazzy_typestore())
+
+
+def joint_state_to_latent(msg: Any, nz: int | None = None) -> tuple[np.ndarray, bool]:
+    """(z [nz], history_complete) from a ``/robot/latent`` JointState."""
+    _check_type(msg, JOINT_STATE)
+    return joint_fields_to_latent(msg.name, msg.position, nz)
