@@ -152,3 +152,14 @@ def test_bad_inputs():
     clipped = QuadrotorSim().step(np.array([100.0, 0.0, 0.0, 0.0]))
     limit = QuadrotorSim().step(np.array([30.0, 0.0, 0.0, 0.0]))
     np.testing.assert_array_equal(clipped, limit)
+
+
+def test_training_wind_drawn_per_seed():
+    sim = QuadrotorSim(wind_x=None)
+    winds = []
+    for seed in range(20):
+        sim.reset(seed)
+        winds.append(sim.env_factors())
+    winds = np.array(winds)
+    assert np.all(np.abs(winds[:, 0]) <= 1.0) and np.all(winds[:, 1:] == 0.0)
+    assert len(np.unique(winds[:, 0])) == 20
