@@ -43,15 +43,9 @@ BASE_FRAME = "base_link"
 NS_PER_S = 1_000_000_000
 HISTORY_COMPLETE_LABEL = "history_complete"
 
-#: Which of the six Twist components [linear.x, .y, .z, angular.x, .y, .z] carry each action
-#: component, per robot (DESIGN.md: diff-drive linear.x = u_forward, angular.z = u_turn;
-#: quadrotor linear.z = u_f, angular = body rates; mass-spring-damper linear.x = force).
-TWIST_SLOTS: dict[str, tuple[int, ...]] = {
-    "diffdrive": (0, 5),
-    "quadrotor": (2, 3, 4, 5),
-    "msd": (0,),
-}
-TWIST_SIZE = 6
+#: The six Twist components in the order [linear.x, .y, .z, angular.x, .y, .z]; a robot's
+#: ``spec.command_fields`` names which of them carry its action components.
+TWIST_FIELDS = ("linear.x", "linear.y", "linear.z", "angular.x", "angular.y", "angular.z")
 
 
 @lru_cache(maxsize=1)
@@ -132,23 +126,20 @@ def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linea
     return np.asarray(spec.odom_to_state(p, q, lin, ang), dtype=np.float64)
 
 
-def _twist_slots(spec: RobotSpec) -> tuple[int, ...]:
-    try:
-        slots = TWIST_SLOTS[spec.name]
-    except KeyError:
-        raise ValueError(f"no Twist layout for robot {spec.name!r}; known: "
-                         f"{', '.join(TWIST_SLOTS)}") from None
-    if len(slots) != spec.nu:
-        raise ValueError(f"{spec.name}: Twist layout has {len(slots)} slots for {spec.nu} "
-                         "action components")
-    return slots
+def _twist_slots(spec: RobotSpec) -> list[int]:
+    """Indices into ``TWIST_FIELDS`` of the action components (from ``spec.command_fields``)."""
+    fields = spec.command_fields
+    if len(fields) != spec.nu or not set(fields) <= set(TWIST_FIELDS):
+        raise ValueError(f"{spec.name}: command_fields {fields} must name one Twist field of "
+                         f"{TWIST_FIELDS} per action component {spec.action_labels}")
+    return [TWIST_FIELDS.index(f) for f in fields]
 
 
 def action_to_twist_fields(spec: RobotSpec, action: Any) -> tuple[np.ndarray, np.ndarray]:
     """(linear [3], angular [3]) of the Twist carrying an action [nu] (unused components 0)."""
     a = _finite_vector(f"{spec.name} action {spec.action_labels}", action, spec.nu)
-    twist = np.zeros(TWIST_SIZE)
-    twist[list(_twist_slots(spec))] = a
+    twist = np.zeros(len(TWIST_FIELDS))
+    twist[_twist_slots(spec)] = a
     return twist[:3], twist[3:]
 
 
@@ -156,7 +147,7 @@ def twist_fields_to_action(spec: RobotSpec, linear: Any, angular: Any) -> np.nda
     """Action [nu] from a Twist's linear [3] and angular [3] components."""
     twist = np.concatenate([_finite_vector("twist linear", linear, 3),
                             _finite_vector("twist angular", angular, 3)])
-    return twist[list(_twist_slots(spec))]
+    return twist[_twist_slots(spec)]
 
 
 def env_to_joint_fields(spec: RobotSpec, env: Any) -> tuple[list[str], np.ndarray]:
