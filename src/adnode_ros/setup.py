@@ -9,13 +9,14 @@ PACKAGE = "adnode_ros"
 #: One executable per node: `ros2 run adnode_ros <name>` finds it under lib/adnode_ros.
 NODES = {
     "sim_bridge": "adnode_ros.nodes.sim_bridge:main",
+    "scripted_driver": "adnode_ros.nodes.scripted_driver:main",
 }
 
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
-    package_data={PACKAGE: ["sim/assets/*.xml", "config/*.yaml"]},
+    package_data={PACKAGE: ["sim/assets/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

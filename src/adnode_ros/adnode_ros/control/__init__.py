@@ -1,0 +1,1 @@
+"""Control: batched MPPI, costs, reference paths, history buffer, and scripted controllers."""

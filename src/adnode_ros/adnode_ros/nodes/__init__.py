@@ -1,0 +1,1 @@
+"""Thin rclpy nodes, one module per executable. Only this package imports rclpy."""

@@ -1,0 +1,62 @@
+"""Shared node plumbing: QoS profiles, steady-clock timers, diagnostics, the ``main()`` idiom."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from adnode_ros.settings import SettingsError
+
+#: Lock-step topics: reliable, keep-last 10 (DESIGN.md, "Lock-step").
+LOCKSTEP_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE)
+
+STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
+    """A timer on the steady wall clock, whatever ``use_sim_time`` says."""
+    return node.create_timer(period_s, callback, clock=STEADY_CLOCK)
+
+
+def wall_now_s() -> float:
+    """Steady wall-clock time in seconds."""
+    return STEADY_CLOCK.now().nanoseconds * 1e-9
+
+
+def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> DiagnosticArray:
+    """A DiagnosticArray with one status named after the node."""
+    msg = DiagnosticArray()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    status = DiagnosticStatus(level=level, name=node.get_name(), message=message,
+                              hardware_id="adnode_ros")
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    msg.status = [status]
+    return msg
+
+
+def run_node(factory: Callable[[], Node], args=None) -> int:
+    """The ros2/examples ``main()`` idiom: spin until Ctrl-C or external shutdown, exit 0;
+    a settings error prints one line naming the problem and exits 2."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SettingsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

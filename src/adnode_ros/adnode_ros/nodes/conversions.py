@@ -1,0 +1,126 @@
+"""Arrays <-> rclpy messages. The layouts come from ``robots/`` (REP-105 odometry, the
+``command_fields`` of each platform, the JointState labels of DESIGN.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import CameraInfo, Image, JointState
+
+from adnode_ros.robots import RobotSpec
+
+NS_PER_S = 1_000_000_000
+
+
+def stamp_msg(stamp_ns: int) -> Time:
+    """builtin_interfaces/Time of a stamp in integer nanoseconds."""
+    return Time(sec=int(stamp_ns // NS_PER_S), nanosec=int(stamp_ns % NS_PER_S))
+
+
+def stamp_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def odometry(spec: RobotSpec, state: np.ndarray, stamp: int) -> Odometry:
+    """nav_msgs/Odometry of a state [nx] (frame ``odom``, child ``base_link``)."""
+    pos, quat, lin, ang = spec.state_to_odom(state)
+    msg = Odometry()
+    msg.header.stamp = stamp_msg(stamp)
+    msg.header.frame_id = "odom"
+    msg.child_frame_id = "base_link"
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in pos)
+    o.x, o.y, o.z, o.w = (float(v) for v in quat)
+    t = msg.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = (float(v) for v in lin)
+    t.angular.x, t.angular.y, t.angular.z = (float(v) for v in ang)
+    return msg
+
+
+def state_from_odometry(spec: RobotSpec, msg: Odometry) -> np.ndarray:
+    """The state [nx] an Odometry message carries."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    t = msg.twist.twist
+    return spec.odom_to_state(np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w]),
+                              np.array([t.linear.x, t.linear.y, t.linear.z]),
+                              np.array([t.angular.x, t.angular.y, t.angular.z]))
+
+
+def action_from_twist(spec: RobotSpec, twist: Twist) -> np.ndarray:
+    """The action [nu] a Twist carries in the platform's ``command_fields``."""
+    out = []
+    for path in spec.command_fields:
+        group, axis = path.split(".")
+        out.append(getattr(getattr(twist, group), axis))
+    return np.array(out, dtype=float)
+
+
+def twist_from_action(spec: RobotSpec, action: np.ndarray) -> Twist:
+    """A Twist with ``action`` [nu] in the platform's ``command_fields`` (others zero)."""
+    twist = Twist()
+    for path, value in zip(spec.command_fields, np.asarray(action, dtype=float)):
+        group, axis = path.split(".")
+        setattr(getattr(twist, group), axis, float(value))
+    return twist
+
+
+def twist_stamped(spec: RobotSpec, action: np.ndarray, stamp: int) -> TwistStamped:
+    """geometry_msgs/TwistStamped of an action [nu] stamped ``stamp`` ns."""
+    msg = TwistStamped()
+    msg.header.stamp = stamp_msg(stamp)
+    msg.header.frame_id = "base_link"
+    msg.twist = twist_from_action(spec, action)
+    return msg
+
+
+def joint_state(labels: tuple[str, ...], values: np.ndarray, stamp: int) -> JointState:
+    """sensor_msgs/JointState used as a stamped labelled vector (DESIGN.md)."""
+    msg = JointState()
+    msg.header.stamp = stamp_msg(stamp)
+    msg.name = list(labels)
+    msg.position = [float(v) for v in values]
+    return msg
+
+
+def image_bgr8(img: np.ndarray, stamp: int, frame_id: str = "camera_optical_frame") -> Image:
+    """sensor_msgs/Image (bgr8) of an image [H, W, 3] uint8."""
+    msg = Image()
+    msg.header.stamp = stamp_msg(stamp)
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = int(img.shape[0]), int(img.shape[1])
+    msg.encoding = "bgr8"
+    msg.is_bigendian = 0
+    msg.step = int(img.shape[1] * 3)
+    msg.data = np.ascontiguousarray(img, dtype=np.uint8).tobytes()
+    return msg
+
+
+def bgr_from_image(msg: Image) -> np.ndarray:
+    """The [H, W, 3] uint8 array of a bgr8 Image; ValueError for other encodings/sizes."""
+    if msg.encoding != "bgr8":
+        raise ValueError(f"expected a bgr8 image, got encoding {msg.encoding!r}")
+    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if msg.height == 0 or msg.width == 0 or data.size != msg.height * msg.step \
+            or msg.step < msg.width * 3:
+        raise ValueError(f"image {msg.width}x{msg.height} step {msg.step} does not match its "
+                         f"{data.size} data bytes")
+    return data.reshape(msg.height, msg.step)[:, :msg.width * 3].reshape(
+        msg.height, msg.width, 3)
+
+
+def camera_info(info: dict, stamp: int, frame_id: str = "camera_optical_frame") -> CameraInfo:
+    """sensor_msgs/CameraInfo from the simulator's ``camera_info()`` dict (width, height,
+    K, D, P as row-major lists)."""
+    msg = CameraInfo()
+    msg.header.stamp = stamp_msg(stamp)
+    msg.header.frame_id = frame_id
+    msg.width, msg.height = int(info["width"]), int(info["height"])
+    msg.distortion_model = "plumb_bob"
+    msg.d = [float(v) for v in info.get("D", [0.0] * 5)]
+    msg.k = [float(v) for v in np.ravel(info["K"])]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [float(v) for v in np.ravel(info["P"])]
+    return msg

@@ -1,0 +1,155 @@
+"""sim_bridge: runs a simulator (diff-drive, quadrotor, mass-spring-damper) for the ROS graph.
+
+Publishes /clock, /sim/ground_truth (Odometry), /sim/env_factors (JointState, privileged),
+/cmd_applied (TwistStamped), the diff-drive camera (/camera/image_raw, /camera/camera_info),
+/robot/odom for platforms without a camera, and /diagnostics; subscribes /cmd_vel (Twist) or
+/cmd (TwistStamped). Lock-step or realtime as DESIGN.md describes; logic in sim/session.py.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+
+from adnode_ros.nodes import conversions as conv
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
+                                     wall_timer)
+from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
+
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class SimBridge(Node):
+    """The simulator as a ROS node (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_bridge")
+        self.settings = declare_settings(self, SimBridgeSettings)
+        reject_unknown_parameters(self)
+        self.session = SimSession(self.settings)
+        self.spec = self.session.spec
+        self.counts = {"steps": 0, "rejected": 0, "clipped": 0, "stale_dropped": 0,
+                       "safe_timeouts": 0, "republished": 0}
+        self.last_note = ""
+        qos = LOCKSTEP_QOS
+        self.pub_clock = self.create_publisher(Clock, "/clock", qos)
+        self.pub_truth = self.create_publisher(Odometry, "/sim/ground_truth", qos)
+        self.pub_env = self.create_publisher(JointState, "/sim/env_factors", qos)
+        self.pub_applied = self.create_publisher(TwistStamped, "/cmd_applied", qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.pub_odom = None
+        self.pub_image = self.pub_info = None
+        self.camera_info = None
+        if self.settings.has_camera:
+            self.pub_image = self.create_publisher(Image, "/camera/image_raw", qos)
+            self.pub_info = self.create_publisher(CameraInfo, "/camera/camera_info", qos)
+            self.camera_info = self.session.sim.camera_info()
+        else:
+            self.pub_odom = self.create_publisher(Odometry, "/robot/odom", qos)
+        if self.spec.command_topic == "/cmd_vel":
+            self.create_subscription(Twist, "/cmd_vel", self._on_twist, qos)
+        else:
+            self.create_subscription(TwistStamped, "/cmd", self._on_twist_stamped, qos)
+        self._last_publish_s = wall_now_s()
+        self._command: np.ndarray | None = None
+        self._command_wall_s = -np.inf
+        self._publish_state(self.session.start())
+        if self.settings.mode == "lockstep":
+            wall_timer(self, self.settings.lockstep_wait_s, self._republish_if_waiting)
+        else:
+            wall_timer(self, self.spec.dt, self._realtime_tick)
+        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self.get_logger().info(
+            f"{self.settings.robot} in {self.settings.mode} mode, command on "
+            f"{self.spec.command_topic}, dt {self.spec.dt} s")
+
+    # -- commands ---------------------------------------------------------------------------
+    def _on_twist(self, msg: Twist) -> None:
+        self._on_command(conv.action_from_twist(self.spec, msg))
+
+    def _on_twist_stamped(self, msg: TwistStamped) -> None:
+        current = self.session.current
+        if current is not None and conv.stamp_ns(msg.header.stamp) < current.stamp_ns:
+            self.counts["stale_dropped"] += 1
+            return
+        self._on_command(conv.action_from_twist(self.spec, msg.twist))
+
+    def _on_command(self, action: np.ndarray) -> None:
+        if self.settings.mode == "lockstep":
+            self._advance(action)
+        else:
+            self._command, self._command_wall_s = action, wall_now_s()
+
+    def _realtime_tick(self) -> None:
+        fresh = self._command is not None and \
+            wall_now_s() - self._command_wall_s <= self.settings.command_timeout_s
+        if self._command is not None and not fresh:
+            self.counts["safe_timeouts"] += 1
+            self._command = None
+        action = self._command if fresh else np.array(self.spec.safe_action, dtype=float)
+        self._advance(action)
+
+    def _advance(self, action: np.ndarray) -> None:
+        applied, out = self.session.advance(action)
+        if applied is not None:
+            self._publish_applied(applied)
+        if out is not None:
+            self._publish_state(out)
+        elif self.session.finished and applied is None:
+            self.get_logger().info("all episodes done; idling", once=True)
+
+    # -- publishing -------------------------------------------------------------------------
+    def _publish_applied(self, applied: AppliedCommand) -> None:
+        self.counts["steps"] += 1
+        if applied.note:
+            key = "rejected" if applied.note.startswith("rejected") else "clipped"
+            self.counts[key] += 1
+            self.last_note = applied.note
+            self.get_logger().warn(f"command at stamp {applied.stamp_ns} ns: {applied.note}")
+        self.pub_applied.publish(conv.twist_stamped(self.spec, applied.action, applied.stamp_ns))
+
+    def _publish_state(self, out: StepOutput, frames: bool = True) -> None:
+        self.pub_clock.publish(Clock(clock=conv.stamp_msg(out.stamp_ns)))
+        self.pub_env.publish(conv.joint_state(self.spec.env_factor_labels, out.env_factors,
+                                              out.stamp_ns))
+        if frames and self.pub_image is not None:
+            for frame in out.frames:
+                self.pub_info.publish(conv.camera_info(self.camera_info, frame.stamp_ns))
+                self.pub_image.publish(conv.image_bgr8(frame.image, frame.stamp_ns))
+        self.pub_truth.publish(conv.odometry(self.spec, out.state, out.stamp_ns))
+        if self.pub_odom is not None:
+            self.pub_odom.publish(conv.odometry(self.spec, out.state, out.stamp_ns))
+        self._last_publish_s = wall_now_s()
+
+    def _republish_if_waiting(self) -> None:
+        if self.session.current is None or \
+                wall_now_s() - self._last_publish_s < 0.9 * self.settings.lockstep_wait_s:
+            return
+        self.counts["republished"] += 1
+        self._publish_state(self.session.current)
+
+    def _publish_diagnostics(self) -> None:
+        cur = self.session.current
+        level = DiagnosticStatus.WARN if self.counts["rejected"] else DiagnosticStatus.OK
+        values = dict(self.counts, mode=self.settings.mode, robot=self.settings.robot,
+                      episode=cur.episode if cur else -1,
+                      episode_step=cur.episode_step if cur else -1,
+                      sim_time_ns=cur.stamp_ns if cur else 0, last_note=self.last_note)
+        self.pub_diag.publish(diagnostic_array(self, level, self.last_note or "ok", values))
+
+
+def main(args=None) -> int:
+    """Entry point of the ``sim_bridge`` executable."""
+    return run_node(SimBridge, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

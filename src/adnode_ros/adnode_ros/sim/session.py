@@ -1,0 +1,209 @@
+"""A simulation session as the sim bridge runs it, without ROS: episodes in sequence on one
+sim-time axis, camera frames with their stamps, and command sanitising.
+
+Sim time never rewinds (DESIGN.md, "Episodes"): episode e+1 starts ``episode_gap_s`` after
+episode e ended. Stamps are integer nanoseconds; a camera frame k is stamped
+round(k·10⁹/fps) and every step falls on a frame.
+
+Lock-step contract (DESIGN.md, "Lock-step"): every published state is answered by exactly one
+command. The command that answers an episode's final state is not applied; it starts the next
+episode instead (so ``advance`` then returns no applied command).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adnode_ros.robots import get_robot
+from adnode_ros.settings import setting
+from adnode_ros.sim.base import Simulator, make_simulator
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class SimBridgeSettings:
+    """Settings of the sim bridge (ROS parameters of the ``sim_bridge`` node)."""
+
+    robot: str = setting("diffdrive", "platform: diffdrive | quadrotor | msd")
+    field: str = setting("non_slippery", "diff-drive friction field: non_slippery | slippery | "
+                         "radial | time_varying | quadrants | stripes | checkerboard")
+    field_period_steps: int = setting(10, "time-varying field: redraw every k control steps")
+    wind: str = setting("constant", "quadrotor wind: constant | sinusoidal | fan | piecewise")
+    wind_x: float = setting(0.0, "quadrotor constant wind force along x, N")
+    mass: float = setting(5.0, "mass-spring-damper mass, kg (used when mass_regime is empty)")
+    mass_regime: str = setting("", "mass-spring-damper regime: standard | moderate | extreme")
+    mass_changing: bool = setting(False, "mass-spring-damper: 5 kg, then the regime's mass "
+                                  "after 150 steps")
+    seed: int = setting(0, "seed of episode 0; episode e uses seed + e")
+    initial_state: tuple[float, ...] = setting((), "initial state [nx] of every episode; "
+                                               "empty = the simulator's default")
+    mode: str = setting("lockstep", "lockstep (one step per command) | realtime (1/dt)")
+    command_timeout_s: float = setting(0.5, "realtime: hold a command this long (wall s), "
+                                       "then apply the safe command")
+    lockstep_wait_s: float = setting(1.0, "lockstep: re-publish clock, frames and ground truth "
+                                     "every this many wall seconds while waiting")
+    camera_enabled: bool = setting(True, "diff-drive: render and publish the overhead camera")
+    camera_width: int = setting(640, "camera image width, px")
+    camera_height: int = setting(480, "camera image height, px")
+    camera_fps: float = setting(50.0, "camera frame rate in sim time, frames/s")
+    episode_steps: int = setting(0, "control steps per episode; 0 = one endless episode")
+    episodes: int = setting(0, "number of episodes; 0 = no limit")
+    episode_gap_s: float = setting(1.0, "sim time between one episode's end and the next start")
+
+    def __post_init__(self) -> None:
+        spec = get_robot(self.robot)
+        if self.mode not in ("lockstep", "realtime"):
+            raise ValueError(f"mode must be lockstep or realtime, got {self.mode!r}")
+        if self.initial_state and len(self.initial_state) != spec.nx:
+            raise ValueError(f"initial_state needs {spec.nx} values {spec.state_labels} for "
+                             f"{self.robot}, got {len(self.initial_state)}")
+        if self.camera_fps <= 0 or self.lockstep_wait_s <= 0 or self.command_timeout_s <= 0:
+            raise ValueError("camera_fps, lockstep_wait_s and command_timeout_s must be > 0")
+        frames = spec.dt * self.camera_fps
+        if self.has_camera and abs(frames - round(frames)) > 1e-9:
+            raise ValueError(f"camera_fps {self.camera_fps} must give a whole number of frames "
+                             f"per control step (dt = {spec.dt} s)")
+
+    @property
+    def has_camera(self) -> bool:
+        """Whether this robot renders camera frames (only the diff-drive has a camera)."""
+        return self.robot == "diffdrive" and self.camera_enabled
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered camera frame: stamp (ns, sim time) and a BGR image [H, W, 3] uint8."""
+
+    stamp_ns: int
+    image: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """What the bridge publishes for one state: its stamp (ns), the state [nx], the env
+    factors [ne], the camera frames that end at this state, and where it is in the run."""
+
+    stamp_ns: int
+    state: np.ndarray
+    env_factors: np.ndarray
+    frames: tuple[Frame, ...]
+    episode: int
+    episode_step: int
+    episode_done: bool
+
+
+@dataclass(frozen=True)
+class AppliedCommand:
+    """The action [nu] applied at the state stamped ``stamp_ns``, and why it differs from the
+    command received (empty ``note`` when it does not)."""
+
+    stamp_ns: int
+    action: np.ndarray
+    note: str
+
+
+def build_simulator(settings: SimBridgeSettings) -> Simulator:
+    """The simulator the settings describe."""
+    if settings.robot == "diffdrive":
+        from adnode_ros.sim.friction_fields import make_field
+        field_kw = {"period_steps": settings.field_period_steps} \
+            if settings.field == "time_varying" else {}
+        return make_simulator("diffdrive", field=make_field(settings.field, **field_kw),
+                              seed=settings.seed, camera=settings.has_camera,
+                              width=settings.camera_width, height=settings.camera_height,
+                              fps=settings.camera_fps)
+    if settings.robot == "quadrotor":
+        return make_simulator("quadrotor", wind=settings.wind, seed=settings.seed,
+                              wind_x=settings.wind_x if settings.wind == "constant" else 0.0)
+    if settings.mass_regime:
+        return make_simulator("msd", regime=settings.mass_regime,
+                              changing=settings.mass_changing, seed=settings.seed)
+    return make_simulator("msd", mass=settings.mass, seed=settings.seed)
+
+
+class SimSession:
+    """Runs episodes of one simulator on a single sim-time axis (see module docstring)."""
+
+    def __init__(self, settings: SimBridgeSettings, sim: Simulator | None = None) -> None:
+        self.settings = settings
+        self.spec = get_robot(settings.robot)
+        self.sim = sim if sim is not None else build_simulator(settings)
+        self.step_ns = round(self.spec.dt * NS_PER_S)
+        self.frames_per_step = round(self.spec.dt * settings.camera_fps) \
+            if settings.has_camera else 0
+        self.episode = -1
+        self.episode_step = 0
+        self._episode_start_ns = 0
+        self.current: StepOutput | None = None
+        self.finished = False
+
+    # -- episodes -------------------------------------------------------------------------
+    def start(self) -> StepOutput:
+        """Start the first episode (sim time 0) and return its first state."""
+        self.episode = -1
+        return self._start_episode(0)
+
+    def _start_episode(self, start_ns: int) -> StepOutput:
+        self.episode += 1
+        self.episode_step = 0
+        self._episode_start_ns = start_ns
+        init = np.asarray(self.settings.initial_state, dtype=float) \
+            if self.settings.initial_state else None
+        state = self.sim.reset(self.settings.seed + self.episode, init)
+        frames = (Frame(start_ns, self.sim.render()),) if self.frames_per_step else ()
+        self.current = self._output(state, frames)
+        return self.current
+
+    def _output(self, state: np.ndarray, frames: tuple[Frame, ...]) -> StepOutput:
+        limit = self.settings.episode_steps
+        return StepOutput(
+            stamp_ns=self._episode_start_ns + self.episode_step * self.step_ns,
+            state=np.array(state, dtype=float), env_factors=np.array(self.sim.env_factors()),
+            frames=frames, episode=self.episode, episode_step=self.episode_step,
+            episode_done=bool(limit) and self.episode_step >= limit)
+
+    # -- commands -------------------------------------------------------------------------
+    def sanitize(self, command: np.ndarray) -> tuple[np.ndarray, str]:
+        """The action to apply for ``command`` [nu] and the reason it differs: NaN/Inf or a
+        wrong size becomes the safe action, out-of-bounds values are clipped."""
+        cmd = np.asarray(command, dtype=float)
+        try:
+            action = self.spec.clip_action(cmd)
+        except ValueError as exc:
+            return np.array(self.spec.safe_action, dtype=float), f"rejected ({exc}); safe action"
+        if not np.array_equal(action, cmd):
+            return action, f"clipped {cmd.tolist()} to bounds"
+        return action, ""
+
+    def advance(self, command: np.ndarray) -> tuple[AppliedCommand | None, StepOutput | None]:
+        """Answer the current state with ``command`` [nu].
+
+        Returns the command as applied (stamped with the state it was applied at) and the next
+        state; at an episode's final state, starts the next episode instead and returns
+        (None, its first state), or (None, None) when the run is over.
+        """
+        if self.current is None:
+            raise RuntimeError("SimSession.advance before start()")
+        if self.finished:
+            return None, None
+        cur = self.current
+        if cur.episode_done:
+            if self.settings.episodes and self.episode + 1 >= self.settings.episodes:
+                self.finished = True
+                return None, None
+            gap_ns = round(self.settings.episode_gap_s * NS_PER_S)
+            return None, self._start_episode(cur.stamp_ns + gap_ns)
+        action, note = self.sanitize(command)
+        state = self.sim.step(action, render_frames=self.frames_per_step) \
+            if self.frames_per_step else self.sim.step(action)
+        self.episode_step += 1
+        frames: tuple[Frame, ...] = ()
+        if self.frames_per_step:
+            n = self.frames_per_step
+            frames = tuple(Frame(cur.stamp_ns + round((i + 1) * self.step_ns / n), img)
+                           for i, (_, img) in enumerate(self.sim.last_frames))
+        self.current = self._output(state, frames)
+        return AppliedCommand(cur.stamp_ns, action, note), self.current
