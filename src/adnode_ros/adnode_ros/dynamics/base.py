@@ -1,0 +1,155 @@
+"""The one dynamics interface every model kind implements (DESIGN.md, "One dynamics interface").
+
+Shapes: B batch, M history length, H horizon, nx state, nu action, ne environment factors,
+nz latent. All tensors are float32 on the model's device.
+
+    encode_env(env [B, ne]) -> z [B, nz]              privileged variants (and the teacher g)
+    encode_history(history [B, M, nx+nu]) -> z [B, nz]  history variants
+    step(state [B, nx], action [B, nu], z [B, nz]) -> next_state [B, nx]
+    rollout(state [B, nx], actions [B, H, nu], z [B, nz] or [B, H, nz]) -> states [B, H, nx]
+
+Which encoder a consumer calls is ``model.latent_source``: ``env`` (encode_env(e_k) each
+step), ``env0`` (the fixed NODE: encode_env(e₀) once at the episode start, held for the
+whole episode) or ``history`` (encode_history of the last M pairs each step). ``uses_env`` /
+``uses_history`` say the same as booleans.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import torch
+from torch import nn
+
+from adnode_ros.data.windows import WindowSet
+from adnode_ros.dynamics.config import LATENT_SOURCE, ModelConfig
+from adnode_ros.dynamics.features import StateLayout
+from adnode_ros.dynamics.normalization import Normalization
+from adnode_ros.robots.spec import RobotSpec, get_robot
+
+
+class MissingEncoderError(NotImplementedError):
+    """Raised when a model is asked for an encoder it does not have."""
+
+
+class DynamicsModel(nn.Module):
+    """Base class: normalisation, feature map, shape checks and rollout; subclasses provide
+    the networks, :meth:`step` and whichever encoders they have."""
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.spec: RobotSpec = get_robot(config.robot)
+        self.norm = Normalization(StateLayout(self.spec), self.spec.nu, self.spec.ne)
+
+    # -- what consumers read -------------------------------------------------------------
+    @property
+    def kind(self) -> str:
+        return self.config.kind
+
+    @property
+    def robot(self) -> str:
+        return self.config.robot
+
+    @property
+    def nz(self) -> int:
+        return self.config.nz
+
+    @property
+    def history_len(self) -> int:
+        return self.config.history_len
+
+    @property
+    def latent_source(self) -> str:
+        return LATENT_SOURCE[self.kind]
+
+    @property
+    def uses_env(self) -> bool:
+        return self.latent_source in ("env", "env0")
+
+    @property
+    def uses_history(self) -> bool:
+        return self.latent_source == "history"
+
+    @property
+    def device(self) -> torch.device:
+        return self.norm.state_scale.device
+
+    @property
+    def layout(self) -> StateLayout:
+        return self.norm.layout
+
+    # -- the interface ---------------------------------------------------------------------
+    def encode_env(self, env: torch.Tensor) -> torch.Tensor:
+        """Environment factors [B, ne] -> z [B, nz]."""
+        raise MissingEncoderError(
+            f"model kind {self.kind!r} has no environment encoder (encode_env); its latent "
+            f"comes from {self.latent_source!r}")
+
+    def encode_history(self, history: torch.Tensor) -> torch.Tensor:
+        """History of M (state, action) pairs [B, M, nx+nu] -> z [B, nz]."""
+        raise MissingEncoderError(
+            f"model kind {self.kind!r} has no history encoder (encode_history); its latent "
+            f"comes from {self.latent_source!r}")
+
+    def step(self, state: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """One control step: state [B, nx], action [B, nu], z [B, nz] -> next state [B, nx]."""
+        raise NotImplementedError
+
+    def rollout(self, state: torch.Tensor, actions: torch.Tensor,
+                z: torch.Tensor) -> torch.Tensor:
+        """Predict H steps: state [B, nx], actions [B, H, nu], z held [B, nz] or per step
+        [B, H, nz] -> states x_{k+1} … x_{k+H} [B, H, nx]."""
+        self._check("actions", actions, 3, self.spec.nu)
+        per_step = z.dim() == 3
+        out = []
+        x = state
+        for i in range(actions.shape[1]):
+            x = self.step(x, actions[:, i], z[:, i] if per_step else z)
+            out.append(x)
+        return torch.stack(out, dim=1)
+
+    # -- what training and online learning use ---------------------------------------------
+    def fit_normalization(self, windows: WindowSet) -> None:
+        """Fit the input/output statistics on training windows."""
+        self.norm.fit(windows)
+
+    def adaptive_parameters(self) -> Iterator[nn.Parameter]:
+        """Parameters of the history encoder (the adaptive module φ); empty if none."""
+        return iter(())
+
+    def transition_parameters(self) -> Iterator[nn.Parameter]:
+        """Parameters of the state net / main / forward network (θ)."""
+        raise NotImplementedError
+
+    # -- helpers for subclasses --------------------------------------------------------------
+    def _check(self, name: str, t: torch.Tensor, dims: int, last: int) -> None:
+        if t.dim() != dims or t.shape[-1] != last:
+            raise ValueError(f"{self.kind}: {name} must have {dims} dims with last size {last}, "
+                             f"got shape {tuple(t.shape)}")
+
+    def _check_step(self, state: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> None:
+        self._check("state", state, 2, self.spec.nx)
+        self._check("action", action, 2, self.spec.nu)
+        self._check("z", z, 2, self.nz)
+
+    def _transition_input(self, state: torch.Tensor, action: torch.Tensor,
+                          z: torch.Tensor) -> torch.Tensor:
+        """[normalised features, normalised action, z] -> [B, F + nu + nz]."""
+        return torch.cat([self.norm.features(state), self.norm.action(action), z], dim=-1)
+
+    def _history_input(self, history: torch.Tensor) -> torch.Tensor:
+        """History [B, M, nx+nu] -> normalised per-pair features [B, M, F + nu]."""
+        self._check("history", history, 3, self.spec.nx + self.spec.nu)
+        if history.shape[1] != self.history_len:
+            raise ValueError(f"{self.kind}: history must hold M = {self.history_len} pairs, "
+                             f"got {history.shape[1]}")
+        nx = self.spec.nx
+        return torch.cat([self.norm.features(history[..., :nx]),
+                          self.norm.action(history[..., nx:])], dim=-1)
+
+    def _history_channels(self) -> int:
+        return self.layout.feature_dim + self.spec.nu
+
+    def _transition_in_dim(self) -> int:
+        return self.layout.feature_dim + self.spec.nu + self.nz

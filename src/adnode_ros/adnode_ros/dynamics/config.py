@@ -1,0 +1,106 @@
+"""Model kinds and the architecture description every checkpoint stores (``ModelConfig``).
+
+Kinds are named as in ``shared/paper/results.yaml``. Sizes are the paper's (Appendix
+"Implementation Details of Dynamics Learning" / "of Baselines"); where the paper is silent the
+choice is ours and marked so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from adnode_ros.robots.spec import get_robot
+
+KINDS = ("mlp_p1", "mlp_p2", "cadm", "meta", "fixed_node", "adnode_p1", "adnode_p2")
+NODE_KINDS = ("fixed_node", "adnode_p1", "adnode_p2")
+SOLVERS = ("euler", "midpoint", "rk4")
+#: Where each kind's deployment latent z comes from: ``env`` = encode_env(e_k) every step,
+#: ``env0`` = encode_env(e₀) once at the episode start and held, ``history`` =
+#: encode_history(the last M pairs) every step.
+LATENT_SOURCE = {"mlp_p1": "env", "mlp_p2": "history", "cadm": "history", "meta": "history",
+                 "fixed_node": "env0", "adnode_p1": "env", "adnode_p2": "history"}
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture of one model (everything needed to rebuild it before loading weights).
+
+    Attributes:
+        kind: one of :data:`KINDS`.
+        robot: platform name (``diffdrive``, ``quadrotor``, ``msd``).
+        nz: latent size (8 in the paper for every model and robot).
+        main_hidden: hidden widths of the state net (NODE), main net (MLP) or forward model
+            (CaDM, meta).
+        env_hidden: hidden widths of the environment / privileged-factor encoder g.
+        history_net: ``mlp`` (flattened history) or ``cnn`` (1D-CNN) for the history encoder.
+        history_hidden: hidden widths of the history-encoder MLP (for ``cnn``: of the linear
+            head after the convolutions).
+        conv_channels: channels of each hidden Conv1d layer (ours; the paper gives none).
+        backward_hidden: hidden widths of CaDM's backward model.
+        dropout: dropout probability in the 1D-CNN adaptive module (ours; not in the paper).
+        solver: torchdiffeq fixed-grid method for the NODE kinds (``euler`` in the paper).
+        solver_substeps: integration steps per control period dt.
+        history_len: M, the number of past (state, action) pairs.
+    """
+
+    kind: str
+    robot: str
+    nz: int = 8
+    main_hidden: tuple[int, ...] = (64, 64)
+    env_hidden: tuple[int, ...] = (64,)
+    history_net: str = "mlp"
+    history_hidden: tuple[int, ...] = (64,)
+    conv_channels: int = 32
+    backward_hidden: tuple[int, ...] = ()
+    dropout: float = 0.1
+    solver: str = "euler"
+    solver_substeps: int = 1
+    history_len: int = 5
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown model kind {self.kind!r}; choose one of {', '.join(KINDS)}")
+        get_robot(self.robot)
+        if self.solver not in SOLVERS:
+            raise ValueError(f"unknown solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
+        if self.history_net not in ("mlp", "cnn"):
+            raise ValueError(f"history_net must be 'mlp' or 'cnn', got {self.history_net!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ModelConfig:
+        """Inverse of :meth:`to_dict` (lists become tuples); unknown keys raise ValueError."""
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown model config keys: {sorted(unknown)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def default_config(robot: str, kind: str, nz: int = 8, solver: str = "euler") -> ModelConfig:
+    """The paper's architecture for ``kind`` on ``robot``.
+
+    AD-NODE / fixed NODE: state net 2×64 (diffdrive, msd) or 3×64 (quadrotor), g 1×64,
+    h MLP 1×64 (diffdrive, msd) or 1D-CNN + 1×64 head (quadrotor). MLP P1/P2: main 3×64,
+    encoders 2×64. CaDM: forward and backward 2×128, context encoder 1×64. Meta: variational
+    encoder 2×64, forward 2×128.
+    """
+    spec = get_robot(robot)
+    m = spec.history_len
+    if kind in NODE_KINDS:
+        main = (64, 64, 64) if robot == "quadrotor" else (64, 64)
+        hist_net = "cnn" if robot == "quadrotor" else "mlp"
+        return ModelConfig(kind, robot, nz, main, (64,), hist_net, (64,), solver=solver,
+                           history_len=m)
+    if kind in ("mlp_p1", "mlp_p2"):
+        return ModelConfig(kind, robot, nz, (64, 64, 64), (64, 64), "mlp", (64, 64),
+                           dropout=0.0, solver=solver, history_len=m)
+    if kind == "cadm":
+        return ModelConfig(kind, robot, nz, (128, 128), (), "mlp", (64,),
+                           backward_hidden=(128, 128), dropout=0.0, solver=solver, history_len=m)
+    if kind == "meta":
+        return ModelConfig(kind, robot, nz, (128, 128), (), "mlp", (64, 64), dropout=0.0,
+                           solver=solver, history_len=m)
+    raise ValueError(f"unknown model kind {kind!r}; choose one of {', '.join(KINDS)}")

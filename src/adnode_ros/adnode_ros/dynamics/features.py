@@ -1,0 +1,74 @@
+"""The feature map between a robot's raw state and what the networks see.
+
+Angles (``spec.angle_indices``) enter the networks as (sin, cos); a quaternion
+(``spec.quaternion_slice``, [w, x, y, z]) enters as is. State differences wrap angles to
+[-π, π); a predicted state is made canonical by wrapping its angles and renormalising its
+quaternion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from adnode_ros.robots.spec import RobotSpec
+
+
+class StateLayout(nn.Module):
+    """Index bookkeeping for one robot's state vector [.., nx] (buffers follow ``.to(device)``).
+
+    ``feature_dim`` = nx + (number of angles): the plain components, then sin, then cos of
+    each angle.
+    """
+
+    def __init__(self, spec: RobotSpec) -> None:
+        super().__init__()
+        self.nx = spec.nx
+        angles = list(spec.angle_indices)
+        plain = [i for i in range(spec.nx) if i not in angles]
+        self.feature_dim = spec.nx + len(angles)
+        self.quaternion_slice = spec.quaternion_slice
+        mask = torch.zeros(spec.nx, dtype=torch.bool)
+        mask[angles] = True
+        self.register_buffer("angle_mask", mask, persistent=False)
+        self.register_buffer("angle_idx", torch.tensor(angles, dtype=torch.long),
+                             persistent=False)
+        self.register_buffer("plain_idx", torch.tensor(plain, dtype=torch.long),
+                             persistent=False)
+
+    @property
+    def has_angles(self) -> bool:
+        return self.angle_idx.numel() > 0
+
+    def features(self, state: torch.Tensor) -> torch.Tensor:
+        """[..., nx] raw state -> [..., feature_dim] (plain, sin(angles), cos(angles))."""
+        if not self.has_angles:
+            return state
+        ang = state.index_select(-1, self.angle_idx)
+        return torch.cat([state.index_select(-1, self.plain_idx), torch.sin(ang),
+                          torch.cos(ang)], dim=-1)
+
+    def difference(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """a − b [..., nx], with angle components wrapped to [-π, π)."""
+        d = a - b
+        if not self.has_angles:
+            return d
+        return torch.where(self.angle_mask, wrap_angle(d), d)
+
+    def canonical(self, state: torch.Tensor) -> torch.Tensor:
+        """Wrap angles to [-π, π) and renormalise the quaternion of a state [..., nx]."""
+        if self.has_angles:
+            state = torch.where(self.angle_mask, wrap_angle(state), state)
+        if self.quaternion_slice is not None:
+            s, e = self.quaternion_slice
+            q = state[..., s:e]
+            q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+            state = torch.cat([state[..., :s], q, state[..., e:]], dim=-1)
+        return state
+
+
+def wrap_angle(a: torch.Tensor) -> torch.Tensor:
+    """Wrap angles (rad) to [-π, π)."""
+    return torch.remainder(a + math.pi, 2.0 * math.pi) - math.pi
