@@ -30,8 +30,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 class SimBridge(Node):
     """The simulator as a ROS node (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__("sim_bridge")
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("sim_bridge", **node_kwargs)
         self.settings = declare_settings(self, SimBridgeSettings)
         reject_unknown_parameters(self)
         self.session = SimSession(self.settings)
