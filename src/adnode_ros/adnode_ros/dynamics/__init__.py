@@ -15,7 +15,7 @@ from adnode_ros.dynamics.checkpoint import (
     windows_digest,
 )
 from adnode_ros.dynamics.config import KINDS, LATENT_SOURCE, ModelConfig, default_config
-from adnode_ros.dynamics.registry import build_model, create_model
+from adnode_ros.dynamics.registry import build_model, create_model, derive_model
 
 __all__ = [
     "KINDS",
@@ -27,6 +27,7 @@ __all__ = [
     "build_model",
     "create_model",
     "default_config",
+    "derive_model",
     "load_model",
     "read_config",
     "save_model",

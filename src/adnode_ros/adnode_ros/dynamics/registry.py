@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 
 from adnode_ros.dynamics.base import DynamicsModel
@@ -24,3 +26,24 @@ def create_model(robot: str, kind: str, nz: int = 8, solver: str = "euler",
                  device: str | torch.device = "cpu") -> DynamicsModel:
     """``build_model(default_config(robot, kind, nz, solver), device)``."""
     return build_model(default_config(robot, kind, nz, solver), device)
+
+
+def derive_model(model: DynamicsModel, kind: str,
+                 device: str | torch.device | None = None) -> DynamicsModel:
+    """A model of ``kind`` starting from ``model``'s weights: every submodule the two share
+    (state/main net, encoders, normalisation) is copied; a submodule only the new kind has
+    (e.g. adnode_p2's adaptive module) is freshly initialised.
+
+    Used for adnode_p1 → adnode_p2 / fixed_node and mlp_p1 → mlp_p2. Raises ValueError when
+    the two kinds share no architecture.
+    """
+    config = replace(model.config, kind=kind)
+    if MODEL_CLASSES[kind] is not MODEL_CLASSES[model.kind]:
+        raise ValueError(f"cannot derive a {kind!r} model from a {model.kind!r} model")
+    new = build_model(config, device or model.device)
+    result = new.load_state_dict(model.state_dict(), strict=False)
+    if result.unexpected_keys:
+        own = {k.split(".")[0] for k in result.unexpected_keys}
+        raise ValueError(f"{model.kind} -> {kind}: weights of {sorted(own)} have no place in "
+                         f"a {kind} model")
+    return new
