@@ -27,12 +27,10 @@ from typing import Any, BinaryIO, Literal, Self
 import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
-from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Qos
-from rosbags.rosbag2 import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapReader
-from rosbags.serde import SerdeError
 from rosbags.typesys.store import Typestore
 
 from adnode_ros.data.messages import NS_PER_S, jazzy_typestore
@@ -345,9 +343,10 @@ class TopicInfo:
     count: int
 
 
-#: Errors of rosbags (and the OS) while opening or reading a bag, turned into BagError.
-_READ_ERRORS = (AnyReaderError, ReaderError, SerdeError, OSError, KeyError, AssertionError,
-                EOFError, TypeError, ValueError, IndexError)
+#: What rosbags may raise on a damaged or foreign file: ReaderError / AnyReaderError, but also
+#: zstd / lz4 errors, struct.error, KeyError, TypeError … from the storage layer; all of them
+#: become a BagError naming the bag.
+_READ_ERRORS = (Exception,)
 
 
 class BagReader:
