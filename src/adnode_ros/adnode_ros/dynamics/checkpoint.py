@@ -120,8 +120,10 @@ def load_model(path: str | os.PathLike, robot: str | None = None,
     try:
         state = torch.load(weights_file, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises RuntimeError, EOFError, pickle errors, ...
-        raise CheckpointError(f"{weights_file}: corrupt or truncated weights file "
-                              f"({type(exc).__name__}: {exc})") from exc
+        first_line = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
+        raise CheckpointError(f"{weights_file}: corrupt or truncated weights file, or not a "
+                              f"plain tensor state_dict ({type(exc).__name__}: "
+                              f"{first_line})") from exc
     if not isinstance(state, dict):
         raise CheckpointError(f"{weights_file}: expected a state_dict, got "
                               f"{type(state).__name__}")
