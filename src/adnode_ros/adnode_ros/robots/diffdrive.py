@@ -23,16 +23,27 @@ class PIDGains:
 
     u_left  = kp_v e_v + ki_v Σ e_v dt − (kp_h u_turn + kd_h Δu_turn / dt)
     u_right = kp_v e_v + ki_v Σ e_v dt + (kp_h u_turn + kd_h Δu_turn / dt)
-    Signs follow REP-103 (positive u_turn turns counter-clockwise); the paper prints the mirror
-    image. ``integral_limit`` bounds |Σ e_v dt| (anti wind-up, m).
+    with e_v = u_forward − v (m/s, v the forward body speed), evaluated once per control step and
+    held over its MuJoCo substeps. Signs follow REP-103 (positive u_turn turns counter-clockwise);
+    the paper prints the mirror image. ``integral_limit`` bounds |Σ e_v dt| (anti wind-up, m);
+    ``torque_limit`` bounds each wheel torque (N·m).
+
+    Why these values (sim/assets/diffdrive.xml: wheel radius 0.05 m, track 0.18 m, 2.5 kg, wheel
+    hinge damping 0.1 N·m·s/rad): the hinge damping dominates the drive, so a wheel torque τ
+    holds about v = τ·0.05/0.1 = 0.5 τ m/s. kp_v = 1 with ki_v = 4 reaches 90 % of a 0.5 m/s
+    command in about 1.3 s from rest, leaving room for the paper's effect (the slippery set's rolling friction
+    visibly shortens the path) without overshoot; ki_v·integral_limit = 2 N·m holds 1 m/s, the
+    top speed. kp_h = 1.2 turns in place at about 4.5 rad/s (non-slippery) and 1.5 rad/s
+    (slippery, whose torsional friction resists) at |u_turn| = 1; kd_h adds a small kick on
+    changes of u_turn. torque_limit = 3 leaves 1 N·m over the 1 m/s holding torque.
     """
 
-    kp_v: float = 0.4
-    ki_v: float = 0.8
-    kp_h: float = 0.06
-    kd_h: float = 0.0
+    kp_v: float = 1.0
+    ki_v: float = 4.0
+    kp_h: float = 1.2
+    kd_h: float = 0.01
     integral_limit: float = 0.5
-    torque_limit: float = 0.5
+    torque_limit: float = 3.0
 
 
 def state_to_odom(state: np.ndarray):
