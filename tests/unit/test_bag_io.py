@@ -16,6 +16,15 @@ from adnode_ros.robots import get_robot
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import StoragePlugin, Writer
 
 DIFFDRIVE = get_robot("diffdrive")
 QUAD = get_robot("quadrotor")
@@ -171,16 +180,38 @@ def test_killed_writer_leaves_a_readable_bag_of_its_closed_splits(tmp_path: Path
         assert reader.info()["message_count"] == N_STEPS * len(TOPICS)
 
 
-def test_write_cdr_takes_serialised_bytes(tmp_path: Path) -> None:
+def test_metadata_mirrors_the_rosbags_writer(tmp_path: Path) -> None:
+    """Same metadata.yaml as rosbags.rosbag2.Writer(version=9, MCAP) but for the file names
+    (rosbag2's split naming <bag>_<i>.mcap) and ros_distro."""
+    ts = m.jazzy_typestore()
+    msg = m.action_to_twist_stamped(DIFFDRIVE, [0.5, 0.1], 5)
+    with Writer(tmp_path / "ref", version=9, storage_plugin=StoragePlugin.MCAP) as ref:
+        conn = ref.add_connection(m.CMD_APPLIED_TOPIC, m.TWIST_STAMPED, typestore=ts)
+        ref.write(conn, 5, ts.serialize_cdr(msg, m.TWIST_STAMPED))
+    with BagWriter(tmp_path / "mine") as mine:
+        mine.add_connection(m.CMD_APPLIED_TOPIC, m.TWIST_STAMPED)
+        mine.write(m.CMD_APPLIED_TOPIC, 5, msg)
+    a, b = (yaml.safe_load((tmp_path / name / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"] for name in ("ref", "mine"))
+    assert {k for k in a if a[k] != b.get(k)} == {"relative_file_paths", "files", "ros_distro"}
+    assert b["relative_file_paths"] == ["mine_0.mcap"] and b["ros_distro"] == "jazzy"
+    assert [{**f, "path": ""} for f in a["files"]] == [{**f, "path": ""} for f in b["files"]]
+
+
+def test_write_cdr_takes_serialised_bytes_and_keeps_qos(tmp_path: Path) -> None:
     """The recorder node writes rclpy's serialize_message bytes (CDR) directly."""
     msg = m.state_to_odometry(QUAD, [0, 0, 1, 0, 0, 0, 1, 0, 0, 0], 7)
     raw = m.jazzy_typestore().serialize_cdr(msg, m.ODOMETRY)
+    zero = QosTime(0, 0)
+    qos = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurability.VOLATILE, zero,
+              zero, QosLiveliness.AUTOMATIC, zero, False)
     with BagWriter(tmp_path / "cdr", robot="quadrotor") as bag:
-        bag.add_connection("/robot/odom", m.ODOMETRY)
+        bag.add_connection("/robot/odom", m.ODOMETRY, qos=[qos])
         bag.write_cdr("/robot/odom", 7, memoryview(raw))
     with BagReader(tmp_path / "cdr") as reader:
         ((topic, stamp, back),) = list(reader.messages())
         ((_, msgtype, _, raw_back),) = list(reader.raw_messages())
+        assert reader.reader.connections[0].ext.offered_qos_profiles == [qos]
     assert (topic, stamp, msgtype, bytes(raw_back)) == ("/robot/odom", 7, m.ODOMETRY, raw)
     np.testing.assert_array_equal(m.odometry_to_state(QUAD, back),
                                   [0, 0, 1, 0, 0, 0, 1, 0, 0, 0])
