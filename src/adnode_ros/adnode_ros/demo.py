@@ -47,7 +47,7 @@ def run_demo(out_dir: Path, steps: int = 150, field: str = "radial", seed: int =
     png = out_dir / "demo_trajectory.png"
     spec = get_robot("diffdrive")
     dist = float(np.hypot(*states[-1, :2]))
-    plot_trajectory(states, spec, png, title=f"sim_bridge + scripted_driver, {field} field: "
+    plot_trajectory(states, spec, png, title=f"sim_bridge + scripted_driver, {field} field\n"
                     f"{len(states) - 1} steps, final distance {dist * 1000:.1f} mm")
     print(f"demo: {len(states) - 1} lock-step control steps over ROS, final distance to goal "
           f"{dist * 1000:.1f} mm (bridge exit {bridge_rc}); plot: {png}")
