@@ -18,8 +18,9 @@ from adnode_ros.robots.diffdrive import DT, SPEC, PIDGains
 from adnode_ros.robots.frames import quat_wxyz_to_rotmat
 from adnode_ros.sim.friction_fields import FrictionField, make_field
 
+# Headless rendering: MuJoCo picks its GL backend when first imported anywhere in the process.
 os.environ.setdefault("MUJOCO_GL", "egl")
-import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
+import mujoco
 
 #: Height (m) of the top faces of the two coloured discs above the floor (robot at rest).
 PATCH_HEIGHT = 0.082
@@ -48,7 +49,7 @@ def _build_model() -> mujoco.MjModel:
     """Compile the MJCF with the floor tiles added (visual only, contype/conaffinity 0)."""
     xml = resources.files("adnode_ros.sim").joinpath("assets/diffdrive.xml").read_text()
     spec = mujoco.MjSpec.from_string(xml)
-    n = int(round(2 * ARENA_HALF / TILE_SIZE))
+    n = round(2 * ARENA_HALF / TILE_SIZE)
     centres = -ARENA_HALF + TILE_SIZE * (np.arange(n) + 0.5)
     for i, cx in enumerate(centres):
         for j, cy in enumerate(centres):
@@ -69,7 +70,7 @@ class DiffDriveSim:
         camera: build the offscreen renderer for ``render`` / ``step(render_frames=n)``.
         width, height: image size (px).
         fps: camera frame rate (Hz); ``frames_per_step`` = round(dt·fps).
-        gains: the low-level PID gains.
+        gains: the low-level PID gains (default ``PIDGains()``).
     """
 
     spec = SPEC
@@ -77,14 +78,14 @@ class DiffDriveSim:
 
     def __init__(self, field: str | FrictionField = "non_slippery", seed: int = 0,
                  camera: bool = False, width: int = 640, height: int = 480, fps: float = 50.0,
-                 gains: PIDGains = PIDGains()) -> None:
+                 gains: PIDGains | None = None) -> None:
         self.field = make_field(field) if isinstance(field, str) else field
-        self.gains = gains
+        self.gains = PIDGains() if gains is None else gains
         self.fps = float(fps)
         self.width, self.height = int(width), int(height)
         self.model = _build_model()
         self.data = mujoco.MjData(self.model)
-        self.n_substeps = int(round(DT / self.model.opt.timestep))
+        self.n_substeps = round(DT / self.model.opt.timestep)
         if not np.isclose(self.n_substeps * self.model.opt.timestep, DT):
             raise ValueError("the MJCF timestep must divide the control period")
         self._wheel_geoms = [self.model.geom(n).id for n in _WHEELS]
@@ -108,7 +109,7 @@ class DiffDriveSim:
     def _settle_height(self) -> float:
         """Height (m) of the base origin once the robot rests on the floor with zero torque."""
         mujoco.mj_resetData(self.model, self.data)
-        mujoco.mj_step(self.model, self.data, int(round(SETTLE_TIME / self.model.opt.timestep)))
+        mujoco.mj_step(self.model, self.data, round(SETTLE_TIME / self.model.opt.timestep))
         return float(self.data.qpos[2])
 
     def reset(self, seed: int, initial_state: np.ndarray | None = None) -> np.ndarray:
@@ -163,7 +164,7 @@ class DiffDriveSim:
     @property
     def frames_per_step(self) -> int:
         """Camera frames per control step at ``fps`` (2 at 50 fps)."""
-        return int(round(DT * self.fps))
+        return round(DT * self.fps)
 
     # ---------------------------------------------------------------- friction
     def _wheel_xy(self) -> np.ndarray:
@@ -209,7 +210,7 @@ class DiffDriveSim:
         if render_frames and self._renderer is None:
             raise ValueError("render_frames needs DiffDriveSim(camera=True)")
         self.data.ctrl[:] = self.wheel_torques(a)
-        frame_at = {int(round((i + 1) * self.n_substeps / render_frames))
+        frame_at = {round((i + 1) * self.n_substeps / render_frames)
                     for i in range(render_frames)} if render_frames else set()
         self.last_frames = []
         for k in range(1, self.n_substeps + 1):

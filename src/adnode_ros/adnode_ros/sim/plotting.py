@@ -6,11 +6,11 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-import numpy as np  # noqa: E402
+matplotlib.use("Agg")  # before pyplot is imported: no display needed
+import matplotlib.pyplot as plt
+import numpy as np
 
-from adnode_ros.robots.spec import RobotSpec  # noqa: E402
+from adnode_ros.robots.spec import RobotSpec
 
 #: Diff-drive plots: heading arrows every this many steps, arrow length (m), field raster (px).
 ARROW_EVERY = 10
