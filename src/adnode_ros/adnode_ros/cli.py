@@ -48,6 +48,63 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(out_dir=Path(args.out), steps=args.steps, field=args.field, seed=args.seed)
 
 
+def _cmd_collect(args: argparse.Namespace) -> int:
+    from adnode_ros.data.collection import collect
+
+    out = collect(args.robot, args.out, args.trajectories, args.seed, test_set=args.test_set,
+                  split_duration_s=args.split_s)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from adnode_ros.training.workflow import set_threads, train_kinds
+
+    set_threads(args.threads)
+    out = args.out or f"models/{args.robot}"
+    records = train_kinds(args.robot, args.model, args.data, out, profile=args.profile,
+                          seed=args.seed, val_fraction=args.val_fraction, device=args.device,
+                          state_topic=args.state_topic, env_topic=args.env_topic)
+    print("| kind | train windows | epochs | time (s) | val position RMSE @H (m) |")
+    print("|---|---|---|---|---|")
+    for r in records:
+        print(f"| {r.kind} | {r.train_windows} | {r.epochs} | {r.seconds:.0f} | "
+              f"{r.val_rmse_position:.4f} |")
+    return 0
+
+
+def _cmd_eval_model(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.prediction import errors_table, evaluate_models
+    from adnode_ros.training.workflow import set_threads
+
+    set_threads(args.threads)
+    root = Path(args.models or f"models/{args.robot}")
+    dirs = [root / k for k in args.model] if args.model else \
+        sorted(p.parent for p in root.glob("*/config.json"))
+    if not dirs:
+        raise ValueError(f"no checkpoints under {root}")
+    out = Path(args.out or f"results/prediction/{args.robot}")
+    errors = evaluate_models(args.robot, dirs, args.data, out, horizon=args.horizon)
+    print(errors_table(errors, f"{args.robot} prediction RMSE"))
+    print(f"wrote {out / 'prediction_errors.md'} and {out / 'prediction_errors.png'}")
+    return 0
+
+
+def _cmd_bag_info(args: argparse.Namespace) -> int:
+    from adnode_ros.data.bag_io import BagReader
+
+    with BagReader(args.bag) as bag:
+        info = bag.info()
+    print(f"bag:      {info['path']}")
+    print(f"storage:  {info['storage']} (rosbag2 version {info['version']}), "
+          f"robot {info.get('robot') or '?'}")
+    print(f"files:    {len(info['files'])}, {sum(f['bytes'] for f in info['files'])} bytes")
+    print(f"duration: {info['duration_s']:.3f} s, {info['message_count']} messages")
+    for topic, t in info["topics"].items():
+        print(f"  {topic:28s} {t['type']:36s} {t['count']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``adnode`` with every sub-command."""
     parser = argparse.ArgumentParser(prog="adnode", description=__doc__.splitlines()[0])
@@ -71,6 +128,51 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/sim.png", help="trajectory plot (PNG)")
     p.add_argument("--csv", help="also write states and actions as CSV")
     p.set_defaults(func=_cmd_sim)
+
+    p = sub.add_parser("collect", help="run a simulator's collection policy into a bag")
+    p.add_argument("robot", choices=["diffdrive", "quadrotor", "msd"])
+    p.add_argument("--out", required=True, help="bag folder to create (bags/<name>)")
+    p.add_argument("--trajectories", type=int, default=200, help="number of trajectories")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--test-set", action="store_true",
+                   help="use the test set's sampling parameters")
+    p.add_argument("--split-s", type=float, default=None,
+                   help="split the .mcap every this many seconds of sim time")
+    p.set_defaults(func=_cmd_collect)
+
+    p = sub.add_parser("train", help="train model kinds on bags into checkpoints")
+    p.add_argument("robot", choices=["diffdrive", "quadrotor", "msd"])
+    p.add_argument("--model", nargs="+", required=True,
+                   help="kinds: mlp_p1 mlp_p2 cadm meta fixed_node adnode_p1 adnode_p2")
+    p.add_argument("--data", nargs="+", required=True, help="training bag folder(s)")
+    p.add_argument("--out", help="checkpoint root (default models/<robot>)")
+    p.add_argument("--profile", choices=["full", "quick"], default="full")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--val-fraction", type=float, default=0.2)
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
+    p.add_argument("--state-topic", default="/sim/ground_truth",
+                   help="state topic (/robot/odom for camera-pipeline or hardware bags)")
+    p.add_argument("--env-topic", default="/sim/env_factors", help="privileged factors topic")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("eval", help="evaluate models")
+    eval_sub = p.add_subparsers(dest="eval_command", required=True)
+    q = eval_sub.add_parser("model", help="multi-step prediction error on a test bag")
+    q.add_argument("robot", choices=["diffdrive", "quadrotor", "msd"])
+    q.add_argument("--data", nargs="+", required=True, help="test bag folder(s)")
+    q.add_argument("--models", help="checkpoint root (default models/<robot>)")
+    q.add_argument("--model", nargs="*", help="kinds to evaluate (default: all found)")
+    q.add_argument("--horizon", type=int, default=20)
+    q.add_argument("--out", help="output folder (default results/prediction/<robot>)")
+    q.add_argument("--threads", type=int, default=0)
+    q.set_defaults(func=_cmd_eval_model)
+
+    p = sub.add_parser("bag", help="inspect bags")
+    bag_sub = p.add_subparsers(dest="bag_command", required=True)
+    q = bag_sub.add_parser("info", help="topics, types, counts and duration of a bag")
+    q.add_argument("bag")
+    q.set_defaults(func=_cmd_bag_info)
 
     p = sub.add_parser("demo", help="closed-loop diff-drive demo through the ROS graph")
     p.add_argument("--out", default="out/demo", help="output folder (trajectory PNG)")

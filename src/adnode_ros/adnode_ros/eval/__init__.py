@@ -1,0 +1,1 @@
+"""Evaluation: multi-step prediction error, closed-loop tasks, the paper's tables, plots."""
