@@ -82,3 +82,11 @@ def test_piecewise_layout_regions():
 def test_unknown_names_are_clear_errors():
     with pytest.raises(ValueError, match="unknown friction field 'ice'.*radial"):
         make_field("ice")
+
+
+def test_switching_field_changes_once_at_its_step():
+    from adnode_ros.sim.friction_fields import make_field
+
+    f = make_field("switch", t_before=0.0, t_after=1.0, switch_step=15)
+    assert [f.t_at(np.zeros(2), k) for k in (0, 14, 15, 40)] == [0.0, 0.0, 1.0, 1.0]
+    np.testing.assert_allclose(f.friction_at(np.zeros(2), 15), [0.7, 0.04, 0.01])

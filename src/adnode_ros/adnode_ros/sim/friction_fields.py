@@ -7,7 +7,7 @@ S = [0.7, 0.04, 0.01] of the paper (``robots.diffdrive.NON_SLIPPERY`` / ``SLIPPE
 
 ``make_field(name, **kw)`` builds one by name: ``uniform`` (``t=``), ``non_slippery``,
 ``slippery``, ``radial``, ``time_varying`` (``period_steps=``), ``quadrants``, ``stripes``,
-``checkerboard``.
+``checkerboard``, ``switch`` (``t_before=``, ``t_after=``, ``switch_step=``).
 """
 
 from __future__ import annotations
@@ -127,6 +127,25 @@ class TimeVaryingField(_FieldBase):
         return self._out(xy, np.full(xy.shape[:-1], self._t))
 
 
+class SwitchingField(_FieldBase):
+    """Uniform ground that changes once: t = ``t_before`` for steps < ``switch_step``, then
+    ``t_after`` (e.g. non-slippery → slippery at step 15, the held-out test of issue 3)."""
+
+    name = "switch"
+
+    def __init__(self, t_before: float = 0.0, t_after: float = 1.0, switch_step: int = 15
+                 ) -> None:
+        if switch_step < 0:
+            raise ValueError(f"switch field: switch_step must be >= 0, got {switch_step}")
+        self.t_before, self.t_after = float(t_before), float(t_after)
+        self.switch_step = int(switch_step)
+
+    def t_at(self, xy: np.ndarray, step: int) -> float | np.ndarray:
+        xy = np.asarray(xy, dtype=float)
+        t = self.t_before if step < self.switch_step else self.t_after
+        return self._out(xy, np.full(xy.shape[:-1], t))
+
+
 class PiecewiseField(_FieldBase):
     """Named region maps of N (t = 0) and S (t = 1) over the arena; each layout has both
     frictions on either side of the lines x = 0 and (except stripes) y = 0.
@@ -160,7 +179,7 @@ class PiecewiseField(_FieldBase):
         return self._out(xy, slippery.astype(float))
 
 
-FIELD_NAMES = ("uniform", "non_slippery", "slippery", "radial", "time_varying",
+FIELD_NAMES = ("uniform", "non_slippery", "slippery", "radial", "time_varying", "switch",
                *PIECEWISE_LAYOUTS)
 
 
@@ -180,6 +199,8 @@ def make_field(name: str, **kw) -> FrictionField:
         return RadialField(**kw)
     if name == "time_varying":
         return TimeVaryingField(**kw)
+    if name == "switch":
+        return SwitchingField(**kw)
     if name in PIECEWISE_LAYOUTS:
         return PiecewiseField(name, **kw)
     raise ValueError(f"unknown friction field {name!r}; choose one of {', '.join(FIELD_NAMES)}")
