@@ -1,0 +1,146 @@
+"""The MPPI optimiser: sample, clip, roll out, weigh, update (nav2_mppi_controller's split:
+settings, noise, motion model, critics, optimiser).
+
+One control step (``MPPI.plan``), repeated ``iterations`` times from the warm-started mean μ [H, nu]:
+
+    ε ~ N(0, diag σ²) [N, H, nu];  U = clip(μ + ε, low, high)
+    X = rollout(x₀, U, z) [N, H+1, nx];  J = critic(X, U) [N]
+    w = softmax(−(J − min J) / λ);  μ ← Σₙ wₙ Uₙ
+
+then the first action of μ is returned (clipped), with μ's predicted trajectory, and μ is
+shifted one step for the next call (the last action repeated). The caller computes z once per
+step (``encode_history`` / ``encode_env``) and that z conditions every rollout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from adnode_ros.control.mppi.critics import Critic
+from adnode_ros.control.mppi.motion_model import MotionModel
+from adnode_ros.control.mppi.noise import GaussianNoise
+from adnode_ros.control.mppi.settings import MPPISettings
+from adnode_ros.robots.spec import get_robot
+
+
+class NoiseSource(Protocol):
+    """What the optimiser draws ε from (:class:`GaussianNoise`, or a test's fixed tensor)."""
+
+    def sample(self) -> torch.Tensor:
+        """ε [N, H, nu]."""
+        ...
+
+    def reset(self, seed: int) -> None:
+        """Restart the draws from ``seed``."""
+        ...
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """One control step's output; tensors on the planner's device.
+
+    Attributes:
+        action: the command to apply, [nu], within the bounds.
+        sequence: the optimised mean control sequence μ [H, nu] (before the warm-start shift).
+        trajectory: states predicted under ``sequence`` [H+1, nx] (row 0 = current state), e.g.
+            for ``/robot/planned_path``.
+        min_cost: the lowest sample cost of the last iteration, scalar.
+        effective_samples: 1 / Σ w², the effective sample size of the last iteration (1…N).
+    """
+
+    action: torch.Tensor
+    sequence: torch.Tensor
+    trajectory: torch.Tensor
+    min_cost: torch.Tensor
+    effective_samples: torch.Tensor
+
+
+class MPPI:
+    """Batched MPPI (module docstring).
+
+    Args:
+        settings: horizon, samples, λ, σ, bounds, seed, device, dtype, warm start.
+        motion_model: rolls out [N, H, nu] sequences (``DynamicsMotionModel`` /
+            ``FunctionMotionModel``), on ``settings.torch_device``.
+        critic: the cost (``GoalCritic``, ``PathCritic``, ``QuadrotorCritic``, ``MSDCritic``).
+        noise: where ε comes from; default a :class:`GaussianNoise` seeded with
+            ``settings.seed``.
+    """
+
+    def __init__(self, settings: MPPISettings, motion_model: MotionModel, critic: Critic,
+                 noise: NoiseSource | None = None) -> None:
+        self.settings = settings
+        self.motion_model = motion_model
+        self.critic = critic
+        self.device = settings.torch_device
+        self.dtype = settings.torch_dtype
+        spec = get_robot(settings.robot)
+        low, high = settings.bounds
+        self.low, self.high = self._tensor(low), self._tensor(high)
+        self.nominal = torch.clamp(self._tensor(spec.safe_action), self.low, self.high)
+        shape = (settings.num_samples, settings.horizon, spec.nu)
+        self.noise = noise if noise is not None else GaussianNoise(
+            settings.noise_sigma, settings.num_samples, settings.horizon, settings.seed,
+            self.device, self.dtype)
+        self._mean = self.nominal.expand(settings.horizon, -1).clone()
+        self._samples = torch.empty(shape, device=self.device, dtype=self.dtype)
+        self._flat_samples = self._samples.view(settings.num_samples, -1)
+
+    def _tensor(self, values: tuple[float, ...]) -> torch.Tensor:
+        return torch.tensor(values, device=self.device, dtype=self.dtype)
+
+    @property
+    def mean(self) -> torch.Tensor:
+        """A copy of the current (warm-start) mean sequence [H, nu]."""
+        return self._mean.clone()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Episode start: clear the warm start (mean = nominal action); with ``seed``, restart
+        the noise from it."""
+        self._mean.copy_(self.nominal.expand_as(self._mean))
+        if seed is not None:
+            self.noise.reset(seed)
+
+    def plan(self, state: np.ndarray | torch.Tensor, z: torch.Tensor | None = None,
+             time: float = 0.0) -> PlanResult:
+        """One control step from ``state`` [nx] with latent ``z`` [1, nz] (or [N, nz]; None for
+        a motion model without one) at ``time`` (s since the episode start, for time-indexed
+        references). Raises ValueError on a non-finite state."""
+        x0 = torch.as_tensor(state, dtype=self.dtype)
+        if x0.dim() != 1 or not bool(torch.isfinite(x0).all()):
+            raise ValueError(f"MPPI state must be a finite vector [nx], got {x0.tolist()}")
+        with torch.inference_mode():
+            x0 = x0.to(self.device)
+            if not self.settings.warm_start:
+                self._mean.copy_(self.nominal.expand_as(self._mean))
+            self.critic.prepare(x0, time)
+            for _ in range(self.settings.iterations):
+                min_cost, weights = self._iterate(x0, z)
+            sequence = self._mean.clone()
+            z_mean = z[:1] if z is not None else None
+            trajectory = self.motion_model.rollout(x0, sequence[None], z_mean)[0].clone()
+            if self.settings.warm_start:
+                self._mean[:-1] = sequence[1:]
+            return PlanResult(
+                action=torch.clamp(sequence[0], self.low, self.high),
+                sequence=sequence,
+                trajectory=trajectory,
+                min_cost=min_cost,
+                effective_samples=1.0 / (weights ** 2).sum(),
+            )
+
+    def _iterate(self, x0: torch.Tensor,
+                 z: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """One MPPI iteration in place on the mean; returns (min cost, weights [N])."""
+        torch.add(self._mean, self.noise.sample(), out=self._samples)
+        torch.clamp(self._samples, self.low, self.high, out=self._samples)
+        states = self.motion_model.rollout(x0, self._samples, z)
+        cost = self.critic(states, self._samples)
+        min_cost = cost.min()
+        weights = torch.softmax((min_cost - cost) / self.settings.lambda_, dim=0)
+        torch.mv(self._flat_samples.t(), weights, out=self._mean.view(-1))
+        return min_cost, weights

@@ -1,0 +1,147 @@
+"""MPPI settings: one frozen dataclass for the optimiser and the cost weights, and the paper's
+presets (appendix "Implementation Details of MPC"; the mass-spring-damper values are DESIGN.md's).
+
+The same values live in ``config/mppi_<preset>.yaml`` (node ``mppi_planner``) so the ROS planner
+node loads exactly what the tests check.
+
+Cost weights (the paper gives none; the same for every dynamics model of a task):
+
+* Diff-drive goal (J1): ``w_velocity`` = 1 s²/m², ``w_heading`` = 0.5 1/rad². A heading error of
+  0.3 rad costs what a speed error of 0.2 m/s costs, so the robot turns toward the goal before it
+  speeds up but keeps moving while it corrects small errors. The reference speed is
+  ``goal_speed`` = 0.6 m/s, falling linearly inside ``slow_radius`` = 0.3 m to zero at the goal;
+  the heading term fades linearly inside ``heading_fade_radius`` = 0.05 m (see
+  :class:`~adnode_ros.control.mppi.critics.GoalCritic`).
+* Diff-drive path (J2): ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m², ``w_heading`` =
+  0.5 1/rad²: 1 cm of position error costs what 0.1 m/s of speed error costs, so position
+  dominates the tracking RMSE the tables report while the heading term keeps the robot aligned
+  with the path; ``path_speed`` = v_ref = 0.3 m/s (DESIGN.md).
+* Quadrotor (J3): ``w_position`` = 10 1/m², ``w_quaternion`` = 1: a 10 cm position error costs
+  what a tilt of about 37° costs (1 − cos²(θ/2)), so the drone tilts as far as it needs to
+  move but is pulled back level once it is near its reference.
+* Mass-spring-damper: ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m²: 1 cm of position error
+  costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from adnode_ros.robots.spec import get_robot
+from adnode_ros.settings import setting
+
+#: The ROS node that loads these settings (``config/mppi_<preset>.yaml``).
+NODE_NAME = "mppi_planner"
+DTYPES = {"float32": torch.float32, "float64": torch.float64}
+
+#: Preset name -> field values differing from the class defaults (the diff-drive goal preset).
+PRESETS: dict[str, dict[str, Any]] = {
+    "diffdrive_goal": {},
+    "diffdrive_path": {
+        "horizon": 15, "num_samples": 800, "lambda_": 1e-4, "noise_sigma": (0.5, 0.3),
+        "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
+    },
+    "quadrotor": {
+        "robot": "quadrotor", "horizon": 40, "num_samples": 4096, "lambda_": 0.05,
+        "noise_sigma": (0.25, 0.7, 0.7, 0.7), "w_position": 10.0, "w_velocity": 0.0,
+        "w_heading": 0.0, "w_quaternion": 1.0,
+    },
+    "msd": {
+        "robot": "msd", "horizon": 20, "num_samples": 500, "lambda_": 1e-2, "noise_sigma": (5.0,),
+        "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.0,
+    },
+}
+
+
+@dataclass(frozen=True)
+class MPPISettings:
+    """Batched MPPI over a learned (or analytic) dynamics model; defaults = diff-drive goal."""
+
+    robot: str = setting("diffdrive", "platform: diffdrive | quadrotor | msd")
+    horizon: int = setting(20, "H, control steps per sampled sequence")
+    num_samples: int = setting(500, "N, sampled control sequences per iteration")
+    lambda_: float = setting(1e-2, "temperature λ of the softmax over −cost (cost units)")
+    noise_sigma: tuple[float, ...] = setting(
+        (0.1, 0.1), "standard deviation of the Gaussian action noise, one per action component "
+        "(action units)")
+    iterations: int = setting(1, "MPPI iterations per control step (sample, weigh, update)")
+    warm_start: bool = setting(True, "start each step from the previous mean shifted by one "
+                               "step (else from the nominal action)")
+    seed: int = setting(0, "seed of the noise generator")
+    device: str = setting("cpu", "torch device: cpu | cuda (falls back to cpu without CUDA)")
+    dtype: str = setting("float32", "tensor dtype: float32 | float64")
+    action_low: tuple[float, ...] = setting((), "lower action bounds [nu]; empty = robot spec")
+    action_high: tuple[float, ...] = setting((), "upper action bounds [nu]; empty = robot spec")
+    w_position: float = setting(0.0, "w_p, weight of the squared position error (1/m²)")
+    w_velocity: float = setting(1.0, "w_v, weight of the squared speed error (s²/m²)")
+    w_heading: float = setting(0.5, "w_θ, weight of the squared wrapped heading error (1/rad²)")
+    w_quaternion: float = setting(0.0, "w_q, weight of 1 − (qᵀq_ref)² (quadrotor)")
+    goal_speed: float = setting(0.6, "goal reaching: reference speed far from the goal, m/s")
+    slow_radius: float = setting(0.3, "goal reaching: distance (m) inside which the reference "
+                                 "speed falls linearly to zero at the goal")
+    heading_fade_radius: float = setting(0.05, "goal reaching: distance (m) inside which the "
+                                         "heading weight falls linearly to zero at the goal")
+    path_speed: float = setting(0.3, "path tracking: reference speed v_ref along the path, m/s")
+
+    def __post_init__(self) -> None:
+        spec = get_robot(self.robot)
+        if self.horizon < 1 or self.num_samples < 1 or self.iterations < 1:
+            raise ValueError("horizon, num_samples and iterations must be >= 1")
+        if not self.lambda_ > 0.0:
+            raise ValueError(f"lambda_ must be > 0, got {self.lambda_}")
+        if len(self.noise_sigma) != spec.nu or min(self.noise_sigma) < 0.0:
+            raise ValueError(f"noise_sigma needs {spec.nu} values >= 0 {spec.action_labels} "
+                             f"for {self.robot}, got {self.noise_sigma}")
+        if self.dtype not in DTYPES:
+            raise ValueError(f"dtype must be one of {', '.join(DTYPES)}, got {self.dtype!r}")
+        if self.device.split(":")[0] not in ("cpu", "cuda"):
+            raise ValueError(f"device must be cpu or cuda[:index], got {self.device!r}")
+        for name in ("action_low", "action_high"):
+            value = getattr(self, name)
+            if value and len(value) != spec.nu:
+                raise ValueError(f"{name} needs {spec.nu} values {spec.action_labels} for "
+                                 f"{self.robot}, got {value}")
+        low, high = self.bounds
+        if any(lo > hi for lo, hi in zip(low, high)):
+            raise ValueError(f"action_low {low} exceeds action_high {high}")
+        weights = (self.w_position, self.w_velocity, self.w_heading, self.w_quaternion)
+        if min(weights) < 0.0:
+            raise ValueError(f"cost weights must be >= 0, got {weights}")
+        if min(self.slow_radius, self.heading_fade_radius) <= 0.0:
+            raise ValueError("slow_radius and heading_fade_radius must be > 0")
+
+    @property
+    def bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(low [nu], high [nu]): the overrides, or the robot spec's action bounds."""
+        spec = get_robot(self.robot)
+        return (self.action_low or spec.action_low, self.action_high or spec.action_high)
+
+    @property
+    def torch_dtype(self) -> torch.dtype:
+        return DTYPES[self.dtype]
+
+    @property
+    def torch_device(self) -> torch.device:
+        """``device``, or the CPU (with a warning) when it names CUDA and none is available."""
+        if self.device.startswith("cuda") and not torch.cuda.is_available():
+            warnings.warn(f"MPPI device {self.device!r} requested but CUDA is not available; "
+                          "planning on the CPU", RuntimeWarning, stacklevel=2)
+            return torch.device("cpu")
+        return torch.device(self.device)
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> MPPISettings:
+        """The paper's settings ``name`` (a key of :data:`PRESETS`) with ``overrides``."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown MPPI preset {name!r}; choose one of {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[name], **overrides})
+
+    def as_params(self) -> dict[str, Any]:
+        """Field values as ROS parameters (tuples as lists), e.g. to write a params file."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+                for f in dataclasses.fields(self)}

@@ -1,0 +1,25 @@
+# MPPI preset msd: mass-spring-damper (DESIGN.md: H 20, N 500, λ 1e-2, σ 5 N; cost Σ w_p x² + w_v ẋ²).
+# Equal to MPPISettings.preset("msd") (tests/unit/test_mppi_settings.py checks it).
+# ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
+mppi_planner:
+  ros__parameters:
+    robot: msd
+    horizon: 20
+    num_samples: 500
+    lambda_: 0.01
+    noise_sigma: [5.0]
+    iterations: 1
+    warm_start: true
+    seed: 0
+    device: cpu
+    dtype: float32
+    action_low: []
+    action_high: []
+    w_position: 100.0
+    w_velocity: 1.0
+    w_heading: 0.0
+    w_quaternion: 0.0
+    goal_speed: 0.6
+    slow_radius: 0.3
+    heading_fade_radius: 0.05
+    path_speed: 0.3

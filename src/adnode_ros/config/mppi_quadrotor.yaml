@@ -1,0 +1,25 @@
+# MPPI preset quadrotor: quadrotor hover and circle (paper: H 40, N 4096, λ 0.05, σ [0.25, 0.7, 0.7, 0.7]; cost J3).
+# Equal to MPPISettings.preset("quadrotor") (tests/unit/test_mppi_settings.py checks it).
+# ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
+mppi_planner:
+  ros__parameters:
+    robot: quadrotor
+    horizon: 40
+    num_samples: 4096
+    lambda_: 0.05
+    noise_sigma: [0.25, 0.7, 0.7, 0.7]
+    iterations: 1
+    warm_start: true
+    seed: 0
+    device: cpu
+    dtype: float32
+    action_low: []
+    action_high: []
+    w_position: 10.0
+    w_velocity: 0.0
+    w_heading: 0.0
+    w_quaternion: 1.0
+    goal_speed: 0.6
+    slow_radius: 0.3
+    heading_fade_radius: 0.05
+    path_speed: 0.3
