@@ -3,6 +3,7 @@ the overhead camera (no ROS)."""
 
 import numpy as np
 import pytest
+from adnode_ros.control.scripted import TurnThenDrive
 from adnode_ros.robots.diffdrive import NON_SLIPPERY, SLIPPERY, SPEC
 from adnode_ros.robots.frames import wrap_angle
 from adnode_ros.sim import make_simulator
@@ -16,12 +17,6 @@ from adnode_ros.sim.diffdrive import (
 from adnode_ros.sim.friction_fields import make_field
 
 #: Scripted turn-then-drive controller on ground truth (test 3).
-TURN_GAIN = 3.0          # u_turn per rad of bearing error
-TURN_DAMPING = 0.3       # u_turn per rad/s of yaw rate
-DRIVE_THRESHOLD = 0.6    # rad: drive only once the bearing error is below this
-SPEED_GAIN = 2.0         # desired speed (m/s) per m of distance: slows down near the goal
-SPEED_MAX = 1.0          # m/s
-SPEED_LEAD = 0.5         # extra command per m/s of speed error (the PI loop lags)
 GOAL_TOLERANCE = 0.01    # m
 GOAL_STEP_LIMIT = 120
 IMAGE_W, IMAGE_H = 320, 240
@@ -37,17 +32,6 @@ def rollout(sim: DiffDriveSim, actions, seed=0, start=None) -> np.ndarray:
     states = [sim.reset(seed, start)]
     states += [sim.step(a) for a in actions]
     return np.array(states)
-
-
-def turn_then_drive(state: np.ndarray) -> list[float]:
-    """Rotate toward the origin, then drive at it with heading correction, slowing near it."""
-    x, y, th, vx, vy, omega = state
-    bearing = float(wrap_angle(np.arctan2(-y, -x) - th))
-    u_turn = float(np.clip(TURN_GAIN * bearing - TURN_DAMPING * omega, -1.0, 1.0))
-    v = np.cos(th) * vx + np.sin(th) * vy
-    v_des = 0.0 if abs(bearing) > DRIVE_THRESHOLD else \
-        min(SPEED_GAIN * np.hypot(x, y), SPEED_MAX) * np.cos(bearing)
-    return [v_des + SPEED_LEAD * (v_des - v), u_turn]
 
 
 def test_factory_builds_the_simulator_and_reports_the_paper_sets():
@@ -95,8 +79,9 @@ def test_wheels_straddling_a_boundary_see_different_frictions(field, start, left
 def test_scripted_controller_reaches_the_centre_on_slippery_ground():
     sim = DiffDriveSim(field="slippery")
     state = sim.reset(0, [1.0, 0.8, 0.0])
+    controller = TurnThenDrive()  # the demo's controller (control/scripted.py)
     for step in range(1, GOAL_STEP_LIMIT + 1):
-        state = sim.step(turn_then_drive(state))
+        state = sim.step(controller(state))
         if np.hypot(state[0], state[1]) < GOAL_TOLERANCE:
             break
     assert np.hypot(state[0], state[1]) < GOAL_TOLERANCE, (step, state)
