@@ -1,0 +1,67 @@
+"""History buffer order and completeness; warm-up actions clipped and seeded."""
+
+import numpy as np
+import pytest
+import torch
+
+from adnode_ros.control.history import HistoryBuffer, WarmupActions
+from adnode_ros.control.mppi import MPPISettings
+from adnode_ros.robots import get_robot
+
+
+def test_history_order_completeness_and_clear():
+    h = HistoryBuffer(nx=2, nu=1, length=3)
+    for i in range(2):
+        h.push([i, 10 + i], [100 + i])
+    assert len(h) == 2 and not h.complete
+    with pytest.raises(ValueError, match="2 of 3"):
+        h.array()
+    for i in range(2, 5):
+        h.push([i, 10 + i], [100 + i])
+    assert h.complete
+    # the last three pairs, oldest first
+    np.testing.assert_array_equal(h.array(), [[2, 12, 102], [3, 13, 103], [4, 14, 104]])
+    t = h.tensor(dtype=torch.float64)
+    assert t.shape == (1, 3, 3) and t.dtype == torch.float64
+    h.clear()
+    assert len(h) == 0 and not h.complete
+
+
+def test_history_rejects_bad_pairs():
+    h = HistoryBuffer(nx=2, nu=1, length=3)
+    with pytest.raises(ValueError, match="2 state"):
+        h.push([0.0], [1.0])
+    with pytest.raises(ValueError, match="finite"):
+        h.push([0.0, float("nan")], [1.0])
+
+
+def warmup(name, seed, **overrides):
+    s = MPPISettings.preset(name, **overrides)
+    low, high = s.bounds
+    return WarmupActions(get_robot(s.robot).safe_action, s.noise_sigma, low, high, seed)
+
+
+def test_warmup_actions_are_seeded():
+    a = warmup("quadrotor", 7).next()
+    w1, w2, w3 = warmup("quadrotor", 7), warmup("quadrotor", 7), warmup("quadrotor", 8)
+    seq1 = np.stack([w1.next() for _ in range(10)])
+    np.testing.assert_array_equal(seq1, np.stack([w2.next() for _ in range(10)]))
+    np.testing.assert_array_equal(seq1[0], a)
+    assert not np.allclose(seq1, np.stack([w3.next() for _ in range(10)]))
+    w1.reset(7)
+    np.testing.assert_array_equal(seq1, np.stack([w1.next() for _ in range(10)]))
+
+
+def test_warmup_actions_are_nominal_plus_sigma_noise():
+    w = warmup("quadrotor", 0)
+    draws = np.stack([w.next() for _ in range(4000)])
+    # u_f = 0 (hover) and zero rates, σ = [0.25, 0.7, 0.7, 0.7] well inside the bounds
+    np.testing.assert_allclose(draws.mean(axis=0), 0.0, atol=0.05)
+    np.testing.assert_allclose(draws.std(axis=0), [0.25, 0.7, 0.7, 0.7], rtol=0.05)
+
+
+def test_warmup_actions_are_clipped():
+    w = warmup("diffdrive_goal", 3, noise_sigma=(50.0, 50.0))
+    draws = np.stack([w.next() for _ in range(200)])
+    assert draws.min() >= -1.0 and draws.max() <= 1.0
+    assert np.sum(np.abs(draws) == 1.0) > 300  # most hit a bound

@@ -1,0 +1,74 @@
+"""MPPI settings: the paper's presets, the shipped params files, validation, device fallback."""
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from adnode_ros.control.mppi import NODE_NAME, PRESETS, MPPISettings
+from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_file
+
+CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
+
+# (robot, H, N, λ, σ) from the paper's appendix "Implementation Details of MPC" (msd: DESIGN.md)
+PAPER = {
+    "diffdrive_goal": ("diffdrive", 20, 500, 1e-2, (0.1, 0.1)),
+    "diffdrive_path": ("diffdrive", 15, 800, 1e-4, (0.5, 0.3)),
+    "quadrotor": ("quadrotor", 40, 4096, 0.05, (0.25, 0.7, 0.7, 0.7)),
+    "msd": ("msd", 20, 500, 1e-2, (5.0,)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_presets_are_the_papers(name):
+    s = MPPISettings.preset(name)
+    assert (s.robot, s.horizon, s.num_samples, s.lambda_, s.noise_sigma) == PAPER[name]
+    assert s.warm_start and s.dtype == "float32" and s.iterations == 1
+
+
+def test_defaults_are_the_goal_preset_and_bounds_come_from_the_spec():
+    assert MPPISettings() == MPPISettings.preset("diffdrive_goal")
+    assert MPPISettings.preset("quadrotor").bounds == ((-9.8, -20.0, -20.0, -2.0),
+                                                       (30.0, 20.0, 20.0, 2.0))
+    s = MPPISettings.preset("msd", action_low=(-5.0,), action_high=(5.0,))
+    assert s.bounds == ((-5.0,), (5.0,))
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_params_file_equals_preset(name):
+    path = CONFIG / f"mppi_{name}.yaml"
+    assert from_ros_params_file(MPPISettings, path, NODE_NAME) == MPPISettings.preset(name)
+
+
+def test_every_params_file_is_a_preset():
+    assert sorted(p.stem for p in CONFIG.glob("mppi_*.yaml")) == sorted(
+        f"mppi_{name}" for name in PRESETS)
+
+
+@pytest.mark.parametrize("mapping, words", [
+    ({"noise_sigma": [0.1]}, ["noise_sigma", "2 values"]),
+    ({"lambda_": 0.0}, ["lambda_"]),
+    ({"horizon": 0}, ["horizon"]),
+    ({"dtype": "float16"}, ["dtype"]),
+    ({"device": "tpu"}, ["device"]),
+    ({"action_low": [0.0]}, ["action_low"]),
+    ({"action_low": [1.0, 1.0], "action_high": [0.0, 0.0]}, ["exceeds"]),
+    ({"w_heading": -1.0}, ["weights"]),
+    ({"robot": "tank"}, ["tank"]),
+])
+def test_bad_settings_name_the_parameter(mapping, words):
+    with pytest.raises(SettingsError) as err:
+        from_mapping(MPPISettings, mapping, source="mppi.yaml")
+    for w in ["mppi.yaml", *words]:
+        assert w in str(err.value)
+
+
+def test_unknown_preset():
+    with pytest.raises(ValueError, match="diffdrive_goal"):
+        MPPISettings.preset("fast")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the CPU fallback")
+def test_cuda_falls_back_to_cpu_with_a_warning():
+    with pytest.warns(RuntimeWarning, match="CUDA"):
+        assert MPPISettings(device="cuda").torch_device == torch.device("cpu")
