@@ -133,3 +133,10 @@ def test_models_without_the_needed_encoder_say_so(adnode_p2):
     with pytest.raises(MissingEncoderError, match="cadm"):
         LatentRegressionUpdater(create_model("msd", "cadm"))
     PredictionErrorUpdater(create_model("msd", "cadm"))  # form (b) works for any history model
+
+
+def test_a_batch_larger_than_the_buffer_keeps_the_newest_rows():
+    buffer = ReplayBuffer(4, {"a": (1,)})
+    buffer.add(a=np.zeros((2, 1)))
+    assert buffer.add(a=np.arange(6.0)[:, None]) == 6
+    assert len(buffer) == 4 and sorted(buffer._data["a"][:, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]

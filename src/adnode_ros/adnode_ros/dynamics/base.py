@@ -11,7 +11,9 @@ nz latent. All tensors are float32 on the model's device.
 Which encoder a consumer calls is ``model.latent_source``: ``env`` (encode_env(e_k) each
 step), ``env0`` (the fixed NODE: encode_env(e₀) once at the episode start, held for the
 whole episode) or ``history`` (encode_history of the last M pairs each step). ``uses_env`` /
-``uses_history`` say the same as booleans.
+``uses_history`` say the same as booleans. adnode_p2 and mlp_p2 keep their Phase 1 encoder g,
+so ``encode_env`` works on them too (the teacher of online learning form (a)); a kind without
+an encoder raises :class:`MissingEncoderError` naming the kind.
 """
 
 from __future__ import annotations

@@ -88,11 +88,12 @@ class ReplayBuffer:
         if len(n) != 1:
             raise ValueError(f"replay fields disagree in batch size: {sorted(n)}")
         count = n.pop()
-        for row in range(count):
-            for k, t in batch.items():
-                self._data[k][self._next] = t[row]
-            self._next = (self._next + 1) % self.capacity
-            self._size = min(self._size + 1, self.capacity)
+        kept = min(count, self.capacity)  # of a batch larger than the buffer, the newest
+        idx = (self._next + torch.arange(kept)) % self.capacity
+        for k, t in batch.items():
+            self._data[k][idx.to(t.device)] = t[count - kept:]
+        self._next = (self._next + kept) % self.capacity
+        self._size = min(self._size + kept, self.capacity)
         return count
 
     def sample(self, batch_size: int, generator: torch.Generator) -> dict[str, torch.Tensor]:

@@ -18,6 +18,8 @@ from adnode_ros.robots.spec import get_robot
 PROFILES = ("full", "quick")
 #: Prediction horizon H of each robot (Phase 1 curriculum end, baselines' fixed horizon).
 HORIZON = {"diffdrive": 20, "quadrotor": 30, "msd": 20}
+#: Curriculum horizons of the quick profile (those below H, then H).
+QUICK_HORIZONS = (1, 2, 3, 5, 7, 10, 14, 20)
 
 
 @dataclass(frozen=True)
@@ -141,15 +143,16 @@ class TrainSettings:
                        meta=MetaSettings(horizon=h))
         if profile == "full":
             return full
-        quick_curriculum = tuple(sorted({1, 5, 10, h}))
+        # quick: about a quarter of the full epochs, horizons roughly doubling up to H.
+        quick_curriculum = tuple(sorted({k for k in QUICK_HORIZONS if k < h} | {h}))
         return replace(
             full,
-            phase1=replace(full.phase1, curriculum=quick_curriculum, epochs_per_stage=2),
-            phase2=replace(full.phase2, epochs=20),
-            mlp_p1=replace(full.mlp_p1, epochs=10),
-            mlp_p2=replace(full.mlp_p2, epochs=3),
-            cadm=replace(full.cadm, epochs=5),
-            meta=replace(full.meta, epochs=5))
+            phase1=replace(full.phase1, curriculum=quick_curriculum, epochs_per_stage=3),
+            phase2=replace(full.phase2, epochs=25),
+            mlp_p1=replace(full.mlp_p1, epochs=25),
+            mlp_p2=replace(full.mlp_p2, epochs=5),
+            cadm=replace(full.cadm, epochs=10),
+            meta=replace(full.meta, epochs=15))
 
     def stages(self) -> tuple[str, ...]:
         """Names of the sub-settings this kind trains with, in order."""

@@ -62,7 +62,7 @@ def train_model(kind: str, robot: str | RobotSpec, train_windows: WindowSet,
         elif phase1_model.kind not in PHASE1_OF[kind] or phase1_model.robot != name:
             raise ValueError(f"{kind} must start from a {'/'.join(PHASE1_OF[kind])} model for "
                              f"{name}, got {phase1_model.kind}/{phase1_model.robot}")
-        phase1_model = phase1_model.to(device)
+        phase1_model = derive_model(phase1_model, phase1_model.kind, device)  # a copy
         if kind == "fixed_node":
             model = derive_model(phase1_model, "fixed_node", device)
         elif kind == "adnode_p2":
