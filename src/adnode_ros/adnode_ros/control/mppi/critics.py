@@ -71,9 +71,8 @@ class GoalCritic:
     """J1 = Σ_k w_v (v_k − v_ref,k)² + w_θ·f_k·wrap(θ_k − θ_pp,k)², diff-drive goal reaching.
 
     v_k = ‖(ẋ_k, ẏ_k)‖, negative when reversing (:func:`signed_speed`), and θ_pp,k =
-    atan2(y_goal − y_k, x_goal − x_k) as in the paper. The paper
-    has no position term, so the approach to the goal comes from two distance-dependent factors
-    of d_k = ‖p_goal − p_k‖:
+    atan2(y_goal − y_k, x_goal − x_k) as in the paper. The paper has no position term, so the
+    approach to the goal comes from two distance-dependent factors of d_k = ‖p_goal − p_k‖:
 
     * v_ref,k = goal_speed·min(1, d_k / slow_radius): cruise far away, falling linearly to
       zero at the goal, so a robot facing the goal closes the distance exponentially

@@ -107,13 +107,14 @@ class MPPI:
 
     def plan(self, state: np.ndarray | torch.Tensor, z: torch.Tensor | None = None,
              time: float = 0.0) -> PlanResult:
-        """One control step from ``state`` [nx] with latent ``z`` [1, nz] (or [N, nz]; None for
-        a motion model without one) at ``time`` (s since the episode start, for time-indexed
-        references). Raises ValueError on a non-finite state."""
+        """One control step from ``state`` [nx] with latent ``z`` [1, nz] (or [N, nz], whose
+        row 0 then also predicts ``trajectory``; None for a motion model without one) at
+        ``time`` (s since the episode start, for time-indexed references). Raises ValueError
+        on a non-finite state."""
         x0 = torch.as_tensor(state, dtype=self.dtype)
         if x0.dim() != 1 or not bool(torch.isfinite(x0).all()):
             raise ValueError(f"MPPI state must be a finite vector [nx], got {x0.tolist()}")
-        with torch.inference_mode():
+        with torch.no_grad():  # not inference_mode: callers may train on the results
             x0 = x0.to(self.device)
             if not self.settings.warm_start:
                 self._mean.copy_(self.nominal.expand_as(self._mean))
