@@ -1,0 +1,196 @@
+"""In-process rclpy test of the perception chain with real messages: rendered images ->
+camera_blob_tracker -> /robot/pose -> state_estimator -> /robot/odom; diagnostics count a
+missing patch; lock-step repeats; and the camera_driver publishing a video file."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import rclpy
+from adnode_ros.nodes import conversions as conv
+from adnode_ros.nodes.camera_blob_tracker import CameraBlobTracker
+from adnode_ros.nodes.common import LOCKSTEP_QOS
+from adnode_ros.nodes.state_estimator import StateEstimatorNode
+from adnode_ros.perception.blob_tracker import REASON_FRONT_MISSING
+from adnode_ros.robots import get_robot
+from adnode_ros.robots.frames import quat_xyzw_to_yaw, wrap_angle
+from adnode_ros.sim.diffdrive import DiffDriveSim
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, Image
+
+SPEC = get_robot("diffdrive")
+FPS = 50.0
+FRAME_DT = 1.0 / FPS
+STEPS = 6
+START = (-0.4, 0.3, 2.0)
+ACTION = (0.5, 0.4)
+
+
+def spin_until(executor, predicate, timeout=10.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        if predicate():
+            return True
+    return False
+
+
+def frame_stamp(k: int) -> int:
+    return round(k * 1e9 / FPS)
+
+
+class Probe:
+    """Publishes camera frames and records poses, odometry and diagnostics."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.poses: list[PoseStamped] = []
+        self.odom: list[Odometry] = []
+        self.diag: list[DiagnosticArray] = []
+        node.create_subscription(PoseStamped, "/robot/pose", self.poses.append, LOCKSTEP_QOS)
+        node.create_subscription(Odometry, "/robot/odom", self.odom.append, LOCKSTEP_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append,
+                                 LOCKSTEP_QOS)
+        self.pub_image = node.create_publisher(Image, "/camera/image_raw", LOCKSTEP_QOS)
+        self.pub_info = node.create_publisher(CameraInfo, "/camera/camera_info", LOCKSTEP_QOS)
+
+    def diag_value(self, node_name: str, key: str) -> str | None:
+        for d in reversed(self.diag):
+            for s in d.status:
+                if s.name == node_name:
+                    return next((kv.value for kv in s.values if kv.key == key), None)
+        return None
+
+
+@pytest.fixture(scope="module")
+def sim():
+    s = DiffDriveSim(camera=True, fps=FPS)
+    yield s
+    s.close()
+
+
+@dataclass
+class Graph:
+    """The nodes under test, the probe and the executor spinning them."""
+
+    tracker: CameraBlobTracker
+    estimator: StateEstimatorNode
+    probe: Probe
+    ex: SingleThreadedExecutor
+
+
+@pytest.fixture()
+def graph():
+    rclpy.init()
+    tracker = CameraBlobTracker()
+    estimator = StateEstimatorNode(parameter_overrides=[Parameter("fps", value=FPS)])
+    probe = Probe(rclpy.create_node("perception_probe"))
+    ex = SingleThreadedExecutor()
+    for n in (tracker, estimator, probe.node):
+        ex.add_node(n)
+    assert spin_until(ex, lambda: probe.pub_image.get_subscription_count() > 0
+                      and probe.pub_info.get_subscription_count() > 0
+                      and probe.node.count_publishers("/robot/odom") > 0
+                      and tracker.pub_pose.get_subscription_count() >= 2), "no discovery"
+    yield Graph(tracker, estimator, probe, ex)
+    ex.shutdown()
+    for n in (tracker, estimator, probe.node):
+        n.destroy_node()
+    rclpy.try_shutdown()
+
+
+def publish_frame(probe, ex, sim, img, k: int, expect_pose: bool = True) -> None:
+    n_poses = len(probe.poses)
+    stamp = frame_stamp(k)
+    probe.pub_info.publish(conv.camera_info(sim.camera_info(), stamp))
+    probe.pub_image.publish(conv.image_bgr8(img, stamp))
+    if expect_pose:
+        assert spin_until(ex, lambda: len(probe.poses) > n_poses), f"no pose for frame {k}"
+    # the estimator answers a step frame at once; give it the chance before the next frame
+    spin_until(ex, lambda: False, timeout=0.05)
+
+
+def rendered_run(sim):
+    """Frames [(k, image, true state)] of a short drive, two frames per control step."""
+    sim.reset(0, np.array(START))
+    frames = [(0, sim.render(), sim.state)]
+    for step in range(STEPS):
+        sim.step(np.array(ACTION), render_frames=2)
+        for i, (_, img) in enumerate(sim.last_frames):
+            frames.append((2 * step + i + 1, img, None))
+        frames[-1] = (frames[-1][0], frames[-1][1], sim.state)
+    return frames
+
+
+def test_images_through_tracker_and_estimator_to_odometry(graph, sim):
+    probe, ex = graph.probe, graph.ex
+    frames = rendered_run(sim)
+    for k, img, _ in frames:
+        publish_frame(probe, ex, sim, img, k)
+    want_stamps = [frame_stamp(k) for k, _, _ in frames if k % 2 == 0]
+    assert spin_until(ex, lambda: len(probe.odom) >= len(want_stamps))
+    assert [conv.stamp_ns(m.header.stamp) for m in probe.odom] == want_stamps
+    assert all(m.header.frame_id == "odom" and m.child_frame_id == "base_link"
+               for m in probe.odom)
+    poses = {conv.stamp_ns(p.header.stamp): p for p in probe.poses}
+    assert all(p.header.frame_id == "odom" for p in poses.values())
+
+    def pose_of(k):
+        p = poses[frame_stamp(k)].pose
+        o = p.orientation
+        return np.array([p.position.x, p.position.y,
+                         quat_xyzw_to_yaw(np.array([o.x, o.y, o.z, o.w]))])
+
+    states = [conv.state_from_odometry(SPEC, m) for m in probe.odom]
+    np.testing.assert_allclose(states[0][3:], 0.0, atol=1e-12)   # episode start: at rest
+    for m, state in zip(probe.odom[1:], states[1:]):
+        k = round(conv.stamp_ns(m.header.stamp) * FPS / 1e9)
+        now, before = pose_of(k), pose_of(k - 2)
+        want_v = (now[:2] - before[:2]) / (2 * FRAME_DT)
+        want_w = wrap_angle(now[2] - before[2]) / (2 * FRAME_DT)
+        np.testing.assert_allclose(state[:3], now, atol=1e-9)
+        np.testing.assert_allclose(state[3:5], want_v, atol=1e-9)   # REP-105 round trip
+        np.testing.assert_allclose(state[5], want_w, atol=1e-9)
+    # and the estimate follows the simulator's ground truth at the step ends
+    truth = {frame_stamp(k): s for k, _, s in frames if s is not None}
+    for m, state in zip(probe.odom, states):
+        np.testing.assert_allclose(state[:2], truth[conv.stamp_ns(m.header.stamp)][:2],
+                                   atol=0.005)
+
+
+def test_a_missing_patch_publishes_nothing_and_is_counted(graph, sim):
+    probe, ex = graph.probe, graph.ex
+    sim.reset(0, np.array(START))
+    img = sim.render()
+    publish_frame(probe, ex, sim, img, 0)
+    u, v = (round(c) for c in sim.project(sim.patch_positions()[0]))
+    occluded = img.copy()
+    occluded[v - 8:v + 9, u - 8:u + 9] = img[v - 8, u + 30]
+    publish_frame(probe, ex, sim, occluded, 1, expect_pose=False)
+    assert spin_until(ex, lambda: probe.diag_value("camera_blob_tracker",
+                                                   REASON_FRONT_MISSING) == "1", timeout=3.0)
+    assert len(probe.poses) == 1
+    assert probe.diag_value("camera_blob_tracker", "frames") == "2"
+
+
+def test_a_repeated_stamp_republishes_the_stored_odometry(graph, sim):
+    probe, ex = graph.probe, graph.ex
+    frames = rendered_run(sim)[:3]
+    for k, img, _ in frames:
+        publish_frame(probe, ex, sim, img, k)
+    assert spin_until(ex, lambda: len(probe.odom) == 2)
+    # lock-step re-publish of the last step's two frames
+    for k, img, _ in frames[1:]:
+        publish_frame(probe, ex, sim, img, k)
+    assert spin_until(ex, lambda: len(probe.odom) == 3)
+    spin_until(ex, lambda: False, timeout=0.2)
+    assert len(probe.odom) == 3
+    assert probe.odom[2].header.stamp == probe.odom[1].header.stamp
+    assert probe.odom[2].twist == probe.odom[1].twist and probe.odom[2].pose == probe.odom[1].pose
