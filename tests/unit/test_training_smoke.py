@@ -45,7 +45,7 @@ def tiny_settings(kind: str) -> TrainSettings:
         s, phase1=replace(s.phase1, curriculum=(1, 4, H), epochs_per_stage=3, batch_size=128),
         phase2=replace(s.phase2, epochs=6, batch_size=64),
         mlp_p1=replace(s.mlp_p1, horizon=H, epochs=3, lr=1e-3),
-        mlp_p2=replace(s.mlp_p2, horizon=H, epochs=3, lr=1e-3),
+        mlp_p2=replace(s.mlp_p2, epochs=3, lr=1e-3),
         cadm=replace(s.cadm, horizon=H, epochs=3, lr=1e-3),
         meta=replace(s.meta, horizon=H, epochs=3, lr=1e-3))
 

@@ -11,8 +11,7 @@ from adnode_ros.dynamics.baselines import CaDMDynamics, MetaDynamics
 from adnode_ros.dynamics.registry import derive_model
 from adnode_ros.training.loop import LossHistory, WindowTensors, fit_epochs
 from adnode_ros.training.losses import kl_to_standard_normal, normalized_state_mse
-from adnode_ros.training.phase1 import rollout_loss
-from adnode_ros.training.phase2 import freeze_all_but_adaptive
+from adnode_ros.training.phase2 import freeze_all_but_adaptive, latent_regression_loss
 from adnode_ros.training.settings import CaDMSettings, MetaSettings, MLPPhase2Settings
 
 
@@ -48,12 +47,13 @@ def train_mlp_phase2(phase1_model: DynamicsModel, train: WindowTensors, val: Win
                      settings: MLPPhase2Settings, generator: torch.Generator,
                      history: LossHistory, progress: bool = True) -> DynamicsModel:
     """An mlp_p2 model from a trained mlp_p1: main net and privileged encoder frozen, a new
-    history encoder trained end to end by the rollout MSE over ``settings.horizon`` steps."""
+    history encoder regressing z = g(e_k) as AD-NODE's Phase 2 does (the backbone is then the
+    only difference between the two)."""
     model = derive_model(phase1_model, "mlp_p2")
     params = freeze_all_but_adaptive(model)
-    fit_epochs(model, lambda w: rollout_loss(model, w), params, train, val,
+    fit_epochs(model, lambda w: latent_regression_loss(model, w), params, train, val,
                epochs=settings.epochs, batch_size=settings.batch_size, lr=settings.lr,
-               horizon=settings.horizon, generator=generator, history=history, stage="mlp_p2",
+               horizon=1, generator=generator, history=history, stage="mlp_p2",
                train_modules=[model.history_encoder], progress=progress)
     for p in model.parameters():
         p.requires_grad_(True)

@@ -22,6 +22,13 @@ def freeze_all_but_adaptive(model: DynamicsModel) -> list[torch.nn.Parameter]:
     return params
 
 
+def latent_regression_loss(model: DynamicsModel, w: WindowTensors) -> torch.Tensor:
+    """MSE between h(the M pairs before step k) and z_k = g(e_k), g frozen."""
+    with torch.no_grad():
+        target = model.encode_env(w.env[:, 0])
+    return latent_mse(model.encode_history(w.history), target)
+
+
 def train_phase2(phase1_model: DynamicsModel, train: WindowTensors, val: WindowTensors,
                  settings: Phase2Settings, generator: torch.Generator, history: LossHistory,
                  progress: bool = True) -> DynamicsModel:
@@ -32,12 +39,7 @@ def train_phase2(phase1_model: DynamicsModel, train: WindowTensors, val: WindowT
     params = freeze_all_but_adaptive(model)
     model.eval()  # frozen parts stay in eval mode; run_epoch switches only h to train
 
-    def latent_loss(w: WindowTensors) -> torch.Tensor:
-        with torch.no_grad():
-            target = model.encode_env(w.env[:, 0])
-        return latent_mse(model.encode_history(w.history), target)
-
-    fit_epochs(model, latent_loss, params, train, val, epochs=settings.epochs,
+    fit_epochs(model, lambda w: latent_regression_loss(model, w), params, train, val, epochs=settings.epochs,
                batch_size=settings.batch_size, lr=settings.lr, horizon=1, generator=generator,
                history=history, stage="phase2", train_modules=[model.adaptive_module],
                progress=progress)

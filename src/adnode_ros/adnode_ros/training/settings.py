@@ -58,14 +58,14 @@ class MLPPhase1Settings:
 
 @dataclass(frozen=True)
 class MLPPhase2Settings:
-    """MLP Phase 2: main net (and privileged encoder) frozen; the history encoder is trained
-    from scratch end to end through the frozen main net by the same rollout MSE (the paper
-    says "retrained using historical information"; end to end is our reading)."""
+    """MLP Phase 2: main net and privileged encoder frozen; a new history encoder regresses
+    z = g(e_k) (MSE), as AD-NODE's Phase 2 does. The paper says "the encoder is retrained
+    using historical information" and words this baseline's Phase 2 like AD-NODE's; the
+    regression target is our reading."""
 
     epochs: int = 15
     batch_size: int = 128
     lr: float = 5e-5
-    horizon: int = 20
 
 
 @dataclass(frozen=True)
@@ -138,8 +138,7 @@ class TrainSettings:
             # epochs per stage (5) and Phase 2 epochs (100) are ours: the paper gives none.
             phase1 = Phase1Settings(tuple(range(1, h + 1)), 5, 512, 1e-3, 1e-4)
             phase2 = Phase2Settings(100, 128, 1e-3)
-        full = replace(base, phase1=phase1, phase2=phase2, mlp_p1=MLPPhase1Settings(horizon=h),
-                       mlp_p2=MLPPhase2Settings(horizon=h), cadm=CaDMSettings(horizon=h),
+        full = replace(base, phase1=phase1, phase2=phase2, mlp_p1=MLPPhase1Settings(horizon=h), cadm=CaDMSettings(horizon=h),
                        meta=MetaSettings(horizon=h))
         if profile == "full":
             return full
