@@ -11,14 +11,18 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
   speeds up but keeps moving while it corrects small errors. The reference speed is
   ``goal_speed`` = 0.6 m/s, falling linearly inside ``slow_radius`` = 0.3 m to zero at the goal;
   the heading term fades linearly inside ``heading_fade_radius`` = 0.05 m (see
-  :class:`~adnode_ros.control.mppi.critics.GoalCritic`).
+  :class:`~adnode_ros.control.mppi.critics.GoalCritic`). On an analytic unicycle with a 0.18 s
+  speed lag, 8 starts on the arena boundary all came within 10 mm in 80–100 steps (of 150).
 * Diff-drive path (J2): ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m², ``w_heading`` =
   0.5 1/rad²: 1 cm of position error costs what 0.1 m/s of speed error costs, so position
   dominates the tracking RMSE the tables report while the heading term keeps the robot aligned
-  with the path; ``path_speed`` = v_ref = 0.3 m/s (DESIGN.md).
+  with the path; ``path_speed`` = v_ref = 0.3 m/s (DESIGN.md). The same unicycle drives the
+  stadium lap at about 5 mm RMSE (w_p = 10: about 11 mm; 1000: no better).
 * Quadrotor (J3): ``w_position`` = 10 1/m², ``w_quaternion`` = 1: a 10 cm position error costs
   what a tilt of about 37° costs (1 − cos²(θ/2)), so the drone tilts as far as it needs to
-  move but is pulled back level once it is near its reference.
+  move but is pulled back level once it is near its reference. On an analytic rigid-body
+  model (rates tracked exactly) hover and circle RMSE were 2–4 cm for w_p = 3…30; w_p = 100
+  collapses the weights onto single samples (hover RMSE about 20 cm).
 * Mass-spring-damper: ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m²: 1 cm of position error
   costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
 """
