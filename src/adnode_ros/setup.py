@@ -10,6 +10,11 @@ PACKAGE = "adnode_ros"
 NODES = {
     "sim_bridge": "adnode_ros.nodes.sim_bridge:main",
     "scripted_driver": "adnode_ros.nodes.scripted_driver:main",
+    "camera_blob_tracker": "adnode_ros.nodes.camera_blob_tracker:main",
+    "state_estimator": "adnode_ros.nodes.state_estimator:main",
+    "bag_recorder": "adnode_ros.nodes.bag_recorder:main",
+    "bag_player": "adnode_ros.nodes.bag_player:main",
+    "camera_driver": "adnode_ros.nodes.camera_driver:main",
 }
 
 setup(

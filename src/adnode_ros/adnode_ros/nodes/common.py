@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import sys
 from typing import Callable
 
@@ -60,3 +61,15 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of a type name ``pkg/msg/Name`` (what the graph reports and
+    bags store); ValueError when the package or message is not installed."""
+    parts = msgtype.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        raise ValueError(f"message type {msgtype!r} is not of the form pkg/msg/Name")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"message type {msgtype!r} is not installed: {exc}") from exc

@@ -95,6 +95,14 @@ class CameraIntrinsics:
         """K as a [3, 3] array."""
         return np.asarray(self.k, dtype=float).reshape(3, 3)
 
+    @property
+    def projection(self) -> tuple[float, ...]:
+        """P [12], row-major: the calibrated one, or [K | 0] when the calibration has none."""
+        if self.p:
+            return self.p
+        k = self.k
+        return (k[0], k[1], k[2], 0.0, k[3], k[4], k[5], 0.0, k[6], k[7], k[8], 0.0)
+
     def normalized(self, uv: np.ndarray) -> np.ndarray:
         """Undistorted normalised image coordinates [N, 2] (x/z, y/z) of pixels [N, 2]."""
         pts = np.asarray(uv, dtype=float).reshape(-1, 1, 2)
