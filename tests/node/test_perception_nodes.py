@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import rclpy
@@ -31,6 +33,9 @@ FRAME_DT = 1.0 / FPS
 STEPS = 6
 START = (-0.4, 0.3, 2.0)
 ACTION = (0.5, 0.4)
+CALIBRATION = Path(__file__).resolve().parents[2] / "src/adnode_ros/config/overhead_camera.yaml"
+VIDEO_FPS = 25.0
+VIDEO_SIZE = (48, 64)  # rows, columns
 
 
 def spin_until(executor, predicate, timeout=10.0) -> bool:
@@ -194,3 +199,53 @@ def test_a_repeated_stamp_republishes_the_stored_odometry(graph, sim):
     assert len(probe.odom) == 3
     assert probe.odom[2].header.stamp == probe.odom[1].header.stamp
     assert probe.odom[2].twist == probe.odom[1].twist and probe.odom[2].pose == probe.odom[1].pose
+
+
+def test_camera_driver_publishes_a_video_file_with_its_calibration(tmp_path):
+    from adnode_ros.nodes.camera_driver import CameraDriver
+
+    video = tmp_path / "run.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), VIDEO_FPS,
+                             (VIDEO_SIZE[1], VIDEO_SIZE[0]))
+    for level in (40, 120, 200):
+        writer.write(np.full((*VIDEO_SIZE, 3), level, np.uint8))
+    writer.release()
+    rclpy.init()
+    try:
+        driver = CameraDriver(parameter_overrides=[
+            Parameter("video_file", value=str(video)), Parameter("loop", value=True),
+            Parameter("calibration_file", value=str(CALIBRATION))])
+        sink = rclpy.create_node("camera_sink")
+        images: list[Image] = []
+        infos: list[CameraInfo] = []
+        sink.create_subscription(Image, "/camera/image_raw", images.append, LOCKSTEP_QOS)
+        sink.create_subscription(CameraInfo, "/camera/camera_info", infos.append, LOCKSTEP_QOS)
+        ex = SingleThreadedExecutor()
+        ex.add_node(driver)
+        ex.add_node(sink)
+        assert driver.source.fps == VIDEO_FPS
+        assert spin_until(ex, lambda: len(images) >= 5 and len(infos) >= 5)
+        levels = [float(np.mean(conv.bgr_from_image(i))) for i in images[:5]]
+        assert [round(v / 10) * 10 for v in levels] == [40, 120, 200, 40, 120]  # looped
+        assert [i.header.stamp for i in images[:5]] == [c.header.stamp for c in infos[:5]]
+        assert infos[0].k[0] == pytest.approx(492.0729219790311) and infos[0].width == 640
+        ex.shutdown()
+        driver.destroy_node()
+        sink.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_a_relative_calibration_file_is_found_in_the_package_share(tmp_path, monkeypatch):
+    from adnode_ros.nodes.camera_driver import resolve_config_file
+
+    (tmp_path / "share/ament_index/resource_index/packages").mkdir(parents=True)
+    (tmp_path / "share/ament_index/resource_index/packages/adnode_ros").write_text("")
+    (tmp_path / "share/adnode_ros/config").mkdir(parents=True)
+    (tmp_path / "share/adnode_ros/config/cam.yaml").write_text(CALIBRATION.read_text())
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    assert resolve_config_file("cam.yaml") == tmp_path / "share/adnode_ros/config/cam.yaml"
+    assert resolve_config_file("absent.yaml") == Path("absent.yaml")
+    monkeypatch.delenv("AMENT_PREFIX_PATH")
+    assert resolve_config_file("cam.yaml") == Path("cam.yaml")

@@ -9,4 +9,5 @@ bag_player:
     loop_gap_s: 0.25
     clock: true
     wait_for_subscribers_s: 0.0
+    start_delay_s: 0.0
     queue_depth: 10

@@ -74,6 +74,9 @@ class BagPlayerSettings:
                           "topic is then not replayed)")
     wait_for_subscribers_s: float = setting(0.0, "before playing, wait up to this long for "
                                             "every topic to have a subscriber, wall s")
+    start_delay_s: float = setting(0.0, "then wait this long before the first message, wall s "
+                                   "(like ros2 bag play --delay: lets late-matching "
+                                   "subscribers catch up)")
     queue_depth: int = setting(10, "publisher queue depth (reliable, keep-last), messages")
 
     def __post_init__(self) -> None:
@@ -81,9 +84,10 @@ class BagPlayerSettings:
             raise ValueError("bag: name the bag folder to play")
         if not self.rate > 0:
             raise ValueError(f"rate must be > 0, got {self.rate}")
-        if self.loop_gap_s < 0 or self.wait_for_subscribers_s < 0 or self.queue_depth < 1:
-            raise ValueError("loop_gap_s and wait_for_subscribers_s must be >= 0 and "
-                             "queue_depth >= 1")
+        if min(self.loop_gap_s, self.wait_for_subscribers_s, self.start_delay_s) < 0 or \
+                self.queue_depth < 1:
+            raise ValueError("loop_gap_s, wait_for_subscribers_s and start_delay_s must be "
+                             ">= 0 and queue_depth >= 1")
 
 
 def default_bag_name(now: datetime) -> str:

@@ -86,6 +86,7 @@ class BagPlayer(Node):
         """Publish the bag's messages on their schedule until the end (or Ctrl-C)."""
         s = self.settings
         self._wait_for_subscribers()
+        self._sleep_until(time.monotonic() + s.start_delay_s)
         self.get_logger().info(f"playing {self.playback.message_count} messages of {s.bag} "
                                f"at rate {s.rate}" + (" (looping)" if s.loop else ""))
         first_log_ns = self.playback.start_ns

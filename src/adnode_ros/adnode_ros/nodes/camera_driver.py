@@ -36,7 +36,7 @@ def resolve_config_file(name: str) -> Path:
         return path
     try:
         shared = Path(get_package_share_directory(PACKAGE)) / "config" / name
-    except (PackageNotFoundError, ValueError):
+    except (PackageNotFoundError, ValueError, OSError):  # OSError: AMENT_PREFIX_PATH unset
         return path
     return shared if shared.exists() else path
 
