@@ -147,11 +147,11 @@ class DynamicsModel(nn.Module):
             raise ValueError(f"{self.kind}: history must hold M = {self.history_len} pairs, "
                              f"got {history.shape[1]}")
         nx = self.spec.nx
-        return torch.cat([self.norm.features(history[..., :nx]),
+        return torch.cat([self.norm.history(history[..., :nx]),
                           self.norm.action(history[..., nx:])], dim=-1)
 
     def _history_channels(self) -> int:
-        return self.layout.feature_dim + self.spec.nu
+        return self.layout.history_dim + self.spec.nu
 
     def _transition_in_dim(self) -> int:
         return self.layout.feature_dim + self.spec.nu + self.nz

@@ -1,7 +1,10 @@
 """The feature map between a robot's raw state and what the networks see.
 
 Angles (``spec.angle_indices``) enter the networks as (sin, cos); a quaternion
-(``spec.quaternion_slice``, [w, x, y, z]) enters as is. State differences wrap angles to
+(``spec.quaternion_slice``, [w, x, y, z]) enters as is; components the dynamics do not depend
+on (``spec.invariant_indices``: absolute position) are left out. The history encoders of a
+planar robot (``spec.planar_velocity``) read each past state in the robot frame: forward and
+lateral speed and the remaining plain components, without heading or position. State differences wrap angles to
 [-π, π); a predicted state is made canonical by wrapping its angles and renormalising its
 quaternion.
 """
@@ -19,17 +22,27 @@ from adnode_ros.robots.spec import RobotSpec
 class StateLayout(nn.Module):
     """Index bookkeeping for one robot's state vector [.., nx] (buffers follow ``.to(device)``).
 
-    ``feature_dim`` = nx + (number of angles): the plain components, then sin, then cos of
-    each angle.
+    ``feature_dim`` = the plain (non-angle, non-invariant) components, then sin, then cos of
+    each angle. ``history_dim`` = the width of :meth:`history_features`.
     """
 
     def __init__(self, spec: RobotSpec) -> None:
         super().__init__()
         self.nx = spec.nx
         angles = list(spec.angle_indices)
-        plain = [i for i in range(spec.nx) if i not in angles]
-        self.feature_dim = spec.nx + len(angles)
+        plain = [i for i in range(spec.nx) if i not in angles and i not in spec.invariant_indices]
+        self.feature_dim = len(plain) + 2 * len(angles)
         self.quaternion_slice = spec.quaternion_slice
+        self.planar_velocity = spec.planar_velocity
+        if spec.planar_velocity is not None:
+            vx, vy, _ = spec.planar_velocity
+            others = [i for i in plain if i not in (vx, vy)]
+            self.history_dim = 2 + len(others)
+        else:
+            others = []
+            self.history_dim = self.feature_dim
+        self.register_buffer("history_other_idx", torch.tensor(others, dtype=torch.long),
+                             persistent=False)
         mask = torch.zeros(spec.nx, dtype=torch.bool)
         mask[angles] = True
         self.register_buffer("angle_mask", mask, persistent=False)
@@ -44,11 +57,23 @@ class StateLayout(nn.Module):
 
     def features(self, state: torch.Tensor) -> torch.Tensor:
         """[..., nx] raw state -> [..., feature_dim] (plain, sin(angles), cos(angles))."""
+        plain = state.index_select(-1, self.plain_idx)
         if not self.has_angles:
-            return state
+            return plain
         ang = state.index_select(-1, self.angle_idx)
-        return torch.cat([state.index_select(-1, self.plain_idx), torch.sin(ang),
-                          torch.cos(ang)], dim=-1)
+        return torch.cat([plain, torch.sin(ang), torch.cos(ang)], dim=-1)
+
+    def history_features(self, state: torch.Tensor) -> torch.Tensor:
+        """[..., nx] raw state -> [..., history_dim]: robot-frame (forward, lateral) velocity
+        and the other plain components for a planar robot, else :meth:`features`."""
+        if self.planar_velocity is None:
+            return self.features(state)
+        vx, vy, heading = self.planar_velocity
+        c, s = torch.cos(state[..., heading]), torch.sin(state[..., heading])
+        forward = c * state[..., vx] + s * state[..., vy]
+        lateral = -s * state[..., vx] + c * state[..., vy]
+        return torch.cat([forward[..., None], lateral[..., None],
+                          state.index_select(-1, self.history_other_idx)], dim=-1)
 
     def difference(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         """a − b [..., nx], with angle components wrapped to [-π, π)."""

@@ -18,6 +18,8 @@ class Normalization(nn.Module):
 
     Buffers (float32):
         feature_mean / feature_std [F]: state features (``StateLayout.features``).
+        history_mean / history_std [F_h]: history state features
+            (``StateLayout.history_features``).
         action_mean / action_std [nu]: actions.
         env_mean / env_std [ne]: privileged environment factors.
         delta_mean / delta_std [nx]: one-step state change x_{k+1} − x_k (angles wrapped); a
@@ -30,7 +32,8 @@ class Normalization(nn.Module):
     def __init__(self, layout: StateLayout, nu: int, ne: int) -> None:
         super().__init__()
         nx, nf = layout.nx, layout.feature_dim
-        for name, n in (("feature", nf), ("action", nu), ("env", ne), ("delta", nx)):
+        for name, n in (("feature", nf), ("history", layout.history_dim), ("action", nu),
+                        ("env", ne), ("delta", nx)):
             self.register_buffer(f"{name}_mean", torch.zeros(n))
             self.register_buffer(f"{name}_std", torch.ones(n))
         self.register_buffer("state_scale", torch.ones(nx))
@@ -48,6 +51,7 @@ class Normalization(nn.Module):
         states = torch.cat([state, future.reshape(-1, nx)])
         prev = torch.cat([state[:, None], future[:, :-1]], dim=1)
         stats = {"feature": self.layout.features(states),
+                 "history": self.layout.history_features(states),
                  "action": actions.reshape(-1, actions.shape[-1]),
                  "env": env.reshape(-1, env.shape[-1]),
                  "delta": self.layout.difference(future, prev).reshape(-1, nx)}
@@ -60,6 +64,10 @@ class Normalization(nn.Module):
     def features(self, state: torch.Tensor) -> torch.Tensor:
         """[..., nx] raw state -> [..., F] normalised features."""
         return (self.layout.features(state) - self.feature_mean) / self.feature_std
+
+    def history(self, state: torch.Tensor) -> torch.Tensor:
+        """[..., nx] raw past state -> [..., F_h] normalised history features."""
+        return (self.layout.history_features(state) - self.history_mean) / self.history_std
 
     def action(self, action: torch.Tensor) -> torch.Tensor:
         """[..., nu] -> normalised actions."""

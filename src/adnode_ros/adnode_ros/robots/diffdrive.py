@@ -76,4 +76,6 @@ SPEC = RobotSpec(
     state_to_odom=state_to_odom,
     odom_to_state=odom_to_state,
     angle_indices=(2,),
+    invariant_indices=(0, 1),
+    planar_velocity=(3, 4, 2),
 )

@@ -67,4 +67,5 @@ SPEC = RobotSpec(
     state_to_odom=state_to_odom,
     odom_to_state=odom_to_state,
     quaternion_slice=(6, 10),
+    invariant_indices=(0, 1, 2),
 )

@@ -30,6 +30,12 @@ class RobotSpec:
         angle_indices: state components that are angles (rad; fed to networks as sin/cos,
             differences wrapped).
         quaternion_slice: (start, stop) of a unit quaternion [w, x, y, z] in the state, if any.
+        invariant_indices: components the dynamics do not depend on (absolute position on a
+            floor or in the air, given the environment latent): networks never read them, so
+            a model trained on one part of the arena applies everywhere.
+        planar_velocity: (ẋ index, ẏ index, heading index) of a planar robot: the adaptive
+            module reads the history in the robot frame (forward / lateral speed, no heading),
+            so what it infers from a manoeuvre does not depend on where the robot points.
     """
 
     name: str
@@ -47,6 +53,8 @@ class RobotSpec:
     command_fields: tuple[str, ...] = ()
     angle_indices: tuple[int, ...] = ()
     quaternion_slice: tuple[int, int] | None = None
+    invariant_indices: tuple[int, ...] = ()
+    planar_velocity: tuple[int, int, int] | None = None
 
     @property
     def nx(self) -> int:
