@@ -139,10 +139,9 @@ class Playback:
     def __init__(self, bag: BagReader, topics: Sequence[str] | None = None,
                  loop: bool = False, loop_gap_s: float = 0.25) -> None:
         self.bag = bag
-        self.topics = None if topics is None else list(topics)
         self.loop = loop
         available = bag.topics
-        chosen = [t for t in available if self.topics is None or t in self.topics]
+        chosen = [t for t in available if topics is None or t in topics]
         self.topic_types = {t: available[t].msgtype for t in chosen}
         self.message_count = sum(available[t].count for t in chosen)
         info = bag.info()
