@@ -1,0 +1,220 @@
+"""One closed-loop episode without ROS: simulator + latent + MPPI + the task's metrics.
+
+Per episode (seed s): the simulator is reset with s at the scenario's start state for s (and,
+for a per-seed layout, field s mod n), the planner is reset with its noise seeded by s, the
+history is cleared and the warm-up actions are re-seeded by s. Per control step k:
+
+1. k < M (``scenario.warmup_steps``, the robot's history length): the warm-up action (nominal
+   + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the same for
+   every model of a seed, privileged ones included;
+2. else z is computed once by the model's ``latent_source`` — ``history``: encode_history of
+   the last M (state, action) pairs; ``env``: encode_env of ``sim.env_factors()`` (privileged,
+   simulation only); ``env0``: encode_env of the factors at the episode start, held (the fixed
+   NODE) — and the action is ``MPPI.plan(state, z, t)``;
+3. the action is applied, the pair pushed to the history and the new ground-truth state fed to
+   the task monitor, which may end the episode (goal reached, lap finished); otherwise it ends
+   at the step limit (warm-up steps count toward it).
+
+A plain :class:`~adnode_ros.control.mppi.MotionModel` (an analytic or oracle model with no
+latent) can stand in for a learned model: it gets z = None and the same warm-up.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from adnode_ros.control.history import HistoryBuffer, WarmupActions
+from adnode_ros.control.mppi import (
+    MPPI,
+    DynamicsMotionModel,
+    GoalCritic,
+    MotionModel,
+    MPPISettings,
+    MSDCritic,
+    PathCritic,
+    QuadrotorCritic,
+)
+from adnode_ros.dynamics import DynamicsModel
+from adnode_ros.eval.metrics import (
+    GoalMonitor,
+    Monitor,
+    MSDMonitor,
+    PathMonitor,
+    QuadrotorMonitor,
+)
+from adnode_ros.eval.scenario import Scenario
+from adnode_ros.robots.spec import get_robot
+from adnode_ros.sim.base import Simulator, make_simulator
+
+#: Name recorded for a plain motion model without a ``kind``.
+ANALYTIC_MODEL = "analytic"
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One episode's outcome.
+
+    Attributes:
+        scenario, model, seed: what ran.  steps: control steps applied (warm-up included).
+        wall_s: wall-clock time of the episode (s).  metrics: the task monitor's result.
+        states: ground truth [steps+1, nx] and actions [steps, nu], when recorded.
+    """
+
+    scenario: str
+    model: str
+    seed: int
+    steps: int
+    wall_s: float
+    metrics: dict[str, Any]
+    states: np.ndarray | None = None
+    actions: np.ndarray | None = None
+
+    def record(self) -> dict[str, Any]:
+        """A JSON-able dict (no trajectory)."""
+        return {"scenario": self.scenario, "model": self.model, "seed": self.seed,
+                "steps": self.steps, "wall_s": round(self.wall_s, 4), **self.metrics}
+
+
+class EpisodeRunner:
+    """Runs episodes of one scenario with one model (module docstring).
+
+    Args:
+        scenario: the experiment.
+        model: a learned :class:`DynamicsModel` (set to eval mode here) or a plain motion
+            model (no latent).
+        settings: the planner settings; default the scenario's params file.
+        step_limit: override of ``scenario.step_limit`` (e.g. ``--quick``).
+        sim: a simulator to reuse; default one built for the scenario.
+    """
+
+    def __init__(self, scenario: Scenario, model: DynamicsModel | MotionModel,
+                 settings: MPPISettings | None = None, step_limit: int | None = None,
+                 sim: Simulator | None = None) -> None:
+        self.scenario = scenario
+        self.settings = settings or scenario.settings
+        self.step_limit = step_limit or scenario.step_limit
+        self.spec = get_robot(scenario.robot)
+        if isinstance(model, DynamicsModel):
+            if model.robot != scenario.robot:
+                raise ValueError(f"{scenario.source}: a {model.robot} model cannot run a "
+                                 f"{scenario.robot} scenario")
+            if model.uses_history and model.history_len > scenario.warmup_steps:
+                raise ValueError(f"{scenario.source}: {model.kind} needs {model.history_len} "
+                                 f"history pairs but warmup_steps is {scenario.warmup_steps}")
+            model.eval()
+            self.model: DynamicsModel | None = model
+            self.model_name = model.kind
+            motion: MotionModel = DynamicsMotionModel(model)
+            history_len = model.history_len
+        else:
+            self.model = None
+            self.model_name = getattr(model, "kind", ANALYTIC_MODEL)
+            motion = model
+            history_len = max(scenario.warmup_steps, 1)
+        self.planner = MPPI(self.settings, motion, self._critic())
+        self.history = HistoryBuffer(self.spec.nx, self.spec.nu, history_len)
+        low, high = self.settings.bounds
+        self.warmup = WarmupActions(self.spec.safe_action, self.settings.noise_sigma, low, high,
+                                    seed=0)
+        self.sim = sim if sim is not None else self._build_sim()
+        self.dtype = self.settings.torch_dtype
+
+    # -- construction ---------------------------------------------------------------------
+    def _critic(self):
+        sc, s = self.scenario, self.settings
+        if sc.task == "goal":
+            return GoalCritic.from_settings(s, sc.goal)
+        if sc.task == "path":
+            return PathCritic.from_settings(s, sc.path())
+        if sc.task == "msd_goal":
+            return MSDCritic.from_settings(s, sc.goal[0])
+        return QuadrotorCritic.from_settings(s, sc.position_reference())
+
+    def _build_sim(self) -> Simulator:
+        sc = self.scenario
+        if sc.robot == "diffdrive":
+            return make_simulator("diffdrive", field=sc.friction_field(sc.seeds[0]))
+        if sc.robot == "quadrotor":
+            return make_simulator("quadrotor", wind=sc.wind_field(), wind_x=0.0)
+        return make_simulator("msd", **sc.mass)
+
+    def _monitor(self) -> Monitor:
+        sc = self.scenario
+        if sc.task == "goal":
+            return GoalMonitor(sc.goal, sc.tolerance_m)
+        if sc.task == "path":
+            return PathMonitor(sc.path(), sc.fail_rmse_m)
+        if sc.task == "msd_goal":
+            return MSDMonitor(sc.goal[0], sc.tolerance_m, sc.velocity_tolerance_m_s)
+        duration = self.step_limit * self.spec.dt
+        if sc.task == "hover":
+            return QuadrotorMonitor(sc.position_reference(), self.spec.dt,
+                                    duration - sc.window_s, duration)
+        return QuadrotorMonitor(sc.position_reference(), self.spec.dt, sc.window_s, duration)
+
+    # -- the latent -------------------------------------------------------------------------
+    def _env_latent(self, env: np.ndarray) -> torch.Tensor:
+        e = torch.as_tensor(env, dtype=torch.float32, device=self.model.device)[None]
+        return self.model.encode_env(e).to(self.dtype)
+
+    def _latent(self, z0: torch.Tensor | None) -> torch.Tensor | None:
+        """z [1, nz] for this step, or None for a plain motion model."""
+        if self.model is None:
+            return None
+        source = self.model.latent_source
+        if source == "env0":
+            return z0
+        if source == "env":
+            return self._env_latent(self.sim.env_factors())
+        history = self.history.tensor(self.model.device)
+        return self.model.encode_history(history).to(self.dtype)
+
+    # -- one episode ------------------------------------------------------------------------
+    @torch.no_grad()
+    def run(self, seed: int, record: bool = False) -> EpisodeResult:
+        """One episode with ``seed`` (module docstring); ``record`` keeps the trajectory."""
+        sc = self.scenario
+        started = time.perf_counter()
+        if sc.robot == "diffdrive":
+            self.sim.field = sc.friction_field(seed)
+        state = self.sim.reset(seed, sc.start_state(seed))
+        self.planner.reset(seed)
+        self.history.clear()
+        self.warmup.reset(seed)
+        monitor = self._monitor()
+        monitor.update(0, state)
+        z0 = self._env_latent(self.sim.env_factors()) \
+            if self.model is not None and self.model.latent_source == "env0" else None
+        states, actions = [state], []
+        steps = 0
+        for k in range(self.step_limit):
+            if k < sc.warmup_steps:
+                action = self.warmup.next()
+            else:
+                z = self._latent(z0)
+                action = self.planner.plan(state, z, k * self.spec.dt).action.cpu().double() \
+                    .numpy()
+            self.history.push(state, action)
+            state = self.sim.step(action)
+            steps = k + 1
+            if record:
+                states.append(state)
+                actions.append(np.asarray(action, dtype=float))
+            if monitor.update(steps, state):
+                break
+        wall = time.perf_counter() - started
+        return EpisodeResult(
+            scenario=sc.name, model=self.model_name, seed=seed, steps=steps, wall_s=wall,
+            metrics=monitor.result(),
+            states=np.array(states) if record else None,
+            actions=np.array(actions).reshape(-1, self.spec.nu) if record else None)
+
+
+def quick_settings(settings: MPPISettings, num_samples: int) -> MPPISettings:
+    """``settings`` with at most ``num_samples`` MPPI samples (``--quick`` runs)."""
+    return replace(settings, num_samples=min(settings.num_samples, num_samples))

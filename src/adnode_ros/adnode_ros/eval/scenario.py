@@ -1,0 +1,519 @@
+"""Scenario files: one closed-loop experiment as YAML (``config/scenarios/*.yaml``).
+
+A scenario fixes everything an episode needs except the dynamics model: robot, task, start
+states, goal or reference, friction field / wind / mass, step limit, success criterion, seeds
+and the planner's params file (the same ``config/mppi_<preset>.yaml`` the ROS planner node
+loads). Example (Table 1, goal reaching on the radial field)::
+
+    name: table1_goal_radial
+    robot: diffdrive
+    task: goal                      # goal | path | hover | circle | msd_goal
+    planner: ../mppi_diffdrive_goal.yaml
+    goal: [0.0, 0.0]                # m
+    starts: {generator: boundary}   # x = ±1 m (side by seed parity), y ~ U[-0.8, 0.8] m,
+                                    # heading ~ U[-π, π)
+    field: {name: radial}           # any make_field name + its options, or
+                                    # {per_seed: [{name: quadrants}, ...]} (seed s: s mod n),
+                                    # or {name: regions, default: 0, regions: [{rect: [...], t: 1}]}
+    step_limit: 150                 # control steps, warm-up included
+    success: {tolerance_m: 0.01}
+    seeds: {first: 0, count: 50}    # or an explicit list
+
+Start generators: ``explicit`` (``states: [[...], ...]``, seed s takes entry s mod n),
+``boundary`` (diff-drive), ``stadium`` (the path's start perturbed by U(±position_jitter_m)
+and U(±heading_jitter_rad)), ``cube_vertices`` (quadrotor, ``edge_m``, seed s → vertex s mod 8)
+and ``uniform`` (``low`` / ``high`` per state component). Random draws come from a generator
+seeded with (seed, :data:`START_STREAM`), so a seed gives the same start for every model.
+
+A malformed file raises :class:`ScenarioError` naming the file, the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from adnode_ros.control.mppi import NODE_NAME, MPPISettings
+from adnode_ros.control.paths import (
+    CircleReference,
+    HoverReference,
+    PolylinePath,
+    stadium_path,
+    waypoint_path,
+)
+from adnode_ros.eval.fields import Region, RegionField
+from adnode_ros.robots.spec import ROBOT_NAMES, get_robot
+from adnode_ros.settings import SettingsError, from_ros_params_file
+from adnode_ros.sim.friction_fields import FIELD_NAMES, FrictionField, make_field
+from adnode_ros.sim.wind_fields import WIND_NAMES, WindField, make_wind
+
+#: Tasks and the robot each one runs on.
+TASK_ROBOTS = {"goal": "diffdrive", "path": "diffdrive", "hover": "quadrotor",
+               "circle": "quadrotor", "msd_goal": "msd"}
+#: Start generators and the robot each one is for (None: any robot).
+START_GENERATORS = {"explicit": None, "uniform": None, "boundary": "diffdrive",
+                    "stadium": "diffdrive", "cube_vertices": "quadrotor"}
+#: Second word of the start-state generator's seed (the warm-up stream uses another).
+START_STREAM = 0x5747
+#: Default step limits (control steps): goal 150 (6 s), quadrotor 5 s, msd 400 (DESIGN.md);
+#: the path default is 2·L / (v_ref·dt) (:meth:`Scenario.default_path_limit`).
+DEFAULT_STEP_LIMITS = {"goal": 150, "hover": 250, "circle": 250, "msd_goal": 400}
+#: Default success criteria (DESIGN.md "Task geometry").
+GOAL_TOLERANCE_M = 0.01
+MSD_POSITION_TOLERANCE_M = 0.01
+MSD_VELOCITY_TOLERANCE_M_S = 0.01
+FAIL_RMSE_M = 1.0  # an unfinished lap enters the statistics as this RMSE
+QUAD_WINDOW_S = 1.0  # hover: RMSE over the last second; circle: after the first second
+#: Generator defaults.
+BOUNDARY_X = 1.0  # m, |x| of the left / right arena boundary
+BOUNDARY_Y_RANGE = (-0.8, 0.8)  # m
+STADIUM_POSITION_JITTER = 0.05  # m
+STADIUM_HEADING_JITTER = 0.3  # rad
+CUBE_EDGE = 0.4  # m
+LEVEL_AT_REST = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)  # v [3], q [w, x, y, z]
+PACKAGE_CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+class ScenarioError(SettingsError):
+    """A scenario file is missing a key, has an unknown one or a value of the wrong kind."""
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """A friction field or wind by name with its constructor options."""
+
+    name: str
+    options: dict[str, Any] = field(default_factory=dict)
+    regions: tuple[Region, ...] = ()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop experiment (module docstring). Lengths in m, angles in rad."""
+
+    name: str
+    robot: str
+    task: str
+    planner_file: Path
+    settings: MPPISettings
+    starts: str
+    start_options: dict[str, Any]
+    seeds: tuple[int, ...]
+    step_limit: int
+    source: str = "scenario"
+    description: str = ""
+    goal: tuple[float, ...] = ()
+    reference: dict[str, Any] = field(default_factory=dict)
+    fields: tuple[FieldSpec, ...] = ()
+    wind: FieldSpec | None = None
+    mass: dict[str, Any] = field(default_factory=dict)
+    tolerance_m: float = GOAL_TOLERANCE_M
+    velocity_tolerance_m_s: float = MSD_VELOCITY_TOLERANCE_M_S
+    fail_rmse_m: float = FAIL_RMSE_M
+    window_s: float = QUAD_WINDOW_S
+    warmup_steps: int = 0
+
+    # -- what an episode needs ------------------------------------------------------------
+    def seeds_for(self, runs: int | None = None) -> tuple[int, ...]:
+        """The first ``runs`` seeds; beyond the listed ones the count continues (DESIGN.md)."""
+        if runs is None:
+            return self.seeds
+        if runs < 1:
+            raise ValueError(f"runs must be >= 1, got {runs}")
+        extra = tuple(range(max(self.seeds) + 1, max(self.seeds) + 1 + runs - len(self.seeds)))
+        return (self.seeds + extra)[:runs]
+
+    def path(self) -> PolylinePath:
+        """The reference path of a ``path`` task."""
+        if self.reference.get("type") == "stadium":
+            return stadium_path()
+        return waypoint_path(self.reference["points"], closed=self.reference["closed"])
+
+    def position_reference(self) -> CircleReference | HoverReference:
+        """p_ref(t) of a quadrotor task (``hover``: the goal; ``circle``: the circle)."""
+        if self.task == "hover":
+            return HoverReference(self.goal)
+        r = self.reference
+        return CircleReference(r["radius"], r["period_s"], r["centre"])
+
+    def friction_field(self, seed: int) -> FrictionField:
+        """The diff-drive friction field of episode ``seed`` (layout ``seed mod n``)."""
+        return build_field(self.fields[seed % len(self.fields)])
+
+    def wind_field(self) -> WindField:
+        return make_wind(self.wind.name, **self.wind.options)
+
+    def start_state(self, seed: int) -> np.ndarray:
+        """The episode's initial state [nx] (a diff-drive pose [3] is padded with rest)."""
+        spec = get_robot(self.robot)
+        opts = self.start_options
+        rng = np.random.default_rng([seed, START_STREAM])
+        if self.starts == "explicit":
+            state = np.asarray(opts["states"][seed % len(opts["states"])], dtype=float)
+        elif self.starts == "uniform":
+            state = rng.uniform(opts["low"], opts["high"])
+        elif self.starts == "boundary":
+            side = -1.0 if seed % 2 == 0 else 1.0
+            state = np.array([side * opts["x"], rng.uniform(*opts["y_range"]),
+                              rng.uniform(-math.pi, math.pi)])
+        elif self.starts == "stadium":
+            path = self.path()
+            xy = path.point_at(np.array(0.0)) + rng.uniform(
+                -opts["position_jitter_m"], opts["position_jitter_m"], 2)
+            heading = float(path.heading_at(np.array(0.0))) + rng.uniform(
+                -opts["heading_jitter_rad"], opts["heading_jitter_rad"])
+            state = np.array([xy[0], xy[1], heading])
+        else:  # cube_vertices
+            vertex = seed % 8
+            corner = np.array([(vertex >> axis) & 1 for axis in range(3)], dtype=float)
+            position = np.asarray(opts["centre"]) + opts["edge_m"] * (corner - 0.5)
+            state = np.concatenate([position, LEVEL_AT_REST])
+        if self.robot == "diffdrive" and state.shape == (3,):
+            state = np.concatenate([state, np.zeros(3)])
+        if state.shape != (spec.nx,):
+            raise ValueError(f"{self.source}: start state needs {spec.nx} values "
+                             f"{spec.state_labels}, got {state.tolist()}")
+        return state
+
+    @staticmethod
+    def default_path_limit(path: PolylinePath, settings: MPPISettings) -> int:
+        """2·L / (v_ref·dt) control steps (about 750 for the stadium at 0.3 m/s)."""
+        return math.ceil(2.0 * path.length / (settings.path_speed * get_robot("diffdrive").dt))
+
+
+def build_field(spec: FieldSpec) -> FrictionField:
+    """The friction field a :class:`FieldSpec` names."""
+    if spec.name == "regions":
+        return RegionField(spec.regions, **spec.options)
+    return make_field(spec.name, **spec.options)
+
+
+def resolve_planner_file(name: str, scenario_dir: Path) -> Path:
+    """``name`` relative to the scenario's folder, else in the package's ``config/``."""
+    path = Path(name)
+    if path.is_absolute():
+        return path
+    local = scenario_dir / path
+    return local if local.exists() else PACKAGE_CONFIG / path.name
+
+
+# -- parsing ------------------------------------------------------------------------------
+class _Reader:
+    """Typed access to one YAML mapping with errors that name the file and the key."""
+
+    def __init__(self, source: str, mapping: Any, prefix: str = "") -> None:
+        self.source = source
+        self.prefix = prefix
+        if not isinstance(mapping, dict):
+            raise self.error("", "a mapping of keys to values", mapping)
+        self.mapping = mapping
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.prefix}{name}" if name else self.prefix.rstrip(".") or "(top level)"
+
+    def error(self, name: str, expected: str, got: Any) -> ScenarioError:
+        return ScenarioError(f"{self.source}: key {self.key(name)!r}: expected {expected}, "
+                             f"got {got!r}")
+
+    def has(self, name: str) -> bool:
+        return name in self.mapping
+
+    def raw(self, name: str, default: Any = ..., expected: str = "a value") -> Any:
+        self.used.add(name)
+        if name not in self.mapping:
+            if default is ...:
+                raise ScenarioError(f"{self.source}: missing key {self.key(name)!r} "
+                                    f"({expected})")
+            return default
+        return self.mapping[name]
+
+    def choice(self, name: str, choices: Sequence[str], default: Any = ...) -> str:
+        value = self.raw(name, default, f"one of {', '.join(choices)}")
+        if value not in choices:
+            raise self.error(name, f"one of {', '.join(choices)}", value)
+        return value
+
+    def string(self, name: str, default: Any = ...) -> str:
+        value = self.raw(name, default, "a string")
+        if not isinstance(value, str):
+            raise self.error(name, "a string", value)
+        return value
+
+    def number(self, name: str, default: Any = ..., positive: bool = False) -> float:
+        expected = "a positive number" if positive else "a number"
+        value = self.raw(name, default, expected)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not math.isfinite(value) or (positive and value <= 0):
+            raise self.error(name, expected, value)
+        return float(value)
+
+    def integer(self, name: str, default: Any = ..., minimum: int = 0) -> int:
+        expected = f"an integer >= {minimum}"
+        value = self.raw(name, default, expected)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise self.error(name, expected, value)
+        return value
+
+    def boolean(self, name: str, default: Any = ...) -> bool:
+        value = self.raw(name, default, "true or false")
+        if not isinstance(value, bool):
+            raise self.error(name, "true or false", value)
+        return value
+
+    def vector(self, name: str, length: int | None = None, default: Any = ...) -> tuple:
+        expected = f"a list of {length} numbers" if length else "a list of numbers"
+        value = self.raw(name, default, expected)
+        ok = isinstance(value, (list, tuple)) and (length is None or len(value) == length) \
+            and all(not isinstance(v, bool) and isinstance(v, (int, float)) for v in value)
+        if not ok:
+            raise self.error(name, expected, value)
+        return tuple(float(v) for v in value)
+
+    def matrix(self, name: str, width: int | Sequence[int]) -> tuple[tuple[float, ...], ...]:
+        widths = (width,) if isinstance(width, int) else tuple(width)
+        expected = f"a list of [{' or '.join(map(str, widths))} numbers] rows"
+        value = self.raw(name, expected=expected)
+        if not isinstance(value, list) or not value:
+            raise self.error(name, expected, value)
+        rows = []
+        for i, row in enumerate(value):
+            ok = isinstance(row, (list, tuple)) and len(row) in widths and all(
+                not isinstance(v, bool) and isinstance(v, (int, float)) for v in row)
+            if not ok:
+                raise self.error(f"{name}[{i}]", f"a list of {' or '.join(map(str, widths))} "
+                                 "numbers", row)
+            rows.append(tuple(float(v) for v in row))
+        return tuple(rows)
+
+    def sub(self, name: str, default: Any = ...) -> _Reader:
+        return _Reader(self.source, self.raw(name, default, "a mapping"),
+                       f"{self.prefix}{name}.")
+
+    def finish(self) -> None:
+        """Raise on keys nobody read (typos)."""
+        unknown = sorted(set(self.mapping) - self.used)
+        if unknown:
+            raise ScenarioError(f"{self.source}: unknown key(s) "
+                                f"{', '.join(self.key(k) for k in unknown)}; known here: "
+                                f"{', '.join(sorted(self.used))}")
+
+
+def _try(reader: _Reader, name: str, expected: str, build, *args, **kwargs) -> Any:
+    """``build(*args, **kwargs)``; a ValueError / TypeError becomes a ScenarioError on key
+    ``name``."""
+    try:
+        return build(*args, **kwargs)
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"{reader.source}: key {reader.key(name)!r}: expected {expected}: "
+                            f"{exc}") from exc
+
+
+def _read_field(r: _Reader) -> FieldSpec:
+    """``{name: ..., <options>}`` for a friction field (``regions`` with its region list)."""
+    names = (*FIELD_NAMES, "regions")
+    kind = r.choice("name", names)
+    regions: tuple[Region, ...] = ()
+    if kind == "regions":
+        items = r.raw("regions", expected="a list of {rect: [...], t: ...} / {circle: ...}")
+        if not isinstance(items, list) or not items:
+            raise r.error("regions", "a non-empty list of regions", items)
+        parsed = []
+        for i, item in enumerate(items):
+            rr = _Reader(r.source, item, f"{r.prefix}regions[{i}].")
+            shape = next((s for s in ("rect", "circle") if rr.has(s)), None)
+            if shape is None:
+                raise rr.error("", "a region with a 'rect' or a 'circle' key", item)
+            bounds = rr.vector(shape)
+            t = rr.number("t")
+            rr.finish()
+            parsed.append(_try(rr, shape, f"a valid {shape}", Region, shape, bounds, t))
+        regions = tuple(parsed)
+    options = {k: v for k, v in r.mapping.items() if k not in ("name", "regions")}
+    r.used.update(options)
+    spec = FieldSpec(kind, options, regions)
+    _try(r, "", f"options of friction field {kind!r}", lambda: build_field(spec))
+    return spec
+
+
+def _read_reference(r: _Reader, task: str) -> dict[str, Any]:
+    """``path`` (diff-drive: stadium | waypoints) or ``circle`` (quadrotor) reference."""
+    if task == "circle":
+        ref = r.sub("reference", {})
+        out = {"type": ref.choice("type", ("circle",), "circle"),
+               "radius": ref.number("radius", 0.5, positive=True),
+               "period_s": ref.number("period_s", 5.0, positive=True),
+               "centre": ref.vector("centre", 3, (0.0, 0.0, 0.0))}
+    else:
+        ref = r.sub("reference")
+        kind = ref.choice("type", ("stadium", "waypoints"))
+        out = {"type": kind}
+        if kind == "waypoints":
+            out["points"] = ref.matrix("points", 2)
+            out["closed"] = ref.boolean("closed", False)
+            _try(ref, "points", "at least 2 distinct waypoints",
+                 lambda: waypoint_path(out["points"], out["closed"]))
+    ref.finish()
+    return out
+
+
+def _read_starts(r: _Reader, robot: str, nx: int) -> tuple[str, dict[str, Any]]:
+    s = r.sub("starts")
+    choices = [g for g, rb in START_GENERATORS.items() if rb in (None, robot)]
+    gen = s.choice("generator", choices)
+    widths = (3, nx) if robot == "diffdrive" else (nx,)
+    if gen == "explicit":
+        opts: dict[str, Any] = {"states": s.matrix("states", widths)}
+    elif gen == "uniform":
+        width = len(s.raw("low", expected="a list of numbers") or ())
+        if width not in widths:
+            raise s.error("low", f"a list of {' or '.join(map(str, widths))} numbers",
+                          s.mapping["low"])
+        opts = {"low": s.vector("low", width), "high": s.vector("high", width)}
+        if any(lo > hi for lo, hi in zip(opts["low"], opts["high"])):
+            raise s.error("high", "values >= low", list(opts["high"]))
+    elif gen == "boundary":
+        opts = {"x": s.number("x", BOUNDARY_X, positive=True),
+                "y_range": s.vector("y_range", 2, BOUNDARY_Y_RANGE)}
+    elif gen == "stadium":
+        opts = {"position_jitter_m": s.number("position_jitter_m", STADIUM_POSITION_JITTER),
+                "heading_jitter_rad": s.number("heading_jitter_rad", STADIUM_HEADING_JITTER)}
+    else:
+        opts = {"edge_m": s.number("edge_m", CUBE_EDGE, positive=True),
+                "centre": s.vector("centre", 3, (0.0, 0.0, 0.0))}
+    s.finish()
+    return gen, opts
+
+
+def _read_seeds(r: _Reader) -> tuple[int, ...]:
+    value = r.raw("seeds", expected="a list of integers or {first: int, count: int}")
+    if isinstance(value, dict):
+        s = r.sub("seeds")
+        first, count = s.integer("first", 0), s.integer("count", minimum=1)
+        s.finish()
+        return tuple(range(first, first + count))
+    if not isinstance(value, list) or not value or not all(
+            isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in value):
+        raise r.error("seeds", "a non-empty list of integers >= 0 or {first, count}", value)
+    if len(set(value)) != len(value):
+        raise r.error("seeds", "distinct seeds", value)
+    return tuple(value)
+
+
+def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path(".")) -> Scenario:
+    """A :class:`Scenario` from a parsed YAML document; ``base_dir`` resolves the planner
+    file. Raises :class:`ScenarioError` naming ``source`` and the key on any problem."""
+    r = _Reader(source, doc)
+    robot = r.choice("robot", ROBOT_NAMES)
+    spec = get_robot(robot)
+    tasks = [t for t, rb in TASK_ROBOTS.items() if rb == robot]
+    task = r.choice("task", tasks)
+    planner_name = r.string("planner")
+    planner_file = resolve_planner_file(planner_name, base_dir)
+    try:
+        settings = from_ros_params_file(MPPISettings, planner_file, NODE_NAME)
+    except SettingsError as exc:
+        raise ScenarioError(f"{source}: key 'planner': expected an MPPI params file "
+                            f"({planner_name!r} -> {planner_file}): {exc}") from exc
+    if settings.robot != robot:
+        raise r.error("planner", f"an MPPI params file for robot {robot!r}",
+                      f"{planner_name} (robot {settings.robot!r})")
+    values: dict[str, Any] = {}
+    if task in ("goal", "hover", "msd_goal"):
+        goal_len = {"goal": 2, "hover": 3, "msd_goal": 1}[task]
+        default = (0.0,) * goal_len
+        values["goal"] = r.vector("goal", goal_len, default)
+    if task in ("path", "circle"):
+        values["reference"] = _read_reference(r, task)
+    starts, start_options = _read_starts(r, robot, spec.nx)
+    if starts == "stadium" and task != "path":
+        raise r.error("starts.generator", "'stadium' only with task: path", starts)
+    if robot == "diffdrive":
+        fr = r.raw("field", expected="a friction field mapping")
+        if isinstance(fr, dict) and "per_seed" in fr:
+            f = r.sub("field")
+            items = f.raw("per_seed")
+            if not isinstance(items, list) or not items:
+                raise f.error("per_seed", "a non-empty list of friction fields", items)
+            values["fields"] = tuple(_read_field(_Reader(source, item, f"field.per_seed[{i}]."))
+                                     for i, item in enumerate(items))
+            f.finish()
+        else:
+            values["fields"] = (_read_field(r.sub("field")),)
+    elif robot == "quadrotor":
+        w = r.sub("wind", {"name": "constant"})
+        name = w.choice("name", WIND_NAMES)
+        options = {k: v for k, v in w.mapping.items() if k != "name"}
+        w.used.update(options)
+        values["wind"] = FieldSpec(name, options)
+        _try(w, "", f"options of wind {name!r}", lambda: make_wind(name, **options))
+    else:
+        m = r.sub("mass", {"value": 5.0})
+        if m.has("regime"):
+            values["mass"] = {"regime": m.choice("regime", ("standard", "moderate", "extreme")),
+                              "changing": m.boolean("changing", False)}
+        else:
+            values["mass"] = {"mass": m.number("value", positive=True),
+                              "changing": m.boolean("changing", False)}
+        m.finish()
+    success = r.sub("success", {})
+    if task in ("goal", "msd_goal"):
+        values["tolerance_m"] = success.number("tolerance_m", GOAL_TOLERANCE_M, positive=True)
+    if task == "msd_goal":
+        values["velocity_tolerance_m_s"] = success.number(
+            "velocity_tolerance_m_s", MSD_VELOCITY_TOLERANCE_M_S, positive=True)
+    if task == "path":
+        values["fail_rmse_m"] = success.number("fail_rmse_m", FAIL_RMSE_M, positive=True)
+    if task in ("hover", "circle"):
+        values["window_s"] = success.number("window_s", QUAD_WINDOW_S, positive=True)
+    success.finish()
+    if task == "path":
+        ref = values["reference"]
+        path = stadium_path() if ref["type"] == "stadium" else \
+            waypoint_path(ref["points"], ref["closed"])
+        limit_default = Scenario.default_path_limit(path, settings)
+    else:
+        limit_default = DEFAULT_STEP_LIMITS[task]
+    step_limit = r.integer("step_limit", limit_default, minimum=1)
+    warmup = r.integer("warmup_steps", spec.history_len, minimum=0)
+    if warmup >= step_limit:
+        raise r.error("warmup_steps", f"fewer than step_limit ({step_limit}) steps", warmup)
+    scenario = Scenario(
+        name=r.string("name", Path(source).stem), robot=robot, task=task,
+        planner_file=planner_file, settings=settings, starts=starts,
+        start_options=start_options, seeds=_read_seeds(r), step_limit=step_limit,
+        source=source, description=r.string("description", ""), warmup_steps=warmup,
+        **values)
+    r.finish()
+    _try(r, "starts", "start states valid for the robot", lambda: scenario.start_state(0))
+    return scenario
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file (:func:`parse_scenario`)."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from exc
+    return parse_scenario(doc, str(path), path.parent)
+
+
+def scenario_dir() -> Path:
+    """The package's ``config/scenarios`` folder (source tree or colcon share/)."""
+    local = PACKAGE_CONFIG / "scenarios"
+    if local.is_dir():
+        return local
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory("adnode_ros")) / "config" / "scenarios"
+    except Exception:  # noqa: BLE001 - ament index absent or package not installed
+        return local
