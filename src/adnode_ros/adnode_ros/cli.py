@@ -9,8 +9,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from adnode_ros.eval.tables import RunOptions, TableReport
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
@@ -90,6 +94,50 @@ def _cmd_eval_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval_options(args: argparse.Namespace) -> RunOptions:
+    from adnode_ros.eval.tables import RunOptions
+    from adnode_ros.training.workflow import set_threads
+
+    set_threads(args.threads)
+    return RunOptions(runs=args.runs, resume=args.resume, quick=args.quick)
+
+
+def _print_report(report: TableReport) -> int:
+    print(report.markdown)
+    print(f"wrote {report.path} and {len(report.plots)} plot(s) under "
+          f"{report.plots[0].parent if report.plots else report.path.parent}")
+    return 0
+
+
+def _cmd_eval_run(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.tables import run_scenario_file
+
+    options = _eval_options(args)
+    return _print_report(run_scenario_file(args.scenario, args.model, args.models, args.out,
+                                           options, command=" ".join(["adnode", *sys.argv[1:]])))
+
+
+def _cmd_eval_table(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.tables import run_table
+
+    options = _eval_options(args)
+    return _print_report(run_table(args.eval_command, args.models, args.out, options,
+                                   command=" ".join(["adnode", *sys.argv[1:]])))
+
+
+def _add_eval_run_options(q: argparse.ArgumentParser) -> None:
+    q.add_argument("--models", default="models",
+                   help="checkpoint root holding <robot>/<kind>/ (or <kind>/) folders")
+    q.add_argument("--runs", type=int, help="seeds per scenario (default: the scenario's list; "
+                   "more continue the count)")
+    q.add_argument("--resume", action="store_true",
+                   help="keep the raw results and skip the episodes already recorded")
+    q.add_argument("--quick", action="store_true",
+                   help="2 seeds, short step limits, 64 MPPI samples (a smoke test)")
+    q.add_argument("--out", help="output folder (default results, or results/quick)")
+    q.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
+
+
 def _cmd_bag_info(args: argparse.Namespace) -> int:
     from adnode_ros.data.bag_io import BagReader
 
@@ -167,6 +215,20 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", help="output folder (default results/prediction/<robot>)")
     q.add_argument("--threads", type=int, default=0)
     q.set_defaults(func=_cmd_eval_model)
+    q = eval_sub.add_parser("run", help="closed-loop episodes of one scenario file")
+    q.add_argument("--scenario", required=True, help="scenario YAML (config/scenarios/*.yaml)")
+    q.add_argument("--model", nargs="+", required=True,
+                   help="kinds: mlp_p1 mlp_p2 cadm meta fixed_node adnode_p1 adnode_p2")
+    _add_eval_run_options(q)
+    q.set_defaults(func=_cmd_eval_run)
+    for table, what in (("table1", "diff-drive, radial friction"),
+                        ("table2", "diff-drive, time-varying friction"),
+                        ("table5", "diff-drive, piecewise-constant layouts"),
+                        ("table7", "mass-spring-damper regimes")):
+        q = eval_sub.add_parser(table, help=f"the paper's {table.replace('table', 'Table ')}: "
+                                f"{what}")
+        _add_eval_run_options(q)
+        q.set_defaults(func=_cmd_eval_table)
 
     p = sub.add_parser("bag", help="inspect bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)

@@ -1,0 +1,518 @@
+"""The paper's closed-loop tables (1, 2, 5, 7) and single-scenario runs, as lists of cells.
+
+A cell is (row, column, scenario file, model kind, metric). Running a table runs every
+(scenario, model, seed) episode it needs, appending each result to
+``<out>/raw/<table>/<model>.jsonl`` as it finishes; with ``resume`` the episodes already there
+(same scenario, seed, step limit, sample count and checkpoint digest) are skipped, so a long
+table survives an interruption. The summary — mean ± std and n per cell, fail counts, the
+paired-bootstrap 95 % interval of AD-NODE (Phase 2) minus every other model (paired by seed)
+and the paper's numbers from ``shared/paper/results.yaml`` beside — goes to ``<out>/<table>.md``
+with PNG trajectory plots of the first few seeds under ``<out>/plots/<table>/``.
+
+``quick`` runs few seeds with short step limits and fewer MPPI samples, so the whole path is
+exercised in seconds (results under ``results/quick`` by default; not comparable to the paper).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from adnode_ros.dynamics import KINDS, DynamicsModel, load_model
+from adnode_ros.eval.episode import EpisodeRunner, quick_settings
+from adnode_ros.eval.plots import plot_episodes
+from adnode_ros.eval.scenario import Scenario, load_scenario, scenario_dir
+from adnode_ros.eval.stats import paired_bootstrap, summarize
+
+MODEL_LABELS = {"mlp_p1": "MLP (Phase 1)", "mlp_p2": "MLP (Phase 2)", "cadm": "CaDM",
+                "meta": "Meta-learning", "fixed_node": "Fixed NODE",
+                "adnode_p1": "AD-NODE (Phase 1)", "adnode_p2": "AD-NODE (Phase 2)"}
+#: The model every other one is compared with (AD-NODE Phase 1 is not a baseline, but it is
+#: listed like the others).
+REFERENCE_MODEL = "adnode_p2"
+#: ``--quick``: seeds, step limits per task (warm-up included), MPPI samples at most.
+QUICK_RUNS = 2
+QUICK_STEP_LIMITS = {"goal": 20, "path": 25, "msd_goal": 30, "hover": 20, "circle": 20}
+QUICK_NUM_SAMPLES = 64
+#: Seeds (the first of a run) whose trajectories are kept and plotted.
+PLOT_SEEDS = 3
+#: A path-RMSE cell whose mean includes a fail prints this bound (DESIGN.md, the paper).
+PATH_FAIL_BOUND = "> 0.1"
+DEFAULT_OUT = Path("results")
+QUICK_OUT = Path("results/quick")
+
+
+# -- metrics ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Metric:
+    """How a cell reads an episode record: ``value`` (NaN = excluded) and ``failed``."""
+
+    name: str
+    label: str
+    value: Callable[[dict[str, Any]], float]
+    failed: Callable[[dict[str, Any]], bool]
+    digits: int
+
+
+def _msd(key: str) -> Callable[[dict[str, Any]], float]:
+    return lambda r: float(r[key]) if r["goal_met"] else float("nan")
+
+
+METRICS = {
+    "success_pct": Metric("success_pct", "goal success (%)", lambda r: 100.0 * r["success"],
+                          lambda r: not r["success"], 0),
+    "path_rmse_m": Metric("path_rmse_m", "path RMSE (m)", lambda r: float(r["rmse_m"]),
+                          lambda r: not r["lap_complete"], 4),
+    "position_rmse_mm": Metric("position_rmse_mm", "position RMSE (mm)",
+                               _msd("position_rmse_mm"), lambda r: not r["goal_met"], 3),
+    "velocity_rmse_mm_s": Metric("velocity_rmse_mm_s", "velocity RMSE (mm/s)",
+                                 _msd("velocity_rmse_mm_s"), lambda r: not r["goal_met"], 3),
+    "rmse_m": Metric("rmse_m", "RMSE (m)", lambda r: float(r["rmse_m"]), lambda r: False, 4),
+}
+#: The metrics a single-scenario run reports, per task.
+TASK_METRICS = {"goal": ("success_pct",), "path": ("path_rmse_m",),
+                "msd_goal": ("position_rmse_mm", "velocity_rmse_mm_s"), "hover": ("rmse_m",),
+                "circle": ("rmse_m",)}
+
+
+# -- table specs ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Cell:
+    """One table cell; ``paper`` is the key path of the paper's value in results.yaml."""
+
+    row: str
+    column: str
+    scenario: str
+    model: str
+    metric: str
+    paper: tuple[str | int, ...] = ()
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    name: str
+    title: str
+    cells: tuple[Cell, ...]
+
+
+def _diffdrive_table(name: str, title: str, paper_key: str,
+                     columns: Sequence[tuple[str, str, str, int | None]]) -> TableSpec:
+    """Rows = the seven models; columns (label, scenario file, task, paper index)."""
+    cells = []
+    for model in KINDS:
+        for label, scenario, task, index in columns:
+            metric = "success_pct" if task == "goal" else "path_rmse_m"
+            key = "goal_success_pct" if task == "goal" else "path_rmse_m"
+            paper = (paper_key, key, model) + (() if index is None else (index,))
+            cells.append(Cell(MODEL_LABELS[model], label, scenario, model, metric, paper))
+    return TableSpec(name, title, tuple(cells))
+
+
+PERIODS = (5, 10, 20)
+MSD_REGIMES = [(mode, regime) for mode in ("fixed", "changing")
+               for regime in ("standard", "moderate", "extreme")]
+TABLES: dict[str, TableSpec] = {
+    "table1": _diffdrive_table(
+        "table1", "Table 1: diff-drive, spatially continuous (radial) friction",
+        "diffdrive_env1",
+        [("Goal-reaching success (%)", "table1_goal_radial.yaml", "goal", None),
+         ("Path-tracking RMSE (m)", "table1_path_radial.yaml", "path", None)]),
+    "table2": _diffdrive_table(
+        "table2", "Table 2: diff-drive, time-varying friction (redrawn every 5 / 10 / 20 steps)",
+        "diffdrive_env2",
+        [(f"Goal success (%), {k} steps", f"table2_goal_tv{k}.yaml", "goal", i)
+         for i, k in enumerate(PERIODS)]
+        + [(f"Path RMSE (m), {k} steps", f"table2_path_tv{k}.yaml", "path", i)
+           for i, k in enumerate(PERIODS)]),
+    "table5": _diffdrive_table(
+        "table5", "Table 5: diff-drive, piecewise-constant friction layouts (pooled)",
+        "fix_env_diffdrive",
+        [("Goal-reaching success (%)", "table5_goal_piecewise.yaml", "goal", None),
+         ("Path-tracking RMSE (m)", "table5_path_piecewise.yaml", "path", None)]),
+    "table7": TableSpec(
+        "table7", "Table 7: mass-spring-damper, AD-NODE (Phase 2), errors after reaching the goal",
+        tuple(Cell(row, f"{mode.capitalize()} {regime}", f"table7_msd_{mode}_{regime}.yaml",
+                   REFERENCE_MODEL, metric, ("mck_performance", key, i))
+              for row, metric, key in (
+                  ("Position RMSE (mm)", "position_rmse_mm", "position_rmse_mm"),
+                  ("Velocity RMSE (mm/s)", "velocity_rmse_mm_s", "velocity_rmse_mm_s"))
+              for i, (mode, regime) in enumerate(MSD_REGIMES))),
+}
+
+
+def scenario_table(scenario: Scenario, models: Sequence[str]) -> TableSpec:
+    """A one-scenario table: rows = ``models``, columns = the task's metrics."""
+    cells = tuple(Cell(MODEL_LABELS.get(m, m), METRICS[metric].label, scenario.source, m,
+                       metric) for m in models for metric in TASK_METRICS[scenario.task])
+    return TableSpec(scenario.name, f"Scenario {scenario.name}: {scenario.description or ''}"
+                     .rstrip(": "), cells)
+
+
+# -- options, checkpoints, raw results ----------------------------------------------------
+@dataclass(frozen=True)
+class RunOptions:
+    """runs: seeds per scenario (None = the scenario's list); resume: skip recorded
+    episodes; quick: :data:`QUICK_RUNS` seeds, short step limits, fewer samples."""
+
+    runs: int | None = None
+    resume: bool = False
+    quick: bool = False
+    progress: bool = True
+    plot_seeds: int = PLOT_SEEDS
+
+
+def resolve_checkpoint(models_root: str | Path, robot: str, kind: str) -> Path:
+    """``<root>/<robot>/<kind>`` or ``<root>/<kind>``, whichever holds a checkpoint."""
+    root = Path(models_root)
+    for candidate in (root / robot / kind, root / kind):
+        if (candidate / "config.json").exists():
+            return candidate
+    raise FileNotFoundError(f"no {robot} checkpoint {kind!r} under {root} (looked in "
+                            f"{root / robot / kind} and {root / kind})")
+
+
+def checkpoint_digest(path: Path) -> str:
+    """First 16 hex digits of the SHA-256 of the checkpoint's weights file."""
+    return hashlib.sha256((path / "model.pt").read_bytes()).hexdigest()[:16]
+
+
+class RawStore:
+    """``<dir>/<model>.jsonl``: one JSON record per episode, appended as episodes finish."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+
+    def path(self, model: str) -> Path:
+        return self.directory / f"{model}.jsonl"
+
+    def load(self, model: str) -> list[dict[str, Any]]:
+        """Every record of ``model``, oldest first (a torn last line is skipped)."""
+        path = self.path(model)
+        if not path.exists():
+            return []
+        records = []
+        for line in path.read_text().splitlines():
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+        return records
+
+    def reset(self, model: str) -> None:
+        """Start ``model``'s file afresh (a run without ``resume``)."""
+        self.path(model).unlink(missing_ok=True)
+
+    def append(self, model: str, record: dict[str, Any]) -> None:
+        self.directory.mkdir(parents=True, exist_ok=True)
+        with self.path(model).open("a") as f:
+            f.write(json.dumps(record, allow_nan=True) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def episode_key(record: dict[str, Any]) -> tuple:
+    """What makes two records the same episode."""
+    return (record["scenario"], record["seed"], record["step_limit"], record["num_samples"],
+            record["checkpoint"])
+
+
+# -- running ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Job:
+    """One (scenario, model) pair with the seeds, step limit and settings it runs under."""
+
+    scenario: Scenario
+    model: str
+    seeds: tuple[int, ...]
+    step_limit: int
+    num_samples: int
+
+
+def _jobs(cells: Iterable[Cell], scenarios: dict[str, Scenario], options: RunOptions
+          ) -> dict[tuple[str, str], Job]:
+    """{(cell scenario file, model): job} for the cells' distinct pairs."""
+    jobs: dict[tuple[str, str], Job] = {}
+    runs = QUICK_RUNS if options.quick and options.runs is None else options.runs
+    for cell in cells:
+        if (cell.scenario, cell.model) in jobs:
+            continue
+        sc = scenarios[cell.scenario]
+        limit = min(sc.step_limit, QUICK_STEP_LIMITS[sc.task]) if options.quick \
+            else sc.step_limit
+        samples = min(sc.settings.num_samples, QUICK_NUM_SAMPLES) if options.quick \
+            else sc.settings.num_samples
+        jobs[(cell.scenario, cell.model)] = Job(sc, cell.model, sc.seeds_for(runs), limit,
+                                                samples)
+    return jobs
+
+
+def _trajectory_file(raw_dir: Path, scenario: str, model: str, seed: int) -> Path:
+    return raw_dir / "trajectories" / scenario / f"{model}_seed{seed}.npz"
+
+
+def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
+             options: RunOptions, table: str) -> list[dict[str, Any]]:
+    """Run every job's missing episodes (module docstring); returns the current records."""
+    from tqdm import tqdm
+
+    store = RawStore(raw_dir)
+    models: dict[tuple[str, str], tuple[DynamicsModel, str]] = {}
+    for job in jobs:
+        key = (job.scenario.robot, job.model)
+        if key not in models:
+            path = resolve_checkpoint(models_root, *key)
+            models[key] = (load_model(path, robot=job.scenario.robot), checkpoint_digest(path))
+    if not options.resume:
+        for model in {job.model for job in jobs}:
+            store.reset(model)
+    done = {model: {episode_key(r) for r in store.load(model)} for model in
+            {job.model for job in jobs}}
+    todo = []
+    for job in jobs:
+        digest = models[(job.scenario.robot, job.model)][1]
+        for seed in job.seeds:
+            key = (job.scenario.name, seed, job.step_limit, job.num_samples, digest)
+            if key not in done[job.model]:
+                todo.append((job, seed, digest))
+    runners: dict[tuple[str, str], EpisodeRunner] = {}
+    with tqdm(total=len(todo), desc=table, unit="episode", disable=not options.progress) as bar:
+        for job, seed, digest in todo:
+            rkey = (job.scenario.name, job.model)
+            if rkey not in runners:
+                settings = quick_settings(job.scenario.settings, job.num_samples)
+                runners[rkey] = EpisodeRunner(job.scenario,
+                                              models[(job.scenario.robot, job.model)][0],
+                                              settings=settings, step_limit=job.step_limit)
+            plot = seed in job.seeds[:options.plot_seeds]
+            result = runners[rkey].run(seed, record=plot)
+            record = {"table": table, **result.record(), "step_limit": job.step_limit,
+                      "num_samples": job.num_samples, "checkpoint": digest,
+                      "quick": options.quick}
+            store.append(job.model, record)
+            if plot:
+                out = _trajectory_file(raw_dir, job.scenario.name, job.model, seed)
+                out.parent.mkdir(parents=True, exist_ok=True)
+                np.savez_compressed(out, states=result.states.astype(np.float32),
+                                    actions=result.actions.astype(np.float32))
+            bar.set_postfix_str(f"{job.model} {job.scenario.name} s{seed}", refresh=False)
+            bar.update()
+    wanted = {(job.scenario.name, seed, job.step_limit, job.num_samples,
+               models[(job.scenario.robot, job.model)][1]) for job in jobs for seed in job.seeds}
+    latest: dict[tuple, dict[str, Any]] = {}
+    for model in done:
+        for record in store.load(model):
+            if episode_key(record) in wanted:
+                latest[(record["model"], *episode_key(record))] = record
+    return list(latest.values())
+
+
+# -- summarising ----------------------------------------------------------------------------
+def find_paper_results() -> Path | None:
+    """``shared/paper/results.yaml`` beside the repository (or the working directory)."""
+    repo = Path(__file__).resolve().parents[4]
+    for base in (repo.parent, Path.cwd().parent, Path.cwd()):
+        candidate = base / "shared" / "paper" / "results.yaml"
+        if candidate.exists():
+            return candidate
+    return None
+
+
+def paper_value(doc: dict[str, Any] | None, key: Sequence[str | int], digits: int = 4) -> str:
+    """The paper's value at ``key`` as printed: "98", "0.0206 ± 0.0116" (``digits``
+    decimals), "> 0.1"; "–" if absent."""
+    value: Any = doc
+    for k in key:
+        try:
+            value = value[k]
+        except (KeyError, IndexError, TypeError):
+            return "–"
+    if not key:
+        return "–"
+    if isinstance(value, str):
+        return value.replace(">", "> ")
+    if isinstance(value, list) and len(value) == 2:
+        return f"{value[0]:.{digits}f} ± {value[1]:.{digits}f}"
+    return f"{value:g}" if isinstance(value, (int, float)) else "–"
+
+
+def _cell_values(records: Sequence[dict[str, Any]], cell: Cell, scenario: str,
+                 seeds: Sequence[int]) -> tuple[dict[int, float], int]:
+    """{seed: value} (NaN kept) and the fail count of a cell."""
+    metric = METRICS[cell.metric]
+    chosen = {r["seed"]: r for r in records if r["model"] == cell.model and
+              r["scenario"] == scenario and r["seed"] in seeds}
+    values = {s: metric.value(r) for s, r in chosen.items()}
+    return values, sum(metric.failed(r) for r in chosen.values())
+
+
+def format_cell(metric: str, values: Sequence[float], fails: int) -> str:
+    """mean ± std (n, fails); a path cell with a fail prints the bound first."""
+    if not values:
+        return "not run"
+    m = METRICS[metric]
+    finite = [v for v in values if math.isfinite(v)]
+    s = summarize(finite)
+    if s.n == 0:
+        return f"– (n {len(values)}, {fails} fail)"
+    body = f"{s.mean:.{m.digits}f} ± {s.std:.{m.digits}f}"
+    tail = f"n {len(values)}" + (f", {fails} fail" if fails else "")
+    if metric == "path_rmse_m" and fails:
+        return f"{PATH_FAIL_BOUND} ({body}, {tail})"
+    return f"{body} ({tail})"
+
+
+def format_difference(metric: str, a: dict[int, float], b: dict[int, float]) -> str:
+    diff = paired_bootstrap(a, b)
+    if diff is None:
+        return "–"
+    d = METRICS[metric].digits
+    mark = " *" if diff.excludes_zero else ""
+    return f"{diff.mean:+.{d}f} [{diff.low:+.{d}f}, {diff.high:+.{d}f}]{mark} (n {diff.n})"
+
+
+def _markdown(rows: list[str], columns: list[str], grid: dict[tuple[str, str], str],
+              corner: str = "") -> list[str]:
+    lines = ["| " + " | ".join([corner, *columns]) + " |", "|" + "---|" * (len(columns) + 1)]
+    lines += ["| " + " | ".join([row, *(grid.get((row, c), "") for c in columns)]) + " |"
+              for row in rows]
+    return lines
+
+
+def summarize_table(spec: TableSpec, records: Sequence[dict[str, Any]],
+                    jobs: dict[tuple[str, str], Job], paper: dict[str, Any] | None,
+                    header: Sequence[str]) -> str:
+    """The table in the paper's layout (ours and the paper's value per column), the
+    paired-bootstrap differences to :data:`REFERENCE_MODEL` and per-scenario wall times."""
+    rows = list(dict.fromkeys(c.row for c in spec.cells))
+    columns = list(dict.fromkeys(c.column for c in spec.cells))
+    grid: dict[tuple[str, str], str] = {}
+    values: dict[tuple[str, str], tuple[dict[int, float], Cell]] = {}
+    show_paper = any(c.paper for c in spec.cells)
+    out_columns = []
+    for col in columns:
+        out_columns.append(col)
+        if show_paper:
+            out_columns.append(f"{col} (paper)")
+    for cell in spec.cells:
+        job = jobs[(cell.scenario, cell.model)]
+        vals, fails = _cell_values(records, cell, job.scenario.name, job.seeds)
+        ordered = [vals[s] for s in job.seeds if s in vals]
+        grid[(cell.row, cell.column)] = format_cell(cell.metric, ordered, fails)
+        if show_paper:
+            grid[(cell.row, f"{cell.column} (paper)")] = paper_value(paper, cell.paper,
+                                                                     METRICS[cell.metric].digits)
+        values[(cell.model, cell.column)] = (vals, cell)
+    lines = [f"# {spec.title}", "", *header, "", *_markdown(rows, out_columns, grid)]
+    others = [m for m in dict.fromkeys(c.model for c in spec.cells) if m != REFERENCE_MODEL]
+    if others and any(m == REFERENCE_MODEL for m, _ in values):
+        diff_grid = {}
+        for model in others:
+            for col in columns:
+                if (model, col) in values and (REFERENCE_MODEL, col) in values:
+                    ref_vals, cell = values[(REFERENCE_MODEL, col)]
+                    diff_grid[(MODEL_LABELS.get(model, model), col)] = format_difference(
+                        cell.metric, ref_vals, values[(model, col)][0])
+        lines += ["", (f"Paired differences {MODEL_LABELS[REFERENCE_MODEL]} − model, by seed: "
+                  "mean [95 % paired-bootstrap interval] (n pairs); * = the interval excludes 0. "
+                  "A failed lap enters as its fail RMSE."), "",
+                  *_markdown([MODEL_LABELS.get(m, m) for m in others], columns, diff_grid,
+                             "vs")]
+    lines += ["", "Wall time per episode (s, mean over the episodes recorded):", ""]
+    for job in jobs.values():
+        walls = [r["wall_s"] for r in records if r["scenario"] == job.scenario.name and
+                 r["model"] == job.model]
+        if walls:
+            lines.append(f"- {job.scenario.name} / {job.model}: {np.mean(walls):.2f} "
+                         f"(n {len(walls)}, step limit {job.step_limit}, "
+                         f"N {job.num_samples})")
+    return "\n".join(lines) + "\n"
+
+
+def _plots(jobs: Sequence[Job], raw_dir: Path, plot_dir: Path, plot_seeds: int) -> list[Path]:
+    pngs = []
+    scenarios = {job.scenario.name: job.scenario for job in jobs}
+    for name, scenario in scenarios.items():
+        trajectories = {}
+        for job in (j for j in jobs if j.scenario.name == name):
+            episodes = []
+            for seed in job.seeds[:plot_seeds]:
+                f = _trajectory_file(raw_dir, name, job.model, seed)
+                if f.exists():
+                    with np.load(f) as data:
+                        episodes.append((seed, data["states"].astype(float)))
+            trajectories[MODEL_LABELS.get(job.model, job.model)] = episodes
+        pngs.append(plot_episodes(scenario, trajectories, plot_dir / f"{name}.png"))
+    return pngs
+
+
+@dataclass(frozen=True)
+class TableReport:
+    """What a table run produced: the markdown text, its file and the plots."""
+
+    markdown: str
+    path: Path
+    plots: tuple[Path, ...]
+    episodes: int
+
+
+def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str | Path,
+             out_dir: str | Path | None, options: RunOptions, command: str = "") -> TableReport:
+    """Run a table spec's episodes and write its summary and plots (module docstring)."""
+    out = Path(out_dir) if out_dir is not None else (QUICK_OUT if options.quick else DEFAULT_OUT)
+    raw_dir = out / "raw" / spec.name
+    started = time.perf_counter()
+    jobs = _jobs(spec.cells, scenarios, options)
+    records = run_jobs(list(jobs.values()), models_root, raw_dir, options, spec.name)
+    wall = time.perf_counter() - started
+    paper_file = find_paper_results()
+    paper = yaml.safe_load(paper_file.read_text()) if paper_file else None
+    header = [
+        f"Command: `{command or spec.name}`" + (" (quick: not comparable to the paper)"
+                                                 if options.quick else ""),
+        (f"Machine: {platform.machine()} {platform.system()}, {os.cpu_count()} CPUs, "
+        f"torch {torch.__version__} with {torch.get_num_threads()} thread(s); this run "
+        f"{wall:.0f} s wall (episodes resumed from the raw files are not re-timed)."),
+        (f"Raw results: `{raw_dir}/<model>.jsonl`; paper values: "
+        f"{paper_file if paper_file else 'shared/paper/results.yaml not found'}."),
+    ]
+    text = summarize_table(spec, records, jobs, paper, header)
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / f"{spec.name}.md"
+    md.write_text(text)
+    pngs = _plots(list(jobs.values()), raw_dir, out / "plots" / spec.name, options.plot_seeds)
+    return TableReport(text, md, tuple(pngs), len(records))
+
+
+def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path | None = None,
+              options: RunOptions = RunOptions(), command: str = "") -> TableReport:
+    """Run the paper table ``name`` (``table1``, ``table2``, ``table5``, ``table7``)."""
+    if name not in TABLES:
+        raise ValueError(f"unknown table {name!r}; choose one of {', '.join(TABLES)}")
+    spec = TABLES[name]
+    folder = scenario_dir()
+    scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
+    return run_spec(spec, scenarios, models_root, out_dir, options, command)
+
+
+def run_scenario_file(path: str | Path, models: Sequence[str], models_root: str | Path = "models",
+                      out_dir: str | Path | None = None, options: RunOptions = RunOptions(),
+                      command: str = "") -> TableReport:
+    """Run one scenario file with ``models`` (``adnode eval run``)."""
+    scenario = load_scenario(path)
+    spec = scenario_table(scenario, models)
+    out = Path(out_dir) if out_dir is not None else \
+        (QUICK_OUT if options.quick else DEFAULT_OUT) / "runs"
+    return run_spec(spec, {scenario.source: scenario}, models_root, out, options, command)
+
