@@ -33,7 +33,7 @@ def plot_episodes(scenario: Scenario, trajectories: Mapping[str, Sequence[tuple[
     fig = Figure(figsize=(PANEL_SIZE * cols, PANEL_SIZE * rows))
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
-    for ax, label in zip(axes, labels):
+    for ax, label in zip(axes, labels, strict=False):
         episodes = trajectories[label]
         if scenario.robot == "diffdrive":
             _diffdrive_panel(ax, scenario, episodes)

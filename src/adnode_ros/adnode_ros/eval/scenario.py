@@ -14,7 +14,8 @@ loads). Example (Table 1, goal reaching on the radial field)::
                                     # heading ~ U[-π, π)
     field: {name: radial}           # any make_field name + its options, or
                                     # {per_seed: [{name: quadrants}, ...]} (seed s: s mod n),
-                                    # or {name: regions, default: 0, regions: [{rect: [...], t: 1}]}
+                                    # or {name: regions, default: 0,
+                                    #     regions: [{rect: [...], t: 1}, {circle: [...], t: 0}]}
     step_limit: 150                 # control steps, warm-up included
     success: {tolerance_m: 0.01}
     seeds: {first: 0, count: 50}    # or an explicit list
@@ -301,7 +302,7 @@ class _Reader:
         unknown = sorted(set(self.mapping) - self.used)
         if unknown:
             raise ScenarioError(f"{self.source}: unknown key(s) "
-                                f"{', '.join(self.key(k) for k in unknown)}; known here: "
+                                f"{', '.join(repr(self.key(k)) for k in unknown)}; known here: "
                                 f"{', '.join(sorted(self.used))}")
 
 
@@ -376,7 +377,7 @@ def _read_starts(r: _Reader, robot: str, nx: int) -> tuple[str, dict[str, Any]]:
             raise s.error("low", f"a list of {' or '.join(map(str, widths))} numbers",
                           s.mapping["low"])
         opts = {"low": s.vector("low", width), "high": s.vector("high", width)}
-        if any(lo > hi for lo, hi in zip(opts["low"], opts["high"])):
+        if any(lo > hi for lo, hi in zip(opts["low"], opts["high"], strict=True)):
             raise s.error("high", "values >= low", list(opts["high"]))
     elif gen == "boundary":
         opts = {"x": s.number("x", BOUNDARY_X, positive=True),
