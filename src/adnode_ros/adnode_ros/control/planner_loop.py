@@ -1,0 +1,332 @@
+"""The MPPI planner node's logic without ROS: tasks, one command per step, and the lock-step
+matching of odometry with latents (DESIGN.md, "Lock-step" and "Realtime").
+
+* :class:`PlannerNodeSettings`: what the ``mppi_planner`` node adds to :class:`MPPISettings`.
+* :func:`make_critic`: the cost of a task (goal, stadium, path, hover, circle, msd_goal).
+* :class:`PlannerCore`: one command per control step from (stamp, state, z, history complete):
+  warm-up actions while the history is incomplete, MPPI otherwise, the safe action on NaN/Inf
+  inputs; a stamp gap > 3·dt clears the warm start and reseeds the warm-up actions. Every command
+  is finite and within the action bounds.
+* :class:`StepMatcher`: pairs odometry and latent by stamp, answers each stamp at most once and,
+  in lock-step, says when a step has waited longer than the watchdog (wall clock).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from adnode_ros.control.episodes import EpisodeTracker
+from adnode_ros.control.history import WarmupActions
+from adnode_ros.control.mppi import (
+    MPPI,
+    Critic,
+    DynamicsMotionModel,
+    GoalCritic,
+    MPPISettings,
+    MSDCritic,
+    PathCritic,
+    QuadrotorCritic,
+)
+from adnode_ros.control.mppi.motion_model import StepModel
+from adnode_ros.control.paths import CircleReference, HoverReference, stadium_path, waypoint_path
+from adnode_ros.robots.spec import get_robot
+from adnode_ros.settings import setting
+
+#: Task name -> the robot it runs on.
+TASK_ROBOTS = {"goal": "diffdrive", "stadium": "diffdrive", "path": "diffdrive",
+               "hover": "quadrotor", "circle": "quadrotor", "msd_goal": "msd"}
+#: Task name -> number of goal values it reads (0: the task has no goal).
+GOAL_SIZES = {"goal": 2, "stadium": 0, "path": 0, "hover": 3, "circle": 0, "msd_goal": 1}
+MODES = ("lockstep", "realtime")
+#: Second word of the exploration generator's seed (the warm-up stream has its own).
+EXPLORE_STREAM = 0xE8F1
+#: Command sources, as diagnostics report them.
+SOURCE_PLAN, SOURCE_WARMUP, SOURCE_EXPLORE, SOURCE_SAFE = "plan", "warmup", "explore", "safe"
+
+
+@dataclass(frozen=True)
+class PlannerNodeSettings:
+    """Parameters of the ``mppi_planner`` node besides the MPPI settings."""
+
+    mode: str = setting("lockstep", "lockstep (one command per odometry stamp, watchdog on the "
+                        "wall clock) | realtime (staleness timer on the node clock)")
+    model_path: str = setting("", "checkpoint directory of the dynamics model "
+                              "(models/<robot>/<kind>)")
+    task: str = setting("goal", "goal | stadium | hover | circle | msd_goal (/goal_pose and "
+                        "/plan replace it at run time)")
+    goal: tuple[float, ...] = setting((), "task goal: goal [x, y] m, hover [x, y, z] m, msd_goal "
+                                      "[x] m; empty = the origin")
+    lockstep_wait_s: float = setting(1.0, "the bridge's lock-step re-publish period, wall s; "
+                                     "the watchdog fires after twice this")
+    odom_timeout_s: float = setting(0.2, "realtime: odometry older than this on the node clock "
+                                    "(sim time with use_sim_time) is stale, s")
+    threads: int = setting(1, "torch intra-op threads")
+    warmup_seed: int = setting(0, "seed of the first episode's warm-up actions; episode e uses "
+                               "warmup_seed + e (as the bridge seeds its episodes)")
+    explore_prob: float = setting(0.0, "online learning: probability of a random (warm-up "
+                                  "style) action instead of the planned one")
+    publish_planned_path: bool = setting(True, "publish /robot/planned_path each planned step")
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be lockstep or realtime, got {self.mode!r}")
+        if self.task not in TASK_ROBOTS:
+            raise ValueError(f"task must be one of {', '.join(TASK_ROBOTS)}, got {self.task!r}")
+        size = GOAL_SIZES[self.task]
+        if self.goal and len(self.goal) != size:
+            raise ValueError(f"task {self.task} takes a goal of {size} values, got {self.goal}")
+        if self.lockstep_wait_s <= 0.0 or self.odom_timeout_s <= 0.0:
+            raise ValueError("lockstep_wait_s and odom_timeout_s must be > 0")
+        if self.threads < 1:
+            raise ValueError(f"threads must be >= 1, got {self.threads}")
+        if not 0.0 <= self.explore_prob <= 1.0:
+            raise ValueError(f"explore_prob must be in [0, 1], got {self.explore_prob}")
+
+    @property
+    def watchdog_s(self) -> float:
+        """Lock-step watchdog: 2·lockstep_wait_s (wall s)."""
+        return 2.0 * self.lockstep_wait_s
+
+    def goal_values(self) -> tuple[float, ...]:
+        """The goal of the task (zeros when ``goal`` is empty)."""
+        return self.goal or (0.0,) * GOAL_SIZES[self.task]
+
+
+def make_critic(settings: MPPISettings, task: str, goal: Sequence[float] = (),
+                waypoints: np.ndarray | None = None) -> Critic:
+    """The cost of ``task`` with the weights of ``settings``.
+
+    Args:
+        task: a key of :data:`TASK_ROBOTS`; it must run on ``settings.robot``.
+        goal: goal [x, y] (goal), [x, y, z] (hover) or [x] (msd_goal), m.
+        waypoints: path vertices [P, 2] (m) for ``path``; closed when the last equals the first.
+    """
+    if TASK_ROBOTS.get(task) != settings.robot:
+        raise ValueError(f"task {task!r} does not run on {settings.robot} (tasks: "
+                         + ", ".join(t for t, r in TASK_ROBOTS.items() if r == settings.robot)
+                         + ")")
+    goal = tuple(goal) or (0.0,) * GOAL_SIZES[task]
+    if task == "goal":
+        return GoalCritic.from_settings(settings, goal)
+    if task == "stadium":
+        return PathCritic.from_settings(settings, stadium_path())
+    if task == "path":
+        if waypoints is None:
+            raise ValueError("task path needs waypoints (a /plan message)")
+        pts = np.asarray(waypoints, dtype=float)
+        closed = len(pts) > 2 and np.allclose(pts[0], pts[-1])
+        return PathCritic.from_settings(settings, waypoint_path(pts[:-1] if closed else pts,
+                                                                closed=closed))
+    if task == "hover":
+        return QuadrotorCritic.from_settings(settings, HoverReference(goal))
+    if task == "circle":
+        return QuadrotorCritic.from_settings(settings, CircleReference())
+    return MSDCritic.from_settings(settings, float(goal[0]))
+
+
+@dataclass(frozen=True)
+class Command:
+    """One step's command.
+
+    Attributes:
+        action: [nu], finite and within the bounds.
+        source: plan | warmup | explore | safe.
+        reason: why the safe action was chosen (empty otherwise).
+        trajectory: MPPI's predicted states [H+1, nx] for a planned step, else None.
+        compute_s: wall time spent computing it, s.
+    """
+
+    action: np.ndarray
+    source: str
+    reason: str = ""
+    trajectory: np.ndarray | None = None
+    compute_s: float = 0.0
+
+
+class PlannerCore:
+    """MPPI on a dynamics model, one command per control step (module docstring).
+
+    Args:
+        settings: the MPPI settings (robot, horizon, σ, bounds, seed, device, dtype, weights).
+        model: anything with ``step(state [B, nx], action [B, nu], z [B, nz])``.
+        critic: the task's cost (:func:`make_critic`).
+        warmup_seed: seed of episode 0's warm-up actions (episode e: warmup_seed + e).
+        explore_prob: probability of an exploration action instead of the planned one.
+    """
+
+    def __init__(self, settings: MPPISettings, model: StepModel, critic: Critic,
+                 warmup_seed: int = 0, explore_prob: float = 0.0) -> None:
+        self.settings = settings
+        self.spec = get_robot(settings.robot)
+        self.mppi = MPPI(settings, DynamicsMotionModel(model), critic)
+        self.low, self.high = (np.asarray(b, dtype=float) for b in settings.bounds)
+        self.safe_action = np.clip(np.asarray(self.spec.safe_action, dtype=float),
+                                   self.low, self.high)
+        self.warmup = WarmupActions(self.safe_action, settings.noise_sigma, self.low, self.high,
+                                    warmup_seed)
+        self.warmup_seed = warmup_seed
+        self.explore_prob = explore_prob
+        self.episodes = EpisodeTracker(self.spec.dt)
+        self._explore_rng = np.random.default_rng([warmup_seed, EXPLORE_STREAM])
+        self._explore = WarmupActions(self.safe_action, settings.noise_sigma, self.low,
+                                      self.high, warmup_seed + EXPLORE_STREAM)
+
+    def set_critic(self, critic: Critic) -> None:
+        """A new task (goal or path): replace the cost and clear the warm start."""
+        self.mppi.critic = critic
+        self.mppi.reset()
+
+    def _observe(self, stamp_ns: int) -> None:
+        if self.episodes.observe(stamp_ns):
+            e = self.episodes.episode
+            self.mppi.reset(seed=self.settings.seed + e)
+            self.warmup.reset(self.warmup_seed + e)
+
+    def safe(self, stamp_ns: int | None, reason: str) -> Command:
+        """The safe command (zero velocity / u_f = 0 with zero rates), for step ``stamp_ns``
+        (None: not tied to a step, e.g. a staleness timer)."""
+        if stamp_ns is not None:
+            self._observe(stamp_ns)
+        return Command(self.safe_action.copy(), SOURCE_SAFE, reason)
+
+    def command(self, stamp_ns: int, state: np.ndarray, z: np.ndarray,
+                history_complete: bool) -> Command:
+        """The command for the step stamped ``stamp_ns`` (ns) in ``state`` [nx] with the latent
+        ``z`` [nz] (ignored, and warm-up actions emitted, while ``history_complete`` is false)."""
+        start = time.perf_counter()
+        self._observe(stamp_ns)
+        state = np.asarray(state, dtype=float)
+        z = np.asarray(z, dtype=float)
+        if state.shape != (self.spec.nx,) or not np.all(np.isfinite(state)):
+            return self.safe(None, f"odometry is not a finite state [{self.spec.nx}]: "
+                             f"{state.tolist()}")
+        if not np.all(np.isfinite(z)):
+            return self.safe(None, f"latent is not finite: {z.tolist()}")
+        if not history_complete:
+            return Command(self.warmup.next(), SOURCE_WARMUP,
+                           compute_s=time.perf_counter() - start)
+        if self.explore_prob and self._explore_rng.random() < self.explore_prob:
+            return Command(self._explore.next(), SOURCE_EXPLORE,
+                           compute_s=time.perf_counter() - start)
+        z_t = torch.as_tensor(z, dtype=self.mppi.dtype, device=self.mppi.device)[None]
+        try:
+            result = self.mppi.plan(state, z_t, self.episodes.time_s(stamp_ns))
+        except ValueError as exc:  # e.g. a latent of the wrong size for the model
+            return self.safe(None, f"planning failed: {exc}")
+        action = result.action.detach().cpu().double().numpy()
+        if not np.all(np.isfinite(action)):
+            return self.safe(None, "the planner produced a non-finite action")
+        return Command(np.clip(action, self.low, self.high), SOURCE_PLAN,
+                       trajectory=result.trajectory.detach().cpu().double().numpy(),
+                       compute_s=time.perf_counter() - start)
+
+
+@dataclass(frozen=True)
+class ReadyStep:
+    """A step whose odometry and latent have both arrived (same stamp, ns)."""
+
+    stamp_ns: int
+    state: np.ndarray
+    z: np.ndarray
+    history_complete: bool
+
+
+@dataclass(frozen=True)
+class MissedStep:
+    """A step the watchdog gives up on: its stamp (ns) and what never arrived."""
+
+    stamp_ns: int
+    missing: str
+
+
+@dataclass
+class _Pending:
+    stamp_ns: int
+    heard_s: float
+    state: np.ndarray | None = None
+    latent: tuple[np.ndarray, bool] | None = None
+
+
+class StepMatcher:
+    """Matches odometry and latent by stamp and answers each stamp at most once.
+
+    A stamp is open until it is answered (:meth:`answer`); a message for an answered stamp, or
+    for one older than the newest answered stamp, is ignored. Hearing of a newer stamp drops an
+    older open one (superseded: a command for it would reach the wrong step).
+
+    Args:
+        watchdog_s: wall seconds after which an open step is missed (lock-step), or None.
+    """
+
+    def __init__(self, watchdog_s: float | None) -> None:
+        self.watchdog_s = watchdog_s
+        self.answered_ns: int | None = None
+        self.ignored = 0
+        self.superseded = 0
+        self._pending: _Pending | None = None
+
+    def is_open(self, stamp_ns: int) -> bool:
+        """Whether ``stamp_ns`` has not been answered (nor overtaken by an answered stamp)."""
+        return self.answered_ns is None or stamp_ns > self.answered_ns
+
+    def _slot(self, stamp_ns: int, now_s: float) -> _Pending | None:
+        if not self.is_open(stamp_ns):
+            self.ignored += 1
+            return None
+        p = self._pending
+        if p is not None and stamp_ns < p.stamp_ns:
+            self.ignored += 1   # older than the step being waited for
+            return None
+        if p is None or stamp_ns > p.stamp_ns:
+            if p is not None:
+                self.superseded += 1
+            p = self._pending = _Pending(stamp_ns, now_s)
+        return p
+
+    def _ready(self, p: _Pending) -> ReadyStep | None:
+        if p.state is None or p.latent is None:
+            return None
+        return ReadyStep(p.stamp_ns, p.state, *p.latent)
+
+    def heard(self, stamp_ns: int, now_s: float) -> None:
+        """A step exists (its /clock was heard) though nothing else of it may have arrived."""
+        self._slot(stamp_ns, now_s)
+
+    def odometry(self, stamp_ns: int, state: np.ndarray, now_s: float) -> ReadyStep | None:
+        """Odometry for ``stamp_ns``: the step if its latent is already there."""
+        p = self._slot(stamp_ns, now_s)
+        if p is None:
+            return None
+        p.state = np.asarray(state, dtype=float)
+        return self._ready(p)
+
+    def latent(self, stamp_ns: int, z: np.ndarray, history_complete: bool,
+               now_s: float) -> ReadyStep | None:
+        """The latent for ``stamp_ns``: the step if its odometry is already there."""
+        p = self._slot(stamp_ns, now_s)
+        if p is None:
+            return None
+        p.latent = (np.asarray(z, dtype=float), history_complete)
+        return self._ready(p)
+
+    def answer(self, stamp_ns: int) -> None:
+        """Mark ``stamp_ns`` answered (a command was published for it)."""
+        self.answered_ns = stamp_ns if self.answered_ns is None \
+            else max(self.answered_ns, stamp_ns)
+        if self._pending is not None and self._pending.stamp_ns <= stamp_ns:
+            self._pending = None
+
+    def expired(self, now_s: float) -> MissedStep | None:
+        """The open step that has waited longer than the watchdog (None in realtime)."""
+        p = self._pending
+        if self.watchdog_s is None or p is None or now_s - p.heard_s < self.watchdog_s:
+            return None
+        missing = [name for name, v in (("odometry", p.state), ("latent", p.latent))
+                   if v is None]
+        return MissedStep(p.stamp_ns, " and ".join(missing))
+
