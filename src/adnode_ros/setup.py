@@ -15,6 +15,8 @@ NODES = {
     "bag_recorder": "adnode_ros.nodes.bag_recorder:main",
     "bag_player": "adnode_ros.nodes.bag_player:main",
     "camera_driver": "adnode_ros.nodes.camera_driver:main",
+    "latent_inference": "adnode_ros.nodes.latent_inference:main",
+    "mppi_planner": "adnode_ros.nodes.mppi_planner:main",
 }
 
 setup(

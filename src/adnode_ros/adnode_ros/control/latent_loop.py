@@ -1,0 +1,274 @@
+"""The latent-inference node's logic without ROS: pair odometry with the applied commands by
+stamp, keep the episode's state-action history, and compute one latent z̃ per odometry stamp.
+
+Pairing: ``/cmd_applied`` stamped s carries the action applied in the state stamped s, so the
+pair (x_s, u_s) forms once both have arrived. The latent for the odometry stamped k reads the
+last M pairs stamped before k (x_{k−M}, u_{k−M}) … (x_{k−1}, u_{k−1}), as the training windows
+do (data/windows.py). It is computed once the previous step's pair is resolved (its applied
+command has arrived) and, for the privileged kinds, the environment factors it needs are there,
+or when ``pair_wait_s`` (wall clock) has passed, so every odometry message gets its latent even
+when a message is lost.
+
+Where z̃ comes from (``model.latent_source``): ``history`` → encode_history of the M pairs
+(zeros while fewer than M); ``env`` → encode_env(e_k); ``env0`` (the fixed NODE) →
+encode_env(e₀) of the episode's first state, held. Every kind reports ``history_complete`` from
+the pair count, so every model takes the same M warm-up actions (DESIGN.md).
+
+Each stamp is answered once: a repeated stamp returns the stored latent; an older one is
+rejected. A stamp gap > 3·dt starts an episode: history, e₀ and pending pairs are cleared.
+
+Online learning form (b): every contiguous (M pairs, x_k, u_k, x_{k+1}) is handed to
+``on_sample`` (the background updater); :meth:`LatentCore.load_adaptive` swaps adapted
+weights in between two latents.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict, deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import pairwise
+
+import numpy as np
+import torch
+
+from adnode_ros.control.episodes import EpisodeTracker
+from adnode_ros.dynamics.base import DynamicsModel
+from adnode_ros.settings import setting
+
+#: Stamps of env factors and applied commands kept for pairing (a few seconds of steps).
+PAIRING_MEMORY = 64
+#: Event names (diagnostics counters).
+EVENT_PUBLISHED, EVENT_REPUBLISHED, EVENT_OUT_OF_ORDER = "published", "republished", "out_of_order"
+EVENT_NON_FINITE, EVENT_TIMED_OUT, EVENT_NO_ENV = "non_finite", "pair_timed_out", "no_env_factors"
+EVENTS = (EVENT_PUBLISHED, EVENT_REPUBLISHED, EVENT_OUT_OF_ORDER, EVENT_NON_FINITE,
+          EVENT_TIMED_OUT, EVENT_NO_ENV)
+
+
+@dataclass(frozen=True)
+class LatentNodeSettings:
+    """Parameters of the ``latent_inference`` node (online learning: ``online_learning.*``)."""
+
+    model_path: str = setting("", "checkpoint directory of the dynamics model "
+                              "(models/<robot>/<kind>)")
+    robot: str = setting("diffdrive", "platform the checkpoint must be for: diffdrive | "
+                         "quadrotor | msd")
+    device: str = setting("cpu", "torch device: cpu | cuda")
+    threads: int = setting(1, "torch intra-op threads")
+    pair_wait_s: float = setting(0.5, "wall s to wait for the previous step's /cmd_applied (and "
+                                 "this step's /sim/env_factors) before publishing anyway")
+    stored_latents: int = setting(32, "latents kept to re-publish repeated stamps")
+
+    def __post_init__(self) -> None:
+        if self.threads < 1 or self.stored_latents < 1:
+            raise ValueError("threads and stored_latents must be >= 1")
+        if self.pair_wait_s <= 0.0:
+            raise ValueError(f"pair_wait_s must be > 0, got {self.pair_wait_s}")
+
+
+@dataclass(frozen=True)
+class Latent:
+    """The latent of one odometry stamp (ns): z [nz] and whether M pairs preceded it."""
+
+    stamp_ns: int
+    z: np.ndarray
+    history_complete: bool
+
+
+@dataclass(frozen=True)
+class OnlineSample:
+    """One form-(b) observation: history [M, nx+nu], x_k [nx], u_k [nu], x_{k+1} [nx]."""
+
+    history: np.ndarray
+    state: np.ndarray
+    action: np.ndarray
+    next_state: np.ndarray
+
+
+class LatentCore:
+    """Pairs, history and latents of one stream (module docstring).
+
+    Args:
+        model: the dynamics model (its ``latent_source`` picks the encoder).
+        pair_wait_s: wall s a latent waits for its inputs before it is computed anyway.
+        stored_latents: latents kept to answer repeated stamps.
+        on_sample: called with every contiguous :class:`OnlineSample` (online learning).
+    """
+
+    def __init__(self, model: DynamicsModel, pair_wait_s: float = 0.5,
+                 stored_latents: int = 32,
+                 on_sample: Callable[[OnlineSample], None] | None = None) -> None:
+        self.model = model
+        self.spec = model.spec
+        self.m = model.history_len
+        self.pair_wait_s = pair_wait_s
+        self.on_sample = on_sample
+        self.episodes = EpisodeTracker(self.spec.dt)
+        self.counts = {e: 0 for e in EVENTS}
+        self._stored: OrderedDict[int, Latent] = OrderedDict()
+        self._stored_max = stored_latents
+        self._applied: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._env: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._states: OrderedDict[int, np.ndarray] = OrderedDict()
+        #: (stamp, state [nx], action [nu]) of the episode, oldest first.
+        self._pairs: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=self.m + 1)
+        self._pairs_in_episode = 0
+        self._env0: np.ndarray | None = None
+        self._prev_stamp: int | None = None
+        self._pending: tuple[int, float] | None = None   # (stamp, wall s when it arrived)
+        self._sampled_ns: int | None = None
+
+    # -- inputs ---------------------------------------------------------------------------
+    def add_odometry(self, stamp_ns: int, state: np.ndarray, now_s: float) -> list[Latent]:
+        """Odometry stamped ``stamp_ns`` in ``state`` [nx] at wall time ``now_s``; returns the
+        latents to publish now (the stored one for a repeated stamp)."""
+        if stamp_ns in self._stored:
+            self.counts[EVENT_REPUBLISHED] += 1
+            return [self._stored[stamp_ns]]
+        latest = self.episodes.latest_ns
+        if latest is not None and stamp_ns <= latest:
+            self.counts[EVENT_OUT_OF_ORDER] += 1
+            return []
+        out = self._flush()   # a pending latent is answered before a newer stamp
+        if self.episodes.observe(stamp_ns):
+            self._start_episode()
+        state = np.asarray(state, dtype=float)
+        if state.shape == (self.spec.nx,) and np.all(np.isfinite(state)):
+            self._remember(self._states, stamp_ns, state)
+            if stamp_ns in self._applied:
+                self._pair(stamp_ns)
+            self._sample(stamp_ns)
+        else:
+            self.counts[EVENT_NON_FINITE] += 1
+        self._pending = (stamp_ns, now_s)
+        return out + self.poll(now_s)
+
+    def add_applied(self, stamp_ns: int, action: np.ndarray, now_s: float) -> list[Latent]:
+        """The action [nu] applied in the state stamped ``stamp_ns``."""
+        action = np.asarray(action, dtype=float)
+        if action.shape != (self.spec.nu,) or not np.all(np.isfinite(action)):
+            self.counts[EVENT_NON_FINITE] += 1
+            return self.poll(now_s)
+        self._remember(self._applied, stamp_ns, action)
+        self._pair(stamp_ns)
+        return self.poll(now_s)
+
+    def add_env(self, stamp_ns: int, env: np.ndarray, now_s: float) -> list[Latent]:
+        """The environment factors [ne] at the state stamped ``stamp_ns`` (privileged)."""
+        env = np.asarray(env, dtype=float)
+        if env.shape == (self.spec.ne,) and np.all(np.isfinite(env)):
+            self._remember(self._env, stamp_ns, env)
+            if self._env0 is None and stamp_ns == self.episodes.start_ns:
+                self._env0 = env
+        return self.poll(now_s)
+
+    def poll(self, now_s: float) -> list[Latent]:
+        """The pending latent, if its inputs are there or its wait is over."""
+        if self._pending is None:
+            return []
+        stamp, arrived_s = self._pending
+        if self._inputs_ready(stamp):
+            return self._flush()
+        if now_s - arrived_s >= self.pair_wait_s:
+            self.counts[EVENT_TIMED_OUT] += 1
+            return self._flush()
+        return []
+
+    def load_adaptive(self, weights: dict[str, torch.Tensor]) -> None:
+        """Copy adapted adaptive-module weights (name -> tensor) into the model."""
+        with torch.no_grad():
+            for name, value in weights.items():
+                self.model.get_parameter(name).copy_(value)
+
+    # -- internals --------------------------------------------------------------------------
+    def _remember(self, table: OrderedDict, stamp_ns: int, value: np.ndarray) -> None:
+        table[stamp_ns] = value
+        while len(table) > PAIRING_MEMORY:
+            table.popitem(last=False)
+
+    def _start_episode(self) -> None:
+        self._pairs.clear()
+        self._pairs_in_episode = 0
+        self._env0 = None
+        self._prev_stamp = None
+        self._states.clear()
+        start = self.episodes.start_ns
+        if start in self._env:
+            self._env0 = self._env[start]
+
+    def _pair(self, stamp_ns: int) -> None:
+        """Form the pair (x_s, u_s) once both are known, in stamp order, once."""
+        start = self.episodes.start_ns
+        if stamp_ns not in self._states or start is None or stamp_ns < start \
+                or (self._pairs and stamp_ns <= self._pairs[-1][0]):
+            return
+        self._pairs.append((stamp_ns, self._states[stamp_ns], self._applied[stamp_ns]))
+        self._pairs_in_episode += 1
+        self._sample(stamp_ns + self.episodes.step_ns)
+
+    def _sample(self, next_stamp_ns: int) -> None:
+        """Hand (M pairs, x_k, u_k, x_{k+1}) to ``on_sample`` once the pairs are contiguous."""
+        if self.on_sample is None or len(self._pairs) < self.m + 1 \
+                or next_stamp_ns not in self._states:
+            return
+        stamps = [p[0] for p in self._pairs]
+        step = self.episodes.step_ns
+        if next_stamp_ns - stamps[-1] != step or any(b - a != step
+                                                     for a, b in pairwise(stamps)):
+            return
+        if self._sampled_ns is not None and stamps[-1] <= self._sampled_ns:
+            return
+        self._sampled_ns = stamps[-1]
+        history = np.stack([np.concatenate([s, a]) for _, s, a in list(self._pairs)[:-1]])
+        _, state, action = self._pairs[-1]
+        self.on_sample(OnlineSample(history, state, action, self._states[next_stamp_ns]))
+
+    def _inputs_ready(self, stamp_ns: int) -> bool:
+        prev = self._prev_stamp
+        # the previous step's applied command: resolved when its pair formed or it never had
+        # a (finite) state to pair with
+        prev_done = prev is None or prev not in self._states or prev in self._applied
+        if self.model.latent_source == "env":
+            return prev_done and stamp_ns in self._env
+        if self.model.latent_source == "env0":
+            return prev_done and self._env0 is not None
+        return prev_done
+
+    def _flush(self) -> list[Latent]:
+        if self._pending is None:
+            return []
+        stamp, _ = self._pending
+        self._pending = None
+        self._prev_stamp = stamp
+        latent = self._compute(stamp)
+        if latent is None:
+            self.counts[EVENT_NO_ENV] += 1
+            return []
+        self._stored[stamp] = latent
+        while len(self._stored) > self._stored_max:
+            self._stored.popitem(last=False)
+        self.counts[EVENT_PUBLISHED] += 1
+        return [latent]
+
+    def _compute(self, stamp_ns: int) -> Latent | None:
+        """z̃ for ``stamp_ns``; None when a privileged kind has no env factors to encode."""
+        before = [p for p in self._pairs if p[0] < stamp_ns][-self.m:]
+        complete = self._pairs_in_episode >= self.m and len(before) == self.m
+        source = self.model.latent_source
+        dev = self.model.device
+        with torch.no_grad():
+            if source == "history":
+                if not complete:
+                    return Latent(stamp_ns, np.zeros(self.model.nz), False)
+                hist = np.stack([np.concatenate([s, a]) for _, s, a in before])
+                z = self.model.encode_history(torch.as_tensor(hist, dtype=torch.float32,
+                                                              device=dev)[None])
+            else:
+                env = self._env.get(stamp_ns) if source == "env" else self._env0
+                if env is None and source == "env" and self._env:
+                    env = next(reversed(self._env.values()))   # the newest factors known
+                if env is None:
+                    return None
+                z = self.model.encode_env(torch.as_tensor(env, dtype=torch.float32,
+                                                          device=dev)[None])
+        return Latent(stamp_ns, z[0].detach().cpu().double().numpy(), complete)

@@ -1,0 +1,183 @@
+"""latent_inference: /robot/odom + /cmd_applied (+ /sim/env_factors) -> /robot/latent.
+
+One sensor_msgs/JointState per odometry stamp, stamped with it: ``name`` = z0 … z{nz−1},
+``history_complete``; ``position`` = z̃ then 1.0 / 0.0 (DESIGN.md). z̃ comes from the adaptive
+module over the last M (state, applied action) pairs, from the encoder of /sim/env_factors
+(Phase 1 kinds) or from e₀ held (fixed NODE); logic in control/latent_loop.py. A repeated stamp
+re-publishes the stored latent; a stamp gap > 3·dt starts an episode.
+
+Online learning form (b) (``online_learning.enabled``) runs in a background thread with one
+torch thread (training/online_worker.py); adapted weights are swapped in between latents and
+the adapted model is saved as a checkpoint on shutdown.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import torch
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from adnode_ros.control.latent_loop import (
+    EVENT_NO_ENV,
+    EVENT_NON_FINITE,
+    EVENT_OUT_OF_ORDER,
+    Latent,
+    LatentCore,
+    LatentNodeSettings,
+    OnlineSample,
+)
+from adnode_ros.data.messages import joint_fields_to_env, latent_labels
+from adnode_ros.dynamics import CheckpointError, MissingEncoderError, load_model, read_config
+from adnode_ros.nodes import conversions as conv
+from adnode_ros.nodes.common import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    run_node,
+    wall_now_s,
+    wall_timer,
+)
+from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.settings import SettingsError
+from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
+
+DIAGNOSTICS_PERIOD_S = 1.0
+#: How often pending latents are checked against ``pair_wait_s``, wall s.
+POLL_PERIOD_S = 0.02
+ONLINE_PREFIX = "online_learning."
+LOG_THROTTLE_S = 5.0
+#: Odometry callbacks whose durations the diagnostics summarise.
+TIMING_WINDOW = 100
+
+
+class LatentInference(Node):
+    """The latent-inference node (see module docstring)."""
+
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("latent_inference", **node_kwargs)
+        self.settings = declare_settings(self, LatentNodeSettings)
+        self.online_settings = declare_settings(self, OnlineLearningSettings,
+                                                prefix=ONLINE_PREFIX)
+        reject_unknown_parameters(self)
+        s = self.settings
+        torch.set_num_threads(s.threads)
+        if not s.model_path:
+            raise SettingsError(f"node {self.get_name()}: parameter 'model_path' is empty; "
+                                "name a checkpoint directory (models/<robot>/<kind>)")
+        try:
+            self.model = load_model(s.model_path, robot=s.robot, device=s.device)
+        except CheckpointError as exc:
+            raise SettingsError(f"node {self.get_name()}: {exc}") from exc
+        self.worker: OnlineWorker | None = None
+        if self.online_settings.enabled:
+            try:
+                self.worker = OnlineWorker(self.model, self.online_settings)
+            except (MissingEncoderError, ValueError) as exc:
+                raise SettingsError(f"node {self.get_name()}: online learning: {exc}") from exc
+        self.core = LatentCore(self.model, s.pair_wait_s, s.stored_latents,
+                               on_sample=self._on_sample if self.worker else None)
+        self.spec = self.model.spec
+        self.labels = latent_labels(self.model.nz)
+        #: Wall time of the latest odometry callbacks (latent computed and published), s.
+        self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self.swaps = 0
+        self.pub_latent = self.create_publisher(JointState, "/robot/latent", LOCKSTEP_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.create_subscription(Odometry, "/robot/odom", self._on_odom, LOCKSTEP_QOS)
+        self.create_subscription(TwistStamped, "/cmd_applied", self._on_applied, LOCKSTEP_QOS)
+        if self.model.uses_env:
+            self.create_subscription(JointState, "/sim/env_factors", self._on_env, LOCKSTEP_QOS)
+        wall_timer(self, POLL_PERIOD_S, lambda: self._publish(self.core.poll(wall_now_s())))
+        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self.get_logger().info(
+            f"{self.model.kind} ({self.model.latent_source} latent, M = {self.model.history_len},"
+            f" nz = {self.model.nz}) from {s.model_path}; online learning "
+            f"{'on' if self.worker else 'off'}")
+
+    # -- inputs -----------------------------------------------------------------------------
+    def _on_odom(self, msg: Odometry) -> None:
+        start = time.perf_counter()
+        state = conv.state_from_odometry(self.spec, msg)
+        self._publish(self.core.add_odometry(conv.stamp_ns(msg.header.stamp), state,
+                                             wall_now_s()))
+        self.callback_s.append(time.perf_counter() - start)
+
+    def _on_applied(self, msg: TwistStamped) -> None:
+        action = conv.action_from_twist(self.spec, msg.twist)
+        self._publish(self.core.add_applied(conv.stamp_ns(msg.header.stamp), action,
+                                            wall_now_s()))
+
+    def _on_env(self, msg: JointState) -> None:
+        try:
+            env = joint_fields_to_env(self.spec, msg.name, msg.position)
+        except ValueError as exc:
+            self.core.counts[EVENT_NON_FINITE] += 1
+            self.get_logger().warn(f"env factors rejected: {exc}",
+                                   throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        self._publish(self.core.add_env(conv.stamp_ns(msg.header.stamp), env, wall_now_s()))
+
+    def _on_sample(self, sample: OnlineSample) -> None:
+        self.worker.submit(sample.history, sample.state, sample.action, sample.next_state)
+
+    # -- outputs ----------------------------------------------------------------------------
+    def _publish(self, latents: list[Latent]) -> None:
+        if self.worker is not None:
+            weights = self.worker.take_weights()
+            if weights is not None:
+                self.core.load_adaptive(weights)
+                self.swaps += 1
+        for latent in latents:
+            values = np.append(latent.z, 1.0 if latent.history_complete else 0.0)
+            self.pub_latent.publish(conv.joint_state(self.labels, values, latent.stamp_ns))
+
+    def _publish_diagnostics(self) -> None:
+        counts = self.core.counts
+        bad = counts[EVENT_OUT_OF_ORDER] + counts[EVENT_NON_FINITE] + counts[EVENT_NO_ENV]
+        values = dict(counts, kind=self.model.kind, episodes=self.core.episodes.episodes)
+        if self.callback_s:
+            values.update(odom_callback_mean_ms=f"{1e3 * np.mean(self.callback_s):.2f}",
+                          odom_callback_max_ms=f"{1e3 * np.max(self.callback_s):.2f}")
+        if self.worker is not None:
+            values.update(online_samples=self.worker.samples, online_updates=self.worker.updates,
+                          online_weight_swaps=self.swaps,
+                          online_last_loss=self.worker.losses[-1] if self.worker.losses else "",
+                          online_error=self.worker.error)
+        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        self.pub_diag.publish(diagnostic_array(self, level, "ok" if not bad else
+                                               f"{bad} inputs rejected or unanswerable", values))
+
+    def output_path(self) -> Path:
+        """Where the adapted checkpoint goes on shutdown."""
+        out = self.online_settings.output_path
+        return Path(out) if out else Path(self.settings.model_path.rstrip("/") + "_online")
+
+    def destroy_node(self) -> None:
+        """Stop online learning and save the adapted model, then the node."""
+        if self.worker is not None:
+            start = time.monotonic()
+            original = read_config(self.settings.model_path).get("training", {})
+            path = self.worker.stop(self.output_path(), training={"offline": original})
+            # printed, not logged: after Ctrl-C the context that /rosout needs is already gone
+            print(f"latent_inference: saved the adapted model to {path} ({self.worker.updates} "
+                  f"updates, {self.worker.samples} samples, {time.monotonic() - start:.1f} s)",
+                  file=sys.stderr)
+            self.worker = None
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Entry point of the ``latent_inference`` executable."""
+    return run_node(LatentInference, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
