@@ -52,6 +52,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(out_dir=Path(args.out), steps=args.steps, field=args.field, seed=args.seed)
 
 
+def _cmd_graph(args: argparse.Namespace) -> int:
+    from adnode_ros.graph import run_graph
+
+    overrides: dict[str, dict] = {}
+    if args.model:
+        overrides = {"latent_inference": {"model_path": args.model},
+                     "mppi_planner": {"model_path": args.model}}
+    if args.record:
+        overrides["bag_recorder"] = {"output": args.record}
+    log_dir = Path(args.log_dir or f"out/graph/{args.name}")
+    return run_graph(args.name, log_dir, overrides, record=bool(args.record))
+
+
 def _cmd_collect(args: argparse.Namespace) -> int:
     from adnode_ros.data.collection import collect
 
@@ -235,6 +248,15 @@ def build_parser() -> argparse.ArgumentParser:
     q = bag_sub.add_parser("info", help="topics, types, counts and duration of a bag")
     q.add_argument("bag")
     q.set_defaults(func=_cmd_bag_info)
+
+    p = sub.add_parser("graph", help="start a node graph as processes (what ros2 launch "
+                       "<name>.launch.py does); Ctrl-C stops it")
+    p.add_argument("name", choices=["sim_diffdrive", "sim_quadrotor"])
+    p.add_argument("--model", help="checkpoint directory for latent_inference and mppi_planner "
+                   "(default: their params files)")
+    p.add_argument("--record", metavar="BAG", help="also run bag_recorder into this bag folder")
+    p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
+    p.set_defaults(func=_cmd_graph)
 
     p = sub.add_parser("demo", help="closed-loop diff-drive demo through the ROS graph")
     p.add_argument("--out", default="out/demo", help="output folder (trajectory PNG)")

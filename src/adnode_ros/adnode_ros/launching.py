@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import yaml
@@ -27,10 +28,12 @@ class NodeProcess:
     """One node executable as a child process; ``stop()`` sends SIGINT and waits."""
 
     def __init__(self, node: str, params: dict | None = None, log_dir: Path | None = None,
-                 env: dict[str, str] | None = None, params_file: Path | None = None) -> None:
+                 env: dict[str, str] | None = None,
+                 params_file: Path | Sequence[Path] | None = None) -> None:
         cmd = [sys.executable, "-m", f"adnode_ros.nodes.{node}", "--ros-args"]
-        if params_file is not None:
-            cmd += ["--params-file", str(params_file)]
+        files = [params_file] if isinstance(params_file, (str, Path)) else params_file or []
+        for path in files:  # later files win, as with ros2 run
+            cmd += ["--params-file", str(path)]
         for key, value in (params or {}).items():
             cmd += ["-p", f"{key}:={ros_value(value)}"]
         self.node = node

@@ -1,0 +1,187 @@
+"""The node graphs ``adnode graph`` starts and the launch files describe: which executables,
+with which params files from ``config/`` and which parameter overrides.
+
+``adnode graph <name>`` is what ``ros2 launch adnode_ros <name>.launch.py`` does on a full ROS 2
+install (the PyPI wheels have no launch system): every node runs as its own process in its own
+process group (launching.py); Ctrl-C sends SIGINT to every group and waits for clean exits.
+The launch files in ``launch/`` read :data:`GRAPHS`, so both start the same graph.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from adnode_ros.launching import NodeProcess
+
+PACKAGE = "adnode_ros"
+#: The source tree's config/ (editable installs and the repository).
+SOURCE_CONFIG = Path(__file__).resolve().parents[1] / "config"
+#: Wall seconds a stopped node gets to exit after SIGINT before SIGKILL.
+STOP_TIMEOUT_S = 10.0
+#: How often ``run_graph`` checks that every node is still running, s.
+WATCH_PERIOD_S = 0.5
+SIM_TIME = {"use_sim_time": True}
+#: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
+FASTDDS_PROFILE = "fastdds_graph.xml"
+FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    """One node of a graph: its executable, params files (names in config/) and overrides."""
+
+    executable: str
+    params_files: tuple[str, ...]
+    params: Mapping[str, Any] = field(default_factory=dict)
+    #: Started only when the graph records a bag.
+    recorder: bool = False
+
+
+GRAPHS: dict[str, tuple[GraphNode, ...]] = {
+    "sim_diffdrive": (
+        GraphNode("sim_bridge", ("sim_bridge.yaml",)),
+        GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",), SIM_TIME),
+        GraphNode("state_estimator", ("state_estimator.yaml",), SIM_TIME),
+        GraphNode("latent_inference", ("latent_inference.yaml",), SIM_TIME),
+        GraphNode("mppi_planner", ("mppi_diffdrive_goal.yaml", "mppi_planner_diffdrive.yaml"),
+                  SIM_TIME),
+        GraphNode("bag_recorder", ("bag_recorder.yaml",), SIM_TIME, recorder=True),
+    ),
+    "sim_quadrotor": (
+        GraphNode("sim_bridge", ("sim_bridge_quadrotor.yaml",)),
+        GraphNode("latent_inference", ("latent_inference_quadrotor.yaml",), SIM_TIME),
+        GraphNode("mppi_planner", ("mppi_quadrotor.yaml", "mppi_planner_quadrotor.yaml"),
+                  SIM_TIME),
+        GraphNode("bag_recorder", ("bag_recorder_quadrotor.yaml",), SIM_TIME, recorder=True),
+    ),
+}
+
+
+def config_dir() -> Path:
+    """config/ of the source tree, else share/adnode_ros/config of an installed package."""
+    if SOURCE_CONFIG.is_dir():
+        return SOURCE_CONFIG
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory(PACKAGE)) / "config"
+
+
+def graph_env(env: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment additions of a graph's processes: ``env``, plus the Fast DDS profile
+    unless the caller or the user's environment names one."""
+    out = dict(env or {})
+    if FASTDDS_PROFILE_ENV not in out and FASTDDS_PROFILE_ENV not in os.environ:
+        out[FASTDDS_PROFILE_ENV] = str(config_dir() / FASTDDS_PROFILE)
+    return out
+
+
+def graph_nodes(name: str, record: bool = False) -> tuple[GraphNode, ...]:
+    """The nodes of graph ``name`` (the recorder only with ``record``)."""
+    if name not in GRAPHS:
+        raise ValueError(f"unknown graph {name!r}; choose one of {', '.join(GRAPHS)}")
+    return tuple(n for n in GRAPHS[name] if record or not n.recorder)
+
+
+def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
+                record: bool = False, env: Mapping[str, str] | None = None) -> list[NodeProcess]:
+    """Start every node of graph ``name`` as a process, logs in ``log_dir/<node>.log``.
+
+    ``overrides`` maps an executable to ``-p`` parameters that win over its params files
+    (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); a key naming no node of the graph is
+    an error. Returns the processes in start order.
+    """
+    nodes = graph_nodes(name, record)
+    unknown = set(overrides) - {n.executable for n in nodes}
+    if unknown:
+        raise ValueError(f"graph {name} has no node(s) {', '.join(sorted(unknown))}")
+    cfg = config_dir()
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = graph_env(env)
+    started: list[NodeProcess] = []
+    try:
+        for node in nodes:
+            files = [cfg / f for f in node.params_files]
+            started.append(NodeProcess(node.executable,
+                                       {**node.params, **overrides.get(node.executable, {})},
+                                       log_dir=log_dir, env=env, params_file=files))
+    except BaseException:
+        stop_graph(started)
+        raise
+    return started
+
+
+def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S) -> dict[str, int]:
+    """SIGINT (Ctrl-C) to every node's process group once, then wait for all of them;
+    SIGKILL whatever still runs after ``timeout`` s. Returns each node's exit code.
+
+    One SIGINT only: a second one would interrupt a node's clean shutdown (saving a bag or
+    an adapted checkpoint)."""
+    for proc in processes:
+        if proc.proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for proc in processes:
+        try:
+            proc.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.proc.pid, signal.SIGKILL)
+            proc.proc.wait()
+    return {proc.node: proc.proc.returncode for proc in processes}
+
+
+def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
+              record: bool = False) -> int:
+    """Start graph ``name`` and run it until Ctrl-C or until a node exits; then stop every
+    node. Returns 0 when every node exited cleanly."""
+    processes = start_graph(name, log_dir, overrides, record)
+    print(f"graph {name}: started " + ", ".join(f"{p.node} (pid {p.proc.pid})"
+                                               for p in processes)
+          + f"; logs in {log_dir}; Ctrl-C stops it")
+    failed = ""
+    try:
+        while not failed:
+            time.sleep(WATCH_PERIOD_S)
+            failed = next((p.node for p in processes if p.proc.poll() is not None), "")
+    except KeyboardInterrupt:
+        pass
+    codes = stop_graph(processes)
+    if failed:
+        print(f"graph {name}: {failed} exited with {codes[failed]}; see "
+              f"{log_dir / (failed + '.log')}")
+    print("graph " + name + ": stopped; exit codes " +
+          ", ".join(f"{n} {c}" for n, c in codes.items()))
+    return 0 if not failed and all(c == 0 for c in codes.values()) else 1
+
+
+def launch_description(name: str):
+    """The ``launch.LaunchDescription`` of graph ``name`` for ``ros2 launch`` (full ROS 2
+    installs only: imports launch and launch_ros). Argument ``record:=true`` adds the
+    recorder; the Fast DDS profile is set as :func:`graph_env` sets it."""
+    from launch import LaunchDescription
+    from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+    from launch.conditions import IfCondition
+    from launch.substitutions import EnvironmentVariable, LaunchConfiguration
+    from launch_ros.actions import Node
+
+    cfg = config_dir()
+    actions = [
+        DeclareLaunchArgument("record", default_value="false",
+                              description="also run bag_recorder (bags/<date>)"),
+        SetEnvironmentVariable(FASTDDS_PROFILE_ENV, EnvironmentVariable(
+            FASTDDS_PROFILE_ENV, default_value=str(cfg / FASTDDS_PROFILE))),
+    ]
+    for node in GRAPHS[name]:
+        actions.append(Node(
+            package=PACKAGE, executable=node.executable, name=node.executable, output="screen",
+            parameters=[str(cfg / f) for f in node.params_files] + [dict(node.params)],
+            condition=IfCondition(LaunchConfiguration("record")) if node.recorder else None))
+    return LaunchDescription(actions)

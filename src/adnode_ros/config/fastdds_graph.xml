@@ -1,0 +1,28 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS profile of the adnode graphs (adnode graph / the launch files set
+  FASTRTPS_DEFAULT_PROFILES_FILE to this file unless it is already set).
+
+  Why: Fast DDS's default shared-memory segment is 512 KiB per participant. A 640x480 bgr8
+  camera frame is 900 KiB, two per control step, so the sim_bridge's segment is always full:
+  its small messages (/cmd_applied) then miss their first send and wait for the reliable
+  writer's heartbeat, arriving up to 3 s late (measured: median 45 ms after the next step's
+  odometry, 2.9 s worst). With a 32 MiB segment every message goes out at once.
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>shm_camera_frames</transport_id>
+      <type>SHM</type>
+      <segment_size>33554432</segment_size>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="adnode_graph" is_default_profile="true">
+    <rtps>
+      <userTransports>
+        <transport_id>shm_camera_frames</transport_id>
+      </userTransports>
+      <useBuiltinTransports>true</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>

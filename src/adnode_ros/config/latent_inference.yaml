@@ -1,0 +1,21 @@
+# latent_inference for the diff-drive graph: the AD-NODE Phase 2 model (history latent, M = 5).
+# ros2 run adnode_ros latent_inference --ros-args --params-file <this file>
+# model_path is resolved against the working directory (run from the repository root).
+latent_inference:
+  ros__parameters:
+    model_path: models/diffdrive/adnode_p2
+    robot: diffdrive
+    device: cpu
+    threads: 1
+    pair_wait_s: 0.5
+    stored_latents: 32
+    online_learning:
+      enabled: false
+      period_steps: 25
+      buffer_size: 10000
+      lr: 0.001
+      explore_prob: 0.1
+      batch_size: 128
+      steps_per_update: 20
+      seed: 0
+      output_path: ""

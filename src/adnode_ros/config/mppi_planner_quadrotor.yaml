@@ -1,0 +1,13 @@
+# mppi_planner node settings for the quadrotor graph (MPPI settings: mppi_quadrotor.yaml).
+mppi_planner:
+  ros__parameters:
+    mode: lockstep
+    model_path: models/quadrotor/adnode_p2
+    task: hover
+    goal: [0.0, 0.0, 0.0]
+    lockstep_wait_s: 1.0
+    odom_timeout_s: 0.1
+    threads: 1
+    warmup_seed: 0
+    explore_prob: 0.0
+    publish_planned_path: true

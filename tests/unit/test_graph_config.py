@@ -1,0 +1,112 @@
+"""The node graphs of ``adnode graph`` and the launch files: every executable exists, every
+params file has its node's section and fills that node's settings exactly, and the launch
+files build the graphs :data:`GRAPHS` describes."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import importlib.util
+from pathlib import Path
+
+import pytest
+import yaml
+from adnode_ros.control.latent_loop import LatentNodeSettings
+from adnode_ros.control.mppi import MPPISettings
+from adnode_ros.control.planner_loop import PlannerNodeSettings
+from adnode_ros.graph import (
+    FASTDDS_PROFILE_ENV,
+    GRAPHS,
+    config_dir,
+    graph_env,
+    graph_nodes,
+    start_graph,
+)
+from adnode_ros.settings import from_mapping
+from adnode_ros.training.online_worker import OnlineLearningSettings
+
+LAUNCH_DIR = Path(__file__).resolve().parents[2] / "src/adnode_ros/launch"
+#: Node -> the settings classes its parameters fill, with their name prefixes.
+NODE_SETTINGS = {
+    "mppi_planner": ((MPPISettings, ""), (PlannerNodeSettings, "")),
+    "latent_inference": ((LatentNodeSettings, ""), (OnlineLearningSettings, "online_learning.")),
+}
+
+
+def flatten(params: dict, prefix: str = "") -> dict:
+    """Nested ros__parameters as the dotted names ROS gives them."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def node_params(files: tuple[str, ...], node: str) -> dict:
+    """The parameters ``node`` gets from ``files`` (later files win)."""
+    params: dict = {}
+    for name in files:
+        doc = yaml.safe_load((config_dir() / name).read_text())
+        assert node in doc and "ros__parameters" in doc[node], f"{name} has no {node} section"
+        params.update(flatten(doc[node]["ros__parameters"]))
+    return params
+
+
+@pytest.mark.parametrize("graph", sorted(GRAPHS))
+def test_every_node_exists_and_its_params_files_fill_its_settings(graph):
+    for node in GRAPHS[graph]:
+        assert importlib.util.find_spec(f"adnode_ros.nodes.{node.executable}") is not None
+        params = node_params(node.params_files, node.executable)
+        if node.executable not in NODE_SETTINGS:
+            continue
+        left = dict(params)
+        for cls, prefix in NODE_SETTINGS[node.executable]:
+            names = {prefix + f.name for f in dataclasses.fields(cls)}
+            mine = {k[len(prefix):]: left.pop(k) for k in list(left) if k in names}
+            from_mapping(cls, mine, source=f"{graph}/{node.executable}")
+        assert not left, f"{node.executable}: parameters no settings class declares: {left}"
+
+
+def test_both_robots_planner_files_agree_with_the_bridge():
+    for graph in GRAPHS:
+        nodes = {n.executable: n for n in GRAPHS[graph]}
+        bridge = node_params(nodes["sim_bridge"].params_files, "sim_bridge")
+        planner = node_params(nodes["mppi_planner"].params_files, "mppi_planner")
+        latent = node_params(nodes["latent_inference"].params_files, "latent_inference")
+        assert planner["robot"] == bridge["robot"] == latent["robot"]
+        assert planner["lockstep_wait_s"] == bridge.get("lockstep_wait_s", 1.0)
+        assert planner["model_path"] == latent["model_path"]
+        assert planner["mode"] == bridge["mode"] == "lockstep"
+
+
+def test_the_recorder_runs_only_when_recording():
+    assert "bag_recorder" not in {n.executable for n in graph_nodes("sim_diffdrive")}
+    assert "bag_recorder" in {n.executable for n in graph_nodes("sim_diffdrive", record=True)}
+    with pytest.raises(ValueError, match="unknown graph"):
+        graph_nodes("sphero")
+
+
+def test_unknown_override_starts_nothing(tmp_path):
+    with pytest.raises(ValueError, match="no node"):
+        start_graph("sim_quadrotor", tmp_path, {"camera_blob_tracker": {"min_area_px": 3}})
+    assert not list(tmp_path.glob("*.log"))
+
+
+def test_graph_env_points_at_the_shipped_fastdds_profile(monkeypatch):
+    monkeypatch.delenv(FASTDDS_PROFILE_ENV, raising=False)
+    profile = Path(graph_env()[FASTDDS_PROFILE_ENV])
+    assert profile.is_file() and "segment_size" in profile.read_text()
+    assert graph_env({FASTDDS_PROFILE_ENV: "mine.xml"})[FASTDDS_PROFILE_ENV] == "mine.xml"
+
+
+@pytest.mark.parametrize("graph", sorted(GRAPHS))
+def test_launch_file_builds_the_graph_of_the_same_name(graph):
+    source = (LAUNCH_DIR / f"{graph}.launch.py").read_text()
+    tree = ast.parse(source)
+    names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in names
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and getattr(n.func, "id", "") == "launch_description"]
+    assert [c.args[0].value for c in calls] == [graph]
