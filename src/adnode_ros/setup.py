@@ -9,7 +9,6 @@ PACKAGE = "adnode_ros"
 #: One executable per node: `ros2 run adnode_ros <name>` finds it under lib/adnode_ros.
 NODES = {
     "sim_bridge": "adnode_ros.nodes.sim_bridge:main",
-    "scripted_driver": "adnode_ros.nodes.scripted_driver:main",
     "camera_blob_tracker": "adnode_ros.nodes.camera_blob_tracker:main",
     "state_estimator": "adnode_ros.nodes.state_estimator:main",
     "bag_recorder": "adnode_ros.nodes.bag_recorder:main",
@@ -17,6 +16,7 @@ NODES = {
     "camera_driver": "adnode_ros.nodes.camera_driver:main",
     "latent_inference": "adnode_ros.nodes.latent_inference:main",
     "mppi_planner": "adnode_ros.nodes.mppi_planner:main",
+    "goal_monitor": "adnode_ros.nodes.goal_monitor:main",
 }
 
 setup(

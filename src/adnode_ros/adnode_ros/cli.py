@@ -49,7 +49,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from adnode_ros.demo import run_demo
 
-    return run_demo(out_dir=Path(args.out), steps=args.steps, field=args.field, seed=args.seed)
+    return run_demo(out_dir=Path(args.out), steps=args.steps, field=args.field, seed=args.seed,
+                    model=args.model)
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
@@ -258,8 +259,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
     p.set_defaults(func=_cmd_graph)
 
-    p = sub.add_parser("demo", help="closed-loop diff-drive demo through the ROS graph")
-    p.add_argument("--out", default="out/demo", help="output folder (trajectory PNG)")
+    p = sub.add_parser("demo", help="the diff-drive graph (camera, tracker, estimator, latent, "
+                       "MPPI) reaching the goal in lock-step")
+    p.add_argument("--out", default="out/demo", help="output folder (bag, trajectory PNG, logs)")
+    p.add_argument("--model", default="models/diffdrive/adnode_p2",
+                   help="checkpoint directory of the dynamics model")
     p.add_argument("--steps", type=int, default=150, help="control-step limit")
     p.add_argument("--field", default="radial", help="friction field")
     p.add_argument("--seed", type=int, default=0)

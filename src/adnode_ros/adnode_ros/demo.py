@@ -1,54 +1,153 @@
-"""``adnode demo``: the closed-loop diff-drive demo through the ROS graph.
+"""``adnode demo``: the full diff-drive graph closing the loop in lock-step.
 
-Starts the sim_bridge (lock-step, MuJoCo diff-drive) and the scripted_driver as separate
-processes, lets them close the loop over /sim/ground_truth and /cmd_vel, and plots the run.
+sim_bridge (MuJoCo, radial friction field, 640×480 overhead camera at 50 fps) →
+camera_blob_tracker → state_estimator → latent_inference (AD-NODE Phase 2: z̃ from the last M
+state-action pairs) → mppi_planner → /cmd_vel → sim_bridge, every node its own process
+(graph.py), plus bag_recorder and a goal_monitor that decides the run from ground truth. The
+demo prints the outcome and the per-step timings, and writes the bag and a trajectory PNG.
+
+:func:`run_goal_episode` is one such goal run; the system tests use it too.
 """
 
 from __future__ import annotations
 
-import os
+import math
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from adnode_ros.graph import graph_env, start_graph, stop_graph
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 
-DEMO_START = (1.0, 0.8, 0.0, 0.0, 0.0, 0.0)
-DEMO_TIMEOUT_S = 300.0
+#: (x, y, θ) of the demo's start: the right boundary, facing the goal's side at an angle.
+DEMO_START = (1.0, 0.5, math.pi / 2)
+DEMO_MODEL = "models/diffdrive/adnode_p2"
+GOAL = (0.0, 0.0)
+GOAL_TOLERANCE_M = 0.01
+STEP_LIMIT = 150
+#: Wall seconds a goal run may take (start-up included) before it is abandoned.
+RUN_TIMEOUT_S = 600.0
+#: The bridge's lock-step re-publish period in the demo, wall s (the planner's watchdog: 2×).
+LOCKSTEP_WAIT_S = 1.0
 
 
-def run_demo(out_dir: Path, steps: int = 150, field: str = "radial", seed: int = 0) -> int:
-    """Run the demo; writes ``out_dir/demo_trajectory.png``; returns 0 on a clean run."""
+@dataclass(frozen=True)
+class GoalRun:
+    """The outcome of one goal run.
+
+    Attributes:
+        states: ground-truth states [T, nx] of the episode, one per step.
+        stamps_ns: their stamps [T] (sim time, ns).
+        reached_step: the first step within the tolerance, −1 if none ≤ the step limit.
+        closest_m: the smallest distance to the goal, m.
+        planner_compute_ms, planner_odom_to_cmd_ms: the planner's per-step timings [steps].
+        exit_codes: each node process's exit code.
+        wall_s: wall time of the whole run (start-up and shut-down included), s.
+    """
+
+    states: np.ndarray
+    stamps_ns: np.ndarray
+    reached_step: int
+    closest_m: float
+    planner_compute_ms: np.ndarray
+    planner_odom_to_cmd_ms: np.ndarray
+    exit_codes: dict[str, int]
+    wall_s: float
+
+    @property
+    def reached(self) -> bool:
+        return self.reached_step >= 0
+
+
+def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: str = DEMO_MODEL,
+                     field: str = "radial", seed: int = 0, steps: int = STEP_LIMIT,
+                     bag: Path | None = None, bridge: dict | None = None,
+                     env: dict[str, str] | None = None,
+                     timeout_s: float = RUN_TIMEOUT_S) -> GoalRun:
+    """One lock-step goal run of the diff-drive graph from pose ``start`` (x, y, θ).
+
+    Args:
+        out_dir: node logs and the monitor's record go here.
+        model: checkpoint directory for latent_inference and mppi_planner.
+        field, seed: the bridge's friction field and seed (also the warm-up seed).
+        steps: step limit of the episode.
+        bag: record the graph's topics (config/bag_recorder.yaml) into this bag folder.
+        bridge: further sim_bridge parameters (e.g. camera size).
+        env: environment additions (ROS_DOMAIN_ID, …) for every process.
+    Raises RuntimeError when the monitor does not decide the run within ``timeout_s``.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    record = out_dir / "goal_run.npz"
+    record.unlink(missing_ok=True)
+    overrides = {
+        "sim_bridge": {"field": field, "seed": seed,
+                       "initial_state": [float(v) for v in start] + [0.0, 0.0, 0.0],
+                       "episode_steps": steps, "episodes": 1, "lockstep_wait_s": LOCKSTEP_WAIT_S,
+                       **(bridge or {})},
+        "latent_inference": {"model_path": model},
+        "mppi_planner": {"model_path": model, "warmup_seed": seed, "task": "goal",
+                         "goal": list(GOAL), "lockstep_wait_s": LOCKSTEP_WAIT_S},
+    }
+    if bag is not None:
+        overrides["bag_recorder"] = {"output": str(bag)}
+    began = time.monotonic()
+    env = graph_env(env)
+    monitor = NodeProcess("goal_monitor", {"goal": list(GOAL), "tolerance_m": GOAL_TOLERANCE_M,
+                                           "max_steps": steps, "record_path": str(record)},
+                          log_dir=out_dir, env=env)
+    processes = []
+    try:
+        processes = start_graph("sim_diffdrive", out_dir, overrides, record=bag is not None,
+                                env=env)
+        monitor_rc = monitor.wait(timeout_s)
+    except BaseException:
+        stop_graph([monitor, *processes])
+        raise
+    codes = {"goal_monitor": monitor_rc, **stop_graph(processes)}
+    if monitor_rc != 0 or not record.exists():
+        raise RuntimeError(f"goal_monitor exited {monitor_rc} without a record; logs in "
+                           f"{out_dir}")
+    run = np.load(record)
+    states = run["states_0"]
+    closest = float(np.min(np.hypot(states[:, 0] - GOAL[0], states[:, 1] - GOAL[1])))
+    return GoalRun(states=states, stamps_ns=run["stamps_ns_0"],
+                   reached_step=int(run["reached_step"][0]), closest_m=closest,
+                   planner_compute_ms=run["planner_compute_ms"],
+                   planner_odom_to_cmd_ms=run["planner_odom_to_cmd_ms"], exit_codes=codes,
+                   wall_s=time.monotonic() - began)
+
+
+def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed: int = 0,
+             model: str = DEMO_MODEL) -> int:
+    """Run the demo; writes ``out_dir/demo_trajectory.png`` and the bag ``out_dir/bag``;
+    returns 0 when the robot reached the goal and every node exited cleanly."""
+    from adnode_ros.sim.friction_fields import make_field
     from adnode_ros.sim.plotting import plot_trajectory
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                                           "LOCALHOST")}
-    record = out_dir / "demo_run.npz"
-    record.unlink(missing_ok=True)
-    bridge = NodeProcess("sim_bridge", {"robot": "diffdrive", "field": field, "seed": seed,
-                                        "initial_state": list(DEMO_START),
-                                        "camera_enabled": False, "lockstep_wait_s": 0.5},
-                         log_dir=out_dir, env=env)
-    driver = NodeProcess("scripted_driver", {"max_steps": steps, "record_path": str(record)},
-                         log_dir=out_dir, env=env)
-    try:
-        driver_rc = driver.wait(DEMO_TIMEOUT_S)
-    finally:
-        driver.stop()
-        bridge_rc = bridge.stop()
-    if driver_rc != 0 or not record.exists():
-        print(f"demo failed: scripted_driver exited {driver_rc}; see {driver.log_path} and "
-              f"{bridge.log_path}")
-        return 1
-    run = np.load(record)
-    states = run["states"]
-    png = out_dir / "demo_trajectory.png"
+    bag = out_dir / "bag"
+    if bag.exists():
+        raise ValueError(f"{bag} exists; remove it or choose another --out")
+    run = run_goal_episode(DEMO_START, out_dir, model=model, field=field, seed=seed,
+                           steps=steps, bag=bag)
     spec = get_robot("diffdrive")
-    dist = float(np.hypot(*states[-1, :2]))
-    plot_trajectory(states, spec, png, title=f"sim_bridge + scripted_driver, {field} field\n"
-                    f"{len(states) - 1} steps, final distance {dist * 1000:.1f} mm")
-    print(f"demo: {len(states) - 1} lock-step control steps over ROS, final distance to goal "
-          f"{dist * 1000:.1f} mm (bridge exit {bridge_rc}); plot: {png}")
-    return 0 if bridge_rc == 0 else 1
+    outcome = (f"reached the goal (within {GOAL_TOLERANCE_M * 1e3:.0f} mm) at step "
+               f"{run.reached_step}" if run.reached else
+               f"did not reach the goal in {steps} steps; closest {run.closest_m * 1e3:.1f} mm")
+    png = plot_trajectory(run.states, spec, out_dir / "demo_trajectory.png",
+                          field=make_field(field),
+                          title=f"AD-NODE + MPPI through the ROS graph, {field} field\n{outcome}")
+    clean = all(c == 0 for c in run.exit_codes.values())
+    print(f"demo: {Path(model).name} from {DEMO_START[:2]} m, θ {DEMO_START[2]:.2f} rad: "
+          f"{outcome}")
+    compute, latency = run.planner_compute_ms, run.planner_odom_to_cmd_ms
+    if len(compute) and len(latency):
+        print(f"demo: {len(run.states) - 1} lock-step steps in {run.wall_s:.1f} s wall "
+              f"(start-up included); planner per step: compute {np.median(compute):.1f} ms "
+              f"median / {np.max(compute):.1f} max, odometry -> command "
+              f"{np.median(latency):.1f} ms median")
+    print(f"demo: nodes exited {'cleanly' if clean else run.exit_codes}; bag {bag}; "
+          f"plot {png}; logs {out_dir}")
+    return 0 if run.reached and clean else 1
