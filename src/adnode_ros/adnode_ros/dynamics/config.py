@@ -92,7 +92,9 @@ def default_config(robot: str, kind: str, nz: int = 8, solver: str = "euler") ->
     if kind in NODE_KINDS:
         main = (64, 64, 64) if robot == "quadrotor" else (64, 64)
         hist_net = "cnn" if robot == "quadrotor" else "mlp"
-        return ModelConfig(kind, robot, nz, main, (64,), hist_net, (64,), solver=solver,
+        # dropout only in the 1D-CNN, as the paper describes; none in the MLP module
+        return ModelConfig(kind, robot, nz, main, (64,), hist_net, (64,),
+                           dropout=0.1 if hist_net == "cnn" else 0.0, solver=solver,
                            history_len=m)
     if kind in ("mlp_p1", "mlp_p2"):
         return ModelConfig(kind, robot, nz, (64, 64, 64), (64, 64), "mlp", (64, 64),

@@ -4,7 +4,8 @@ Angles (``spec.angle_indices``) enter the networks as (sin, cos); a quaternion
 (``spec.quaternion_slice``, [w, x, y, z]) enters as is; components the dynamics do not depend
 on (``spec.invariant_indices``: absolute position) are left out. The history encoders of a
 planar robot (``spec.planar_velocity``) read each past state in the robot frame: forward and
-lateral speed and the remaining plain components, without heading or position. State differences wrap angles to
+lateral speed and the remaining plain components, without heading or position; every history
+encoder also reads each feature's change since the previous pair. State differences wrap angles to
 [-π, π); a predicted state is made canonical by wrapping its angles and renormalising its
 quaternion.
 """
@@ -37,10 +38,10 @@ class StateLayout(nn.Module):
         if spec.planar_velocity is not None:
             vx, vy, _ = spec.planar_velocity
             others = [i for i in plain if i not in (vx, vy)]
-            self.history_dim = 2 + len(others)
+            self.history_dim = 2 * (2 + len(others))
         else:
             others = []
-            self.history_dim = self.feature_dim
+            self.history_dim = 2 * self.feature_dim
         self.register_buffer("history_other_idx", torch.tensor(others, dtype=torch.long),
                              persistent=False)
         mask = torch.zeros(spec.nx, dtype=torch.bool)
@@ -64,16 +65,23 @@ class StateLayout(nn.Module):
         return torch.cat([plain, torch.sin(ang), torch.cos(ang)], dim=-1)
 
     def history_features(self, state: torch.Tensor) -> torch.Tensor:
-        """[..., nx] raw state -> [..., history_dim]: robot-frame (forward, lateral) velocity
-        and the other plain components for a planar robot, else :meth:`features`."""
+        """[..., M, nx] past states -> [..., M, history_dim]: the per-state features (for a
+        planar robot: robot-frame (forward, lateral) velocity and the other plain components;
+        else :meth:`features`), then their change since the previous pair (zero for the
+        first), so the small accelerations that reveal friction, wind or mass are inputs
+        rather than the difference of two large numbers."""
         if self.planar_velocity is None:
-            return self.features(state)
-        vx, vy, heading = self.planar_velocity
-        c, s = torch.cos(state[..., heading]), torch.sin(state[..., heading])
-        forward = c * state[..., vx] + s * state[..., vy]
-        lateral = -s * state[..., vx] + c * state[..., vy]
-        return torch.cat([forward[..., None], lateral[..., None],
-                          state.index_select(-1, self.history_other_idx)], dim=-1)
+            frame = self.features(state)
+        else:
+            vx, vy, heading = self.planar_velocity
+            c, s = torch.cos(state[..., heading]), torch.sin(state[..., heading])
+            forward = c * state[..., vx] + s * state[..., vy]
+            lateral = -s * state[..., vx] + c * state[..., vy]
+            frame = torch.cat([forward[..., None], lateral[..., None],
+                               state.index_select(-1, self.history_other_idx)], dim=-1)
+        change = torch.cat([torch.zeros_like(frame[..., :1, :]),
+                            frame[..., 1:, :] - frame[..., :-1, :]], dim=-2)
+        return torch.cat([frame, change], dim=-1)
 
     def difference(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         """a − b [..., nx], with angle components wrapped to [-π, π)."""

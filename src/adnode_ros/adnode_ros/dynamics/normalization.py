@@ -51,7 +51,9 @@ class Normalization(nn.Module):
         states = torch.cat([state, future.reshape(-1, nx)])
         prev = torch.cat([state[:, None], future[:, :-1]], dim=1)
         stats = {"feature": self.layout.features(states),
-                 "history": self.layout.history_features(states),
+                 "history": self.layout.history_features(
+                     torch.cat([state[:, None], future], dim=1)).reshape(
+                         -1, self.layout.history_dim),
                  "action": actions.reshape(-1, actions.shape[-1]),
                  "env": env.reshape(-1, env.shape[-1]),
                  "delta": self.layout.difference(future, prev).reshape(-1, nx)}
