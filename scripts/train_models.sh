@@ -9,7 +9,7 @@ robot=${1:?robot: diffdrive | quadrotor | msd}
 profile=${2:-full}
 out=${3:-models/$robot}
 case "$robot" in
-  diffdrive) n_train=512; n_test=64; kinds="adnode_p1 adnode_p2 fixed_node mlp_p1 mlp_p2 cadm meta" ;;
+  diffdrive) n_train=2048; n_test=64; kinds="adnode_p1 adnode_p2 fixed_node mlp_p1 mlp_p2 cadm meta" ;;
   quadrotor) n_train=512; n_test=64; kinds="adnode_p1 adnode_p2 fixed_node mlp_p1 mlp_p2 cadm meta" ;;
   msd)       n_train=256; n_test=32; kinds="adnode_p1 adnode_p2 fixed_node" ;;
   *) echo "unknown robot $robot" >&2; exit 2 ;;
