@@ -1,0 +1,202 @@
+"""The diff-drive graph as separate processes (sim_bridge, camera_blob_tracker,
+state_estimator, latent_inference, mppi_planner, bag_recorder) in lock-step on the radial
+field with the shipped AD-NODE Phase 2 model: the robot's ground-truth position comes within
+10 mm of the goal inside 150 steps; the recorded camera replays through a fresh tracker and
+estimator to the same poses and odometry stamps.
+
+The five starts of issue 6 (and ``adnode train`` on the recorded bag) are the slow test, run
+with ``ADNODE_SLOW_TESTS=1``. ``ADNODE_GRAPH_TEST_MODEL`` points both at another checkpoint
+(development only: the issue's criterion is the shipped model).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from adnode_ros.data.bag_io import BagReader
+from adnode_ros.demo import GoalRun, run_goal_episode
+from adnode_ros.dynamics import CheckpointError, load_model
+from adnode_ros.graph import config_dir, graph_env
+from adnode_ros.launching import NodeProcess
+from adnode_ros.nodes import conversions as conv
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+REPO = Path(__file__).resolve().parents[2]
+SHIPPED_MODEL = REPO / "models/diffdrive/adnode_p2"
+MODEL = Path(os.environ.get("ADNODE_GRAPH_TEST_MODEL", SHIPPED_MODEL))
+SLOW = os.environ.get("ADNODE_SLOW_TESTS") == "1"
+#: Issue 6's starts (x, y, θ) on the arena boundary; the fast test drives the first.
+STARTS = ((-1.0, 0.0, math.pi), (1.0, 0.0, 0.0), (-1.0, 0.7, 2.5), (1.0, -0.7, -0.6),
+          (1.0, 0.5, math.pi / 2))
+STEP_LIMIT = 150
+TOLERANCE_M = 0.01
+POSE_TOLERANCE_M = 1e-6
+REPLAYED = ["/camera/image_raw", "/camera/camera_info", "/clock"]
+DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
+PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 200}
+#: Steps of a run the bag must hold with odometry, latent and applied command.
+MIN_RECORDED_STEPS = 140
+#: Wall seconds the replay may take (the bag holds 6 s of sim time).
+REPLAY_TIMEOUT_S = 60.0
+
+
+@pytest.fixture()
+def domain(request) -> str:
+    """A ROS domain of this test alone (conftest's per-run domains use 1..100)."""
+    return str(random.Random(f"{os.getpid()}-{request.node.name}").randint(201, 232))
+
+
+@pytest.fixture(scope="module")
+def model() -> str:
+    try:
+        load_model(MODEL, robot="diffdrive")
+    except CheckpointError as exc:
+        pytest.skip(f"the checkpoint does not load with this code (retrain it): {exc}")
+    return str(MODEL)
+
+
+def describe(run: GoalRun) -> str:
+    return (f"reached at step {run.reached_step}, closest {run.closest_m * 1e3:.1f} mm, "
+            f"final {np.round(run.states[-1, :3], 3).tolist()}, {len(run.states) - 1} steps")
+
+
+def check_plumbing(run: GoalRun, bag: Path | None) -> None:
+    """Every node exited cleanly; the bag pairs every step with an applied command and a
+    latent, all stamped with the odometry's stamps."""
+    assert all(code == 0 for code in run.exit_codes.values()), run.exit_codes
+    assert np.all(np.diff(run.stamps_ns) == 40_000_000)
+    if bag is None:
+        return
+    with BagReader(bag) as reader:
+        stamps = {t: sorted({conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec
+                             for _, _, m in reader.messages([t])})
+                  for t in ("/robot/odom", "/robot/latent", "/cmd_applied")}
+    # the recorder joins each topic once its publisher appears, and the graph stops while the
+    # last messages fly: between those ends every step has all three, with equal stamps
+    lo = max(v[0] for v in stamps.values())
+    hi = stamps["/cmd_applied"][-1]
+    inside = {t: [s for s in v if lo <= s <= hi] for t, v in stamps.items()}
+    assert inside["/robot/odom"] == inside["/robot/latent"] == inside["/cmd_applied"]
+    assert len(inside["/cmd_applied"]) >= MIN_RECORDED_STEPS, {t: len(v) for t, v in
+                                                               stamps.items()}
+
+
+class ReplayProbe:
+    """Listens to the fresh tracker and estimator during the replay."""
+
+    def __init__(self) -> None:
+        self.node = rclpy.create_node("graph_replay_probe")
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.poses: dict[int, tuple[float, float]] = {}
+        self.odom: list[int] = []
+        self.node.create_subscription(PoseStamped, "/robot/pose", self._on_pose, DEEP_QOS)
+        self.node.create_subscription(
+            Odometry, "/robot/odom",
+            lambda m: self.odom.append(conv.stamp_ns(m.header.stamp)), DEEP_QOS)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        self.poses[conv.stamp_ns(msg.header.stamp)] = (msg.pose.position.x,
+                                                       msg.pose.position.y)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.02)
+            if predicate():
+                return True
+        return False
+
+    def subscribed(self, topics: list[str], node_names: set[str]) -> bool:
+        return all(node_names <= {i.node_name for i in self.node.get_subscriptions_info_by_topic(t)}
+                   for t in topics)
+
+
+def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
+    """Replay only the camera and /clock through a fresh tracker and estimator: the poses
+    match the recorded ones by stamp and the odometry has the recorded stamps."""
+    with BagReader(bag) as reader:
+        recorded_poses = {conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec:
+                          (m.pose.position.x, m.pose.position.y)
+                          for _, _, m in reader.messages(["/robot/pose"])}
+        recorded_odom = sorted({conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec
+                                for _, _, m in reader.messages(["/robot/odom"])})
+    env = graph_env({"ROS_DOMAIN_ID": domain})
+    os.environ.update(env)   # the probe's participant too (before rclpy.init)
+    rclpy.init()
+    probe = ReplayProbe()
+    cfg = config_dir()
+    logs = out_dir / "replay"
+    logs.mkdir()
+    procs = [NodeProcess(name, {"use_sim_time": True}, log_dir=logs, env=env,
+                         params_file=cfg / f"{name}.yaml")
+             for name in ("camera_blob_tracker", "state_estimator")]
+    try:
+        assert probe.spin_until(lambda: probe.subscribed(["/camera/image_raw"],
+                                                         {"camera_blob_tracker"})
+                                and probe.subscribed(["/robot/pose"], {"state_estimator"}),
+                                timeout=30.0)
+        player = NodeProcess("bag_player", {"bag": str(bag), "topics": REPLAYED, **PLAYER},
+                             log_dir=logs, env=env)
+        procs.append(player)
+        assert probe.spin_until(lambda: player.proc.poll() is not None, REPLAY_TIMEOUT_S)
+        assert player.proc.returncode == 0
+        probe.spin_until(lambda: set(recorded_odom) <= set(probe.odom), timeout=10.0)
+    finally:
+        for proc in procs:
+            proc.stop()
+        probe.node.destroy_node()
+        rclpy.try_shutdown()
+    common = sorted(set(recorded_poses) & set(probe.poses))
+    assert len(common) == len(recorded_poses), \
+        f"replay gave {len(probe.poses)} poses, the run {len(recorded_poses)}"
+    err = max(math.dist(recorded_poses[s], probe.poses[s]) for s in common)
+    assert err <= POSE_TOLERANCE_M, err
+    assert sorted(set(probe.odom)) == recorded_odom
+
+
+def test_goal_run_from_one_start_reaches_the_goal(model, tmp_path, domain):
+    bag = tmp_path / "bag"
+    run = run_goal_episode(STARTS[0], tmp_path, model=model, steps=STEP_LIMIT, bag=bag,
+                           env={"ROS_DOMAIN_ID": domain})
+    print(f"start {STARTS[0]}: {describe(run)}; planner compute median "
+          f"{np.median(run.planner_compute_ms):.1f} ms, odometry -> command median "
+          f"{np.median(run.planner_odom_to_cmd_ms):.1f} ms, {run.wall_s:.1f} s wall")
+    check_plumbing(run, bag)
+    replay_camera(bag, tmp_path, domain)
+    assert run.reached and run.reached_step <= STEP_LIMIT, describe(run)
+
+
+@pytest.mark.skipif(not SLOW, reason="five goal runs (~2 min); set ADNODE_SLOW_TESTS=1")
+def test_goal_runs_from_every_start_and_train_on_the_recording(model, tmp_path, domain):
+    outcomes = {}
+    for i, start in enumerate(STARTS):
+        bag = tmp_path / "bag" if i == 0 else None
+        run = run_goal_episode(start, tmp_path / f"run{i}", model=model, seed=i,
+                               steps=STEP_LIMIT, bag=bag, env={"ROS_DOMAIN_ID": domain})
+        check_plumbing(run, bag)
+        outcomes[start] = run
+    # adnode train accepts the recorded bag, states from the camera pipeline's odometry
+    out = subprocess.run([sys.executable, "-m", "adnode_ros.cli", "train", "diffdrive",
+                          "--model", "adnode_p1", "--data", str(tmp_path / "bag"),
+                          "--out", str(tmp_path / "trained"), "--profile", "quick",
+                          "--state-topic", "/robot/odom", "--threads", "1"],
+                         check=False, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert (tmp_path / "trained/adnode_p1/model.pt").is_file()
+    failed = {s: describe(r) for s, r in outcomes.items() if not r.reached}
+    assert not failed, failed
