@@ -171,7 +171,8 @@ def test_online_learning_adapts_while_answering_every_odometry(make_graph, tmp_p
     assert probe.stamps() == sent
     after = dict(node.model.adaptive_module.named_parameters())
     assert any(not torch.equal(before[n], after[n]) for n in before)
-    assert node.worker.samples >= k - node.model.history_len - 2
+    # a sample (M pairs, x_j, u_j, x_j+1) for every pair j >= M whose next state came
+    assert node.worker.submitted == k - 1 - node.model.history_len
     # shutdown saves the adapted module as a checkpoint that loads
     node.destroy_node()
     saved = load_model(out, robot="diffdrive")

@@ -12,13 +12,14 @@ demo prints the outcome and the per-step timings, and writes the bag and a traje
 from __future__ import annotations
 
 import math
+import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from adnode_ros.graph import graph_env, start_graph, stop_graph
+from adnode_ros.graph import WATCH_PERIOD_S, graph_env, start_graph, stop_graph
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 
@@ -77,7 +78,8 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
         bag: record the graph's topics (config/bag_recorder.yaml) into this bag folder.
         bridge: further sim_bridge parameters (e.g. camera size).
         env: environment additions (ROS_DOMAIN_ID, …) for every process.
-    Raises RuntimeError when the monitor does not decide the run within ``timeout_s``.
+    Raises RuntimeError when a node exits early or the monitor does not decide the run
+    within ``timeout_s``.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     record = out_dir / "goal_run.npz"
@@ -102,7 +104,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
     try:
         processes = start_graph("sim_diffdrive", out_dir, overrides, record=bag is not None,
                                 env=env)
-        monitor_rc = monitor.wait(timeout_s)
+        monitor_rc = _wait_for_monitor(monitor, processes, began + timeout_s)
     except BaseException:
         stop_graph([monitor, *processes])
         raise
@@ -120,18 +122,40 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
                    wall_s=time.monotonic() - began)
 
 
+def _wait_for_monitor(monitor: NodeProcess, graph: list[NodeProcess], deadline: float) -> int:
+    """The monitor's exit code once it has decided the run; RuntimeError when a graph node
+    exits first (its log named) or at ``deadline`` (monotonic s)."""
+    while time.monotonic() < deadline:
+        try:
+            return monitor.wait(WATCH_PERIOD_S)
+        except subprocess.TimeoutExpired:
+            pass
+        dead = next((p for p in graph if p.proc.poll() is not None), None)
+        if dead is not None:
+            tail = dead.log_path.read_text().strip().splitlines()[-1:] if dead.log_path else []
+            raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode} during the run: "
+                               f"{' '.join(tail)} (log {dead.log_path})")
+    raise RuntimeError("the goal run was not decided in time; logs in "
+                       f"{monitor.log_path.parent if monitor.log_path else '?'}")
+
+
 def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed: int = 0,
              model: str = DEMO_MODEL) -> int:
     """Run the demo; writes ``out_dir/demo_trajectory.png`` and the bag ``out_dir/bag``;
-    returns 0 when the robot reached the goal and every node exited cleanly."""
+    returns 0 when the graph ran and every node exited cleanly (whether the robot reached the
+    goal is printed; tests/system/test_graph_diffdrive.py asserts it)."""
     from adnode_ros.sim.friction_fields import make_field
     from adnode_ros.sim.plotting import plot_trajectory
 
     bag = out_dir / "bag"
     if bag.exists():
         raise ValueError(f"{bag} exists; remove it or choose another --out")
-    run = run_goal_episode(DEMO_START, out_dir, model=model, field=field, seed=seed,
-                           steps=steps, bag=bag)
+    try:
+        run = run_goal_episode(DEMO_START, out_dir, model=model, field=field, seed=seed,
+                               steps=steps, bag=bag)
+    except RuntimeError as exc:
+        print(f"demo failed: {exc}")
+        return 1
     spec = get_robot("diffdrive")
     outcome = (f"reached the goal (within {GOAL_TOLERANCE_M * 1e3:.0f} mm) at step "
                f"{run.reached_step}" if run.reached else
@@ -150,4 +174,4 @@ def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed
               f"{np.median(latency):.1f} ms median")
     print(f"demo: nodes exited {'cleanly' if clean else run.exit_codes}; bag {bag}; "
           f"plot {png}; logs {out_dir}")
-    return 0 if run.reached and clean else 1
+    return 0 if clean else 1

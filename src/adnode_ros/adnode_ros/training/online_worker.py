@@ -80,6 +80,8 @@ class OnlineWorker:
         self._lock = threading.Lock()
         self._offer: dict[str, torch.Tensor] | None = None
         self._stop = threading.Event()
+        #: Samples submitted by the node, and added to the replay buffer so far.
+        self.submitted = 0
         self.samples = 0
         self.losses: list[float] = []
         self.error: str = ""
@@ -89,6 +91,7 @@ class OnlineWorker:
     def submit(self, history: np.ndarray, state: np.ndarray, action: np.ndarray,
                next_state: np.ndarray) -> None:
         """Queue one observation: history [M, nx+nu], x_k [nx], u_k [nu], x_{k+1} [nx]."""
+        self.submitted += 1
         self._queue.put((history, state, action, next_state))
 
     def take_weights(self) -> dict[str, torch.Tensor] | None:
