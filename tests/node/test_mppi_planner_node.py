@@ -181,34 +181,42 @@ def test_realtime_stale_clock_and_nan_odometry_give_the_safe_command(make_graph)
 def test_lockstep_watchdog_publishes_the_safe_command_once(make_graph):
     planner, probe, ex = make_graph(mode="lockstep", lockstep_wait_s=LOCKSTEP_WAIT_S)
     watchdog_s = 2 * LOCKSTEP_WAIT_S
+    # before any latent the graph is starting up: the step waits, the watchdog is not armed
+    probe.odom(0)
+    spin_for(ex, 2 * watchdog_s)
+    assert not probe.cmds
+    probe.latent(0, complete=False)
+    assert spin_until(ex, lambda: len(probe.cmds) == 1, timeout=2.0)
+    assert probe.step(ex, 0)["source"] == "warmup"
     # odometry without its latent: after the watchdog, exactly one safe command
+    t1, t2, t3 = STEP_NS, 2 * STEP_NS, 3 * STEP_NS
     sent = time.monotonic()
-    probe.odom(0)
-    assert spin_until(ex, lambda: probe.cmds, timeout=5.0)
-    assert probe.cmds[0][0] - sent >= 0.9 * watchdog_s
-    assert is_safe(probe.actions()[0])
-    assert "watchdog: no latent" in probe.step(ex, 0)["message"]
+    probe.odom(t1)
+    assert spin_until(ex, lambda: len(probe.cmds) == 2, timeout=5.0)
+    assert probe.cmds[1][0] - sent >= 0.9 * watchdog_s
+    assert is_safe(probe.actions()[1])
+    assert "watchdog: no latent" in probe.step(ex, t1)["message"]
     spin_for(ex, 2 * watchdog_s)
-    assert len(probe.cmds) == 1
+    assert len(probe.cmds) == 2
     # the late latent (and a repeated odometry) for the answered stamp are ignored
-    probe.latent(0)
-    probe.odom(0)
+    probe.latent(t1)
+    probe.odom(t1)
     spin_for(ex, 0.3)
-    assert len(probe.cmds) == 1
+    assert len(probe.cmds) == 2
     # the next step is answered as soon as odometry and latent have both arrived
-    probe.latent(STEP_NS, complete=False)
+    probe.latent(t2, complete=False)
     spin_for(ex, 0.1)
-    assert len(probe.cmds) == 1
-    probe.odom(STEP_NS)
-    assert spin_until(ex, lambda: len(probe.cmds) == 2, timeout=2.0)
-    assert probe.step(ex, STEP_NS)["source"] == "warmup"
+    assert len(probe.cmds) == 2
+    probe.odom(t2)
+    assert spin_until(ex, lambda: len(probe.cmds) == 3, timeout=2.0)
+    assert probe.step(ex, t2)["source"] == "warmup"
     # a step heard of only from /clock (its odometry lost): one safe command after the watchdog
-    probe.clock(2 * STEP_NS)
-    assert spin_until(ex, lambda: len(probe.cmds) == 3, timeout=5.0)
-    assert is_safe(probe.actions()[2])
-    assert "no odometry and latent" in probe.step(ex, 2 * STEP_NS)["message"]
+    probe.clock(t3)
+    assert spin_until(ex, lambda: len(probe.cmds) == 4, timeout=5.0)
+    assert is_safe(probe.actions()[3])
+    assert "no odometry and latent" in probe.step(ex, t3)["message"]
     spin_for(ex, 2 * watchdog_s)
-    assert len(probe.cmds) == 3
+    assert len(probe.cmds) == 4
     assert int(planner.counts["watchdog"]) == 2
 
 

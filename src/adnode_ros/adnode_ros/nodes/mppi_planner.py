@@ -7,7 +7,8 @@ stamp, matched with the latent of the same stamp (control/planner_loop.py):
   odometry's stamp); a watchdog on the wall clock publishes the safe command once, with a
   diagnostic, when a step's odometry or latent is still missing after 2·``lockstep_wait_s``
   (steps are heard of from /clock, odometry or latent) and marks the step answered; later
-  messages for an answered stamp are ignored.
+  messages for an answered stamp are ignored. The watchdog is armed by the first latent, so
+  a graph that is still starting up does not answer its first step with the safe command.
 * realtime: one command per odometry message; a timer at the control rate on the node clock
   (sim time with ``use_sim_time``) only checks staleness: when the newest answered odometry
   is older than ``odom_timeout_s`` it publishes the safe command.
@@ -97,6 +98,7 @@ class MPPIPlanner(Node):
         #: Realtime staleness reference: the newest answered odometry stamp (ns).
         self._fresh_ns: int | None = None
         self._stale = False
+        self._latent_seen = False
         qos = LOCKSTEP_QOS
         if self.spec.command_topic == "/cmd_vel":
             self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", qos)
@@ -139,6 +141,7 @@ class MPPIPlanner(Node):
         self._maybe_plan(self.matcher.odometry(stamp, state, wall_now_s()))
 
     def _on_latent(self, msg: JointState) -> None:
+        self._latent_seen = True
         stamp = conv.stamp_ns(msg.header.stamp)
         if not self.matcher.is_open(stamp):
             self.matcher.ignored += 1
@@ -209,6 +212,10 @@ class MPPIPlanner(Node):
             self.pub_cmd.publish(conv.twist_stamped(self.spec, command.action, stamp))
 
     def _watchdog(self) -> None:
+        if not self._latent_seen:
+            self.get_logger().info("waiting for the first /robot/latent before arming the "
+                                   "watchdog", throttle_duration_sec=LOG_THROTTLE_S)
+            return
         missed: MissedStep | None = self.matcher.expired(wall_now_s())
         if missed is not None:
             self.counts["watchdog"] += 1
