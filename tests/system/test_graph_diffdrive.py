@@ -46,7 +46,9 @@ POSE_TOLERANCE_M = 1e-6
 REPLAYED = ["/camera/image_raw", "/camera/camera_info", "/clock"]
 DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
-PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 200}
+#: Half speed: the tracker's keep-last-10 queue must not overflow on a loaded 2-core machine.
+PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 200,
+          "rate": 0.5}
 #: Steps of a run the bag must hold with odometry, latent and applied command.
 MIN_RECORDED_STEPS = 140
 #: Wall seconds the replay may take (the bag holds 6 s of sim time).
