@@ -41,8 +41,10 @@ def test_params_file_equals_preset(name):
 
 
 def test_every_params_file_is_a_preset():
-    assert sorted(p.stem for p in CONFIG.glob("mppi_*.yaml")) == sorted(
-        f"mppi_{name}" for name in PRESETS)
+    """Every MPPI preset file (mppi_<preset>.yaml) is a preset; the planner node's own files
+    (mppi_planner_<robot>.yaml: model, task, timeouts) are not presets."""
+    files = [p.stem for p in CONFIG.glob("mppi_*.yaml") if not p.stem.startswith("mppi_planner_")]
+    assert sorted(files) == sorted(f"mppi_{name}" for name in PRESETS)
 
 
 @pytest.mark.parametrize("mapping, words", [
