@@ -7,8 +7,10 @@ stamp, matched with the latent of the same stamp (control/planner_loop.py):
   odometry's stamp); a watchdog on the wall clock publishes the safe command once, with a
   diagnostic, when a step's odometry or latent is still missing after 2·``lockstep_wait_s``
   (steps are heard of from /clock, odometry or latent) and marks the step answered; later
-  messages for an answered stamp are ignored. The watchdog is armed by the first latent, so
-  a graph that is still starting up does not answer its first step with the safe command.
+  messages for an answered stamp are ignored. While the graph starts up, a step is not
+  answered before the command topic has a subscriber (a command sent earlier would be lost
+  and the step with it, stalling the loop) and the watchdog waits for the first latent (so
+  the first step is not answered with the safe command because a node is still loading).
 * realtime: one command per odometry message; a timer at the control rate on the node clock
   (sim time with ``use_sim_time``) only checks staleness: when the newest answered odometry
   is older than ``odom_timeout_s`` it publishes the safe command.
@@ -178,13 +180,26 @@ class MPPIPlanner(Node):
                                   f"{len(waypoints)} waypoints"))
 
     # -- commands ---------------------------------------------------------------------------
+    def _command_unheard(self) -> bool:
+        """Lock-step: nobody subscribes the command yet, so a step must not be answered (the
+        bridge re-publishes it until someone does)."""
+        if not self.lockstep or self.pub_cmd.get_subscription_count() > 0:
+            return False
+        self.counts["held_no_subscriber"] += 1
+        self.get_logger().info(f"holding the step: nothing subscribes "
+                               f"{self.spec.command_topic} yet",
+                               throttle_duration_sec=LOG_THROTTLE_S)
+        return True
+
     def _maybe_plan(self, step: ReadyStep | None) -> None:
-        if step is not None:
+        if step is not None and not self._command_unheard():
             self._answer(step.stamp_ns, self.core.command(step.stamp_ns, step.state, step.z,
                                                           step.history_complete))
 
     def _answer(self, stamp: int, command: Command) -> None:
         """Publish ``command`` for the step ``stamp`` (ns) and mark the step answered."""
+        if command.source == SOURCE_SAFE and self._command_unheard():
+            return   # planned commands are held before they are computed (_maybe_plan)
         self.matcher.answer(stamp)
         self._fresh_ns = stamp if self._fresh_ns is None else max(self._fresh_ns, stamp)
         self._stale = False
