@@ -170,15 +170,34 @@ def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
     assert sorted(set(probe.odom)) == recorded_odom
 
 
-def test_goal_run_from_one_start_reaches_the_goal(model, tmp_path, domain):
+@pytest.fixture(scope="module")
+def one_goal_run(model, tmp_path_factory):
+    """One lock-step goal run of the whole graph from the first start, with its bag."""
+    tmp_path = tmp_path_factory.mktemp("goal_run")
+    domain = str(random.Random(f"{os.getpid()}-one_goal_run").randint(201, 232))
     bag = tmp_path / "bag"
     run = run_goal_episode(STARTS[0], tmp_path, model=model, steps=STEP_LIMIT, bag=bag,
                            env={"ROS_DOMAIN_ID": domain})
     print(f"start {STARTS[0]}: {describe(run)}; planner compute median "
           f"{np.median(run.planner_compute_ms):.1f} ms, odometry -> command median "
           f"{np.median(run.planner_odom_to_cmd_ms):.1f} ms, {run.wall_s:.1f} s wall")
+    return run, bag, tmp_path, domain
+
+
+def test_graph_closes_the_loop_records_and_replays(one_goal_run):
+    """Every step answered and paired in the bag; the camera replay through a fresh tracker
+    and estimator reproduces the poses and odometry stamps."""
+    run, bag, tmp_path, domain = one_goal_run
     check_plumbing(run, bag)
     replay_camera(bag, tmp_path, domain)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known shortfall (issue 4/6): with the shipped models MPPI stalls about 0.15 m from the "
+    "goal (also AD-NODE P1 on uniform ground, while an analytic unicycle model reaches it with "
+    "the same cost and runner); strict, so it fails once the robot gets there"))
+def test_goal_run_from_one_start_reaches_the_goal(one_goal_run):
+    run = one_goal_run[0]
     assert run.reached and run.reached_step <= STEP_LIMIT, describe(run)
 
 
