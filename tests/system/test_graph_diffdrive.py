@@ -49,6 +49,8 @@ DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
 #: Half speed: the tracker's keep-last-10 queue must not overflow on a loaded 2-core machine.
 PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 200,
           "rate": 0.5}
+#: Goal runs of the slow test that are recorded and trained on.
+TRAIN_BAGS = 2
 #: Steps of a run the bag must hold with odometry, latent and applied command.
 MIN_RECORDED_STEPS = 140
 #: Wall seconds the replay may take (the bag holds 6 s of sim time).
@@ -204,15 +206,18 @@ def test_goal_run_from_one_start_reaches_the_goal(one_goal_run):
 @pytest.mark.skipif(not SLOW, reason="five goal runs (~2 min); set ADNODE_SLOW_TESTS=1")
 def test_goal_runs_from_every_start_and_train_on_the_recording(model, tmp_path, domain):
     outcomes = {}
+    bags = []
     for i, start in enumerate(STARTS):
-        bag = tmp_path / "bag" if i == 0 else None
+        # two recorded episodes: training holds one out for validation
+        bag = tmp_path / f"bag{i}" if i < TRAIN_BAGS else None
         run = run_goal_episode(start, tmp_path / f"run{i}", model=model, seed=i,
                                steps=STEP_LIMIT, bag=bag, env={"ROS_DOMAIN_ID": domain})
         check_plumbing(run, bag)
         outcomes[start] = run
-    # adnode train accepts the recorded bag, states from the camera pipeline's odometry
+        bags += [str(bag)] if bag else []
+    # adnode train accepts the recorded bags, states from the camera pipeline's odometry
     out = subprocess.run([sys.executable, "-m", "adnode_ros.cli", "train", "diffdrive",
-                          "--model", "adnode_p1", "--data", str(tmp_path / "bag"),
+                          "--model", "adnode_p1", "--data", *bags,
                           "--out", str(tmp_path / "trained"), "--profile", "quick",
                           "--state-topic", "/robot/odom", "--threads", "1"],
                          check=False, capture_output=True, text=True,
