@@ -167,3 +167,19 @@ def test_msd_policy_masses_in_training_range(tmp_path: Path) -> None:
     path = collect("msd", tmp_path / "msd", 8, seed=3, progress=False)
     masses = [tr.env[0, 0] for tr in read_trajectories(path, "msd", progress=False)]
     assert all(2.0 <= x <= 8.0 for x in masses) and len(set(masses)) == 8
+
+
+def test_diffdrive_action_hold_redraws_every_n_steps():
+    """action_hold 0 keeps one action per trajectory (the paper); N re-draws it every N."""
+    from dataclasses import replace
+
+    from adnode_ros.data.collection import POLICIES
+    from adnode_ros.robots import get_robot
+
+    spec = get_robot("diffdrive")
+    held = POLICIES["diffdrive"][False].make(spec)(0, np.random.default_rng(0)).actions
+    assert np.all(held == held[0])
+    varying = replace(POLICIES["diffdrive"][False], action_hold=5).make(spec)(
+        0, np.random.default_rng(0)).actions
+    blocks = varying.reshape(10, 5, 2)
+    assert np.all(blocks == blocks[:, :1]) and len(np.unique(blocks[:, 0, 0])) == 10

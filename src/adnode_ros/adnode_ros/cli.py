@@ -67,10 +67,20 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_collect(args: argparse.Namespace) -> int:
-    from adnode_ros.data.collection import collect
+    from dataclasses import replace
 
+    from adnode_ros.data.collection import POLICIES, collect
+    from adnode_ros.robots import get_robot
+
+    policy = None
+    if args.action_hold:
+        if args.robot != "diffdrive":
+            raise ValueError("--action-hold applies to the diffdrive policy (the quadrotor and "
+                             "mass-spring-damper policies re-draw their actions already)")
+        policy = replace(POLICIES["diffdrive"][args.test_set],
+                         action_hold=args.action_hold).make(get_robot("diffdrive"))
     out = collect(args.robot, args.out, args.trajectories, args.seed, test_set=args.test_set,
-                  split_duration_s=args.split_s)
+                  policy=policy, split_duration_s=args.split_s)
     print(f"wrote {out}")
     return 0
 
@@ -200,6 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="use the test set's sampling parameters")
     p.add_argument("--split-s", type=float, default=None,
                    help="split the .mcap every this many seconds of sim time")
+    p.add_argument("--action-hold", type=int, default=0,
+                   help="diffdrive: re-draw the random action every N steps (0: one action "
+                        "held per trajectory, the paper's protocol)")
     p.set_defaults(func=_cmd_collect)
 
     p = sub.add_parser("train", help="train model kinds on bags into checkpoints")

@@ -93,7 +93,11 @@ class DiffDrivePolicy:
     Trajectory i runs on ``textures[i % len(textures)]`` from grid pose ``i // len(textures)``
     (cycling): ``grid_points``² positions evenly spaced in [−grid_half_width, grid_half_width]²
     m (shifted by ``grid_offset`` cells) times ``headings`` headings evenly spaced in [−π, π)
-    (shifted by ``grid_offset`` of a heading step). The action is U[action_scale · bounds].
+    (shifted by ``grid_offset`` of a heading step). The action is U[action_scale · bounds],
+    held for the whole trajectory as in the paper (``action_hold`` 0), or re-drawn every
+    ``action_hold`` steps: models trained on held actions predict poorly under MPPI's
+    step-to-step changes (measured: MPPI with such a model stalls ~0.15 m from the goal, one
+    trained on actions re-drawn every 5 steps reaches it; see models/README.md).
     """
 
     textures: tuple[str, ...] = ("non_slippery", "slippery")
@@ -103,6 +107,7 @@ class DiffDrivePolicy:
     grid_offset: float = 0.0
     action_scale: float = 1.0
     steps: int = STEPS_PER_TRAJECTORY
+    action_hold: int = 0
 
     def grid(self) -> np.ndarray:
         """Initial poses [grid_points² · headings, 3] (x m, y m, θ rad)."""
@@ -120,9 +125,11 @@ class DiffDrivePolicy:
         def plan(index: int, rng: np.random.Generator) -> Plan:
             texture = self.textures[index % len(self.textures)]
             pose = grid[(index // len(self.textures)) % len(grid)]
-            action = rng.uniform(low, high)
-            return Plan(sims[texture], int(rng.integers(2**31)), pose,
-                        np.tile(action, (self.steps, 1)))
+            if self.action_hold > 0:
+                actions = _held_uniform(rng, self.steps, self.action_hold, low, high)
+            else:
+                actions = np.tile(rng.uniform(low, high), (self.steps, 1))
+            return Plan(sims[texture], int(rng.integers(2**31)), pose, actions)
         return plan
 
 
