@@ -166,7 +166,8 @@ def test_online_learning_adapts_while_answering_every_odometry(make_graph, tmp_p
         sent.append(k * STEP_NS)
         step(probe, ex, k * STEP_NS, k)
         k += 1
-    assert node.worker.updates >= 2 and node.swaps >= 2, (node.worker.updates, node.swaps)
+    assert node.worker.updates >= 2 and node.swaps >= 2, \
+        (node.worker.updates, node.swaps, node.worker.samples, node.worker.error)
     # one latent per odometry message, in order, none missing or doubled
     assert probe.stamps() == sent
     after = dict(node.model.adaptive_module.named_parameters())

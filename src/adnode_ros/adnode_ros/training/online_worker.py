@@ -122,7 +122,11 @@ class OnlineWorker:
                 self.error = str(exc)
                 continue
             if self.updater.due():
-                self.losses.append(self.updater.update())
+                try:
+                    self.losses.append(self.updater.update())
+                except RuntimeError as exc:   # reported in the node's diagnostics
+                    self.error = f"update failed: {exc}"
+                    continue
                 weights = {n: self.model.get_parameter(n).detach().clone()
                            for n in self._names}
                 with self._lock:
