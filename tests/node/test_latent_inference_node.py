@@ -161,7 +161,7 @@ def test_online_learning_adapts_while_answering_every_odometry(make_graph, tmp_p
     state_net = {n: p.detach().clone() for n, p in node.model.state_net.named_parameters()}
     sent = []
     k = 0
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + 120.0  # generous: 2 shared cores in CI
     while (node.swaps < 2 or k < 30) and time.monotonic() < deadline:
         sent.append(k * STEP_NS)
         step(probe, ex, k * STEP_NS, k)
