@@ -195,9 +195,9 @@ def test_graph_closes_the_loop_records_and_replays(one_goal_run):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known shortfall (issue 4/6): with the shipped models MPPI stalls about 0.15 m from the "
-    "goal (also AD-NODE P1 on uniform ground, while an analytic unicycle model reaches it with "
-    "the same cost and runner); strict, so it fails once the robot gets there"))
+    "known shortfall (issue 4/6): with the shipped AD-NODE P2 this start ends short of the "
+    "10 mm goal (the demo's start comes within 15 mm; 4 of 6 Table 1 goal runs succeed); "
+    "strict, so it fails once the robot gets there"))
 def test_goal_run_from_one_start_reaches_the_goal(one_goal_run):
     run = one_goal_run[0]
     assert run.reached and run.reached_step <= STEP_LIMIT, describe(run)

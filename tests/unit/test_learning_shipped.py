@@ -89,8 +89,8 @@ def test_adnode_beats_the_fixed_node_after_a_texture_switch(switching_rmse):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known shortfall of the shipped models (issue 3): Phase 2 is 1.41x Phase 1 on the "
-    "switching windows (0.0213 vs 0.0151 m), mostly in the windows whose history spans the "
+    "known shortfall of the shipped models (issue 3): Phase 2 is 1.33x Phase 1 on the "
+    "switching windows (0.081 vs 0.061 m), mostly in the windows whose history spans the "
     "switch; strict, so it fails as soon as a retrained model meets the 1.3x target"))
 def test_phase2_is_within_1_3x_of_phase1_after_a_texture_switch(switching_rmse):
     assert switching_rmse["adnode_p2"] <= 1.3 * switching_rmse["adnode_p1"], switching_rmse
