@@ -114,7 +114,9 @@ class OnlineWorker:
                 continue
             try:
                 self._add(item)
-                while True:   # drain what queued up during the last update
+                # drain what queued up during the last update, but only that much: a producer
+                # faster than this loop must not keep it from ever reaching an update
+                for _ in range(self._queue.qsize()):
                     self._add(self._queue.get_nowait())
             except queue.Empty:
                 pass
