@@ -16,7 +16,6 @@ import time
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -24,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 from adnode_ros.data.bag_io import BagError, BagReader
 from adnode_ros.data.record_replay import CLOCK_TOPIC, BagPlayerSettings, Playback
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import message_class
+from adnode_ros.nodes.common import message_class, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 
@@ -114,26 +113,9 @@ class BagPlayer(Node):
 
 def main(args=None) -> int:
     """Entry point of the ``bag_player`` executable: 0 at the end of the bag or on Ctrl-C,
-    2 with one error line for a bad bag or bad parameters, 1 for a bag that fails while
+    2 with one error line for bad parameters, 1 for a bag that is unreadable or fails while
     playing (truncated or corrupt data)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BagPlayer()
-        node.play()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SettingsError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except BagError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(BagPlayer, args, run=BagPlayer.play, exit_codes={BagError: 1})
 
 
 if __name__ == "__main__":

@@ -44,14 +44,18 @@ def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> Di
     return msg
 
 
-def run_node(factory: Callable[[], Node], args=None) -> int:
-    """The ros2/examples ``main()`` idiom: spin until Ctrl-C or external shutdown, exit 0;
-    a settings error prints one line naming the problem and exits 2."""
+def run_node(factory: Callable[[], Node], args=None,
+             run: Callable[[Node], None] | None = None,
+             exit_codes: dict[type[Exception], int] | None = None) -> int:
+    """The ros2/examples ``main()`` idiom: ``run(node)`` (default ``rclpy.spin``) until it
+    returns, Ctrl-C or external shutdown, exit 0; a settings error prints one line naming the
+    problem and exits 2, an exception of a type in ``exit_codes`` one line and its code."""
     rclpy.init(args=args)
     node = None
+    codes = tuple((exit_codes or {}).items())
     try:
         node = factory()
-        rclpy.spin(node)
+        (run or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except _rclpy.RCLError:
@@ -61,6 +65,12 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     except SettingsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except Exception as exc:
+        code = next((c for t, c in codes if isinstance(exc, t)), None)
+        if code is None:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return code
     finally:
         if node is not None:
             node.destroy_node()
