@@ -141,6 +141,15 @@ def _cmd_eval_run(args: argparse.Namespace) -> int:
                                            options, command=" ".join(["adnode", *sys.argv[1:]])))
 
 
+def _cmd_eval_report(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.report import write_report
+
+    path = write_report(args.out, args.results, args.models)
+    print(path.read_text())
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_eval_table(args: argparse.Namespace) -> int:
     from adnode_ros.eval.tables import run_table
 
@@ -256,6 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
                                 f"{what}")
         _add_eval_run_options(q)
         q.set_defaults(func=_cmd_eval_table)
+
+    q = eval_sub.add_parser("report", help="RESULTS.md from the tables' summaries and raw "
+                            "results, with the acceptance criteria checked")
+    q.add_argument("--results", default="results", help="folder the table commands wrote")
+    q.add_argument("--models", default="models", help="checkpoint root the tables ran with")
+    q.add_argument("--out", default="RESULTS.md", help="the report file")
+    q.set_defaults(func=_cmd_eval_report)
 
     p = sub.add_parser("bag", help="inspect bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)

@@ -1,0 +1,72 @@
+"""RESULTS.md's acceptance checks, from synthetic raw records of the shipped checkpoints."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from adnode_ros.dynamics import KINDS
+from adnode_ros.eval.report import build_report, diffdrive_checks, table_cells
+from adnode_ros.eval.scenario import load_scenario, scenario_dir
+from adnode_ros.eval.tables import TABLES, checkpoint_digest, resolve_checkpoint
+
+REPO = Path(__file__).resolve().parents[2]
+MODELS = REPO / "models"
+
+
+def _write_table1(raw: Path, success: dict[str, int], rmse: dict[str, float]) -> None:
+    """table1 records: the first ``success[kind]`` of 50 goal seeds succeed; every lap of
+    ``kind`` has RMSE ``rmse[kind]``."""
+    goal = load_scenario(scenario_dir() / "table1_goal_radial.yaml")
+    path = load_scenario(scenario_dir() / "table1_path_radial.yaml")
+    (raw / "table1").mkdir(parents=True)
+    for kind in KINDS:
+        digest = checkpoint_digest(resolve_checkpoint(MODELS, "diffdrive", kind))
+        lines = []
+        for seed in goal.seeds_for(None):
+            lines.append({"scenario": goal.name, "model": kind, "seed": seed,
+                          "step_limit": goal.step_limit,
+                          "num_samples": goal.settings.num_samples, "checkpoint": digest,
+                          "success": seed < success[kind]})
+        for seed in path.seeds_for(None):
+            lines.append({"scenario": path.name, "model": kind, "seed": seed,
+                          "step_limit": path.step_limit,
+                          "num_samples": path.settings.num_samples, "checkpoint": digest,
+                          "rmse_m": rmse[kind] + 0.001 * (seed % 3), "lap_complete": True})
+        # a record of another checkpoint must be ignored
+        lines.append({**lines[0], "checkpoint": "0" * 16, "success": False, "seed": 0})
+        (raw / "table1" / f"{kind}.jsonl").write_text(
+            "".join(json.dumps(r) + "\n" for r in lines))
+
+
+def test_table1_checks_follow_the_records(tmp_path: Path) -> None:
+    success = {k: 20 for k in KINDS} | {"adnode_p2": 47}
+    rmse = {k: 0.05 for k in KINDS} | {"adnode_p2": 0.02, "cadm": 0.01}
+    _write_table1(tmp_path / "raw", success, rmse)
+    cells = table_cells(TABLES["table1"], MODELS, tmp_path / "raw")
+    goal_col = "Goal-reaching success (%)"
+    assert cells[(goal_col, "adnode_p2")].mean == 94.0
+    assert len(cells[(goal_col, "adnode_p2")].values) == 50  # the foreign record dropped
+    checks = {c.criterion: c for c in diffdrive_checks({"table1": cells})}
+    first = next(c for k, c in checks.items() if k.startswith("Table 1 goal success"))
+    assert first.met is True and "94" in first.detail
+    versus = [c for k, c in checks.items() if k.startswith("table1 Goal")]
+    assert len(versus) == 5 and all(c.met is True for c in versus)
+    # five path columns are asked for; one table gives one, so the path checks stay open
+    cadm = next(c for k, c in checks.items() if "below CaDM" in k)
+    assert cadm.met is None and cadm.detail.startswith("0 of 1")
+
+
+def test_a_shortfall_is_reported_not_met(tmp_path: Path) -> None:
+    success = {k: 20 for k in KINDS} | {"adnode_p2": 40, "meta": 40}
+    _write_table1(tmp_path / "raw", success, {k: 0.05 for k in KINDS})
+    (tmp_path / "table1.md").write_text("# Table 1: ours\n\n| a |\n")
+    (tmp_path / "differences.md").write_text("# Where we differ\n\nNotes.\n")
+    text = build_report(tmp_path, MODELS)
+    assert "| Table 1 goal success of AD-NODE (Phase 2) ≥ 90 % | **not met** | 80 (n 50) % |" \
+        in text
+    meta = next(line for line in text.splitlines()
+                if "− Meta-learning" in line and line.startswith("| table1"))
+    assert "**not met**" in meta and "+0 pp" in meta
+    assert "## Table 1: ours" in text and "## Where we differ" in text
+    assert "Not run yet (`adnode eval table2`)" in text
