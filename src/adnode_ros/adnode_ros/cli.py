@@ -155,7 +155,8 @@ def _cmd_eval_table(args: argparse.Namespace) -> int:
 
     options = _eval_options(args)
     return _print_report(run_table(args.eval_command, args.models, args.out, options,
-                                   command=" ".join(["adnode", *sys.argv[1:]])))
+                                   command=" ".join(["adnode", *sys.argv[1:]]),
+                                   kinds=args.kinds))
 
 
 def _add_eval_run_options(q: argparse.ArgumentParser) -> None:
@@ -264,6 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
         q = eval_sub.add_parser(table, help=f"the paper's {table.replace('table', 'Table ')}: "
                                 f"{what}")
         _add_eval_run_options(q)
+        q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
+                       "rows in parallel processes; a last run without it summarises them all)")
         q.set_defaults(func=_cmd_eval_table)
 
     q = eval_sub.add_parser("report", help="RESULTS.md from the tables' summaries and raw "

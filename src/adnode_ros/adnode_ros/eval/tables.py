@@ -496,11 +496,20 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
 
 
 def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path | None = None,
-              options: RunOptions = RunOptions(), command: str = "") -> TableReport:
-    """Run the paper table ``name`` (``table1``, ``table2``, ``table5``, ``table7``)."""
+              options: RunOptions = RunOptions(), command: str = "",
+              kinds: Sequence[str] | None = None) -> TableReport:
+    """Run the paper table ``name`` (``table1``, ``table2``, ``table5``, ``table7``); with
+    ``kinds``, only those model rows."""
     if name not in TABLES:
         raise ValueError(f"unknown table {name!r}; choose one of {', '.join(TABLES)}")
     spec = TABLES[name]
+    if kinds:
+        rows = {c.model for c in spec.cells}
+        unknown = sorted(set(kinds) - rows)
+        if unknown:
+            raise ValueError(f"{name} has no row for {', '.join(unknown)}; its models are "
+                             f"{', '.join(sorted(rows))}")
+        spec = TableSpec(spec.name, spec.title, tuple(c for c in spec.cells if c.model in kinds))
     folder = scenario_dir()
     scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
     return run_spec(spec, scenarios, models_root, out_dir, options, command)
