@@ -7,7 +7,10 @@ planar robot (``spec.planar_velocity``) read each past state in the robot frame:
 lateral speed and the remaining plain components, without heading or position; every history
 encoder also reads each feature's change since the previous pair. State differences wrap angles to
 [-π, π); a predicted state is made canonical by wrapping its angles and renormalising its
-quaternion.
+quaternion. A heading carried as a unit vector (``spec.heading_vector``: the Sphero's cos θ,
+sin θ) enters the networks as two plain components and is renormalised in a predicted state; the
+planar history frame then leaves both out and reads the heading change since the previous pair
+(rad) in their place, so turning is seen without where the robot points.
 """
 
 from __future__ import annotations
@@ -35,10 +38,12 @@ class StateLayout(nn.Module):
         self.feature_dim = len(plain) + 2 * len(angles)
         self.quaternion_slice = spec.quaternion_slice
         self.planar_velocity = spec.planar_velocity
+        self.heading_vector = spec.heading_vector
         if spec.planar_velocity is not None:
             vx, vy, _ = spec.planar_velocity
-            others = [i for i in plain if i not in (vx, vy)]
-            self.history_dim = 2 * (2 + len(others))
+            vector = spec.heading_vector or ()
+            others = [i for i in plain if i not in (vx, vy, *vector)]
+            self.history_dim = 2 * (2 + len(others) + (1 if vector else 0))
         else:
             others = []
             self.history_dim = 2 * self.feature_dim
@@ -74,11 +79,19 @@ class StateLayout(nn.Module):
             frame = self.features(state)
         else:
             vx, vy, heading = self.planar_velocity
-            c, s = torch.cos(state[..., heading]), torch.sin(state[..., heading])
+            if self.heading_vector is None:
+                c, s = torch.cos(state[..., heading]), torch.sin(state[..., heading])
+            else:
+                c, s = self._unit_heading(state)
             forward = c * state[..., vx] + s * state[..., vy]
             lateral = -s * state[..., vx] + c * state[..., vy]
-            frame = torch.cat([forward[..., None], lateral[..., None],
-                               state.index_select(-1, self.history_other_idx)], dim=-1)
+            parts = [forward[..., None], lateral[..., None],
+                     state.index_select(-1, self.history_other_idx)]
+            if self.heading_vector is not None:  # heading change since the previous pair
+                turn = torch.atan2(c[..., :-1] * s[..., 1:] - s[..., :-1] * c[..., 1:],
+                                   c[..., :-1] * c[..., 1:] + s[..., :-1] * s[..., 1:])
+                parts.append(torch.cat([torch.zeros_like(turn[..., :1]), turn], dim=-1)[..., None])
+            frame = torch.cat(parts, dim=-1)
         change = torch.cat([torch.zeros_like(frame[..., :1, :]),
                             frame[..., 1:, :] - frame[..., :-1, :]], dim=-2)
         return torch.cat([frame, change], dim=-1)
@@ -99,7 +112,19 @@ class StateLayout(nn.Module):
             q = state[..., s:e]
             q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
             state = torch.cat([state[..., :s], q, state[..., e:]], dim=-1)
+        if self.heading_vector is not None:
+            ic, is_ = self.heading_vector
+            c, s = self._unit_heading(state)
+            state = state.clone()
+            state[..., ic], state[..., is_] = c, s
         return state
+
+    def _unit_heading(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(cos θ, sin θ) [...] of the heading vector of states [..., nx], renormalised."""
+        ic, is_ = self.heading_vector
+        c, s = state[..., ic], state[..., is_]
+        norm = torch.sqrt(c * c + s * s).clamp_min(1e-8)
+        return c / norm, s / norm
 
 
 def wrap_angle(a: torch.Tensor) -> torch.Tensor:

@@ -4,7 +4,8 @@ For every window the latent is held over the whole horizon, chosen by the model'
 ``latent_source``: ``env`` → g(e at the window start), ``env0`` → g(e at the trajectory's first
 step) (the fixed NODE), ``history`` → h(the M pairs before the window). Errors are RMSE over
 windows at each prediction step 1..H: position (m), velocity (m/s) and heading (rad; wrapped
-difference for the diff-drive, 2·arccos|q_e^w| with q_e = q_gt ⊗ q̂⁻¹ for the quadrotor).
+difference for the diff-drive, the angle between the (cos θ, sin θ) vectors for the
+Sphero, 2·arccos|q_e^w| with q_e = q_gt ⊗ q̂⁻¹ for the quadrotor).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ ERROR_GROUPS = {
     "diffdrive": {"position": [0, 1], "velocity": [3, 4], "heading": [2]},
     "quadrotor": {"position": [0, 1, 2], "velocity": [3, 4, 5], "orientation": [6, 7, 8, 9]},
     "msd": {"position": [0], "velocity": [1]},
+    "sphero": {"position": [0, 1], "velocity": [4, 5], "heading": [2, 3]},
 }
 
 
@@ -67,6 +69,11 @@ def step_errors(spec: RobotSpec, predicted: np.ndarray, truth: np.ndarray) -> di
     for name, idx in ERROR_GROUPS[spec.name].items():
         if name == "orientation":
             sq = quaternion_angle(truth[..., idx], predicted[..., idx]) ** 2
+        elif name == "heading" and len(idx) == 2:  # (cos θ, sin θ): the angle between them
+            c, s = idx
+            sq = np.arctan2(predicted[..., s] * truth[..., c] - predicted[..., c] * truth[..., s],
+                            predicted[..., c] * truth[..., c] + predicted[..., s] * truth[..., s]
+                            ) ** 2
         elif name == "heading":
             sq = wrap_angle(predicted[..., idx[0]] - truth[..., idx[0]]) ** 2
         else:

@@ -13,7 +13,7 @@ class RobotSpec:
     """What the rest of the code needs to know about one platform.
 
     Attributes:
-        name: registry name (``diffdrive``, ``quadrotor``, ``msd``).
+        name: registry name (``diffdrive``, ``quadrotor``, ``msd``, ``sphero``).
         state_labels: names of the state components, in order (nx of them).
         action_labels: names of the action components (nu of them).
         action_low / action_high: action bounds, shape [nu].
@@ -36,6 +36,11 @@ class RobotSpec:
         planar_velocity: (ẋ index, ẏ index, heading index) of a planar robot: the adaptive
             module reads the history in the robot frame (forward / lateral speed, no heading),
             so what it infers from a manoeuvre does not depend on where the robot points.
+            With ``heading_vector`` set, the heading index is unused (the heading comes from
+            the vector).
+        heading_vector: (cos θ index, sin θ index) of a heading carried in the state as a unit
+            vector (the Sphero): networks read both as plain components, a predicted state
+            renormalises the pair, and the planar history frame takes θ from it.
     """
 
     name: str
@@ -55,6 +60,7 @@ class RobotSpec:
     quaternion_slice: tuple[int, int] | None = None
     invariant_indices: tuple[int, ...] = ()
     planar_velocity: tuple[int, int, int] | None = None
+    heading_vector: tuple[int, int] | None = None
 
     @property
     def nx(self) -> int:
@@ -79,7 +85,7 @@ class RobotSpec:
         return np.clip(a, self.action_low, self.action_high)
 
 
-ROBOT_NAMES = ("diffdrive", "quadrotor", "msd")
+ROBOT_NAMES = ("diffdrive", "quadrotor", "msd", "sphero")
 
 
 def get_robot(name: str) -> RobotSpec:
@@ -90,6 +96,8 @@ def get_robot(name: str) -> RobotSpec:
         from adnode_ros.robots.quadrotor import SPEC
     elif name == "msd":
         from adnode_ros.robots.msd import SPEC
+    elif name == "sphero":
+        from adnode_ros.robots.sphero import SPEC
     else:
         raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOT_NAMES)}")
     return SPEC

@@ -17,7 +17,8 @@ from adnode_ros.robots.spec import get_robot
 
 PROFILES = ("full", "quick")
 #: Prediction horizon H of each robot (Phase 1 curriculum end, baselines' fixed horizon).
-HORIZON = {"diffdrive": 20, "quadrotor": 30, "msd": 20}
+#: The Sphero's (ours; the paper gives none) matches the diff-drive: 20 steps = 1.33 s.
+HORIZON = {"diffdrive": 20, "quadrotor": 30, "msd": 20, "sphero": 20}
 #: Curriculum horizons of the quick profile (those below H, then H).
 QUICK_HORIZONS = (1, 2, 3, 5, 7, 10, 14, 20)
 
