@@ -17,6 +17,7 @@ NODES = {
     "latent_inference": "adnode_ros.nodes.latent_inference:main",
     "mppi_planner": "adnode_ros.nodes.mppi_planner:main",
     "goal_monitor": "adnode_ros.nodes.goal_monitor:main",
+    "sphero_driver": "adnode_ros.nodes.sphero_driver:main",
 }
 
 setup(
