@@ -222,8 +222,10 @@ def test_lockstep_watchdog_publishes_the_safe_command_once(make_graph):
 
 def test_commands_stay_within_the_bounds(make_graph):
     low, high = (-0.3, -0.2), (0.25, 0.2)
+    # random states anywhere in the arena each step: no jump check (test_planner_faults.py)
     _, probe, ex = make_graph(mode="lockstep", action_low=list(low),
-                              action_high=list(high), noise_sigma=[2.0, 2.0])
+                              action_high=list(high), noise_sigma=[2.0, 2.0],
+                              max_odom_jump_m=0.0)
     rng = np.random.default_rng(0)
     steps = 12
     for k in range(steps):

@@ -14,3 +14,5 @@ mppi_planner:
     warmup_seed: 0           # = the sim_bridge's seed, so episode e draws warm-up seed + e
     explore_prob: 0.0
     publish_planned_path: true
+    max_odom_jump_m: 0.25     # odometry this far from the last within an episode: safe command
+    goal_limit_m: 1.0          # the arena is ±1 m

@@ -11,3 +11,5 @@ mppi_planner:
     warmup_seed: 0
     explore_prob: 0.0
     publish_planned_path: true
+    max_odom_jump_m: 0.25     # odometry this far from the last within an episode: safe command
+    goal_limit_m: 1.0

@@ -5,8 +5,10 @@ matching of odometry with latents (DESIGN.md, "Lock-step" and "Realtime").
 * :func:`make_critic`: the cost of a task (goal, stadium, path, hover, circle, msd_goal).
 * :class:`PlannerCore`: one command per control step from (stamp, state, z, history complete):
   warm-up actions while the history is incomplete, MPPI otherwise, the safe action on NaN/Inf
-  inputs; a stamp gap > 3·dt clears the warm start and reseeds the warm-up actions. Every command
-  is finite and within the action bounds.
+  inputs and on a position jump no robot can make within an episode (a tracker glitch, a
+  teleport: :class:`JumpGuard`); a stamp gap > 3·dt clears the warm start and reseeds the warm-up
+  actions. Every command is finite and within the action bounds.
+* :func:`check_goal`: a goal or path must be finite and inside ±``goal_limit_m`` (the arena).
 * :class:`StepMatcher`: pairs odometry and latent by stamp, answers each stamp at most once and,
   in lock-step, says when a step has waited longer than the watchdog (wall clock).
 """
@@ -71,6 +73,13 @@ class PlannerNodeSettings:
     explore_prob: float = setting(0.0, "online learning: probability of a random (warm-up "
                                   "style) action instead of the planned one")
     publish_planned_path: bool = setting(True, "publish /robot/planned_path each planned step")
+    max_odom_jump_m: float = setting(
+        0.25, "odometry whose position moved more than this from both the previous odometry "
+        "and the last one planned on, within an episode (stamps <= 3·dt apart), is a glitch: "
+        "the safe command; m (0 = no check)")
+    goal_limit_m: float = setting(
+        1.0, "a goal or path point (the goal parameter, /goal_pose, /plan) with a coordinate "
+        "beyond ±goal_limit_m is rejected and the task kept; m (the diff-drive arena is ±1 m)")
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -86,6 +95,10 @@ class PlannerNodeSettings:
             raise ValueError(f"threads must be >= 1, got {self.threads}")
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError(f"explore_prob must be in [0, 1], got {self.explore_prob}")
+        if self.max_odom_jump_m < 0.0 or not self.goal_limit_m > 0.0:
+            raise ValueError(f"max_odom_jump_m must be >= 0 and goal_limit_m > 0, got "
+                             f"{self.max_odom_jump_m} and {self.goal_limit_m}")
+        check_goal(self.goal_values(), self.goal_limit_m, "parameter goal")
 
     @property
     def watchdog_s(self) -> float:
@@ -95,6 +108,17 @@ class PlannerNodeSettings:
     def goal_values(self) -> tuple[float, ...]:
         """The goal of the task (zeros when ``goal`` is empty)."""
         return self.goal or (0.0,) * GOAL_SIZES[self.task]
+
+
+def check_goal(points: Sequence[float] | np.ndarray, limit_m: float, what: str) -> None:
+    """ValueError unless every coordinate of ``points`` (a goal [k] or path points [P, 2], m) is
+    finite and within ±``limit_m``."""
+    p = np.asarray(points, dtype=float)
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"{what} {p.tolist()} is not finite")
+    if p.size and np.max(np.abs(p)) > limit_m:
+        raise ValueError(f"{what} {np.round(p, 3).tolist()} lies outside the arena "
+                         f"(|coordinate| <= goal_limit_m = {limit_m} m)")
 
 
 def make_critic(settings: MPPISettings, task: str, goal: Sequence[float] = (),
@@ -148,6 +172,43 @@ class Command:
     compute_s: float = 0.0
 
 
+class JumpGuard:
+    """Flags odometry whose position jumped further than any robot moves in one episode.
+
+    A position is plausible when it lies within ``max_jump_m`` of the previous odometry or of
+    the last plausible one, both of the current episode: a single outlier (and only it) is
+    flagged, a real relocation only on its first message.
+
+    Args:
+        spec: the robot (``state_to_odom`` gives the position [3], m).
+        max_jump_m: the largest plausible position change, m; 0 disables the guard.
+    """
+
+    def __init__(self, spec, max_jump_m: float) -> None:
+        self.spec = spec
+        self.max_jump_m = max_jump_m
+        self._previous: np.ndarray | None = None
+        self._plausible: np.ndarray | None = None
+        self.flagged = 0
+
+    def reset(self) -> None:
+        """A new episode: nothing to compare with."""
+        self._previous = self._plausible = None
+
+    def check(self, state: np.ndarray) -> str:
+        """Take a finite state [nx]; the reason it is implausible, or "" when it is not."""
+        pos = np.asarray(self.spec.state_to_odom(state)[0], dtype=float)
+        refs = [r for r in (self._previous, self._plausible) if r is not None]
+        self._previous = pos
+        jumps = [float(np.linalg.norm(pos - r)) for r in refs]
+        if self.max_jump_m and jumps and min(jumps) > self.max_jump_m:
+            self.flagged += 1
+            return (f"odometry position jumped {min(jumps):.3f} m within the episode "
+                    f"(max_odom_jump_m {self.max_jump_m})")
+        self._plausible = pos
+        return ""
+
+
 class PlannerCore:
     """MPPI on a dynamics model, one command per control step (module docstring).
 
@@ -157,10 +218,12 @@ class PlannerCore:
         critic: the task's cost (:func:`make_critic`).
         warmup_seed: seed of episode 0's warm-up actions (episode e: warmup_seed + e).
         explore_prob: probability of an exploration action instead of the planned one.
+        max_odom_jump_m: :class:`JumpGuard`'s limit, m (0: no check).
     """
 
     def __init__(self, settings: MPPISettings, model: StepModel, critic: Critic,
-                 warmup_seed: int = 0, explore_prob: float = 0.0) -> None:
+                 warmup_seed: int = 0, explore_prob: float = 0.0,
+                 max_odom_jump_m: float = 0.0) -> None:
         self.settings = settings
         self.spec = get_robot(settings.robot)
         self.mppi = MPPI(settings, DynamicsMotionModel(model), critic)
@@ -172,6 +235,7 @@ class PlannerCore:
         self.warmup_seed = warmup_seed
         self.explore_prob = explore_prob
         self.episodes = EpisodeTracker(self.spec.dt)
+        self.jumps = JumpGuard(self.spec, max_odom_jump_m)
         self._explore_rng = np.random.default_rng([warmup_seed, EXPLORE_STREAM])
         self._explore = WarmupActions(self.safe_action, settings.noise_sigma, self.low,
                                       self.high, warmup_seed + EXPLORE_STREAM)
@@ -186,6 +250,7 @@ class PlannerCore:
             e = self.episodes.episode
             self.mppi.reset(seed=self.settings.seed + e)
             self.warmup.reset(self.warmup_seed + e)
+            self.jumps.reset()
 
     def safe(self, stamp_ns: int | None, reason: str) -> Command:
         """The safe command (zero velocity / u_f = 0 with zero rates), for step ``stamp_ns``
@@ -207,6 +272,8 @@ class PlannerCore:
                              f"{state.tolist()}")
         if not np.all(np.isfinite(z)):
             return self.safe(None, f"latent is not finite: {z.tolist()}")
+        if jump := self.jumps.check(state):
+            return self.safe(None, jump)
         if not history_complete:
             return Command(self.warmup.next(), SOURCE_WARMUP,
                            compute_s=time.perf_counter() - start)

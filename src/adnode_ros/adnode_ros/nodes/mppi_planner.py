@@ -15,8 +15,10 @@ stamp, matched with the latent of the same stamp (control/planner_loop.py):
   (sim time with ``use_sim_time``) only checks staleness: when the newest answered odometry
   is older than ``odom_timeout_s`` it publishes the safe command.
 
-Warm-up actions while the latent says the history is incomplete; NaN/Inf odometry or latent
--> the safe command for that message. Also publishes /robot/planned_path (the optimal rollout,
+Warm-up actions while the latent says the history is incomplete; NaN/Inf odometry or latent,
+or odometry whose position jumped more than ``max_odom_jump_m`` within an episode -> the safe
+command for that message. A goal or path outside ±``goal_limit_m`` (or not finite) is rejected
+(counted in ``rejected_tasks``) and the current task kept. Also publishes /robot/planned_path (the optimal rollout,
 nav_msgs/Path in ``odom``) and /diagnostics with the processing time of every step. The task
 is the ``task`` parameter until a /goal_pose (goal / hover) or /plan (diff-drive path) arrives.
 """
@@ -44,6 +46,7 @@ from adnode_ros.control.planner_loop import (
     PlannerNodeSettings,
     ReadyStep,
     StepMatcher,
+    check_goal,
     make_critic,
 )
 from adnode_ros.data.messages import joint_fields_to_latent
@@ -89,10 +92,13 @@ class MPPIPlanner(Node):
             raise SettingsError(f"node {self.get_name()}: {exc}") from exc
         self.model = model.to(dtype=ms.torch_dtype)
         self.spec = get_robot(ms.robot)
-        self.core = PlannerCore(ms, self.model, critic, s.warmup_seed, s.explore_prob)
+        self.core = PlannerCore(ms, self.model, critic, s.warmup_seed, s.explore_prob,
+                                s.max_odom_jump_m)
         self.lockstep = s.mode == "lockstep"
         self.matcher = StepMatcher(s.watchdog_s if self.lockstep else None)
         self.counts: Counter[str] = Counter()
+        #: Messages received per input (odom, latent, goal, plan), for diagnostics.
+        self.received: Counter[str] = Counter()
         self.last_note = ""
         self.compute_s: deque[float] = deque(maxlen=TIMING_WINDOW)
         self.odom_to_cmd_s: deque[float] = deque(maxlen=TIMING_WINDOW)
@@ -125,6 +131,7 @@ class MPPIPlanner(Node):
 
     # -- inputs -----------------------------------------------------------------------------
     def _on_odom(self, msg: Odometry) -> None:
+        self.received["odom"] += 1
         stamp = conv.stamp_ns(msg.header.stamp)
         if not self.matcher.is_open(stamp):
             self.matcher.ignored += 1
@@ -143,6 +150,7 @@ class MPPIPlanner(Node):
         self._maybe_plan(self.matcher.odometry(stamp, state, wall_now_s()))
 
     def _on_latent(self, msg: JointState) -> None:
+        self.received["latent"] += 1
         self._latent_seen = True
         stamp = conv.stamp_ns(msg.header.stamp)
         if not self.matcher.is_open(stamp):
@@ -159,17 +167,23 @@ class MPPIPlanner(Node):
         self.matcher.heard(conv.stamp_ns(msg.clock), wall_now_s())
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        self.received["goal"] += 1
         p = msg.pose.position
         goal = {"diffdrive": (p.x, p.y), "quadrotor": (p.x, p.y, p.z), "msd": (p.x,)}
         task = {"diffdrive": "goal", "quadrotor": "hover", "msd": "msd_goal"}[self.spec.name]
         self._set_task(task, goal[self.spec.name])
 
     def _on_plan(self, msg: Path) -> None:
+        self.received["plan"] += 1
         points = np.array([[ps.pose.position.x, ps.pose.position.y] for ps in msg.poses])
         self._set_task("path", (), points)
 
     def _set_task(self, task: str, goal: tuple[float, ...], waypoints=None) -> None:
         try:
+            if waypoints is None:
+                check_goal(goal, self.settings.goal_limit_m, f"{task} goal")
+            else:
+                check_goal(waypoints, self.settings.goal_limit_m, "path")
             self.core.set_critic(make_critic(self.mppi_settings, task, goal, waypoints))
         except ValueError as exc:
             self.counts["rejected_tasks"] += 1
@@ -283,6 +297,8 @@ class MPPIPlanner(Node):
     def _publish_summary(self) -> None:
         values: dict = dict(self.counts, ignored=self.matcher.ignored,
                             superseded=self.matcher.superseded, mode=self.settings.mode,
+                            odom_jumps=self.core.jumps.flagged,
+                            **{f"received_{k}": n for k, n in self.received.items()},
                             episodes=self.core.episodes.episodes, last_note=self.last_note)
         for name, samples in (("compute", self.compute_s), ("odom_to_cmd", self.odom_to_cmd_s)):
             if samples:
