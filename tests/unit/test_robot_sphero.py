@@ -1,5 +1,5 @@
-"""robots/sphero: the spec, the command mapping of DESIGN.md "Sphero commands", texture layouts,
-and that the feature map, the models and the training settings take the Sphero layout."""
+"""robots/sphero: the spec, heading conventions, texture layouts, and that the feature map, the
+models and the training settings take the Sphero layout."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from adnode_ros.dynamics import create_model
 from adnode_ros.dynamics.config import KINDS
 from adnode_ros.dynamics.features import StateLayout
 from adnode_ros.eval.prediction import step_errors
+from adnode_ros.hardware.sphero_commands import SpheroCommandMapper
 from adnode_ros.robots import ROBOT_NAMES, get_robot
 from adnode_ros.robots.sphero import (
     ASSIGNED_FRICTION,
@@ -19,7 +20,6 @@ from adnode_ros.robots.sphero import (
     heading_deg_to_yaw,
     layout_from_mapping,
     read_layout,
-    sphero_command,
     state_from_pose_velocity,
     yaw_to_heading_deg,
 )
@@ -53,35 +53,13 @@ def test_odometry_round_trip_and_body_frame_twist():
     np.testing.assert_allclose(SPEC.odom_to_state(pos, quat, lin, ang), state, atol=1e-12)
 
 
-def test_command_mapping_speed_byte_reverse_flag_and_clockwise_heading():
-    cmd = sphero_command(0.4, 0.0, 90.0)
-    assert (cmd.speed, cmd.reverse, cmd.heading_deg) == (102, False, 90.0)   # round(102.0)
-    cmd = sphero_command(-0.7, math.radians(10.0), 5.0)
-    assert cmd.speed == 178 and cmd.reverse                                   # round(178.5)
-    assert cmd.heading_deg == pytest.approx(355.0) and cmd.sent_heading == 355  # CCW: −10°
-    cmd = sphero_command(0.1, -math.radians(30.4), 340.0)
-    assert cmd.heading_deg == pytest.approx(10.4) and cmd.sent_heading == 10
-    # out-of-bounds actions are clipped: at most 45° per step, at most full speed
-    cmd = sphero_command(3.0, -2.0, 0.0)
-    assert cmd.speed == 255 and cmd.heading_deg == pytest.approx(45.0)
-    assert cmd.speed_fraction == 1.0 and sphero_command(-1.0, 0, 0).speed_fraction == -1.0
-    with pytest.raises(ValueError, match="finite"):
-        sphero_command(float("nan"), 0.0, 0.0)
-
-
-def test_heading_float_accumulates_small_turns_that_rounding_would_lose():
-    heading = 0.0
-    for _ in range(10):
-        heading = sphero_command(0.0, math.radians(0.3), heading).heading_deg
-    assert heading == pytest.approx(357.0)   # ten 0.3° turns, each below half a degree
-
-
-def test_positive_u_turn_grows_the_world_yaw():
+def test_positive_u_turn_grows_the_world_yaw_through_the_drivers_mapping():
     yaw0 = 0.3
-    h0 = yaw_to_heading_deg(yaw0)
-    h1 = sphero_command(0.0, 0.2, h0).heading_deg
-    assert heading_deg_to_yaw(h1) == pytest.approx(yaw0 + 0.2)
+    mapper = SpheroCommandMapper(yaw_to_heading_deg(yaw0))
+    mapper.command(0.0, 0.2)
+    assert heading_deg_to_yaw(mapper.heading_deg) == pytest.approx(yaw0 + 0.2)
     assert heading_deg_to_yaw(yaw_to_heading_deg(-3.0, 1.0), 1.0) == pytest.approx(-3.0)
+    assert yaw_to_heading_deg(math.pi / 2) == pytest.approx(270.0)   # clockwise degrees
 
 
 def test_shipped_layouts_read_and_label_textures():

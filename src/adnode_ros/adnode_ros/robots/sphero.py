@@ -12,7 +12,9 @@ labels, not measurements): :data:`ASSIGNED_FRICTION` = table 0.5, paper 0.2. A t
 
 Command mapping (DESIGN.md, "Sphero commands"): speed = round(255·|u_forward|) with the reverse
 flag when u_forward < 0; the Sphero heading (degrees, clockwise) = (previous commanded heading −
-degrees(u_turn)) mod 360, kept as a float and rounded when sent (:func:`sphero_command`).
+degrees(u_turn)) mod 360, kept as a float and rounded when sent. The driver and the sim
+stand-in share one implementation, ``hardware.sphero_commands.SpheroCommandMapper``; this
+module converts between Sphero headings and world yaw.
 """
 
 from __future__ import annotations
@@ -34,8 +36,6 @@ FRAMES_PER_STEP = 4
 DT = FRAMES_PER_STEP / CAMERA_FPS
 #: Bound of u_turn (rad): at most 45° of heading change per control step.
 U_TURN_MAX = math.pi / 4
-#: Speed byte of the Sphero API at full speed.
-SPEED_MAX = 255
 #: Assigned friction coefficient of each texture (labels for Phase 1, not measured values).
 ASSIGNED_FRICTION = {"table": 0.5, "paper": 0.2}
 #: Texture of the bare table surface.
@@ -97,44 +97,8 @@ SPEC = RobotSpec(
 
 
 # ---------------------------------------------------------------------------------------------
-# command mapping
-
-
-@dataclass(frozen=True)
-class SpheroCommand:
-    """One roll command: speed byte 0..255, heading (degrees clockwise, float in [0, 360)) and
-    the reverse flag. ``sent_heading`` is the integer heading the API takes."""
-
-    speed: int
-    heading_deg: float
-    reverse: bool
-
-    @property
-    def sent_heading(self) -> int:
-        """round(heading) mod 360, the heading the Sphero receives (degrees)."""
-        return round(self.heading_deg) % 360
-
-    @property
-    def speed_fraction(self) -> float:
-        """Signed fraction of full speed the command asks for (−1 … 1)."""
-        return (-1.0 if self.reverse else 1.0) * self.speed / SPEED_MAX
-
-
-def sphero_command(u_forward: float, u_turn: float, previous_heading_deg: float
-                   ) -> SpheroCommand:
-    """Map an action (clipped to the bounds first) onto a Sphero roll command.
-
-    ``previous_heading_deg`` is the previous commanded heading (float, degrees clockwise); the
-    new one is (previous − degrees(u_turn)) mod 360, so a positive u_turn turns
-    counter-clockwise (REP-103)."""
-    if not (math.isfinite(u_forward) and math.isfinite(u_turn)
-            and math.isfinite(previous_heading_deg)):
-        raise ValueError(f"sphero command needs finite values, got u_forward={u_forward}, "
-                         f"u_turn={u_turn}, previous heading={previous_heading_deg}")
-    uf = min(max(float(u_forward), -1.0), 1.0)
-    ut = min(max(float(u_turn), -U_TURN_MAX), U_TURN_MAX)
-    heading = (float(previous_heading_deg) - math.degrees(ut)) % 360.0
-    return SpheroCommand(round(SPEED_MAX * abs(uf)), heading, uf < 0)
+# Sphero headings (the command mapping itself is hardware/sphero_commands.SpheroCommandMapper,
+# which the driver and the sim stand-in share)
 
 
 def heading_deg_to_yaw(heading_deg: float, yaw_at_zero: float = 0.0) -> float:
