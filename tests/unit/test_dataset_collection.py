@@ -183,3 +183,29 @@ def test_diffdrive_action_hold_redraws_every_n_steps():
         0, np.random.default_rng(0)).actions
     blocks = varying.reshape(10, 5, 2)
     assert np.all(blocks == blocks[:, :1]) and len(np.unique(blocks[:, 0, 0])) == 10
+
+
+def test_camera_collection_records_the_pipelines_estimates_beside_the_truth(tmp_path):
+    spec = get_robot("diffdrive")
+    policy = DiffDrivePolicy(action_hold=3, steps=12, camera=True).make(spec)
+    bag = collect("diffdrive", tmp_path / "cam", 2, seed=3, policy=policy, camera=True,
+                  progress=False)
+    truth = read_trajectories(bag, "diffdrive", progress=False)
+    seen = read_trajectories(bag, "diffdrive", state_topic=m.ODOM_TOPIC, progress=False)
+    assert [t.stamps_ns.tolist() for t in seen] == [t.stamps_ns.tolist() for t in truth]
+    for est, gt in zip(seen, truth, strict=True):
+        np.testing.assert_array_equal(est.actions, gt.actions)
+        assert np.abs(est.states[:, :2] - gt.states[:, :2]).max() < 0.003  # m
+        assert np.abs(wrap_angle(est.states[:, 2] - gt.states[:, 2])).max() < 0.05  # rad
+        assert np.all(est.states[0, 3:] == 0.0)  # an episode's first frame: at rest
+        # velocity: the position two frames (one control step, 0.04 s) earlier
+        v = (est.states[2:, :2] - est.states[1:-1, :2]) / spec.dt
+        np.testing.assert_allclose(est.states[2:, 3:5], v, atol=1e-9)
+
+
+def test_camera_collection_needs_a_rendering_policy(tmp_path):
+    with pytest.raises(ValueError, match="rendering simulator"):
+        collect("diffdrive", tmp_path / "cam", 1, seed=0, camera=True, progress=False,
+                policy=DiffDrivePolicy(steps=3).make(get_robot("diffdrive")))
+    with pytest.raises(ValueError, match="diff-drive camera"):
+        collect("msd", tmp_path / "msd", 1, seed=0, camera=True, progress=False)

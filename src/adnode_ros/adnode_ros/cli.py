@@ -73,14 +73,17 @@ def _cmd_collect(args: argparse.Namespace) -> int:
     from adnode_ros.robots import get_robot
 
     policy = None
-    if args.action_hold:
-        if args.robot != "diffdrive":
-            raise ValueError("--action-hold applies to the diffdrive policy (the quadrotor and "
-                             "mass-spring-damper policies re-draw their actions already)")
-        policy = replace(POLICIES["diffdrive"][args.test_set],
-                         action_hold=args.action_hold).make(get_robot("diffdrive"))
+    if args.action_hold and args.robot != "diffdrive":
+        raise ValueError("--action-hold applies to the diffdrive policy (the quadrotor and "
+                         "mass-spring-damper policies re-draw their actions already)")
+    if args.camera and args.robot != "diffdrive":
+        raise ValueError("--camera applies to the diffdrive (the robot with an overhead camera)")
+    if args.action_hold or args.camera:
+        base = POLICIES["diffdrive"][args.test_set]
+        policy = replace(base, action_hold=args.action_hold or base.action_hold,
+                         camera=args.camera).make(get_robot("diffdrive"))
     out = collect(args.robot, args.out, args.trajectories, args.seed, test_set=args.test_set,
-                  policy=policy, split_duration_s=args.split_s)
+                  policy=policy, split_duration_s=args.split_s, camera=args.camera)
     print(f"wrote {out}")
     return 0
 
@@ -112,7 +115,8 @@ def _cmd_eval_model(args: argparse.Namespace) -> int:
     if not dirs:
         raise ValueError(f"no checkpoints under {root}")
     out = Path(args.out or f"results/prediction/{args.robot}")
-    errors = evaluate_models(args.robot, dirs, args.data, out, horizon=args.horizon)
+    errors = evaluate_models(args.robot, dirs, args.data, out, horizon=args.horizon,
+                             state_topic=args.state_topic)
     print(errors_table(errors, f"{args.robot} prediction RMSE"))
     print(f"wrote {out / 'prediction_errors.md'} and {out / 'prediction_errors.png'}")
     return 0
@@ -223,6 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--action-hold", type=int, default=0,
                    help="diffdrive: re-draw the random action every N steps (0: one action "
                         "held per trajectory, the paper's protocol)")
+    p.add_argument("--camera", action="store_true",
+                   help="diffdrive: also record /robot/odom estimated from the rendered camera "
+                        "(blob tracker + state estimator, as the graph runs them)")
     p.set_defaults(func=_cmd_collect)
 
     p = sub.add_parser("train", help="train model kinds on bags into checkpoints")
@@ -249,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--models", help="checkpoint root (default models/<robot>)")
     q.add_argument("--model", nargs="*", help="kinds to evaluate (default: all found)")
     q.add_argument("--horizon", type=int, default=20)
+    q.add_argument("--state-topic", default="/sim/ground_truth",
+                   help="state topic (/robot/odom: the camera pipeline's estimates)")
     q.add_argument("--out", help="output folder (default results/prediction/<robot>)")
     q.add_argument("--threads", type=int, default=0)
     q.set_defaults(func=_cmd_eval_model)
@@ -284,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("graph", help="start a node graph as processes (what ros2 launch "
                        "<name>.launch.py does); Ctrl-C stops it")
-    p.add_argument("name", choices=["sim_diffdrive", "sim_quadrotor"])
+    p.add_argument("name", choices=["sim_diffdrive", "sim_quadrotor", "sphero"])
     p.add_argument("--model", help="checkpoint directory for latent_inference and mppi_planner "
                    "(default: their params files)")
     p.add_argument("--record", metavar="BAG", help="also run bag_recorder into this bag folder")

@@ -38,6 +38,7 @@ from adnode_ros.data.messages import (
     GROUND_TRUTH_TOPIC,
     JOINT_STATE,
     NS_PER_S,
+    ODOM_TOPIC,
     ODOMETRY,
     TWIST,
     TWIST_STAMPED,
@@ -97,7 +98,9 @@ class DiffDrivePolicy:
     held for the whole trajectory as in the paper (``action_hold`` 0), or re-drawn every
     ``action_hold`` steps: models trained on held actions predict poorly under MPPI's
     step-to-step changes (measured: MPPI with such a model stalls ~0.15 m from the goal, one
-    trained on actions re-drawn every 5 steps reaches it; see models/README.md).
+    trained on actions re-drawn every 5 steps reaches it; see models/README.md). With
+    ``camera`` the simulators render the overhead camera, so :func:`collect` can record
+    ``/robot/odom`` through the camera pipeline too.
     """
 
     textures: tuple[str, ...] = ("non_slippery", "slippery")
@@ -108,6 +111,7 @@ class DiffDrivePolicy:
     action_scale: float = 1.0
     steps: int = STEPS_PER_TRAJECTORY
     action_hold: int = 0
+    camera: bool = False
 
     def grid(self) -> np.ndarray:
         """Initial poses [grid_points² · headings, 3] (x m, y m, θ rad)."""
@@ -117,7 +121,8 @@ class DiffDrivePolicy:
         return np.array([(x, y, th) for x in xs for y in xs for th in ths])
 
     def make(self, spec: RobotSpec) -> Policy:
-        sims = {t: make_simulator("diffdrive", field=t) for t in self.textures}
+        sims = {t: make_simulator("diffdrive", field=t, camera=self.camera)
+                for t in self.textures}
         grid = self.grid()
         low = self.action_scale * np.asarray(spec.action_low)
         high = self.action_scale * np.asarray(spec.action_high)
@@ -227,9 +232,16 @@ POLICIES: dict[str, dict[bool, DiffDrivePolicy | QuadrotorPolicy | MsdPolicy]] =
 
 def collect(robot: str, out_path: str | Path, n_trajectories: int, seed: int,
             test_set: bool = False, policy: Policy | None = None,
-            split_duration_s: float | None = None, progress: bool = True) -> Path:
+            split_duration_s: float | None = None, progress: bool = True,
+            camera: bool = False) -> Path:
     """Run ``n_trajectories`` of ``robot``'s collection policy (``POLICIES[robot][test_set]``
     unless ``policy`` is given) and write them as a bag at ``out_path`` (must not exist).
+
+    With ``camera`` (diff-drive; the policy's simulators must render, ``DiffDrivePolicy(
+    camera=True)``), every control step's frames also go through the blob tracker and the state
+    estimator (:class:`~adnode_ros.perception.pipeline.CameraPipeline`, the graph's classes) and
+    the estimated states are written to ``/robot/odom`` beside the ground truth, so one bag
+    gives prediction errors on estimated and on true states.
 
     Deterministic for a seed; the test set draws from another stream of the same seed.
     Returns the bag folder.
@@ -241,11 +253,13 @@ def collect(robot: str, out_path: str | Path, n_trajectories: int, seed: int,
     rng = np.random.default_rng([seed, TEST_STREAM if test_set else TRAIN_STREAM])
     step_ns, gap_ns = round(spec.dt * NS_PER_S), round(EPISODE_GAP_S * NS_PER_S)
     cmd_type = command_msgtype(spec)
+    if camera and robot != "diffdrive":
+        raise ValueError(f"camera collection needs the diff-drive camera, not {robot!r}")
     out = Path(out_path)
     with BagWriter(out, robot=spec.name, split_duration_s=split_duration_s) as bag:
-        for topic, msgtype in ((GROUND_TRUTH_TOPIC, ODOMETRY), (ENV_TOPIC, JOINT_STATE),
-                               (spec.command_topic, cmd_type),
-                               (CMD_APPLIED_TOPIC, TWIST_STAMPED)):
+        topics = [(GROUND_TRUTH_TOPIC, ODOMETRY), (ENV_TOPIC, JOINT_STATE),
+                  (spec.command_topic, cmd_type), (CMD_APPLIED_TOPIC, TWIST_STAMPED)]
+        for topic, msgtype in topics + ([(ODOM_TOPIC, ODOMETRY)] if camera else []):
             bag.add_connection(topic, msgtype)
         start_ns = 0
         kind = "test" if test_set else "training"
@@ -253,6 +267,8 @@ def collect(robot: str, out_path: str | Path, n_trajectories: int, seed: int,
                           unit="traj", disable=not progress):
             plan = plan_of(index, rng)
             state = plan.sim.reset(plan.reset_seed, plan.initial_state)
+            pipeline = _CameraRecorder(bag, spec, plan.sim, start_ns, step_ns) if camera \
+                else None
             for k, command in enumerate(plan.actions):
                 stamp = start_ns + k * step_ns
                 _write_state(bag, spec, plan.sim, state, stamp)
@@ -261,11 +277,44 @@ def collect(robot: str, out_path: str | Path, n_trajectories: int, seed: int,
                 bag.write(spec.command_topic, stamp, cmd_msg)
                 applied = spec.clip_action(command)
                 bag.write(CMD_APPLIED_TOPIC, stamp, action_to_twist_stamped(spec, applied, stamp))
-                state = plan.sim.step(applied)
+                if pipeline is None:
+                    state = plan.sim.step(applied)
+                else:
+                    state = plan.sim.step(applied, render_frames=pipeline.frames_per_step)
+                    pipeline.frames(k, plan.sim.last_frames)
             end_ns = start_ns + len(plan.actions) * step_ns
             _write_state(bag, spec, plan.sim, state, end_ns)
             start_ns = end_ns + gap_ns
     return out
+
+
+class _CameraRecorder:
+    """Writes ``/robot/odom`` from one trajectory's frames through a fresh camera pipeline
+    (its first frame, the reset pose, at construction)."""
+
+    def __init__(self, bag: BagWriter, spec: RobotSpec, sim: Simulator, start_ns: int,
+                 step_ns: int) -> None:
+        from adnode_ros.perception.pipeline import CameraPipeline
+
+        if getattr(sim, "_renderer", None) is None:
+            raise ValueError("camera collection needs a rendering simulator "
+                             "(DiffDrivePolicy(camera=True))")
+        self.bag, self.spec, self.start_ns, self.step_ns = bag, spec, start_ns, step_ns
+        self.frames_per_step = sim.frames_per_step
+        self.pipeline = CameraPipeline(sim.camera_info())
+        self._feed(start_ns, sim.render())
+
+    def _feed(self, stamp_ns: int, image: np.ndarray) -> None:
+        state = self.pipeline.frame(stamp_ns, image)
+        if state is not None:
+            self.bag.write(ODOM_TOPIC, stamp_ns, state_to_odometry(self.spec, state, stamp_ns))
+
+    def frames(self, k: int, frames: list[tuple[float, np.ndarray]]) -> None:
+        """The frames rendered during control step ``k`` (the last one at step k+1's stamp)."""
+        n = len(frames)
+        for i, (_, image) in enumerate(frames):
+            self._feed(self.start_ns + k * self.step_ns + round((i + 1) * self.step_ns / n),
+                       image)
 
 
 def _write_state(bag: BagWriter, spec: RobotSpec, sim: Simulator, state: np.ndarray,

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from adnode_ros.data.messages import GROUND_TRUTH_TOPIC
 from adnode_ros.data.windows import WindowSet
 from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.robots import RobotSpec, get_robot
@@ -119,16 +120,19 @@ def plot_prediction_errors(errors: dict[str, dict[str, np.ndarray]], png: str | 
 
 
 def evaluate_models(robot: str, model_dirs: list[Path], test_bags: list[str | Path],
-                    out_dir: str | Path, horizon: int = 20, progress: bool = True
+                    out_dir: str | Path, horizon: int = 20, progress: bool = True,
+                    state_topic: str = GROUND_TRUTH_TOPIC
                     ) -> dict[str, dict[str, np.ndarray]]:
-    """Prediction errors of every checkpoint in ``model_dirs`` on the test bags; writes
+    """Prediction errors of every checkpoint in ``model_dirs`` on the test bags, states read
+    from ``state_topic`` (``/robot/odom`` for the camera pipeline's estimates); writes
     ``prediction_errors.md`` (RMSE at steps 1, 5, 10, 20) and ``prediction_errors.png``."""
     from adnode_ros.data.dataset import read_trajectories
     from adnode_ros.data.windows import make_windows
     from adnode_ros.dynamics import load_model
 
     spec = get_robot(robot)
-    windows = make_windows(read_trajectories(test_bags, robot, progress=progress),
+    windows = make_windows(read_trajectories(test_bags, robot, state_topic=state_topic,
+                                             progress=progress),
                            spec.history_len, horizon)
     errors = {}
     for d in model_dirs:
@@ -137,8 +141,8 @@ def evaluate_models(robot: str, model_dirs: list[Path], test_bags: list[str | Pa
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "prediction_errors.md").write_text(
-        errors_table(errors, f"{robot}: {len(windows)} test windows from "
-                     f"{', '.join(str(b) for b in test_bags)}"))
+        errors_table(errors, f"{robot}: {len(windows)} test windows (states from "
+                     f"{state_topic}) from {', '.join(str(b) for b in test_bags)}"))
     plot_prediction_errors(errors, out / "prediction_errors.png",
                            title=f"{robot} prediction error on the test set")
     return errors
