@@ -249,3 +249,6 @@ def test_a_relative_calibration_file_is_found_in_the_package_share(tmp_path, mon
     assert resolve_config_file("absent.yaml") == Path("absent.yaml")
     monkeypatch.delenv("AMENT_PREFIX_PATH")
     assert resolve_config_file("cam.yaml") == Path("cam.yaml")
+    # no ament index (PyPI wheels, adnode graph): the source tree's config/ is searched too
+    shipped = resolve_config_file("overhead_camera.yaml")
+    assert shipped.is_absolute() and shipped.parent.name == "config" and shipped.is_file()

@@ -183,9 +183,11 @@ def test_no_toy_and_bad_parameters_raise_clear_errors():
         def no_toy():
             raise SpheroConnectionError("no Sphero BOLT found in a 1 s Bluetooth scan")
 
-        with pytest.raises(SpheroConnectionError, match="no Sphero BOLT found"):
-            SpheroDriver(toy_factory=no_toy,
-                         parameter_overrides=[Parameter("connect_attempts", value=1)])
+        # two attempts: a warning, then the error (each log severity from its own call site)
+        with pytest.raises(SpheroConnectionError, match=r"no Sphero BOLT found .*\(after 2"):
+            SpheroDriver(toy_factory=no_toy, parameter_overrides=[
+                Parameter("connect_attempts", value=2),
+                Parameter("reconnect_initial_s", value=0.01)])
         with pytest.raises(SettingsError, match="unknown parameter"):
             SpheroDriver(toy_factory=FakeBolt,
                          parameter_overrides=[Parameter("no_such_parameter", value=1)])
@@ -205,5 +207,4 @@ def test_the_executable_without_a_toy_exits_with_one_error_line():
     assert out.returncode == EXIT_NO_TOY, out.stderr
     errors = [line for line in out.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "no Sphero BOLT named 'SB-NO-SUCH-TOY' found" in errors[0]
-    assert errors[0].endswith("(after 2 attempts)")
     assert "Traceback" not in out.stderr

@@ -22,6 +22,8 @@ from adnode_ros.graph import (
     graph_nodes,
     start_graph,
 )
+from adnode_ros.hardware.sphero_driver_core import SpheroDriverSettings
+from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.settings import from_mapping
 from adnode_ros.training.online_worker import OnlineLearningSettings
 
@@ -30,6 +32,7 @@ LAUNCH_DIR = Path(__file__).resolve().parents[2] / "src/adnode_ros/launch"
 NODE_SETTINGS = {
     "mppi_planner": ((MPPISettings, ""), (PlannerNodeSettings, "")),
     "latent_inference": ((LatentNodeSettings, ""), (OnlineLearningSettings, "online_learning.")),
+    "sphero_driver": ((SpheroDriverSettings, ""),),
 }
 
 
@@ -70,7 +73,7 @@ def test_every_node_exists_and_its_params_files_fill_its_settings(graph):
 
 
 def test_both_robots_planner_files_agree_with_the_bridge():
-    for graph in GRAPHS:
+    for graph in ("sim_diffdrive", "sim_quadrotor"):
         nodes = {n.executable: n for n in GRAPHS[graph]}
         bridge = node_params(nodes["sim_bridge"].params_files, "sim_bridge")
         planner = node_params(nodes["mppi_planner"].params_files, "mppi_planner")
@@ -85,7 +88,23 @@ def test_the_recorder_runs_only_when_recording():
     assert "bag_recorder" not in {n.executable for n in graph_nodes("sim_diffdrive")}
     assert "bag_recorder" in {n.executable for n in graph_nodes("sim_diffdrive", record=True)}
     with pytest.raises(ValueError, match="unknown graph"):
-        graph_nodes("sphero")
+        graph_nodes("no_such_graph")
+
+
+def test_the_sphero_graph_drives_the_driver_in_realtime_on_the_wall_clock():
+    nodes = {n.executable: n for n in GRAPHS["sphero"]}
+    assert set(nodes) == {"sphero_driver", "camera_driver", "camera_blob_tracker",
+                          "state_estimator", "latent_inference", "mppi_planner", "bag_recorder"}
+    assert not any(n.params.get("use_sim_time") for n in nodes.values())
+    estimator = node_params(nodes["state_estimator"].params_files, "state_estimator")
+    estimator.update(nodes["state_estimator"].params)
+    settings = from_mapping(StateEstimatorSettings, estimator, source="sphero/state_estimator")
+    assert (settings.mode, settings.fps, settings.frames_per_step) == ("live", 60.0, 4)
+    planner = node_params(nodes["mppi_planner"].params_files, "mppi_planner")
+    assert {**planner, **nodes["mppi_planner"].params}["mode"] == "realtime"
+    assert nodes["camera_driver"].params["fps"] == 60.0
+    recorded = nodes["bag_recorder"].params["topics"]
+    assert "/cmd_applied" in recorded and not any(t.startswith("/sim/") for t in recorded)
 
 
 def test_unknown_override_starts_nothing(tmp_path):

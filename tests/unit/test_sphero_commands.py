@@ -160,6 +160,14 @@ def test_a_failed_start_is_one_clear_error_after_every_attempt():
         link.connect(2, SpheroCommandMapper().stop())
     assert link.counts["connect_failures"] == 2 and link.state == LinkState.CLOSED
 
+    def no_bluetooth():
+        raise SpheroConnectionError("no Sphero BOLT found: no D-Bus", permanent=True)
+
+    link = fast_link(no_bluetooth)
+    with pytest.raises(SpheroConnectionError, match=r"^no Sphero BOLT found: no D-Bus$"):
+        link.connect(5, SpheroCommandMapper().stop())
+    assert link.counts["connect_failures"] == 1     # retrying cannot help
+
 
 def test_a_lost_link_stops_when_it_can_and_reconnects_with_a_stop_first():
     first, second = FakeBolt("SB-ONE"), FakeBolt("SB-TWO")

@@ -29,6 +29,12 @@ STOP_TIMEOUT_S = 10.0
 #: How often ``run_graph`` checks that every node is still running, s.
 WATCH_PERIOD_S = 0.5
 SIM_TIME = {"use_sim_time": True}
+#: The Sphero BOLT's rates (DESIGN.md "Rates"): a 60 fps camera, a command every 4 frames.
+SPHERO_FPS = 60.0
+SPHERO_DT_S = 4 / 60
+#: What the sphero graph records (no simulator topics; the driver's battery).
+SPHERO_TOPICS = ["/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel", "/robot/latent",
+                 "/sphero/battery", "/camera/image_raw", "/camera/camera_info"]
 #: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
 FASTDDS_PROFILE = "fastdds_graph.xml"
 FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -61,6 +67,21 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
         GraphNode("mppi_planner", ("mppi_quadrotor.yaml", "mppi_planner_quadrotor.yaml"),
                   SIM_TIME),
         GraphNode("bag_recorder", ("bag_recorder_quadrotor.yaml",), SIM_TIME, recorder=True),
+    ),
+    # The real Sphero BOLT: wall clock, live camera, realtime planner; sphero_driver in place
+    # of sim_bridge. Latent and planner use the diff-drive params files until a Sphero model
+    # ships (point them at one with --model or their own files).
+    "sphero": (
+        GraphNode("sphero_driver", ("sphero_driver.yaml",)),
+        GraphNode("camera_driver", ("camera_driver.yaml",), {"fps": SPHERO_FPS}),
+        GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",)),
+        GraphNode("state_estimator", ("state_estimator.yaml",),
+                  {"mode": "live", "fps": SPHERO_FPS, "control_dt_s": SPHERO_DT_S}),
+        GraphNode("latent_inference", ("latent_inference.yaml",)),
+        GraphNode("mppi_planner", ("mppi_diffdrive_goal.yaml", "mppi_planner_diffdrive.yaml"),
+                  {"mode": "realtime"}),
+        GraphNode("bag_recorder", ("bag_recorder.yaml",), {"topics": SPHERO_TOPICS},
+                  recorder=True),
     ),
 }
 
@@ -157,6 +178,11 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
     if failed:
         print(f"graph {name}: {failed} exited with {codes[failed]}; see "
               f"{log_dir / (failed + '.log')}")
+    for proc in processes:   # the one-line errors of every node that stopped with one
+        errors = [line for line in proc.log_path.read_text(errors="replace").splitlines()
+                  if line.startswith("error:")] if proc.log_path.is_file() else []
+        if errors:
+            print(f"graph {name}: {proc.node}: {errors[-1]}")
     print("graph " + name + ": stopped; exit codes " +
           ", ".join(f"{n} {c}" for n, c in codes.items()))
     return 0 if not failed and all(c == 0 for c in codes.values()) else 1

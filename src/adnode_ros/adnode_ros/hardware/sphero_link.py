@@ -47,7 +47,12 @@ CLOSE_TIMEOUT_S = 25.0
 
 
 class SpheroConnectionError(RuntimeError):
-    """No toy could be found or connected; one line that says why."""
+    """No toy could be found or connected; one line that says why. ``permanent``: retrying
+    cannot help (no Bluetooth stack on this machine)."""
+
+    def __init__(self, message: str, permanent: bool = False) -> None:
+        super().__init__(message)
+        self.permanent = permanent
 
 
 class LinkState(str, Enum):
@@ -137,7 +142,7 @@ def find_bolt(toy_name: str, scan_timeout_s: float) -> Any:
         importlib.import_module("bleak")
     except ImportError as exc:
         raise SpheroConnectionError(f"cannot scan for a {who}: bleak is not installed "
-                                    f"({exc})") from exc
+                                    f"({exc})", permanent=True) from exc
     from spherov2 import scanner
     from spherov2.toy.bolt import BOLT
     try:
@@ -148,7 +153,7 @@ def find_bolt(toy_name: str, scan_timeout_s: float) -> Any:
                                     "(is it awake, charged and in range?)") from exc
     except FileNotFoundError as exc:
         raise SpheroConnectionError(f"no {who} found: the Bluetooth scan needs the D-Bus "
-                                    f"system bus and BlueZ ({exc})") from exc
+                                    f"system bus and BlueZ ({exc})", permanent=True) from exc
     except Exception as exc:  # bleak: BleakError, BleakDBusError, OSError
         raise SpheroConnectionError(f"no {who} found: Bluetooth scan failed: "
                                     f"{type(exc).__name__}: {exc}") from exc
@@ -239,11 +244,12 @@ class SpheroLink:
             except Exception as exc:  # any failure is a failed attempt (re-raised at the end)
                 self.counts["connect_failures"] += 1
                 self.last_error = _one_line(exc)
-                if attempt == attempts:
+                permanent = getattr(exc, "permanent", False)
+                if attempt == attempts or permanent:
                     self._set_state(LinkState.CLOSED, self.last_error)
                     raise SpheroConnectionError(
-                        self.last_error if attempts == 1 else
-                        f"{self.last_error} (after {attempts} attempts)") from exc
+                        self.last_error if attempt == 1 else
+                        f"{self.last_error} (after {attempt} attempts)", permanent) from exc
                 delay = self.backoff.next_delay()
                 self._event("warn", f"connect attempt {attempt}/{attempts} failed: "
                               f"{self.last_error}; next in {delay:g} s")

@@ -28,17 +28,25 @@ from adnode_ros.settings import SettingsError
 PACKAGE = "adnode_ros"
 
 
+#: The source tree's config/ (editable installs, where no ament index may be set up).
+SOURCE_CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
 def resolve_config_file(name: str) -> Path:
     """``name`` as given when it exists, else the file of that name in the package's
-    share/adnode_ros/config (where colcon installs config/*.yaml)."""
+    share/adnode_ros/config (where colcon installs config/*.yaml), else in the source tree's
+    config/."""
     path = Path(name)
     if path.exists() or path.is_absolute():
         return path
     try:
         shared = Path(get_package_share_directory(PACKAGE)) / "config" / name
     except (PackageNotFoundError, ValueError, OSError):  # OSError: AMENT_PREFIX_PATH unset
-        return path
-    return shared if shared.exists() else path
+        shared = None
+    if shared is not None and shared.exists():
+        return shared
+    source = SOURCE_CONFIG / name
+    return source if source.exists() else path
 
 
 def camera_info_msg(cal: CameraIntrinsics, frame_id: str) -> CameraInfo:
