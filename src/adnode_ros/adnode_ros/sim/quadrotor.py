@@ -144,7 +144,9 @@ class QuadrotorSim:
 
     The body rates ω and the PI integral are internal (not in the state); ``reset`` zeros them.
     ``body_rates`` is ω after the last substep, ``substep_body_rates`` [substeps, 3] the 500 Hz
-    trace of the last control step, ``motor_thrusts`` [4] (N) the last substep's motors.
+    trace of the last control step, ``motor_thrusts`` [4] (N) the last substep's motors,
+    ``rate_integral`` [3] the PI integral and ``step_count`` the control steps since the reset
+    (what the oracle in :mod:`adnode_ros.sim.quadrotor_torch` reads).
     """
 
     spec = SPEC
@@ -184,6 +186,16 @@ class QuadrotorSim:
     @property
     def motor_thrusts(self) -> np.ndarray:
         return self._thrusts.copy()
+
+    @property
+    def rate_integral(self) -> np.ndarray:
+        """The PI loop's integral ∫e [3] (rad) after the last substep."""
+        return self._integ.copy()
+
+    @property
+    def step_count(self) -> int:
+        """Control steps since the last reset (the wind fields' ``step``)."""
+        return self._step
 
     def reset(self, seed: int, initial_state: np.ndarray | None = None) -> np.ndarray:
         """Start an episode at ``initial_state`` [10] (default: level, at rest at the origin)."""
