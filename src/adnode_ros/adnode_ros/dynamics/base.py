@@ -98,6 +98,13 @@ class DynamicsModel(nn.Module):
         """One control step: state [B, nx], action [B, nu], z [B, nz] -> next state [B, nx]."""
         raise NotImplementedError
 
+    def euler_transition(self) -> tuple[nn.Module, int] | None:
+        """(network, S) when :meth:`step` is exactly S explicit increments
+        x ← x + norm.delta(network(_transition_input(x, u, z))) / S followed by
+        ``layout.canonical`` (what a fused MPPI rollout reproduces); None otherwise. ``step``
+        stays the reference."""
+        return None
+
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor) -> torch.Tensor:
         """Predict H steps: state [B, nx], actions [B, H, nu], z held [B, nz] or per step

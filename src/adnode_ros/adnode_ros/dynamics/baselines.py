@@ -35,6 +35,10 @@ class _DeltaDynamics(DynamicsModel):
         delta = self.norm.delta(self._transition_net()(self._transition_input(state, action, z)))
         return self.layout.canonical(state + delta)
 
+    def euler_transition(self) -> tuple[nn.Module, int]:
+        """(transition network, 1): one increment x + delta(out)."""
+        return self._transition_net(), 1
+
     def _history_mlp(self, hidden: tuple[int, ...]) -> nn.Module:
         c = self.config
         return history_encoder("mlp", c.history_len, self._history_channels(), hidden, c.nz)

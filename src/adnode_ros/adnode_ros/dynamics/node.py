@@ -68,6 +68,13 @@ class NodeDynamics(DynamicsModel):
                       self.t_span.to(state.dtype), method=self.config.solver, options=options)
         return self.layout.canonical(traj[-1])
 
+    def euler_transition(self) -> tuple[nn.Module, int] | None:
+        """(state net, substeps) for the Euler solver: each substep of h = dt/S adds
+        h·delta(out)/dt = delta(out)/S; None for midpoint / rk4."""
+        if self.config.solver != "euler":
+            return None
+        return self.state_net, self.config.solver_substeps
+
     def adaptive_parameters(self) -> Iterator[nn.Parameter]:
         return iter(()) if self.adaptive_module is None else self.adaptive_module.parameters()
 

@@ -14,6 +14,8 @@ from typing import Protocol
 
 import torch
 
+from adnode_ros.control.mppi.fused import FusedRollout, unsupported_reason
+
 StepFunction = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
@@ -55,14 +57,29 @@ class _BufferedRollout:
 class DynamicsMotionModel(_BufferedRollout):
     """Rollouts through a dynamics model's ``step``; one z conditions every sample and step.
 
+    A model whose step is an MLP with explicit increments (``euler_transition``: AD-NODE and
+    fixed NODE with Euler, the MLP, CaDM and meta baselines) takes the fused path
+    (:class:`~adnode_ros.control.mppi.fused.FusedRollout`), which computes the same states up
+    to float rounding; it runs when gradients are off (MPPI plans under ``no_grad``) and the
+    actions have the model's dtype and device, else the per-step ``model.step`` reference runs.
+
     Args:
         model: an object with ``step(state, action, z)`` (a ``DynamicsModel``), on the same
             device and dtype as the planner.
+        fused: None = the fused path where the model supports it; False = always the per-step
+            reference; True = the fused path, ValueError if the model does not support it.
     """
 
-    def __init__(self, model: StepModel) -> None:
+    def __init__(self, model: StepModel, fused: bool | None = None) -> None:
         super().__init__()
         self.model = model
+        self.fused: FusedRollout | None = None
+        if fused is not False:
+            reason = unsupported_reason(model)
+            if reason is None:
+                self.fused = FusedRollout(model)
+            elif fused:
+                raise ValueError(f"fused rollout requested but {reason}")
 
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None) -> torch.Tensor:
@@ -73,8 +90,13 @@ class DynamicsMotionModel(_BufferedRollout):
         n = actions.shape[0]
         if z.dim() != 2 or z.shape[0] not in (1, n):
             raise ValueError(f"z must have shape [1, nz] or [{n}, nz], got {tuple(z.shape)}")
-        z = z.expand(n, -1)
         states = self._buffer(state, actions)
+        if (self.fused is not None and not torch.is_grad_enabled()
+                and z.shape[1] == self.fused.nz and actions.shape[2] == self.fused.nu
+                and state.shape == (self.fused.nx,) and self.fused.matches(actions, z)):
+            self.fused.rollout(states, actions, z)
+            return states
+        z = z.expand(n, -1)
         x = states[:, 0]
         for k in range(actions.shape[1]):
             x = self.model.step(x, actions[:, k], z)
