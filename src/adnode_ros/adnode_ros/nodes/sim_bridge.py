@@ -1,7 +1,9 @@
-"""sim_bridge: runs a simulator (diff-drive, quadrotor, mass-spring-damper) for the ROS graph.
+"""sim_bridge: runs a simulator (diff-drive, quadrotor, mass-spring-damper, the Sphero stand-in)
+for the ROS graph.
 
-Publishes /clock, /sim/ground_truth (Odometry), /sim/env_factors (JointState, privileged),
-/cmd_applied (TwistStamped), the diff-drive camera (/camera/image_raw, /camera/camera_info),
+Publishes /clock, /sim/ground_truth (Odometry), /sim/env_factors (JointState, privileged; not
+for the Sphero, whose label comes from texture_labeler), /cmd_applied (TwistStamped), the
+camera of the diff-drive and the Sphero stand-in (/camera/image_raw, /camera/camera_info),
 /robot/odom for platforms without a camera, and /diagnostics; subscribes /cmd_vel (Twist) or
 /cmd (TwistStamped). Lock-step or realtime as DESIGN.md describes; logic in sim/session.py.
 """
@@ -42,7 +44,8 @@ class SimBridge(Node):
         qos = LOCKSTEP_QOS
         self.pub_clock = self.create_publisher(Clock, "/clock", qos)
         self.pub_truth = self.create_publisher(Odometry, "/sim/ground_truth", qos)
-        self.pub_env = self.create_publisher(JointState, "/sim/env_factors", qos)
+        self.pub_env = self.create_publisher(JointState, "/sim/env_factors", qos) \
+            if self.settings.publishes_env_factors else None
         self.pub_applied = self.create_publisher(TwistStamped, "/cmd_applied", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
         self.pub_odom = None
@@ -118,8 +121,9 @@ class SimBridge(Node):
 
     def _publish_state(self, out: StepOutput, frames: bool = True) -> None:
         self.pub_clock.publish(Clock(clock=conv.stamp_msg(out.stamp_ns)))
-        self.pub_env.publish(conv.joint_state(self.spec.env_factor_labels, out.env_factors,
-                                              out.stamp_ns))
+        if self.pub_env is not None:
+            self.pub_env.publish(conv.joint_state(self.spec.env_factor_labels, out.env_factors,
+                                                  out.stamp_ns))
         if frames and self.pub_image is not None:
             for frame in out.frames:
                 self.pub_info.publish(conv.camera_info(self.camera_info, frame.stamp_ns))

@@ -37,10 +37,11 @@ class Simulator(Protocol):
 
 
 def make_simulator(robot: str, **options) -> Simulator:
-    """Build the simulator for ``robot`` (``diffdrive``, ``quadrotor``, ``msd``).
+    """Build the simulator for ``robot`` (``diffdrive``, ``quadrotor``, ``msd``, ``sphero``).
 
     ``options`` go to the simulator's constructor (e.g. ``field="radial"`` for the diff-drive,
-    ``wind="sinusoidal"`` for the quadrotor, ``regime="extreme"`` for the mass-spring-damper).
+    ``wind="sinusoidal"`` for the quadrotor, ``regime="extreme"`` for the mass-spring-damper,
+    ``layout="layout1"`` for the Sphero stand-in).
     """
     if robot == "diffdrive":
         from adnode_ros.sim.diffdrive import DiffDriveSim
@@ -51,4 +52,7 @@ def make_simulator(robot: str, **options) -> Simulator:
     if robot == "msd":
         from adnode_ros.sim.msd import MassSpringDamperSim
         return MassSpringDamperSim(**options)
-    raise ValueError(f"unknown robot {robot!r}; choose one of diffdrive, quadrotor, msd")
+    if robot == "sphero":
+        from adnode_ros.sim.sphero import SpheroSim
+        return SpheroSim(**options)
+    raise ValueError(f"unknown robot {robot!r}; choose one of diffdrive, quadrotor, msd, sphero")

@@ -10,6 +10,7 @@ period. State [x, y, θ, ẋ, ẏ, ω] is the body frame "base" in the world (ar
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from importlib import resources
 
 import numpy as np
@@ -45,10 +46,17 @@ _WHEELS = ("left_wheel", "right_wheel")
 _PATCHES = ("patch_front", "patch_rear")
 
 
-def _build_model() -> mujoco.MjModel:
-    """Compile the MJCF with the floor tiles added (visual only, contype/conaffinity 0)."""
+def _build_model(floor: Callable[[mujoco.MjSpec], None] | None = None,
+                 timestep: float | None = None) -> mujoco.MjModel:
+    """Compile the MJCF with the floor tiles added (visual only, contype/conaffinity 0), or
+    with what ``floor(spec)`` adds instead; ``timestep`` (s) replaces the MJCF's."""
     xml = resources.files("adnode_ros.sim").joinpath("assets/diffdrive.xml").read_text()
     spec = mujoco.MjSpec.from_string(xml)
+    if timestep is not None:
+        spec.option.timestep = float(timestep)
+    if floor is not None:
+        floor(spec)
+        return spec.compile()
     n = round(2 * ARENA_HALF / TILE_SIZE)
     centres = -ARENA_HALF + TILE_SIZE * (np.arange(n) + 0.5)
     for i, cx in enumerate(centres):
@@ -71,6 +79,10 @@ class DiffDriveSim:
         width, height: image size (px).
         fps: camera frame rate (Hz); ``frames_per_step`` = round(dt·fps).
         gains: the low-level PID gains (default ``PIDGains()``).
+        dt: control period (s; default 0.04, the Sphero stand-in runs 4/60).
+        timestep: MuJoCo timestep (s) replacing the MJCF's 0.002; it must divide ``dt``.
+        floor: adds the floor's visual geoms to the model spec instead of the friction tiles
+            (the Sphero stand-in's table and paper patches).
     """
 
     spec = SPEC
@@ -78,21 +90,23 @@ class DiffDriveSim:
 
     def __init__(self, field: str | FrictionField = "non_slippery", seed: int = 0,
                  camera: bool = False, width: int = 640, height: int = 480, fps: float = 50.0,
-                 gains: PIDGains | None = None) -> None:
+                 gains: PIDGains | None = None, dt: float = DT, timestep: float | None = None,
+                 floor: Callable[[mujoco.MjSpec], None] | None = None) -> None:
+        self.dt = float(dt)
         self.field = make_field(field) if isinstance(field, str) else field
         self.gains = PIDGains() if gains is None else gains
         self.fps = float(fps)
         self.width, self.height = int(width), int(height)
-        self.model = _build_model()
+        self.model = _build_model(floor, timestep)
         self.data = mujoco.MjData(self.model)
-        self.n_substeps = round(DT / self.model.opt.timestep)
-        if not np.isclose(self.n_substeps * self.model.opt.timestep, DT):
+        self.n_substeps = round(self.dt / self.model.opt.timestep)
+        if not np.isclose(self.n_substeps * self.model.opt.timestep, self.dt):
             raise ValueError("the MJCF timestep must divide the control period")
         self._wheel_geoms = [self.model.geom(n).id for n in _WHEELS]
         self._wheel_bodies = [self.model.body(n).id for n in _WHEELS]
         self._patch_geoms = [self.model.geom(n).id for n in _PATCHES]
         self._tile_geoms = np.array([g for g in range(self.model.ngeom)
-                                     if self.model.geom(g).name.startswith("tile_")])
+                                     if self.model.geom(g).name.startswith("tile_")], dtype=int)
         self._tile_xy = self.model.geom_pos[self._tile_geoms, :2].copy()
         self._wheel_dofs = [self.model.jnt_dofadr[self.model.joint(n).id] for n in _WHEELS]
         self._rest_z = self._settle_height()
@@ -164,7 +178,7 @@ class DiffDriveSim:
     @property
     def frames_per_step(self) -> int:
         """Camera frames per control step at ``fps`` (2 at 50 fps)."""
-        return round(DT * self.fps)
+        return round(self.dt * self.fps)
 
     # ---------------------------------------------------------------- friction
     def _wheel_xy(self) -> np.ndarray:
@@ -192,15 +206,15 @@ class DiffDriveSim:
         x_state = self.state
         v = np.cos(x_state[2]) * x_state[3] + np.sin(x_state[2]) * x_state[4]
         e_v = u_forward - v
-        self._integral = float(np.clip(self._integral + e_v * DT,
+        self._integral = float(np.clip(self._integral + e_v * self.dt,
                                        -g.integral_limit, g.integral_limit))
         common = g.kp_v * e_v + g.ki_v * self._integral
-        turn = g.kp_h * u_turn + g.kd_h * (u_turn - self._prev_turn) / DT
+        turn = g.kp_h * u_turn + g.kd_h * (u_turn - self._prev_turn) / self.dt
         self._prev_turn = float(u_turn)
         return np.clip([common - turn, common + turn], -g.torque_limit, g.torque_limit)
 
     def step(self, action: np.ndarray, render_frames: int = 0) -> np.ndarray:
-        """Advance one control period (dt = 0.04 s) under ``action`` [u_forward, u_turn].
+        """Advance one control period (``dt``, 0.04 s) under ``action`` [u_forward, u_turn].
 
         The action is clipped to the bounds (NaN/Inf raises ValueError). With
         ``render_frames`` = n > 0, renders n frames evenly within the step, the last at its end,
@@ -225,6 +239,8 @@ class DiffDriveSim:
     # ------------------------------------------------------------------ camera
     def _paint_floor(self) -> None:
         """Colour the floor tiles by the field's t at their centres for the current step."""
+        if self._tile_geoms.size == 0:
+            return
         t = np.asarray(self.field.t_at(self._tile_xy, self._step_index))[:, None]
         self.model.geom_rgba[self._tile_geoms] = (TILE_RGBA_NON_SLIPPERY + t * (
             TILE_RGBA_SLIPPERY - TILE_RGBA_NON_SLIPPERY))

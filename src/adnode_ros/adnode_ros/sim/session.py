@@ -3,7 +3,8 @@ sim-time axis, camera frames with their stamps, and command sanitising.
 
 Sim time never rewinds (DESIGN.md, "Episodes"): episode e+1 starts ``episode_gap_s`` after
 episode e ended. Stamps are integer nanoseconds; a camera frame k is stamped
-round(k·10⁹/fps) and every step falls on a frame.
+round(k·10⁹/fps) and every step and episode start falls on a frame (with a camera, stamps are
+counted in frames, so the Sphero's 4/60 s steps do not drift from the frame grid).
 
 Lock-step contract (DESIGN.md, "Lock-step"): every published state is answered by exactly one
 command. The command that answers an episode's final state is not applied; it starts the next
@@ -21,13 +22,16 @@ from adnode_ros.settings import setting
 from adnode_ros.sim.base import Simulator, make_simulator
 
 NS_PER_S = 1_000_000_000
+#: Platforms whose simulator renders the overhead camera.
+CAMERA_ROBOTS = ("diffdrive", "sphero")
 
 
 @dataclass(frozen=True)
 class SimBridgeSettings:
     """Settings of the sim bridge (ROS parameters of the ``sim_bridge`` node)."""
 
-    robot: str = setting("diffdrive", "platform: diffdrive | quadrotor | msd")
+    robot: str = setting("diffdrive", "platform: diffdrive | quadrotor | msd | sphero (the "
+                         "diff-drive stand-in of the Sphero BOLT)")
     field: str = setting("non_slippery", "diff-drive friction field: non_slippery | slippery | "
                          "radial | time_varying | quadrants | stripes | checkerboard")
     field_period_steps: int = setting(10, "time-varying field: redraw every k control steps")
@@ -37,6 +41,10 @@ class SimBridgeSettings:
     mass_regime: str = setting("", "mass-spring-damper regime: standard | moderate | extreme")
     mass_changing: bool = setting(False, "mass-spring-damper: 5 kg, then the regime's mass "
                                   "after 150 steps")
+    layout: str = setting("bare_table", "sphero: texture layout YAML (a path, or a name in "
+                          "config/sphero_layouts: bare_table | all_paper | layout1 | layout2)")
+    random_start: bool = setting(False, "sphero: without initial_state, start each episode at a "
+                                 "pose drawn from its seed, 0.3 m inside the table's edges")
     seed: int = setting(0, "seed of episode 0; episode e uses seed + e")
     initial_state: tuple[float, ...] = setting((), "initial state [nx] of every episode; "
                                                "empty = the simulator's default")
@@ -45,10 +53,12 @@ class SimBridgeSettings:
                                        "then apply the safe command")
     lockstep_wait_s: float = setting(1.0, "lockstep: re-publish clock, frames and ground truth "
                                      "every this many wall seconds while waiting")
-    camera_enabled: bool = setting(True, "diff-drive: render and publish the overhead camera")
+    camera_enabled: bool = setting(True, "diff-drive and sphero: render and publish the overhead "
+                                   "camera")
     camera_width: int = setting(640, "camera image width, px")
     camera_height: int = setting(480, "camera image height, px")
-    camera_fps: float = setting(50.0, "camera frame rate in sim time, frames/s")
+    camera_fps: float = setting(50.0, "camera frame rate in sim time, frames/s (the sphero "
+                                "runs 60: a command every 4 frames)")
     episode_steps: int = setting(0, "control steps per episode; 0 = one endless episode")
     episodes: int = setting(0, "number of episodes; 0 = no limit")
     episode_gap_s: float = setting(1.0, "sim time between one episode's end and the next start")
@@ -65,12 +75,25 @@ class SimBridgeSettings:
         frames = spec.dt * self.camera_fps
         if self.has_camera and abs(frames - round(frames)) > 1e-9:
             raise ValueError(f"camera_fps {self.camera_fps} must give a whole number of frames "
-                             f"per control step (dt = {spec.dt} s)")
+                             f"per control step (dt = {spec.dt:.6g} s)")
+        if self.robot == "sphero":
+            from adnode_ros.robots.sphero import read_layout
+            read_layout(self.layout)  # a LayoutError names the file and the bad entry
+        gap_frames = self.episode_gap_s * self.camera_fps
+        if self.has_camera and abs(gap_frames - round(gap_frames)) > 1e-6:
+            raise ValueError(f"episode_gap_s {self.episode_gap_s} must be a whole number of "
+                             f"camera frames at {self.camera_fps} frames/s")
 
     @property
     def has_camera(self) -> bool:
-        """Whether this robot renders camera frames (only the diff-drive has a camera)."""
-        return self.robot == "diffdrive" and self.camera_enabled
+        """Whether this robot renders camera frames (the diff-drive and the Sphero stand-in)."""
+        return self.robot in CAMERA_ROBOTS and self.camera_enabled
+
+    @property
+    def publishes_env_factors(self) -> bool:
+        """Whether the bridge publishes /sim/env_factors: not for the Sphero stand-in, whose
+        friction label comes from texture_labeler as on hardware (DESIGN.md)."""
+        return self.robot != "sphero"
 
 
 @dataclass(frozen=True)
@@ -115,6 +138,11 @@ def build_simulator(settings: SimBridgeSettings) -> Simulator:
                               seed=settings.seed, camera=settings.has_camera,
                               width=settings.camera_width, height=settings.camera_height,
                               fps=settings.camera_fps)
+    if settings.robot == "sphero":
+        return make_simulator("sphero", layout=settings.layout, seed=settings.seed,
+                              random_start=settings.random_start, camera=settings.has_camera,
+                              width=settings.camera_width, height=settings.camera_height,
+                              fps=settings.camera_fps)
     if settings.robot == "quadrotor":
         return make_simulator("quadrotor", wind=settings.wind, seed=settings.seed,
                               wind_x=settings.wind_x if settings.wind == "constant" else 0.0)
@@ -134,6 +162,8 @@ class SimSession:
         self.step_ns = round(self.spec.dt * NS_PER_S)
         self.frames_per_step = round(self.spec.dt * settings.camera_fps) \
             if settings.has_camera else 0
+        self.gap_frames = round(settings.episode_gap_s * settings.camera_fps)
+        self._episode_start_frame = 0
         self.episode = -1
         self.episode_step = 0
         self._episode_start_ns = 0
@@ -146,10 +176,21 @@ class SimSession:
         self.episode = -1
         return self._start_episode(0)
 
-    def _start_episode(self, start_ns: int) -> StepOutput:
+    def frame_stamp_ns(self, frame: int) -> int:
+        """Stamp (ns) of camera frame ``frame``: round(frame·10⁹/fps)."""
+        return round(frame * NS_PER_S / self.settings.camera_fps)
+
+    def _step_stamp_ns(self, step: int) -> int:
+        """Stamp (ns) of step ``step`` of the current episode (on the frame grid with a camera)."""
+        if self.frames_per_step:
+            return self.frame_stamp_ns(self._episode_start_frame + step * self.frames_per_step)
+        return self._episode_start_ns + step * self.step_ns
+
+    def _start_episode(self, start_ns: int, start_frame: int = 0) -> StepOutput:
         self.episode += 1
         self.episode_step = 0
         self._episode_start_ns = start_ns
+        self._episode_start_frame = start_frame
         init = np.asarray(self.settings.initial_state, dtype=float) \
             if self.settings.initial_state else None
         state = self.sim.reset(self.settings.seed + self.episode, init)
@@ -160,7 +201,7 @@ class SimSession:
     def _output(self, state: np.ndarray, frames: tuple[Frame, ...]) -> StepOutput:
         limit = self.settings.episode_steps
         return StepOutput(
-            stamp_ns=self._episode_start_ns + self.episode_step * self.step_ns,
+            stamp_ns=self._step_stamp_ns(self.episode_step),
             state=np.array(state, dtype=float), env_factors=np.array(self.sim.env_factors()),
             frames=frames, episode=self.episode, episode_step=self.episode_step,
             episode_done=bool(limit) and self.episode_step >= limit)
@@ -194,6 +235,10 @@ class SimSession:
             if self.settings.episodes and self.episode + 1 >= self.settings.episodes:
                 self.finished = True
                 return None, None
+            if self.frames_per_step:
+                frame = self._episode_start_frame + cur.episode_step * self.frames_per_step \
+                    + self.gap_frames
+                return None, self._start_episode(self.frame_stamp_ns(frame), frame)
             gap_ns = round(self.settings.episode_gap_s * NS_PER_S)
             return None, self._start_episode(cur.stamp_ns + gap_ns)
         action, note = self.sanitize(command)
@@ -202,8 +247,8 @@ class SimSession:
         self.episode_step += 1
         frames: tuple[Frame, ...] = ()
         if self.frames_per_step:
-            n = self.frames_per_step
-            frames = tuple(Frame(cur.stamp_ns + round((i + 1) * self.step_ns / n), img)
+            first = self._episode_start_frame + cur.episode_step * self.frames_per_step + 1
+            frames = tuple(Frame(self.frame_stamp_ns(first + i), img)
                            for i, (_, img) in enumerate(self.sim.last_frames))
         self.current = self._output(state, frames)
         return AppliedCommand(cur.stamp_ns, action, note), self.current

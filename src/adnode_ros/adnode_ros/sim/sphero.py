@@ -1,0 +1,241 @@
+"""The Sphero BOLT stand-in: the MuJoCo diff-drive robot run as a Sphero (no ROS).
+
+What it shares with the real set-up (paper Section 6, DESIGN.md): 15 Hz control on a 60 fps
+overhead camera (a command every 4 frames, dt = 4/60 s), two LED patches (the diff-drive's red
+front and blue rear discs), a pool-table-sized surface with paper patches from a texture layout
+file (``robots.sphero.read_layout``), the Sphero command mapping and the Sphero state layout
+[x, y, cos θ, sin θ, ẋ, ẏ].
+
+Command path: the action [u_forward, u_turn] becomes a Sphero roll command exactly as the
+driver sends it (the driver's own ``hardware.sphero_commands.SpheroCommandMapper``: speed byte,
+integer heading from a float one, reverse flag); the stand-in turns it back into a velocity
+set-point (speed/255 · ``FULL_SPEED_M_S``, negative when reversing) and the wrapped error
+between the sent heading and the robot's yaw (heading 0 faces +x of odom), which drive
+the diff-drive's low-level PID (the heading error, times ``HEADING_GAIN``, clipped to [−1, 1], is
+the input of its heading terms). Like the Sphero's firmware, it closes the heading loop itself.
+
+Textures: the wheels' sliding friction is the coefficient the layout assigns to the texture
+under each wheel (``robots.sphero.ASSIGNED_FRICTION``: table 0.5, paper 0.2), with the
+diff-drive's non-slippery torsional and rolling terms (0.005, 0) on every texture, so the
+privileged label and the simulated contact agree. Measured with one random action sequence from
+rest (60 steps, 4 s): on paper the wheels slip, the path is 13 % shorter (1.31 m vs 1.50 m) and
+the top speed lower (0.82 vs 0.94 m/s); the two trajectories are 0.09 m apart after 30 steps
+and 0.43 m after 60.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from adnode_ros.hardware.sphero_commands import FULL_SPEED, RollCommand, SpheroCommandMapper
+from adnode_ros.robots.diffdrive import NON_SLIPPERY, PIDGains
+from adnode_ros.robots.frames import wrap_angle
+from adnode_ros.robots.sphero import (
+    CAMERA_FPS,
+    DT,
+    SPEC,
+    TextureLayout,
+    heading_deg_to_yaw,
+    read_layout,
+    yaw_to_heading_deg,
+)
+from adnode_ros.sim.diffdrive import DiffDriveSim, mujoco  # sets MUJOCO_GL before the import
+
+#: Speed (m/s) of speed byte 255 in the stand-in.
+FULL_SPEED_M_S = 1.0
+#: MuJoCo timestep (s): 10 substeps per camera frame, 40 per control step.
+TIMESTEP = 1.0 / 600.0
+#: Heading error (rad) -> input of the PID's heading terms (1/rad), clipped to [−1, 1].
+HEADING_GAIN = 2.0
+#: Torsional and rolling wheel friction on every texture (the diff-drive's non-slippery terms).
+TORSIONAL_ROLLING = (NON_SLIPPERY[1], NON_SLIPPERY[2])
+#: Visual colours (RGBA) of the table felt, paper and any other texture.
+TEXTURE_RGBA = {"table": (0.10, 0.42, 0.22, 1.0), "paper": (0.95, 0.95, 0.92, 1.0)}
+OTHER_TEXTURE_RGBA = (0.6, 0.6, 0.6, 1.0)
+#: Random starts lie at least this far (m) inside the table's edges.
+START_MARGIN_M = 0.3
+#: Thickness (m) of the visual table and patch boxes (visual only; the robot rolls on the floor).
+SURFACE_THICKNESS = 0.0005
+
+
+def standin_friction(layout: TextureLayout) -> dict[str, tuple[float, float, float]]:
+    """Texture -> wheel friction triplet (sliding = the assigned coefficient, torsional,
+    rolling) of every texture of ``layout``."""
+    return {t: (float(mu), *TORSIONAL_ROLLING) for t, mu in layout.friction.items()}
+
+
+class LayoutFrictionField:
+    """Friction field of a texture layout (``sim.friction_fields.FrictionField``): the triplet of
+    the texture under each wheel; ``t_at`` is 0 on the background and 1 elsewhere."""
+
+    def __init__(self, layout: TextureLayout,
+                 friction: dict[str, tuple[float, float, float]] | None = None) -> None:
+        table = standin_friction(layout) if friction is None else dict(friction)
+        missing = [t for t in layout.textures if t not in table]
+        if missing:
+            raise ValueError(f"layout {layout.name!r}: no wheel friction for texture(s) "
+                             f"{', '.join(missing)}; known: {', '.join(table)}")
+        self.layout = layout
+        self.name = layout.name
+        self._triplets = np.array([table[t] for t in layout.textures], dtype=float)
+
+    def reset(self, seed: int) -> None:
+        """Start an episode (the layout does not change)."""
+
+    def t_at(self, xy: np.ndarray, step: int) -> float | np.ndarray:
+        t = (self.layout.texture_index(xy) > 0).astype(float)
+        return float(t) if np.ndim(xy) == 1 else t
+
+    def friction_at(self, xy: np.ndarray, step: int) -> np.ndarray:
+        """Friction triplets [..., 3] at xy [..., 2] (m)."""
+        return self._triplets[self.layout.texture_index(xy)]
+
+
+def _floor_builder(layout: TextureLayout):
+    """Adds the table and its patches to a model spec as visual boxes (no contacts)."""
+
+    def build(spec: mujoco.MjSpec) -> None:
+        boxes = [("table", layout.background, layout.table)] + [
+            (f"patch_{i}", p.texture, p.rect) for i, p in enumerate(layout.patches)]
+        for k, (name, texture, rect) in enumerate(boxes):
+            (cx, cy), (sx, sy) = rect.centre, rect.size
+            spec.worldbody.add_geom(
+                name=f"surface_{name}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[sx / 2, sy / 2, SURFACE_THICKNESS / 2],
+                pos=[cx, cy, SURFACE_THICKNESS * (k + 0.5)], contype=0, conaffinity=0,
+                mass=0.0, rgba=TEXTURE_RGBA.get(texture, OTHER_TEXTURE_RGBA))
+
+    return build
+
+
+class SpheroSim:
+    """The Sphero stand-in (implements ``sim.base.Simulator``; see module docstring).
+
+    Args:
+        layout: a :class:`TextureLayout`, or a layout file / name in config/sphero_layouts.
+        seed: seed of the first episode.
+        camera, width, height: render the overhead camera (px).
+        fps: camera rate (60 frames/s: 4 per control step).
+        gains: the diff-drive PID gains.
+        friction: texture -> wheel friction triplet (default :func:`standin_friction`).
+        random_start: ``reset`` without an initial state starts at a pose drawn from its seed,
+            ``START_MARGIN_M`` inside the table's edges (else at the origin facing +x).
+    """
+
+    spec = SPEC
+    dt = DT
+
+    def __init__(self, layout: TextureLayout | str = "bare_table", seed: int = 0,
+                 camera: bool = False, width: int = 640, height: int = 480,
+                 fps: float = CAMERA_FPS, gains: PIDGains | None = None,
+                 friction: dict[str, tuple[float, float, float]] | None = None,
+                 random_start: bool = False) -> None:
+        self.layout = read_layout(layout) if isinstance(layout, str) else layout
+        self.random_start = bool(random_start)
+        self.field = LayoutFrictionField(self.layout, friction)
+        self.inner = DiffDriveSim(field=self.field, seed=seed, camera=camera, width=width,
+                                  height=height, fps=fps, gains=gains, dt=DT, timestep=TIMESTEP,
+                                  floor=_floor_builder(self.layout))
+        self.mapper = SpheroCommandMapper()
+        self.last_command: RollCommand | None = None
+        self.reset(seed)
+
+    # ----------------------------------------------------------------- episode
+    def reset(self, seed: int, initial_state: np.ndarray | None = None) -> np.ndarray:
+        """Start an episode at a pose [x, y, θ] (m, rad) or a Sphero state [6]; without one
+        at rest at the origin facing +x, or with ``random_start`` at :meth:`start_pose`. The
+        commanded heading starts at the robot's own."""
+        if initial_state is None:
+            s = self.start_pose(seed) if self.random_start else np.zeros(3)
+        else:
+            s = np.asarray(initial_state, dtype=float)
+        if s.shape not in ((3,), (6,)) or not np.all(np.isfinite(s)):
+            raise ValueError(f"initial_state must be a finite [x, y, θ] or a Sphero state [6] "
+                             f"{SPEC.state_labels}, got {s}")
+        if s.shape == (6,):
+            inner = np.array([s[0], s[1], math.atan2(s[3], s[2]), s[4], s[5], 0.0])
+        else:
+            inner = s
+        state = self.inner.reset(seed, inner)
+        self.mapper = SpheroCommandMapper(yaw_to_heading_deg(float(state[2])))
+        self.last_command = None
+        return self.state
+
+    def start_pose(self, seed: int) -> np.ndarray:
+        """The random start pose [x, y, θ] of episode seed ``seed``: uniform on the table
+        ``START_MARGIN_M`` inside its edges, θ uniform in [−π, π)."""
+        t = self.layout.table
+        rng = np.random.default_rng([int(seed), 0x5E])
+        return np.array([rng.uniform(t.x_min + START_MARGIN_M, t.x_max - START_MARGIN_M),
+                         rng.uniform(t.y_min + START_MARGIN_M, t.y_max - START_MARGIN_M),
+                         rng.uniform(-math.pi, math.pi)])
+
+    @property
+    def state(self) -> np.ndarray:
+        """[x, y, cos θ, sin θ, ẋ, ẏ] (m, –, –, m/s), world frame."""
+        x, y, th, vx, vy, _ = self.inner.state
+        return np.array([x, y, math.cos(th), math.sin(th), vx, vy])
+
+    @property
+    def time(self) -> float:
+        return self.inner.time
+
+    @property
+    def step_index(self) -> int:
+        return self.inner.step_index
+
+    @property
+    def frames_per_step(self) -> int:
+        return self.inner.frames_per_step
+
+    @property
+    def last_frames(self) -> list[tuple[float, np.ndarray]]:
+        return self.inner.last_frames
+
+    def env_factors(self) -> np.ndarray:
+        """[assigned friction of the texture under the robot's centre] (what texture_labeler
+        publishes on hardware)."""
+        return np.array([float(self.layout.friction_at(self.inner.state[:2]))])
+
+    def texture(self) -> str:
+        """Name of the texture under the robot's centre."""
+        return self.layout.texture_at(self.inner.state[:2])
+
+    # ----------------------------------------------------------------- control
+    def pid_input(self, action: np.ndarray) -> tuple[np.ndarray, RollCommand]:
+        """The diff-drive PID input [velocity set-point m/s, heading-term input] for a clipped
+        action, and the Sphero command it went through (updates the commanded heading)."""
+        cmd = self.mapper.command(float(action[0]), float(action[1]))
+        speed = (-1.0 if cmd.reverse else 1.0) * cmd.speed / FULL_SPEED * FULL_SPEED_M_S
+        error = float(wrap_angle(heading_deg_to_yaw(cmd.heading) - self.inner.state[2]))
+        return np.array([speed, float(np.clip(HEADING_GAIN * error, -1.0, 1.0))]), cmd
+
+    def step(self, action: np.ndarray, render_frames: int = 0) -> np.ndarray:
+        """Advance one control period (4/60 s) under ``action`` [u_forward, u_turn] (clipped
+        to the bounds; NaN/Inf raises ValueError); ``render_frames`` as in DiffDriveSim.
+        Returns the state [6]."""
+        a = self.spec.clip_action(action)
+        pid, self.last_command = self.pid_input(a)
+        self.inner.step(pid, render_frames=render_frames)
+        return self.state
+
+    # ------------------------------------------------------------------ camera
+    def render(self) -> np.ndarray:
+        return self.inner.render()
+
+    def camera_info(self) -> dict:
+        return self.inner.camera_info()
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.inner.camera_pose()
+
+    def project(self, world_xyz: np.ndarray) -> tuple[float, float]:
+        return self.inner.project(world_xyz)
+
+    def patch_positions(self) -> np.ndarray:
+        return self.inner.patch_positions()
+
+    def close(self) -> None:
+        self.inner.close()

@@ -1,0 +1,82 @@
+"""In-process rclpy test of the sim_bridge as the Sphero stand-in: 60 fps camera frames on the
+frame grid, state in the Sphero layout, the command mapping applied, no env factors."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+
+from adnode_ros.nodes import conversions as conv  # noqa: E402
+from adnode_ros.nodes.common import LOCKSTEP_QOS  # noqa: E402
+from adnode_ros.nodes.sim_bridge import SimBridge  # noqa: E402
+from adnode_ros.robots import get_robot  # noqa: E402
+
+SPEC = get_robot("sphero")
+
+
+def spin_until(executor, predicate, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+        if predicate():
+            return True
+    return False
+
+
+@pytest.fixture()
+def graph():
+    rclpy.init()
+    bridge = SimBridge(parameter_overrides=[
+        Parameter("robot", value="sphero"), Parameter("layout", value="layout1"),
+        Parameter("initial_state", value=[-1.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+        Parameter("camera_fps", value=60.0), Parameter("camera_width", value=160),
+        Parameter("camera_height", value=120), Parameter("lockstep_wait_s", value=0.3)])
+    node = rclpy.create_node("probe")
+    got = {"truth": [], "images": [], "applied": []}
+    node.create_subscription(Odometry, "/sim/ground_truth", got["truth"].append, LOCKSTEP_QOS)
+    node.create_subscription(Image, "/camera/image_raw", got["images"].append, LOCKSTEP_QOS)
+    node.create_subscription(TwistStamped, "/cmd_applied", got["applied"].append, LOCKSTEP_QOS)
+    cmd = node.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
+    ex = SingleThreadedExecutor()
+    ex.add_node(bridge)
+    ex.add_node(node)
+    assert spin_until(ex, lambda: cmd.get_subscription_count() > 0 and got["truth"])
+    yield bridge, node, cmd, got, ex
+    ex.shutdown()
+    bridge.destroy_node()
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_sphero_bridge_steps_four_frames_per_command_in_the_sphero_layout(graph):
+    bridge, node, cmd, got, ex = graph
+    assert bridge.pub_env is None and node.count_publishers("/sim/env_factors") == 0
+    stamps = [0]
+    for _ in range(6):
+        cmd.publish(conv.twist_from_action(SPEC, [0.6, 0.1]))
+        assert spin_until(ex, lambda: conv.stamp_ns(got["truth"][-1].header.stamp) > stamps[-1])
+        stamps.append(conv.stamp_ns(got["truth"][-1].header.stamp))
+        # the step's last frame (the tracker's keep-last-10 queue must not overflow)
+        assert spin_until(ex, lambda: any(conv.stamp_ns(m.header.stamp) == stamps[-1]
+                                          for m in got["images"]))
+    frame_ns = [round(k * 1e9 / 60) for k in range(0, 25, 4)]
+    assert stamps == frame_ns
+    image_stamps = sorted({conv.stamp_ns(m.header.stamp) for m in got["images"]})
+    assert image_stamps == [round(k * 1e9 / 60) for k in range(25)]   # every frame, 60 fps
+    state = conv.state_from_odometry(SPEC, got["truth"][-1])
+    np.testing.assert_allclose(state, bridge.session.current.state, atol=1e-9)
+    assert state[0] > -1.0 and np.hypot(state[2], state[3]) == pytest.approx(1.0)
+    assert [conv.stamp_ns(m.header.stamp) for m in got["applied"]] == stamps[:-1]
+    # the applied action is the action; the Sphero command went through the driver's mapping
+    assert got["applied"][-1].twist.linear.x == pytest.approx(0.6)
+    last = bridge.session.sim.last_command
+    assert last.speed == 153 and last.heading == round(-6 * np.degrees(0.1)) % 360

@@ -1,0 +1,159 @@
+"""The Sphero stand-in (sim/sphero.py) and its sim-bridge session: the command mapping applied,
+dt = 4/60 s on a 60 fps frame grid, textures from the layout, random starts, the LED patches."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from adnode_ros.hardware.sphero_commands import SpheroCommandMapper
+from adnode_ros.perception.blob_tracker import BlobTracker
+from adnode_ros.perception.camera import CameraIntrinsics
+from adnode_ros.robots.sphero import heading_deg_to_yaw, heading_of, read_layout
+from adnode_ros.settings import SettingsError, from_mapping
+from adnode_ros.sim.base import make_simulator
+from adnode_ros.sim.session import NS_PER_S, SimBridgeSettings, SimSession
+from adnode_ros.sim.sphero import START_MARGIN_M, SpheroSim
+
+
+def forward_speed(state: np.ndarray) -> float:
+    return float(state[2] * state[4] + state[3] * state[5])
+
+
+def test_time_advances_exactly_four_sixtieths_per_step_in_the_sphero_layout():
+    sim = make_simulator("sphero", layout="bare_table")
+    assert isinstance(sim, SpheroSim) and sim.spec.name == "sphero"
+    sim.reset(0, np.array([0.2, -0.1, 2.0]))
+    for _ in range(15):
+        state = sim.step(np.array([0.3, 0.1]))
+    assert sim.time == pytest.approx(1.0, abs=1e-12) and sim.step_index == 15
+    assert state.shape == (6,) and np.hypot(state[2], state[3]) == pytest.approx(1.0)
+    assert heading_of(state) == pytest.approx(sim.inner.state[2])
+
+
+def test_u_forward_is_a_fraction_of_the_one_metre_per_second_full_speed():
+    sim = SpheroSim("bare_table")
+    sim.reset(0, np.array([-1.0, 0.0, 0.0]))
+    for _ in range(45):  # 3 s
+        state = sim.step(np.array([0.5, 0.0]))
+    assert sim.last_command.speed == 128 and not sim.last_command.reverse
+    assert forward_speed(state) == pytest.approx(128 / 255, rel=0.02)
+    assert abs(state[1]) < 1e-3 and heading_of(state) == pytest.approx(0.0, abs=1e-3)
+    sim.reset(0, np.array([1.0, 0.0, 0.0]))
+    for _ in range(45):
+        state = sim.step(np.array([-0.5, 0.0]))
+    assert sim.last_command.reverse and forward_speed(state) == pytest.approx(-128 / 255,
+                                                                              rel=0.02)
+    assert state[0] < 0.0   # drove backwards, still facing +x
+    assert state[2] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_u_turn_moves_the_sent_heading_and_the_robot_settles_on_it():
+    sim = SpheroSim("bare_table")
+    sim.reset(0, np.array([0.0, 0.0, 0.5]))
+    mapper = SpheroCommandMapper(sim.mapper.heading_deg)
+    actions = [(0.0, math.pi / 8), (0.0, math.pi / 4)] + [(0.0, 0.0)] * 30
+    for a in actions:
+        mapper.command(*a)
+        state = sim.step(np.array(a))
+    assert sim.last_command.heading == mapper.heading_sent
+    target = heading_deg_to_yaw(mapper.heading_sent)   # the integer heading the robot got
+    assert target == pytest.approx(0.5 + 3 * math.pi / 8, abs=math.radians(0.5))
+    assert heading_of(state) == pytest.approx(target, abs=0.01)
+    assert np.hypot(state[0], state[1]) < 0.02          # turned on the spot
+
+
+def test_paper_is_slippery_and_the_label_is_the_assigned_coefficient():
+    rng = np.random.default_rng(3)
+    actions = np.column_stack([rng.uniform(-1, 1, 10).repeat(6),
+                               rng.uniform(-math.pi / 4, math.pi / 4, 10).repeat(6)])
+    paths = {}
+    for layout, mu in (("bare_table", 0.5), ("all_paper", 0.2)):
+        sim = SpheroSim(layout)
+        sim.reset(0, np.zeros(3))
+        xs = [sim.state[:2]]
+        for a in actions:
+            xs.append(sim.step(a)[:2])
+            assert sim.env_factors().tolist() == [mu]
+        np.testing.assert_allclose(sim.inner.env_factors(), [mu, 0.005, 0.0] * 2)
+        paths[layout] = float(np.sum(np.linalg.norm(np.diff(xs, axis=0), axis=1)))
+    assert paths["all_paper"] < 0.95 * paths["bare_table"]   # the wheels slip on paper
+
+
+def test_the_label_follows_the_robot_across_a_layout():
+    sim = SpheroSim("layout1")
+    for (x, y), mu, tex in (((-1.0, 0.0), 0.5, "table"), ((0.0, 0.0), 0.2, "paper"),
+                            ((0.4, 0.4), 0.2, "paper"), ((0.4, -0.4), 0.5, "table")):
+        sim.reset(0, np.array([x, y, 0.0]))
+        assert sim.env_factors().tolist() == [mu] and sim.texture() == tex
+        # each wheel gets its own texture's sliding friction
+        wheels = sim.inner._wheel_xy()
+        np.testing.assert_allclose(sim.inner.env_factors()[[0, 3]],
+                                   sim.layout.friction_at(wheels))
+
+
+def test_random_starts_lie_inside_the_table_and_follow_the_seed():
+    sim = SpheroSim("layout2", random_start=True)
+    table = read_layout("layout2").table
+    poses = np.array([sim.reset(seed)[:2] for seed in range(40)])
+    assert np.all(table.contains(poses, margin=START_MARGIN_M - 1e-9))
+    assert np.ptp(poses[:, 0]) > 1.0 and np.ptp(poses[:, 1]) > 0.3   # spread over the table
+    np.testing.assert_array_equal(sim.reset(7), sim.reset(7))
+    assert SpheroSim("layout2").reset(7)[:2].tolist() == [0.0, 0.0]   # default: the origin
+
+
+def test_tracker_finds_the_two_led_patches_on_felt_and_paper():
+    sim = SpheroSim("layout1", camera=True, width=320, height=240)
+    info = CameraIntrinsics.from_mapping(sim.camera_info())
+    tracker = BlobTracker()
+    for pose in ((-0.9, 0.3, 0.5), (0.0, 0.0, -2.0), (0.4, 0.3, 3.0)):
+        sim.reset(0, np.array(pose))
+        result = tracker.track(sim.render(), info)
+        assert result.ok, result.reason
+        assert np.hypot(result.pose.x - pose[0], result.pose.y - pose[1]) < 0.01
+        assert abs(math.remainder(result.pose.theta - pose[2], 2 * math.pi)) < 0.05
+
+
+def test_session_stamps_stay_on_the_60_fps_frame_grid():
+    settings = SimBridgeSettings(robot="sphero", camera_fps=60.0, camera_width=64,
+                                 camera_height=48, episode_steps=2, episodes=2,
+                                 initial_state=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    s = SimSession(settings)
+    first = s.start()
+    frame_ns = [round(k * NS_PER_S / 60) for k in range(200)]
+    assert first.stamp_ns == 0 and [f.stamp_ns for f in first.frames] == [0]
+    _, out = s.advance(np.array([0.5, 0.0]))
+    assert out.stamp_ns == frame_ns[4] == 66_666_667
+    assert [f.stamp_ns for f in out.frames] == frame_ns[1:5]
+    _, out = s.advance(np.array([0.5, 0.0]))
+    assert out.stamp_ns == frame_ns[8] == 133_333_333 and out.episode_done
+    applied, out = s.advance(np.array([0.0, 0.0]))  # answers the final state: next episode
+    assert applied is None and out.episode == 1 and out.stamp_ns == frame_ns[68]  # 1 s = 60
+    _, out = s.advance(np.array([0.5, 0.0]))
+    assert out.stamp_ns == frame_ns[72] and [f.stamp_ns for f in out.frames] == frame_ns[69:73]
+    assert out.env_factors.tolist() == [0.5]
+
+
+def test_long_runs_do_not_drift_off_the_frame_grid():
+    s = SimSession(SimBridgeSettings(robot="sphero", camera_fps=60.0, camera_width=32,
+                                     camera_height=24))
+    s.start()
+    for _ in range(300):
+        _, out = s.advance(np.array([0.0, 0.0]))
+    assert out.stamp_ns == 20 * NS_PER_S   # 300 · 4/60 s; 300 · 66 666 667 ns would be 100 ns late
+
+
+def test_sphero_settings_errors_name_the_problem(tmp_path):
+    with pytest.raises(ValueError, match="whole number of frames"):
+        SimBridgeSettings(robot="sphero")   # the 50 fps default does not divide 4/60 s
+    SimBridgeSettings(robot="sphero", camera_enabled=False)   # no camera, no frame rule
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("table: {x: [0, 1]}\n")
+    with pytest.raises(SettingsError, match=r"bad.yaml: table: needs x"):
+        from_mapping(SimBridgeSettings, {"robot": "sphero", "camera_fps": 60.0,
+                                         "layout": str(bad)}, source="params.yaml")
+    with pytest.raises(ValueError, match="whole number of camera frames"):
+        SimBridgeSettings(robot="sphero", camera_fps=60.0, episode_gap_s=0.51)
+    assert not SimBridgeSettings(robot="sphero", camera_enabled=False).publishes_env_factors
+    assert SimBridgeSettings(robot="diffdrive").publishes_env_factors
