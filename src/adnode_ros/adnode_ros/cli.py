@@ -191,6 +191,19 @@ def _cmd_bag_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bag_reindex(args: argparse.Namespace) -> int:
+    from adnode_ros.data.bag_reindex import reindex_bag
+
+    report = reindex_bag(args.bag)
+    for f in report.files:
+        print(f"{f.name}: {f.action}, {f.messages} messages" + (f" ({f.problem})"
+                                                                if f.problem else ""))
+    print(f"wrote {report.path / 'metadata.yaml'}: {report.message_count} messages in "
+          f"{sum(f.action != 'skipped' for f in report.files)} file(s), topics "
+          + ", ".join(f"{t} {n}" for t, n in report.topics.items()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``adnode`` with every sub-command."""
     parser = argparse.ArgumentParser(prog="adnode", description=__doc__.splitlines()[0])
@@ -290,6 +303,11 @@ def build_parser() -> argparse.ArgumentParser:
     q = bag_sub.add_parser("info", help="topics, types, counts and duration of a bag")
     q.add_argument("bag")
     q.set_defaults(func=_cmd_bag_info)
+    q = bag_sub.add_parser("reindex", help="rebuild metadata.yaml from the .mcap files and "
+                           "recover a split a killed recorder left unfinished (the original "
+                           "is kept as <file>.damaged)")
+    q.add_argument("bag")
+    q.set_defaults(func=_cmd_bag_reindex)
 
     p = sub.add_parser("graph", help="start a node graph as processes (what ros2 launch "
                        "<name>.launch.py does); Ctrl-C stops it")

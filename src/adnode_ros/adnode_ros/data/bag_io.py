@@ -97,6 +97,46 @@ def _time_span(start_ns: int, end_ns: int, count: int) -> tuple[dict, dict]:
             {"nanoseconds": max(0, end_ns - start_ns) if count else 0})
 
 
+def file_entry(name: str, start_ns: int, end_ns: int, count: int) -> dict[str, Any]:
+    """One ``files`` entry of rosbag2 metadata: a storage file's name, time span and count."""
+    start, duration = _time_span(start_ns, end_ns, count)
+    return {"path": name, "starting_time": start, "duration": duration, "message_count": count}
+
+
+def topic_entry(topic: str, msgtype: str, qos: list[dict[str, Any]], rihs01: str,
+                count: int, serialization_format: str = SERIALIZATION_FORMAT) -> dict[str, Any]:
+    """One ``topics_with_message_count`` entry (``qos`` as rosbags' ``dump_qos_v9`` gives it)."""
+    return {"topic_metadata": {"name": topic, "type": msgtype,
+                               "serialization_format": serialization_format,
+                               "offered_qos_profiles": qos, "type_description_hash": rihs01},
+            "message_count": count}
+
+
+def rosbag2_metadata(files: Sequence[dict[str, Any]], topics: Sequence[dict[str, Any]],
+                     custom_data: dict[str, str] | None) -> dict[str, Any]:
+    """The ``metadata.yaml`` document (version 9, as rosbags' writer emits it) of storage
+    ``files`` (:func:`file_entry`) holding ``topics`` (:func:`topic_entry`)."""
+    count = sum(f["message_count"] for f in files)
+    start, duration = _time_span(
+        min((f["starting_time"]["nanoseconds_since_epoch"] for f in files), default=0),
+        max((f["starting_time"]["nanoseconds_since_epoch"] + f["duration"]["nanoseconds"]
+             for f in files), default=0), count)
+    return {METADATA_KEY: {
+        "version": ROSBAG2_VERSION,
+        "storage_identifier": STORAGE_ID,
+        "relative_file_paths": [f["path"] for f in files],
+        "duration": duration,
+        "starting_time": start,
+        "message_count": count,
+        "topics_with_message_count": list(topics),
+        "compression_format": "",
+        "compression_mode": "",
+        "files": list(files),
+        "custom_data": custom_data or None,
+        "ros_distro": ROS_DISTRO,
+    }}
+
+
 def _atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` via a temp file, fsync and ``os.replace``."""
     tmp = path.with_name(path.name + ".tmp")
@@ -283,10 +323,7 @@ class BagWriter:
         s, self._split = self._split, None
         if s is None:
             return
-        start, duration = _time_span(s.start_ns, s.end_ns, s.count)
-        entry = {"path": s.path.name, "starting_time": start, "duration": duration,
-                 "message_count": s.count}
-        self._files.append(entry)
+        self._files.append(file_entry(s.path.name, s.start_ns, s.end_ns, s.count))
         for topic, n in s.topic_counts.items():
             self._connections[topic].closed_count += n
         s.writer.add_metadata(MCAP_METADATA_NAME, {
@@ -300,31 +337,10 @@ class BagWriter:
 
     def _metadata(self) -> dict[str, Any]:
         """rosbag2 version-9 metadata of the closed splits (as rosbags' writer emits it)."""
-        count = sum(f["message_count"] for f in self._files)
-        start, duration = _time_span(
-            min((f["starting_time"]["nanoseconds_since_epoch"] for f in self._files), default=0),
-            max((f["starting_time"]["nanoseconds_since_epoch"] + f["duration"]["nanoseconds"]
-                 for f in self._files), default=0), count)
-        return {METADATA_KEY: {
-            "version": ROSBAG2_VERSION,
-            "storage_identifier": STORAGE_ID,
-            "relative_file_paths": [f["path"] for f in self._files],
-            "duration": duration,
-            "starting_time": start,
-            "message_count": count,
-            "topics_with_message_count": [
-                {"topic_metadata": {"name": c.topic, "type": c.msgtype,
-                                    "serialization_format": SERIALIZATION_FORMAT,
-                                    "offered_qos_profiles": dump_qos_v9(c.qos),
-                                    "type_description_hash": c.rihs01},
-                 "message_count": c.closed_count}
-                for c in self._connections.values()],
-            "compression_format": "",
-            "compression_mode": "",
-            "files": list(self._files),
-            "custom_data": {ROBOT_KEY: self.robot} if self.robot else None,
-            "ros_distro": ROS_DISTRO,
-        }}
+        topics = [topic_entry(c.topic, c.msgtype, dump_qos_v9(c.qos), c.rihs01, c.closed_count)
+                  for c in self._connections.values()]
+        return rosbag2_metadata(self._files, topics,
+                                {ROBOT_KEY: self.robot} if self.robot else None)
 
     def _write_metadata(self) -> None:
         _atomic_write_text(self.path / METADATA_FILE,
