@@ -1,6 +1,7 @@
 """sim_bridge + bag_recorder as processes: record a lock-step run driven from the test, open the
 bag with BagReader and rosbags, replay it with bag_player (original stamps, /clock, loop
-re-stamping), and kill -9 the recorder mid-run: the closed splits still read."""
+re-stamping), and kill -9 the recorder mid-run: the closed splits still read, `adnode bag info`
+opens the bag and `adnode bag reindex` adds what the unfinished split holds."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 import rclpy
+from adnode_ros.cli import main as cli_main
 from adnode_ros.data.bag_io import BagReader
 from adnode_ros.data.messages import jazzy_typestore
 from adnode_ros.launching import NodeProcess
@@ -255,3 +257,21 @@ def test_a_killed_recorder_keeps_its_closed_splits(probe, processes, tmp_path, d
     assert seen_before and max(recorded) >= max(seen_before)
     unlisted = {p.name for p in bag_path.glob("*.mcap")} - {f["path"] for f in info["files"]}
     assert len(unlisted) <= 1   # the split that was open when the recorder died
+    # `adnode bag info` opens it as it is; `adnode bag reindex` adds what the open split holds
+    assert cli_main(["bag", "info", str(bag_path)]) == 0
+    assert cli_main(["bag", "reindex", str(bag_path)]) == 0
+    with BagReader(bag_path) as bag:
+        reindexed = header_stamps(bag, "/sim/ground_truth")
+        count = bag.info()["message_count"]
+    with AnyReader([bag_path], default_typestore=jazzy_typestore()) as reader:
+        assert sum(1 for _ in reader.messages()) == count >= info["message_count"]
+    assert set(recorded) <= set(reindexed)
+    first_seen: dict[int, float] = {}
+    for t, m in probe.truth:
+        first_seen.setdefault(conv.stamp_ns(m.header.stamp), t)
+    lost_s = killed_at - first_seen[max(reindexed)]
+    lost_states = sum(s > max(reindexed) for s in first_seen)
+    print(f"\nkill -9 of the recorder: {info['message_count']} messages listed, {count} after "
+          f"reindex; lost the last {lost_states} states = {lost_s:.2f} s of wall time before "
+          f"the kill ({len(unlisted)} unfinished split)")
+    assert lost_s <= MAX_LOST_S
