@@ -176,6 +176,39 @@ def _add_eval_run_options(q: argparse.ArgumentParser) -> None:
     q.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    import cv2
+
+    from adnode_ros.perception.calibration import (
+        annotate,
+        calibrate,
+        read_points,
+        resolve_config_file,
+        summary_note,
+        write_tracker_pose,
+    )
+    from adnode_ros.perception.camera import read_calibration_yaml
+
+    intrinsics = read_calibration_yaml(resolve_config_file(args.camera_info))
+    points = read_points(args.points)
+    result = calibrate(intrinsics, points)
+    print(result.summary(points))
+    if args.image:
+        frame = cv2.imread(args.image)
+        if frame is None:
+            raise ValueError(f"{args.image}: cannot read the image")
+        out_png = Path(args.annotated or Path(args.image).with_suffix(".calibration.png"))
+        cv2.imwrite(str(out_png), annotate(frame, intrinsics, result, points))
+        print(f"annotated frame: {out_png}")
+    if args.max_error_px and result.rms_px > args.max_error_px:
+        raise ValueError(f"reprojection RMS {result.rms_px:.3f} px exceeds --max-error-px "
+                         f"{args.max_error_px}; {args.params} left unchanged")
+    written = write_tracker_pose(resolve_config_file(args.params), result, args.out,
+                                 note=summary_note(result))
+    print(f"wrote camera_position / camera_orientation into {written}")
+    return 0
+
+
 def _cmd_bag_info(args: argparse.Namespace) -> int:
     from adnode_ros.data.bag_io import BagReader
 
@@ -317,6 +350,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="BAG", help="also run bag_recorder into this bag folder")
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
     p.set_defaults(func=_cmd_graph)
+
+    p = sub.add_parser("calibrate", help="camera pose from >= 4 known table points "
+                       "(cv2.solvePnP) into the tracker's params file")
+    p.add_argument("--points", required=True,
+                   help="YAML: points: [{name, world: [x, y(, z)] m in odom, pixel: [u, v]}]")
+    p.add_argument("--camera-info", default="overhead_camera.yaml",
+                   help="the camera_calibration YAML camera_driver publishes (intrinsics)")
+    p.add_argument("--params", required=True,
+                   help="camera_blob_tracker params file to update in place (e.g. a copy of "
+                   "config/camera_blob_tracker.yaml for your camera)")
+    p.add_argument("--out", help="write the updated params file here instead of in place")
+    p.add_argument("--image", help="a camera frame: saves it with the points and their "
+                   "reprojections drawn")
+    p.add_argument("--annotated", help="where to save the annotated frame "
+                   "(default <image>.calibration.png)")
+    p.add_argument("--max-error-px", type=float, default=0.0,
+                   help="refuse to write when the RMS reprojection error exceeds this (0: off)")
+    p.set_defaults(func=_cmd_calibrate)
 
     p = sub.add_parser("demo", help="the diff-drive graph (camera, tracker, estimator, latent, "
                        "MPPI) reaching the goal in lock-step")
