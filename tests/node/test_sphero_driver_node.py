@@ -139,6 +139,7 @@ def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driv
                                                             min(math.pi / 4, u_turn)))
         t += 4 * NS // 60                             # one control step: still fresh
         probe.clock(t)
+        assert spin_until(ex, lambda s=t: driver.get_clock().now().nanoseconds == s)
     assert spin_until(ex, lambda: driver.get_clock().now().nanoseconds == t)
     assert len(toy.drives) == len(COMMANDS) + 1      # no stop while commands are fresh
     t -= 4 * NS // 60                                 # the clock when the last command came
