@@ -24,6 +24,14 @@ class SettingsError(ValueError):
     """A settings source holds an unknown key, a value of the wrong type or bad YAML."""
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML error on one line: what is wrong and where (line, column)."""
+    problem, mark = getattr(exc, "problem", None), getattr(exc, "problem_mark", None)
+    if problem and mark is not None:
+        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
+    return " ".join(str(exc).split())
+
+
 def setting(default: Any, doc: str, **kwargs) -> Any:
     """A dataclass field with a default and a one-line description (units included)."""
     return dataclasses.field(default=default, metadata={"doc": doc, **kwargs})
@@ -87,7 +95,7 @@ def read_ros_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
     except OSError as exc:
         raise SettingsError(f"{path}: cannot read params file: {exc}") from exc
     except yaml.YAMLError as exc:
-        raise SettingsError(f"{path}: not valid YAML: {exc}") from exc
+        raise SettingsError(f"{path}: not valid YAML: {yaml_problem(exc)}") from exc
     if not isinstance(doc, dict):
         raise SettingsError(f"{path}: a params file maps node names to ros__parameters")
     params: dict[str, Any] = {}

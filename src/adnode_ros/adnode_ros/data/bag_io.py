@@ -34,6 +34,7 @@ from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys.store import Typestore
 
 from adnode_ros.data.messages import NS_PER_S, jazzy_typestore
+from adnode_ros.settings import yaml_problem
 
 ROSBAG2_VERSION = 9
 STORAGE_ID = "mcap"
@@ -504,8 +505,9 @@ class BagReader:
             info = yaml.safe_load(meta_path.read_text(encoding="utf-8"))[METADATA_KEY]
             files = [str(f) for f in info["relative_file_paths"]]
         except (yaml.YAMLError, OSError, UnicodeDecodeError, TypeError, KeyError) as err:
+            what = yaml_problem(err) if isinstance(err, yaml.YAMLError) else err
             raise BagError(f"{meta_path}: malformed rosbag2 metadata "
-                           f"({type(err).__name__}: {err})") from None
+                           f"({type(err).__name__}: {what})") from None
         if absent := [k for k in REQUIRED_METADATA_KEYS if k not in info]:
             raise BagError(f"{meta_path}: malformed rosbag2 metadata, missing "
                            f"{', '.join(absent)}")
@@ -521,6 +523,8 @@ class BagReader:
             try:
                 storage.open()
             except _READ_ERRORS as file_err:
+                if "profile" in str(file_err).lower():
+                    return f"{name} is not a ROS 2 MCAP ({file_err})"
                 return (f"{name} is truncated or corrupt ({file_err}); `adnode bag reindex` "
                         "may recover it")
             storage.close()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -93,6 +94,17 @@ def read_config(path: str | os.PathLike) -> dict[str, Any]:
     return config
 
 
+def _load_problem(exc: Exception) -> str:
+    """One line of what ``torch.load`` disliked; for a refused pickle the refusal itself (e.g.
+    "unsupported GLOBAL posix.system"), not torch's advice to load it with weights_only=False."""
+    lines = [line.strip() for line in str(exc).strip().splitlines() if line.strip()]
+    if lines and lines[0].startswith("Weights only load failed"):
+        kept = [line.split("WeightsUnpickler error:")[-1].strip() for line in lines[1:]
+                if not line.startswith("Check the documentation")]
+        return "refused by torch.load(weights_only=True): " + " ".join(filter(None, kept))[:200]
+    return lines[0][:200] if lines else ""
+
+
 def load_model(path: str | os.PathLike, robot: str | None = None,
                device: str | torch.device = "cpu") -> DynamicsModel:
     """Load a checkpoint directory onto ``device``, in eval mode.
@@ -118,12 +130,13 @@ def load_model(path: str | os.PathLike, robot: str | None = None,
     if not weights_file.is_file():
         raise CheckpointError(f"{weights_file}: missing")
     try:
-        state = torch.load(weights_file, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():   # a foreign pickle's protocol: the error says enough
+            warnings.filterwarnings("ignore", "Detected pickle protocol", UserWarning)
+            state = torch.load(weights_file, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises RuntimeError, EOFError, pickle errors, ...
-        first_line = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
         raise CheckpointError(f"{weights_file}: corrupt or truncated weights file, or not a "
                               f"plain tensor state_dict ({type(exc).__name__}: "
-                              f"{first_line})") from exc
+                              f"{_load_problem(exc)})") from exc
     if not isinstance(state, dict):
         raise CheckpointError(f"{weights_file}: expected a state_dict, got "
                               f"{type(state).__name__}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 from collections.abc import Callable
 
@@ -14,6 +15,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from adnode_ros.nodes.params import check_params_files, use_command_line
 from adnode_ros.settings import SettingsError
 
 #: Lock-step topics: reliable, keep-last 10 (DESIGN.md, "Lock-step").
@@ -44,13 +46,28 @@ def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> Di
     return msg
 
 
+def rcl_problem(exc: Exception) -> str:
+    """An rcl error on one line, without rcl's C source locations (``, at file.c:123``)."""
+    return re.sub(r",? at \S+\.c:\d+", "", " ".join(str(exc).split()))
+
+
 def run_node(factory: Callable[[], Node], args=None,
              run: Callable[[Node], None] | None = None,
              exit_codes: dict[type[Exception], int] | None = None) -> int:
     """The ros2/examples ``main()`` idiom: ``run(node)`` (default ``rclpy.spin``) until it
-    returns, Ctrl-C or external shutdown, exit 0; a settings error prints one line naming the
-    problem and exits 2, an exception of a type in ``exit_codes`` one line and its code."""
-    rclpy.init(args=args)
+    returns, Ctrl-C or external shutdown, exit 0; a settings error (an unreadable params file
+    included) prints one line naming the problem and exits 2, an exception of a type in
+    ``exit_codes`` one line and its code."""
+    use_command_line(args)
+    try:
+        check_params_files(sys.argv if args is None else args)
+        rclpy.init(args=args)
+    except SettingsError as exc:   # a params file that is missing or not YAML
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except _rclpy.RCLError as exc:   # what rcl rejects beyond that
+        print(f"error: {rcl_problem(exc)}", file=sys.stderr)
+        return 2
     node = None
     codes = tuple((exit_codes or {}).items())
     try:

@@ -3,17 +3,91 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 import typing
+from pathlib import Path
 from typing import TypeVar
 
+import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from adnode_ros.settings import SettingsError, coerce, field_types
+from adnode_ros.settings import (
+    SettingsError,
+    coerce,
+    field_types,
+    read_ros_params_file,
+    yaml_problem,
+)
 
 T = TypeVar("T")
+
+#: The command line the node's context was initialised with (set by ``run_node``); errors
+#: name the params file a bad parameter came from.
+_command_line: list[str] | None = None
+
+
+def use_command_line(argv: list[str] | None) -> None:
+    """Remember the arguments given to ``rclpy.init`` (None: ``sys.argv``)."""
+    global _command_line
+    _command_line = list(argv) if argv is not None else None
+
+
+def params_files(argv: list[str]) -> list[str]:
+    """The ``--params-file`` paths among the ``--ros-args`` of ``argv``, in order."""
+    files, in_ros_args = [], False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+    return files
+
+
+def check_params_files(argv: list[str]) -> None:
+    """SettingsError naming the first ``--params-file`` of ``argv`` that cannot be read, is not
+    YAML or is not laid out as ``{node: {ros__parameters: {...}}}`` (checked before rcl reads
+    them, so the error is one line, not rcl's log plus a traceback)."""
+    for path in params_files(argv):
+        try:
+            doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise SettingsError(f"{path}: cannot read params file: {exc}") from exc
+        except yaml.YAMLError as exc:
+            raise SettingsError(f"{path}: not valid YAML: {yaml_problem(exc)}") from exc
+        if not isinstance(doc, dict) or not all(
+                isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)
+                for v in doc.values()):
+            raise SettingsError(f"{path}: a params file maps node names to "
+                                "{ros__parameters: {...}} mappings")
+
+
+def _flat(params: dict, prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out |= _flat(value, f"{prefix}{key}.")
+        else:
+            out.add(f"{prefix}{key}")
+    return out
+
+
+def origin(node: Node, names: list[str]) -> str:
+    """``"<params file>: "`` naming the last params file that sets any of ``names`` for
+    ``node`` (later files win, as in rcl), or "" when they came from ``-p`` overrides."""
+    argv = _command_line if _command_line is not None else sys.argv
+    found = ""
+    for path in params_files(argv):
+        try:
+            if _flat(read_ros_params_file(path, node.get_name())) & set(names):
+                found = path
+        except SettingsError:
+            continue
+    return f"{found}: " if found else ""
 
 _PARAM_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
                 float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -48,11 +122,13 @@ def declare_settings(node: Node, cls: type[T], prefix: str = "") -> T:
         try:
             param = node.declare_parameter(name, default, descriptor)
         except (InvalidParameterTypeException, ParameterException) as exc:
-            raise SettingsError(f"node {node.get_name()}: parameter {name!r}: {exc}") from exc
+            raise SettingsError(f"{origin(node, [name])}node {node.get_name()}: parameter "
+                                f"{name!r}: {exc}") from exc
         value = param.value
         if typing.get_origin(tp) is tuple:
             value = [] if value is None else list(value)
-        values[f.name] = coerce(value, tp, f"node {node.get_name()}: parameter {name!r}")
+        values[f.name] = coerce(value, tp, f"{origin(node, [name])}node {node.get_name()}: "
+                                f"parameter {name!r}")
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:
@@ -66,4 +142,5 @@ def reject_unknown_parameters(node: Node) -> None:
     unknown = sorted(n for n in overrides
                      if not node.has_parameter(n) and n != "use_sim_time")
     if unknown:
-        raise SettingsError(f"node {node.get_name()}: unknown parameter(s) {', '.join(unknown)}")
+        raise SettingsError(f"{origin(node, unknown)}node {node.get_name()}: unknown "
+                            f"parameter(s) {', '.join(unknown)}")
