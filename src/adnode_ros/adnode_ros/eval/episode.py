@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -78,6 +78,23 @@ class EpisodeResult:
         """A JSON-able dict (no trajectory)."""
         return {"scenario": self.scenario, "model": self.model, "seed": self.seed,
                 "steps": self.steps, "wall_s": round(self.wall_s, 4), **self.metrics}
+
+
+class EpisodeHook(Protocol):
+    """What online learning plugs into :meth:`EpisodeRunner.run` (the runner is unchanged
+    without one)."""
+
+    def explore(self, step: int) -> np.ndarray | None:
+        """An exploration action [nu] to apply instead of planning at ``step`` (after the
+        warm-up), or None to plan."""
+        ...
+
+    def observe(self, step: int, history: np.ndarray | None, state: np.ndarray,
+                action: np.ndarray, next_state: np.ndarray, env: np.ndarray) -> None:
+        """The transition of ``step``: the M pairs before it [M, nx+nu] (None while the
+        history is incomplete), x_k [nx], u_k [nu], x_{k+1} [nx] and e_k [ne] (the simulator's
+        factors at x_k). Runs with gradients enabled (an update may train here)."""
+        ...
 
 
 class EpisodeRunner:
@@ -176,8 +193,10 @@ class EpisodeRunner:
 
     # -- one episode ------------------------------------------------------------------------
     @torch.no_grad()
-    def run(self, seed: int, record: bool = False) -> EpisodeResult:
-        """One episode with ``seed`` (module docstring); ``record`` keeps the trajectory."""
+    def run(self, seed: int, record: bool = False,
+            hook: EpisodeHook | None = None) -> EpisodeResult:
+        """One episode with ``seed`` (module docstring); ``record`` keeps the trajectory;
+        ``hook`` (online learning) may replace planned actions and sees every transition."""
         sc = self.scenario
         started = time.perf_counter()
         if sc.robot == "diffdrive":
@@ -193,14 +212,23 @@ class EpisodeRunner:
         states, actions = [state], []
         steps = 0
         for k in range(self.step_limit):
+            explore = hook.explore(k) if hook is not None and k >= sc.warmup_steps else None
             if k < sc.warmup_steps:
                 action = self.warmup.next()
+            elif explore is not None:
+                action = explore
             else:
                 z = self._latent(z0)
                 action = self.planner.plan(state, z, k * self.spec.dt).action.cpu().double() \
                     .numpy()
+            if hook is not None:
+                before = self.history.array() if self.history.complete else None
+                env = self.sim.env_factors()
             self.history.push(state, action)
-            state = self.sim.step(action)
+            previous, state = state, self.sim.step(action)
+            if hook is not None:
+                with torch.enable_grad():
+                    hook.observe(k, before, previous, np.asarray(action, dtype=float), state, env)
             steps = k + 1
             if record:
                 states.append(state)
