@@ -18,6 +18,8 @@ NODES = {
     "mppi_planner": "adnode_ros.nodes.mppi_planner:main",
     "goal_monitor": "adnode_ros.nodes.goal_monitor:main",
     "sphero_driver": "adnode_ros.nodes.sphero_driver:main",
+    "random_driver": "adnode_ros.nodes.random_driver:main",
+    "texture_labeler": "adnode_ros.nodes.texture_labeler:main",
 }
 
 setup(

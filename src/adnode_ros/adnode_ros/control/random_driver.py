@@ -1,0 +1,175 @@
+"""Random actions for data collection on the Sphero (and its stand-in), kept on the table by a
+boundary rule; the ``random_driver`` node's logic without ROS.
+
+The paper collects its Sphero data "by commanding the robot with random actions from a randomly
+placed location on the pool table". Each control step the driver answers the state [x, y, cos θ,
+sin θ, ẋ, ẏ] with an action [u_forward, u_turn]:
+
+* ``uniform``: u ~ U(action bounds); ``nominal_noise``: u = nominal + N(0, σ), clipped (the
+  warm-up rule of DESIGN.md). A drawn action is held for ``hold_steps`` steps (the diff-drive
+  data showed that models learnt from actions re-drawn every few steps suit MPPI better than
+  one action per trajectory, models/README.md).
+* Boundary rule: when the robot, or where it would be ``lookahead_s`` from now at its current
+  velocity, is less than ``margin_m`` from a table edge, the random action is replaced by a
+  return action: the commanded heading is turned toward the table centre (at most π/4 per step,
+  u_turn being the heading increment of the Sphero mapping) and the robot drives at
+  ``return_speed`` only once its own heading is within ``drive_heading_tol`` of that direction
+  (u_forward = 0 before, which also brakes it). The rule lets go once the robot is
+  ``margin_m + release_m`` inside the edges and its look-ahead point ``margin_m`` inside.
+
+The commanded heading is the sum of the u_turns sent since the episode started from the
+robot's heading at its first state (the robot at rest faces its commanded heading), exactly as
+the driver's ``SpheroCommandMapper`` integrates it. A stamp gap > 3·dt starts an episode (the
+hold counter and the commanded heading restart); a repeated stamp is not answered again (the
+lock-step rule "each node answers each stamp at most once").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from adnode_ros.control.episodes import EpisodeTracker
+from adnode_ros.robots.frames import wrap_angle
+from adnode_ros.robots.sphero import SPEC, Rectangle, read_layout
+from adnode_ros.settings import setting
+
+MODES = ("uniform", "nominal_noise")
+
+
+@dataclass(frozen=True)
+class RandomDriverSettings:
+    """Settings of ``random_driver`` (its ROS parameters)."""
+
+    mode: str = setting("uniform", "uniform: actions ~ U(bounds) | nominal_noise: nominal + "
+                        "N(0, noise_sigma), clipped")
+    nominal: tuple[float, ...] = setting((0.0, 0.0), "nominal action [u_forward, u_turn rad] "
+                                         "of nominal_noise")
+    noise_sigma: tuple[float, ...] = setting((0.5, 0.4), "standard deviation of the noise "
+                                             "[u_forward, u_turn rad] of nominal_noise")
+    hold_steps: int = setting(5, "control steps each drawn action is held")
+    seed: int = setting(0, "seed of the action draws")
+    layout: str = setting("bare_table", "texture layout YAML whose table rectangle bounds the "
+                          "robot (a path or a name in config/sphero_layouts)")
+    margin_m: float = setting(0.3, "the boundary rule acts when the robot or its look-ahead "
+                              "point comes closer than this to a table edge, m")
+    lookahead_s: float = setting(0.5, "look-ahead of the boundary rule at the current "
+                                 "velocity, s")
+    release_m: float = setting(0.1, "the rule lets go once the robot is margin_m + this "
+                               "inside the edges, m")
+    return_speed: float = setting(0.3, "u_forward while the rule drives back toward the "
+                                  "centre (fraction of full speed)")
+    drive_heading_tol: float = setting(0.5, "the rule drives only when the robot's heading is "
+                                       "this close to the centre direction, rad")
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        for name in ("nominal", "noise_sigma"):
+            if len(getattr(self, name)) != SPEC.nu:
+                raise ValueError(f"{name} needs {SPEC.nu} values {SPEC.action_labels}, got "
+                                 f"{list(getattr(self, name))}")
+        if any(s < 0 for s in self.noise_sigma):
+            raise ValueError(f"noise_sigma must be >= 0, got {list(self.noise_sigma)}")
+        if self.hold_steps < 1:
+            raise ValueError(f"hold_steps must be >= 1, got {self.hold_steps}")
+        if self.margin_m < 0 or self.lookahead_s < 0 or self.release_m < 0:
+            raise ValueError("margin_m, lookahead_s and release_m must be >= 0")
+        if not 0.0 < self.return_speed <= SPEC.action_high[0]:
+            raise ValueError(f"return_speed must lie in (0, 1], got {self.return_speed}")
+        if not 0.0 < self.drive_heading_tol <= math.pi:
+            raise ValueError(f"drive_heading_tol must lie in (0, π], got "
+                             f"{self.drive_heading_tol}")
+        table = read_layout(self.layout).table
+        half = min(table.size) / 2
+        if self.margin_m + self.release_m >= half:
+            raise ValueError(f"margin_m + release_m = {self.margin_m + self.release_m} m leaves "
+                             f"no room on a table {table.size[0]:g} m x {table.size[1]:g} m")
+
+
+def shrink(rect: Rectangle, by: float) -> Rectangle:
+    """``rect`` with every edge moved ``by`` m inward."""
+    return Rectangle(rect.x_min + by, rect.x_max - by, rect.y_min + by, rect.y_max - by)
+
+
+@dataclass(frozen=True)
+class DriverStep:
+    """One answer: the action [2] and whether the boundary rule chose it."""
+
+    action: np.ndarray
+    returning: bool
+
+
+class RandomDriver:
+    """Answers states with random actions inside the table (module docstring)."""
+
+    def __init__(self, settings: RandomDriverSettings | None = None) -> None:
+        self.settings = s = settings or RandomDriverSettings()
+        self.table = read_layout(s.layout).table
+        self.inner = shrink(self.table, s.margin_m)
+        self.release = shrink(self.table, s.margin_m + s.release_m)
+        self.centre = np.array(self.table.centre)
+        self.rng = np.random.default_rng(s.seed)
+        self.episodes = EpisodeTracker(SPEC.dt)
+        self.low, self.high = np.array(SPEC.action_low), np.array(SPEC.action_high)
+        self.commanded_yaw = 0.0
+        self.returning = False
+        self.return_steps = 0
+        self._held = np.zeros(SPEC.nu)
+        self._hold_left = 0
+        self._last_stamp: int | None = None
+
+    def draw(self) -> np.ndarray:
+        """A fresh random action [2] (``mode``), within the bounds."""
+        s = self.settings
+        if s.mode == "uniform":
+            return self.rng.uniform(self.low, self.high)
+        noise = self.rng.normal(0.0, 1.0, SPEC.nu) * np.array(s.noise_sigma)
+        return np.clip(np.array(s.nominal) + noise, self.low, self.high)
+
+    def rule_active(self, state: np.ndarray) -> bool:
+        """Whether the boundary rule drives this step (and updates its latch)."""
+        p, v = state[:2], state[4:6]
+        ahead = p + self.settings.lookahead_s * v
+        if self.returning:
+            self.returning = not (self.release.contains(p) and self.inner.contains(ahead))
+        else:
+            self.returning = not (self.inner.contains(p) and self.inner.contains(ahead))
+        return self.returning
+
+    def return_action(self, state: np.ndarray) -> np.ndarray:
+        """Turn the commanded heading toward the table centre; drive once facing it."""
+        s = self.settings
+        d = self.centre - state[:2]
+        toward = math.atan2(d[1], d[0])
+        u_turn = float(np.clip(wrap_angle(toward - self.commanded_yaw), self.low[1],
+                               self.high[1]))
+        heading = math.atan2(state[3], state[2])
+        facing = abs(float(wrap_angle(toward - heading))) < s.drive_heading_tol
+        return np.array([s.return_speed if facing else 0.0, u_turn])
+
+    def act(self, stamp_ns: int, state: np.ndarray) -> DriverStep | None:
+        """The action answering the state [6] stamped ``stamp_ns`` (ns), or None for a stamp
+        already answered or older than the latest."""
+        if self._last_stamp is not None and stamp_ns <= self._last_stamp:
+            return None
+        self._last_stamp = int(stamp_ns)
+        state = np.asarray(state, dtype=float)
+        if self.episodes.observe(int(stamp_ns)):
+            self.commanded_yaw = math.atan2(state[3], state[2])
+            self._hold_left = 0
+            self.returning = False
+        if self.rule_active(state):
+            action = self.return_action(state)
+            self._hold_left = 0  # a fresh random action once the rule lets go
+            self.return_steps += 1
+        else:
+            if self._hold_left == 0:
+                self._held = self.draw()
+                self._hold_left = self.settings.hold_steps
+            self._hold_left -= 1
+            action = self._held.copy()
+        self.commanded_yaw = float(wrap_angle(self.commanded_yaw + action[1]))
+        return DriverStep(action, self.returning)

@@ -1,0 +1,70 @@
+"""random_driver: /robot/odom (Odometry) -> /cmd_vel (Twist), random actions for data collection.
+
+Answers every new odometry stamp once with a random Sphero action (``linear.x`` = u_forward,
+``angular.z`` = u_turn), uniform in the bounds or nominal + noise, held a few steps, and replaced
+by a return-to-centre action whenever the robot comes near a table edge (logic in
+control/random_driver.py). Works in lock-step (one command per step; a re-published stamp is
+not answered twice) and in realtime (one command per odometry message; with no odometry it
+sends nothing and the sphero_driver's command timeout stops the robot). /diagnostics counts the
+steps, the steps the boundary rule drove and the repeated stamps.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
+from adnode_ros.nodes import conversions as conv
+from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.robots import get_robot
+
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class RandomDriverNode(Node):
+    """The random driver as a ROS node (see module docstring)."""
+
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("random_driver", **node_kwargs)
+        self.settings = declare_settings(self, RandomDriverSettings)
+        reject_unknown_parameters(self)
+        self.spec = get_robot("sphero")
+        self.driver = RandomDriver(self.settings)
+        self.counts: Counter[str] = Counter({"steps": 0, "returning": 0, "repeated": 0})
+        self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.create_subscription(Odometry, "/robot/odom", self._on_odom, LOCKSTEP_QOS)
+        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self.get_logger().info(f"{self.settings.mode} actions held {self.settings.hold_steps} "
+                               f"steps on table {self.driver.table}")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        step = self.driver.act(conv.stamp_ns(msg.header.stamp),
+                               conv.state_from_odometry(self.spec, msg))
+        if step is None:
+            self.counts["repeated"] += 1
+            return
+        self.counts["steps"] += 1
+        self.counts["returning"] += int(step.returning)
+        self.pub_cmd.publish(conv.twist_from_action(self.spec, step.action))
+
+    def _publish_diagnostics(self) -> None:
+        values = dict(self.counts, episodes=self.driver.episodes.episodes,
+                      returning_now=self.driver.returning, mode=self.settings.mode)
+        self.pub_diag.publish(diagnostic_array(self, DiagnosticStatus.OK, "ok", values))
+
+
+def main(args=None) -> int:
+    """Entry point of the ``random_driver`` executable."""
+    return run_node(RandomDriverNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""In-process rclpy tests of the Sphero data-collection nodes: texture_labeler labels poses by
+stamp, random_driver answers each odometry stamp once and closes a lock-step loop with the
+stand-in's sim_bridge."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from adnode_ros.nodes import conversions as conv  # noqa: E402
+from adnode_ros.nodes.common import LOCKSTEP_QOS  # noqa: E402
+from adnode_ros.nodes.random_driver import RandomDriverNode  # noqa: E402
+from adnode_ros.nodes.sim_bridge import SimBridge  # noqa: E402
+from adnode_ros.nodes.texture_labeler import TextureLabelerNode  # noqa: E402
+from adnode_ros.robots import get_robot  # noqa: E402
+from adnode_ros.robots.sphero import state_from_pose_velocity  # noqa: E402
+
+SPEC = get_robot("sphero")
+
+
+def spin_until(executor, predicate, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+        if predicate():
+            return True
+    return False
+
+
+@pytest.fixture()
+def ros():
+    rclpy.init()
+    ex = SingleThreadedExecutor()
+    nodes = []
+
+    def add(node):
+        nodes.append(node)
+        ex.add_node(node)
+        return node
+
+    yield add, ex
+    ex.shutdown()
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_texture_labeler_publishes_the_friction_under_each_pose(ros):
+    add, ex = ros
+    add(TextureLabelerNode(parameter_overrides=[Parameter("layout", value="layout1")]))
+    probe = add(rclpy.create_node("probe"))
+    got: list[JointState] = []
+    probe.create_subscription(JointState, "/sim/env_factors", got.append, LOCKSTEP_QOS)
+    pub = probe.create_publisher(PoseStamped, "/robot/pose", LOCKSTEP_QOS)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    poses = [((-1.0, 0.2), 16_666_667, 0.5), ((0.0, 0.0), 33_333_333, 0.2),
+             ((0.4, 0.4), 50_000_000, 0.2)]
+    for (x, y), stamp, _ in poses:
+        msg = PoseStamped()
+        msg.header.stamp = conv.stamp_msg(stamp)
+        msg.pose.position.x, msg.pose.position.y = x, y
+        msg.pose.orientation.w = 1.0
+        pub.publish(msg)
+    assert spin_until(ex, lambda: len(got) == len(poses))
+    assert [conv.stamp_ns(m.header.stamp) for m in got] == [p[1] for p in poses]
+    assert [list(m.name) for m in got] == [["friction"]] * 3
+    assert [list(m.position) for m in got] == [[p[2]] for p in poses]
+
+
+def test_random_driver_answers_each_odometry_stamp_once(ros):
+    add, ex = ros
+    add(RandomDriverNode(parameter_overrides=[Parameter("seed", value=4)]))
+    probe = add(rclpy.create_node("probe"))
+    cmds: list[Twist] = []
+    probe.create_subscription(Twist, "/cmd_vel", cmds.append, LOCKSTEP_QOS)
+    pub = probe.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0 and
+                      probe.count_publishers("/cmd_vel") > 0)
+    state = state_from_pose_velocity(0.0, 0.0, 0.3, 0.0, 0.0)
+    for stamp in (0, 66_666_667, 66_666_667, 133_333_333):   # one lock-step re-publish
+        pub.publish(conv.odometry(SPEC, state, stamp))
+    assert spin_until(ex, lambda: len(cmds) == 3)
+    spin_until(ex, lambda: len(cmds) > 3, timeout=0.5)
+    assert len(cmds) == 3
+    acts = np.array([conv.action_from_twist(SPEC, c) for c in cmds])
+    assert np.all(np.abs(acts[:, 0]) <= 1.0) and np.all(np.abs(acts[:, 1]) <= np.pi / 4)
+    assert np.all(acts == acts[0])   # held for hold_steps (5)
+
+
+def test_random_driver_runs_the_stand_in_in_lock_step(ros):
+    add, ex = ros
+    bridge = add(SimBridge(parameter_overrides=[
+        Parameter("robot", value="sphero"), Parameter("layout", value="layout1"),
+        Parameter("random_start", value=True), Parameter("seed", value=2),
+        Parameter("camera_enabled", value=False), Parameter("lockstep_wait_s", value=0.3)]))
+    add(RandomDriverNode(parameter_overrides=[Parameter("layout", value="layout1")]))
+    probe = add(rclpy.create_node("probe"))
+    applied: list[TwistStamped] = []
+    probe.create_subscription(TwistStamped, "/cmd_applied", applied.append, LOCKSTEP_QOS)
+    assert spin_until(ex, lambda: len(applied) >= 60, timeout=60.0)
+    stamps = [conv.stamp_ns(m.header.stamp) for m in applied[:60]]
+    assert stamps == [k * 66_666_667 for k in range(60)]   # one command per step, none lost
+    assert bridge.counts["rejected"] == 0 and bridge.counts["clipped"] == 0
+    table = bridge.session.sim.layout.table
+    assert table.contains(bridge.session.current.state[:2], margin=0.1)
