@@ -315,10 +315,13 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=_cmd_eval_run)
     for table, what in (("table1", "diff-drive, radial friction"),
                         ("table2", "diff-drive, time-varying friction"),
+                        ("table3", "quadrotor, sinusoidal and fan winds (+ oracle, online)"),
                         ("table5", "diff-drive, piecewise-constant layouts"),
-                        ("table7", "mass-spring-damper regimes")):
-        q = eval_sub.add_parser(table, help=f"the paper's {table.replace('table', 'Table ')}: "
-                                f"{what}")
+                        ("table6", "quadrotor, piecewise-constant wind (+ oracle, online)"),
+                        ("table7", "mass-spring-damper regimes"),
+                        ("online", "quadrotor online learning in a 3.5 N wind, adapted vs not")):
+        name = "experiment" if table == "online" else table.replace("table", "Table ")
+        q = eval_sub.add_parser(table, help=f"the paper's {name}: {what}")
         _add_eval_run_options(q)
         q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
                        "rows in parallel processes; a last run without it summarises them all)")

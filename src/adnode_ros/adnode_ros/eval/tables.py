@@ -1,4 +1,5 @@
-"""The paper's closed-loop tables (1, 2, 5, 7) and single-scenario runs, as lists of cells.
+"""The paper's closed-loop tables (1, 2, 3, 5, 6, 7), the online-learning experiment and
+single-scenario runs, as lists of cells.
 
 A cell is (row, column, scenario file, model kind, metric). Running a table runs every
 (scenario, model, seed) episode it needs, appending each result to
@@ -11,6 +12,12 @@ with PNG trajectory plots of the first few seeds under ``<out>/plots/<table>/``.
 
 ``quick`` runs few seeds with short step limits and fewer MPPI samples, so the whole path is
 exercised in seconds (results under ``results/quick`` by default; not comparable to the paper).
+
+Besides the checkpoint kinds, a quadrotor row may be ``oracle`` (MPPI on the simulator's own
+equations and wind, :class:`~adnode_ros.sim.quadrotor_torch.QuadrotorOracle`, at most
+:data:`ORACLE_NUM_SAMPLES` samples) or ``adnode_p2_online_a`` / ``_b`` (the AD-NODE P2
+checkpoint adapted online, then frozen: :mod:`adnode_ros.eval.online`; the adapted checkpoints
+live under ``<out>/raw/<table>/adapted/`` and are reused by ``resume``).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,13 +39,27 @@ import yaml
 
 from adnode_ros.dynamics import KINDS, DynamicsModel, load_model
 from adnode_ros.eval.episode import EpisodeRunner, quick_settings
+from adnode_ros.eval.online import (
+    BASE_KIND,
+    ONLINE_KINDS,
+    ONLINE_LABELS,
+    QUICK_PROTOCOL,
+    AdaptedModels,
+    OnlineProtocol,
+)
 from adnode_ros.eval.plots import plot_episodes
 from adnode_ros.eval.scenario import Scenario, load_scenario, scenario_dir
 from adnode_ros.eval.stats import paired_bootstrap, summarize
+from adnode_ros.robots.quadrotor import QuadrotorParams
+from adnode_ros.robots.spec import get_robot
+from adnode_ros.sim.base import make_simulator
+from adnode_ros.sim.quadrotor_torch import ORACLE_KIND, QuadrotorOracle
 
 MODEL_LABELS = {"mlp_p1": "MLP (Phase 1)", "mlp_p2": "MLP (Phase 2)", "cadm": "CaDM",
                 "meta": "Meta-learning", "fixed_node": "Fixed NODE",
                 "adnode_p1": "AD-NODE (Phase 1)", "adnode_p2": "AD-NODE (Phase 2)"}
+#: Labels of every row: the seven kinds, the quadrotor oracle and the online rows.
+ROW_LABELS = {**MODEL_LABELS, ORACLE_KIND: "Oracle (simulator)", **ONLINE_LABELS}
 #: The model every other one is compared with (AD-NODE Phase 1 is not a baseline, but it is
 #: listed like the others).
 REFERENCE_MODEL = "adnode_p2"
@@ -46,6 +67,14 @@ REFERENCE_MODEL = "adnode_p2"
 QUICK_RUNS = 2
 QUICK_STEP_LIMITS = {"goal": 20, "path": 25, "msd_goal": 30, "hover": 20, "circle": 20}
 QUICK_NUM_SAMPLES = 64
+#: ``--quick`` circle: the RMSE is taken after this fraction of the short episode (the full
+#: task skips the first second, longer than a quick episode).
+QUICK_CIRCLE_WINDOW_FRACTION = 0.5
+#: The oracle plans with at most this many MPPI samples (its rollouts cost more than a
+#: network's; the learned quadrotor models use the preset's N 4096).
+ORACLE_NUM_SAMPLES = 1024
+#: Part of the oracle's episode key: bump it when sim/quadrotor_torch.py changes its numbers.
+ORACLE_VERSION = 1
 #: Seeds (the first of a run) whose trajectories are kept and plotted.
 PLOT_SEEDS = 3
 #: A path-RMSE cell whose mean includes a fail prints this bound (DESIGN.md, the paper).
@@ -102,9 +131,14 @@ class Cell:
 
 @dataclass(frozen=True)
 class TableSpec:
+    """A table: its cells; ``notes`` are printed under the title; with ``relative_to`` (a
+    model) each other row's change of the mean relative to that row is listed per column."""
+
     name: str
     title: str
     cells: tuple[Cell, ...]
+    notes: tuple[str, ...] = ()
+    relative_to: str | None = None
 
 
 def _diffdrive_table(name: str, title: str, paper_key: str,
@@ -120,6 +154,32 @@ def _diffdrive_table(name: str, title: str, paper_key: str,
     return TableSpec(name, title, tuple(cells))
 
 
+def _quadrotor_table(name: str, title: str, paper_key: str,
+                     columns: Sequence[tuple[str, str, str]],
+                     notes: Sequence[str] = ()) -> TableSpec:
+    """Rows = the seven models, the oracle and the two online forms; columns (label, scenario
+    file, key of the paper's value under ``paper_key``). The paper has no oracle or online
+    row."""
+    cells = []
+    for model in QUADROTOR_ROWS:
+        for label, scenario, key in columns:
+            paper = (paper_key, key, model) if model in KINDS else ()
+            cells.append(Cell(ROW_LABELS[model], label, scenario, model, "rmse_m", paper))
+    return TableSpec(name, title, tuple(cells), tuple(notes))
+
+
+QUADROTOR_ROWS = (*KINDS, ORACLE_KIND, *ONLINE_KINDS)
+ORACLE_NOTE = (f"Oracle: MPPI on the simulator's own equations (sim/quadrotor_torch.py: the "
+               f"500 Hz PI loop, mixer, motor clipping and the true wind field; the fan's "
+               f"Brownian noise held at its current value over the horizon) with N "
+               f"{ORACLE_NUM_SAMPLES} samples, not 4096, to bound its cost.")
+ONLINE_NOTE = ("AD-NODE (P2) + online (a) / (b): adapt-then-freeze in each wind field: per "
+               "online seed g, 10 adaptation episodes (hover from random starts in the 0.4 m "
+               "cube, exploration probability 0.1) with online learning on — form (a) "
+               "Algorithm 1, h(history) regressed onto g(e_k) (privileged e_k); form (b) the "
+               "one-step prediction error, no privileged data — then frozen and evaluated on "
+               "the held-out seeds s with s // 8 = g (eval/online.py; --quick: 2 short "
+               "adaptation episodes).")
 PERIODS = (5, 10, 20)
 MSD_REGIMES = [(mode, regime) for mode in ("fixed", "changing")
                for regime in ("standard", "moderate", "extreme")]
@@ -149,12 +209,40 @@ TABLES: dict[str, TableSpec] = {
                   ("Position RMSE (mm)", "position_rmse_mm", "position_rmse_mm"),
                   ("Velocity RMSE (mm/s)", "velocity_rmse_mm_s", "velocity_rmse_mm_s"))
               for i, (mode, regime) in enumerate(MSD_REGIMES))),
+    "table3": _quadrotor_table(
+        "table3", "Table 3: quadrotor, (i) sinusoidal wind updated every 10 steps, (ii) fan jet "
+        "+ Brownian noise; RMSE (m)", "drone_env_all",
+        [("(i) Goal-reaching", "table3_hover_sinusoidal.yaml", "env_i_goal_rmse_m"),
+         ("(i) Path-tracking", "table3_circle_sinusoidal.yaml", "env_i_path_rmse_m"),
+         ("(ii) Goal-reaching", "table3_hover_fan.yaml", "env_ii_goal_rmse_m"),
+         ("(ii) Path-tracking", "table3_circle_fan.yaml", "env_ii_path_rmse_m")],
+        (ORACLE_NOTE, ONLINE_NOTE)),
+    "table6": _quadrotor_table(
+        "table6", "Table 6: quadrotor, piecewise-constant wind (d_x = 0 N for x < 0, 2 N for "
+        "x ≥ 0); RMSE (m)", "drone_env0",
+        [("Goal-reaching", "table6_hover_piecewise.yaml", "goal_rmse_m"),
+         ("Path-tracking", "table6_circle_piecewise.yaml", "path_rmse_m")],
+        (ORACLE_NOTE, ONLINE_NOTE)),
+    "online": TableSpec(
+        "online", "Online dynamics learning: quadrotor hover in a constant wind d_x = 3.5 N, "
+        "AD-NODE (Phase 2) adapted vs not adapted; RMSE (m)",
+        tuple(Cell(row, "Hover RMSE (m), d_x = 3.5 N", "online_hover_constant.yaml", model,
+                   "rmse_m", ("online_learning", "position_rmse_m", paper))
+              for row, model, paper in (
+                  ("AD-NODE (Phase 2), not adapted", BASE_KIND, "offline"),
+                  (ONLINE_LABELS["adnode_p2_online_a"], "adnode_p2_online_a", "online"),
+                  (ONLINE_LABELS["adnode_p2_online_b"], "adnode_p2_online_b", "online"))),
+        (ONLINE_NOTE.replace("in each wind field", "in the 3.5 N wind").replace(
+            "s // 8 = g", "s // 8 = g, g = 0 … 4 (5 seeds)"),
+         ("The paper reports one online row (its form unstated; 'online') and 'offline' for "
+          "the model before adaptation; its online number is printed beside both forms.")),
+        relative_to=BASE_KIND),
 }
 
 
 def scenario_table(scenario: Scenario, models: Sequence[str]) -> TableSpec:
     """A one-scenario table: rows = ``models``, columns = the task's metrics."""
-    cells = tuple(Cell(MODEL_LABELS.get(m, m), METRICS[metric].label, scenario.source, m,
+    cells = tuple(Cell(ROW_LABELS.get(m, m), METRICS[metric].label, scenario.source, m,
                        metric) for m in models for metric in TASK_METRICS[scenario.task])
     return TableSpec(scenario.name, f"Scenario {scenario.name}: {scenario.description or ''}"
                      .rstrip(": "), cells)
@@ -171,6 +259,12 @@ class RunOptions:
     quick: bool = False
     progress: bool = True
     plot_seeds: int = PLOT_SEEDS
+    online: OnlineProtocol | None = None  # None: OnlineProtocol(), QUICK_PROTOCOL if quick
+
+    @property
+    def protocol(self) -> OnlineProtocol:
+        """The adapt-then-freeze protocol of the online rows."""
+        return self.online or (QUICK_PROTOCOL if self.quick else OnlineProtocol())
 
 
 def resolve_checkpoint(models_root: str | Path, robot: str, kind: str) -> Path:
@@ -186,6 +280,26 @@ def resolve_checkpoint(models_root: str | Path, robot: str, kind: str) -> Path:
 def checkpoint_digest(path: Path) -> str:
     """First 16 hex digits of the SHA-256 of the checkpoint's weights file."""
     return hashlib.sha256((path / "model.pt").read_bytes()).hexdigest()[:16]
+
+
+def oracle_digest() -> str:
+    """The oracle's stand-in for a checkpoint digest: its version and the sim's parameters."""
+    text = f"{ORACLE_KIND}:{ORACLE_VERSION}:{QuadrotorParams()!r}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _load_row(models_root: str | Path, robot: str, kind: str, protocol: OnlineProtocol
+              ) -> tuple[DynamicsModel | None, str, str]:
+    """(model, episode-key digest, checkpoint digest) of a row: a checkpoint kind, the oracle
+    (no model) or an online row (the base checkpoint; its key adds the protocol's digest)."""
+    if kind == ORACLE_KIND:
+        if robot != "quadrotor":
+            raise ValueError(f"the oracle row exists for the quadrotor only, not {robot}")
+        return None, oracle_digest(), ""
+    path = resolve_checkpoint(models_root, robot, BASE_KIND if kind in ONLINE_KINDS else kind)
+    digest = checkpoint_digest(path)
+    key = f"{digest}+{protocol.digest()}" if kind in ONLINE_KINDS else digest
+    return load_model(path, robot=robot), key, digest
 
 
 class RawStore:
@@ -253,6 +367,11 @@ def _jobs(cells: Iterable[Cell], scenarios: dict[str, Scenario], options: RunOpt
             else sc.step_limit
         samples = min(sc.settings.num_samples, QUICK_NUM_SAMPLES) if options.quick \
             else sc.settings.num_samples
+        if cell.model == ORACLE_KIND:
+            samples = min(samples, ORACLE_NUM_SAMPLES)
+        if options.quick and sc.task == "circle":  # a quick circle ends before its window
+            sc = replace(sc, window_s=min(sc.window_s, limit * QUICK_CIRCLE_WINDOW_FRACTION
+                                          * get_robot(sc.robot).dt))
         jobs[(cell.scenario, cell.model)] = Job(sc, cell.model, sc.seeds_for(runs), limit,
                                                 samples)
     return jobs
@@ -268,12 +387,17 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
     from tqdm import tqdm
 
     store = RawStore(raw_dir)
-    models: dict[tuple[str, str], tuple[DynamicsModel, str]] = {}
+    protocol = options.protocol
+    models: dict[tuple[str, str], tuple[DynamicsModel | None, str]] = {}
+    adapted: dict[str, AdaptedModels] = {}
     for job in jobs:
         key = (job.scenario.robot, job.model)
         if key not in models:
-            path = resolve_checkpoint(models_root, *key)
-            models[key] = (load_model(path, robot=job.scenario.robot), checkpoint_digest(path))
+            model, digest, base_digest = _load_row(models_root, *key, protocol)
+            models[key] = (model, digest)
+            if job.model in ONLINE_KINDS and job.scenario.robot not in adapted:
+                adapted[job.scenario.robot] = AdaptedModels(raw_dir, model, base_digest,
+                                                            protocol, options.resume)
     if not options.resume:
         for model in {job.model for job in jobs}:
             store.reset(model)
@@ -286,20 +410,34 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
             key = (job.scenario.name, seed, job.step_limit, job.num_samples, digest)
             if key not in done[job.model]:
                 todo.append((job, seed, digest))
-    runners: dict[tuple[str, str], EpisodeRunner] = {}
+    runners: dict[tuple[str, str, int | None], EpisodeRunner] = {}
+
+    def runner(job: Job, online_seed: int | None) -> EpisodeRunner:
+        rkey = (job.scenario.name, job.model, online_seed)
+        if rkey not in runners:
+            settings = quick_settings(job.scenario.settings, job.num_samples)
+            model, sim = models[(job.scenario.robot, job.model)][0], None
+            if job.model == ORACLE_KIND:
+                sim = make_simulator("quadrotor", wind=job.scenario.wind_field(), wind_x=0.0)
+                model = QuadrotorOracle(sim, settings.torch_dtype, settings.torch_device,
+                                        compile=not options.quick)
+            elif job.model in ONLINE_KINDS:
+                model = adapted[job.scenario.robot].get(job.scenario, job.model, online_seed,
+                                                        settings, job.step_limit)
+            runners[rkey] = EpisodeRunner(job.scenario, model, settings=settings,
+                                          step_limit=job.step_limit, sim=sim)
+        return runners[rkey]
+
     with tqdm(total=len(todo), desc=table, unit="episode", disable=not options.progress) as bar:
         for job, seed, digest in todo:
-            rkey = (job.scenario.name, job.model)
-            if rkey not in runners:
-                settings = quick_settings(job.scenario.settings, job.num_samples)
-                runners[rkey] = EpisodeRunner(job.scenario,
-                                              models[(job.scenario.robot, job.model)][0],
-                                              settings=settings, step_limit=job.step_limit)
+            online_seed = protocol.online_seed(seed) if job.model in ONLINE_KINDS else None
             plot = seed in job.seeds[:options.plot_seeds]
-            result = runners[rkey].run(seed, record=plot)
-            record = {"table": table, **result.record(), "step_limit": job.step_limit,
-                      "num_samples": job.num_samples, "checkpoint": digest,
-                      "quick": options.quick}
+            result = runner(job, online_seed).run(seed, record=plot)
+            record = {"table": table, **result.record(), "model": job.model,
+                      "step_limit": job.step_limit, "num_samples": job.num_samples,
+                      "checkpoint": digest, "quick": options.quick}
+            if online_seed is not None:
+                record["online_seed"] = online_seed
             store.append(job.model, record)
             if plot:
                 out = _trajectory_file(raw_dir, job.scenario.name, job.model, seed)
@@ -414,7 +552,20 @@ def summarize_table(spec: TableSpec, records: Sequence[dict[str, Any]],
             grid[(cell.row, f"{cell.column} (paper)")] = paper_value(paper, cell.paper,
                                                                      METRICS[cell.metric].digits)
         values[(cell.model, cell.column)] = (vals, cell)
-    lines = [f"# {spec.title}", "", *header, "", *_markdown(rows, out_columns, grid)]
+    lines = [f"# {spec.title}", "", *header, "", *spec.notes, *([""] if spec.notes else []),
+             *_markdown(rows, out_columns, grid)]
+    if spec.relative_to is not None:
+        lines += ["", f"Change of the mean relative to {ROW_LABELS[spec.relative_to]}:", ""]
+        for cell in spec.cells:
+            base = values.get((spec.relative_to, cell.column))
+            mine = values.get((cell.model, cell.column))
+            if cell.model == spec.relative_to or base is None or mine is None:
+                continue
+            ref_mean = summarize([v for v in base[0].values() if math.isfinite(v)]).mean
+            own_mean = summarize([v for v in mine[0].values() if math.isfinite(v)]).mean
+            if math.isfinite(ref_mean) and math.isfinite(own_mean) and ref_mean != 0.0:
+                lines.append(f"- {cell.row}, {cell.column}: "
+                             f"{100.0 * (own_mean / ref_mean - 1.0):+.1f} %")
     others = [m for m in dict.fromkeys(c.model for c in spec.cells) if m != REFERENCE_MODEL]
     if others and any(m == REFERENCE_MODEL for m, _ in values):
         diff_grid = {}
@@ -422,12 +573,12 @@ def summarize_table(spec: TableSpec, records: Sequence[dict[str, Any]],
             for col in columns:
                 if (model, col) in values and (REFERENCE_MODEL, col) in values:
                     ref_vals, cell = values[(REFERENCE_MODEL, col)]
-                    diff_grid[(MODEL_LABELS.get(model, model), col)] = format_difference(
+                    diff_grid[(ROW_LABELS.get(model, model), col)] = format_difference(
                         cell.metric, ref_vals, values[(model, col)][0])
         lines += ["", (f"Paired differences {MODEL_LABELS[REFERENCE_MODEL]} − model, by seed: "
                   "mean [95 % paired-bootstrap interval] (n pairs); * = the interval excludes 0. "
                   "A failed lap enters as its fail RMSE."), "",
-                  *_markdown([MODEL_LABELS.get(m, m) for m in others], columns, diff_grid,
+                  *_markdown([ROW_LABELS.get(m, m) for m in others], columns, diff_grid,
                              "vs")]
     lines += ["", "Wall time per episode (s, mean over the episodes recorded):", ""]
     for job in jobs.values():
@@ -452,7 +603,7 @@ def _plots(jobs: Sequence[Job], raw_dir: Path, plot_dir: Path, plot_seeds: int) 
                 if f.exists():
                     with np.load(f) as data:
                         episodes.append((seed, data["states"].astype(float)))
-            trajectories[MODEL_LABELS.get(job.model, job.model)] = episodes
+            trajectories[ROW_LABELS.get(job.model, job.model)] = episodes
         pngs.append(plot_episodes(scenario, trajectories, plot_dir / f"{name}.png"))
     return pngs
 
@@ -498,8 +649,9 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
 def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path | None = None,
               options: RunOptions = RunOptions(), command: str = "",
               kinds: Sequence[str] | None = None) -> TableReport:
-    """Run the paper table ``name`` (``table1``, ``table2``, ``table5``, ``table7``); with
-    ``kinds``, only those model rows."""
+    """Run the paper table ``name`` (``table1``, ``table2``, ``table3``, ``table5``,
+    ``table6``, ``table7``) or the online-learning experiment (``online``); with ``kinds``,
+    only those model rows."""
     if name not in TABLES:
         raise ValueError(f"unknown table {name!r}; choose one of {', '.join(TABLES)}")
     spec = TABLES[name]
@@ -509,7 +661,7 @@ def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path
         if unknown:
             raise ValueError(f"{name} has no row for {', '.join(unknown)}; its models are "
                              f"{', '.join(sorted(rows))}")
-        spec = TableSpec(spec.name, spec.title, tuple(c for c in spec.cells if c.model in kinds))
+        spec = replace(spec, cells=tuple(c for c in spec.cells if c.model in kinds))
     folder = scenario_dir()
     scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
     return run_spec(spec, scenarios, models_root, out_dir, options, command)
