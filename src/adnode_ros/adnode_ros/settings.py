@@ -76,9 +76,13 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
 def from_mapping(cls: type[T], mapping: dict[str, Any], source: str = "settings") -> T:
     """Build ``cls`` from ``mapping``; unknown keys and ill-typed values raise SettingsError."""
     types = field_types(cls)
-    unknown = sorted(set(mapping) - set(types))
+    if not isinstance(mapping, dict):
+        raise SettingsError(f"{source}: expected a mapping of parameters, got {mapping!r}")
+    unknown = sorted((k for k in mapping if k not in types), key=str)
     if unknown:
-        raise SettingsError(f"{source}: unknown parameter(s) {', '.join(unknown)}; "
+        names = ", ".join(k if isinstance(k, str) and k.isprintable() and k else repr(k)
+                          for k in unknown)
+        raise SettingsError(f"{source}: unknown parameter(s) {names}; "
                             f"known: {', '.join(types)}")
     values = {k: coerce(v, types[k], f"{source}: parameter {k!r}") for k, v in mapping.items()}
     try:

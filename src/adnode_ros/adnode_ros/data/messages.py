@@ -16,6 +16,7 @@ Every function raises ``ValueError`` on NaN/Inf, wrong sizes or wrong labels.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -108,9 +109,14 @@ class OdomFields:
 def state_to_odom_fields(spec: RobotSpec, state: Any) -> OdomFields:
     """Odometry fields of a state [nx] (via ``spec.state_to_odom``)."""
     s = _finite_vector(f"{spec.name} state {spec.state_labels}", state, spec.nx)
-    position, orientation, linear, angular = spec.state_to_odom(s)
-    return OdomFields(*(np.asarray(v, dtype=np.float64) for v in
-                        (position, orientation, linear, angular)))
+    with np.errstate(all="ignore"):   # overflow shows as non-finite fields, checked below
+        fields = OdomFields(*(np.asarray(v, dtype=np.float64)
+                              for v in spec.state_to_odom(s)))
+    if not all(np.all(np.isfinite(v)) for v in dataclasses.astuple(fields)):
+        raise ValueError(f"{spec.name} state {s.tolist()} gives non-finite odometry fields")
+    if not np.linalg.norm(fields.orientation) > 0.0:
+        raise ValueError(f"{spec.name} state {s.tolist()} has a zero orientation quaternion")
+    return fields
 
 
 def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linear: Any,

@@ -12,11 +12,24 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from adnode_ros.robots import RobotSpec
 
 NS_PER_S = 1_000_000_000
+#: The latest stamp builtin_interfaces/Time holds (sec is an int32), ns.
+MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
 
 
 def stamp_msg(stamp_ns: int) -> Time:
-    """builtin_interfaces/Time of a stamp in integer nanoseconds."""
-    return Time(sec=int(stamp_ns // NS_PER_S), nanosec=int(stamp_ns % NS_PER_S))
+    """builtin_interfaces/Time of a stamp in integer nanoseconds (ValueError outside
+    [0, MAX_STAMP_NS])."""
+    stamp_ns = int(stamp_ns)
+    if not 0 <= stamp_ns <= MAX_STAMP_NS:
+        raise ValueError(f"stamp {stamp_ns} ns is outside builtin_interfaces/Time's "
+                         f"[0, {MAX_STAMP_NS}] ns")
+    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
+
+
+def valid_stamp(stamp: Time) -> bool:
+    """Whether a received stamp is a time (sec >= 0, nanosec < 1e9) that can be stamped back
+    onto messages; a node drops (and counts) a message that is not."""
+    return stamp.sec >= 0 and stamp.nanosec < NS_PER_S
 
 
 def stamp_ns(stamp: Time) -> int:

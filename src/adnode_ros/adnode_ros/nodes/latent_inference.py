@@ -50,6 +50,8 @@ from adnode_ros.settings import SettingsError
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
 
 DIAGNOSTICS_PERIOD_S = 1.0
+#: Counter key of a message whose stamp is not a time (negative, nanosec >= 1e9): dropped.
+INVALID_STAMP = "invalid_stamp"
 #: How often pending latents are checked against ``pair_wait_s``, wall s.
 POLL_PERIOD_S = 0.02
 ONLINE_PREFIX = "online_learning."
@@ -103,7 +105,16 @@ class LatentInference(Node):
             f"{'on' if self.worker else 'off'}")
 
     # -- inputs -----------------------------------------------------------------------------
+    def _valid(self, msg) -> bool:
+        """False (and counted) for a message whose stamp is not a time."""
+        if conv.valid_stamp(msg.header.stamp):
+            return True
+        self.core.counts[INVALID_STAMP] = self.core.counts.get(INVALID_STAMP, 0) + 1
+        return False
+
     def _on_odom(self, msg: Odometry) -> None:
+        if not self._valid(msg):
+            return
         start = time.perf_counter()
         state = conv.state_from_odometry(self.spec, msg)
         self._publish(self.core.add_odometry(conv.stamp_ns(msg.header.stamp), state,
@@ -111,11 +122,15 @@ class LatentInference(Node):
         self.callback_s.append(time.perf_counter() - start)
 
     def _on_applied(self, msg: TwistStamped) -> None:
+        if not self._valid(msg):
+            return
         action = conv.action_from_twist(self.spec, msg.twist)
         self._publish(self.core.add_applied(conv.stamp_ns(msg.header.stamp), action,
                                             wall_now_s()))
 
     def _on_env(self, msg: JointState) -> None:
+        if not self._valid(msg):
+            return
         try:
             env = joint_fields_to_env(self.spec, msg.name, msg.position)
         except ValueError as exc:
@@ -141,7 +156,8 @@ class LatentInference(Node):
 
     def _publish_diagnostics(self) -> None:
         counts = self.core.counts
-        bad = counts[EVENT_OUT_OF_ORDER] + counts[EVENT_NON_FINITE] + counts[EVENT_NO_ENV]
+        bad = counts[EVENT_OUT_OF_ORDER] + counts[EVENT_NON_FINITE] + counts[EVENT_NO_ENV] + \
+            counts.get(INVALID_STAMP, 0)
         values = dict(counts, kind=self.model.kind, episodes=self.core.episodes.episodes)
         if self.callback_s:
             values.update(odom_callback_mean_ms=f"{1e3 * np.mean(self.callback_s):.2f}",

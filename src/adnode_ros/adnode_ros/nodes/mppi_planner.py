@@ -130,8 +130,18 @@ class MPPIPlanner(Node):
             f"{self.spec.command_topic}")
 
     # -- inputs -----------------------------------------------------------------------------
+    def _invalid_stamp(self, msg, what: str) -> bool:
+        if conv.valid_stamp(msg.header.stamp):
+            return False
+        self.counts["invalid_stamps"] += 1
+        self.get_logger().warn(f"{what} dropped: stamp {msg.header.stamp} is not a time",
+                               throttle_duration_sec=LOG_THROTTLE_S)
+        return True
+
     def _on_odom(self, msg: Odometry) -> None:
         self.received["odom"] += 1
+        if self._invalid_stamp(msg, "odometry"):
+            return
         stamp = conv.stamp_ns(msg.header.stamp)
         if not self.matcher.is_open(stamp):
             self.matcher.ignored += 1
@@ -151,6 +161,8 @@ class MPPIPlanner(Node):
 
     def _on_latent(self, msg: JointState) -> None:
         self.received["latent"] += 1
+        if self._invalid_stamp(msg, "latent"):
+            return
         self._latent_seen = True
         stamp = conv.stamp_ns(msg.header.stamp)
         if not self.matcher.is_open(stamp):
@@ -277,7 +289,7 @@ class MPPIPlanner(Node):
         for k, state in enumerate(trajectory):
             pos, quat, _, _ = self.spec.state_to_odom(state)
             ps = PoseStamped()
-            ps.header.stamp = conv.stamp_msg(stamp + k * step_ns)
+            ps.header.stamp = conv.stamp_msg(min(stamp + k * step_ns, conv.MAX_STAMP_NS))
             ps.header.frame_id = PATH_FRAME
             p, o = ps.pose.position, ps.pose.orientation
             p.x, p.y, p.z = (float(v) for v in pos)

@@ -31,6 +31,8 @@ from adnode_ros.robots import get_robot
 from adnode_ros.robots.frames import quat_xyzw_to_yaw
 
 DIAGNOSTICS_PERIOD_S = 1.0
+#: Counter key of a pose whose stamp is not a time (negative, nanosec >= 1e9): dropped.
+INVALID_STAMP = "invalid_stamp"
 #: The state layout the estimator fills ([x, y, θ, ẋ, ẏ, ω]).
 ROBOT = "diffdrive"
 LOG_THROTTLE_S = 5.0
@@ -52,6 +54,9 @@ class StateEstimatorNode(Node):
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        if not conv.valid_stamp(msg.header.stamp):
+            self.counts[INVALID_STAMP] += 1
+            return
         p, o = msg.pose.position, msg.pose.orientation
         stamp = conv.stamp_ns(msg.header.stamp)
         estimate, event = self.estimator.add_pose(stamp, p.x, p.y,
@@ -64,7 +69,8 @@ class StateEstimatorNode(Node):
             self.pub_odom.publish(conv.odometry(self.spec, estimate.state, estimate.stamp_ns))
 
     def _publish_diagnostics(self) -> None:
-        rejected = self.counts[EVENT_OUT_OF_ORDER] + self.counts[EVENT_NON_FINITE]
+        rejected = self.counts[EVENT_OUT_OF_ORDER] + self.counts[EVENT_NON_FINITE] + \
+            self.counts[INVALID_STAMP]
         level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
         values = dict(self.counts, episodes=self.estimator.episodes,
                       velocity_fallbacks=self.estimator.velocity_fallbacks,
