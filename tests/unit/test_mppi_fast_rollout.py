@@ -25,6 +25,7 @@ from adnode_ros.control.mppi import (
     PathCritic,
     QuadrotorCritic,
 )
+from adnode_ros.control.mppi import fused as fused_module
 from adnode_ros.control.mppi.fused import unsupported_reason
 from adnode_ros.control.paths import CircleReference, stadium_path
 from adnode_ros.dynamics import create_model
@@ -228,3 +229,19 @@ def test_unsupported_models_and_contexts_run_the_reference():
         with torch.enable_grad():  # gradients wanted: the differentiable reference runs
             assert motion.rollout(x0, actions, z).requires_grad
             assert step.call_count == 5
+
+
+def test_the_loop_runs_under_torchscript_and_as_plain_python_alike():
+    """The loop is scripted here (torch 2.13); its plain-Python fallback computes the same."""
+    model = load_model(MODELS / "quadrotor" / "adnode_p2")
+    scripted = DynamicsMotionModel(model)
+    assert scripted.fused.scripted
+    plain = DynamicsMotionModel(model)
+    plain.fused.loop = fused_module._rollout_loop
+    x0 = start_state("quadrotor", torch.float32)
+    g = torch.Generator().manual_seed(2)
+    actions = torch.randn(16, 6, 4, generator=g)
+    z = latent(model, 1, torch.float32)
+    with torch.no_grad():
+        torch.testing.assert_close(plain.rollout(x0, actions, z), scripted.rollout(x0, actions, z),
+                                   rtol=0, atol=0)

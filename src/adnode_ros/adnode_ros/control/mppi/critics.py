@@ -6,6 +6,10 @@ returns the cost [N] of every sample, states row 0 being the current state. The 
 the same for every sample (a constant per step: it shifts all costs equally and leaves the
 MPPI weights unchanged) and is included because the paper's sums start at k = 0.
 
+Every cost is written component by component (``states[..., i]``, ``hypot``, explicit dot
+products) rather than with reductions over the last dimension, so it is fast for any memory
+layout of ``states``: the fused rollout hands in a feature-major view (samples innermost).
+
 State layouts (``robots/``): diff-drive [x, y, θ, ẋ, ẏ, ω]; quadrotor [p (3), v (3),
 q (4, [w, x, y, z])]; mass-spring-damper [x, ẋ]. Angle differences are wrapped to [−π, π).
 """
@@ -56,10 +60,18 @@ def signed_speed(states: torch.Tensor) -> torch.Tensor:
     costs exactly what driving to it costs, and J1 (which has no position term) lets MPPI drive
     off the arena. The sign leaves forward motion, lateral slip included, as the paper has it.
     """
-    vel = states[..., DD_VXY]
+    vx, vy = states[..., DD_VXY.start], states[..., DD_VXY.start + 1]
     theta = states[..., DD_THETA]
-    forward = vel[..., 0] * torch.cos(theta) + vel[..., 1] * torch.sin(theta)
-    return torch.copysign(torch.linalg.vector_norm(vel, dim=-1), forward)
+    forward = vx * torch.cos(theta) + vy * torch.sin(theta)
+    return torch.copysign(torch.hypot(vx, vy), forward)
+
+
+def _total(terms: list[torch.Tensor]) -> torch.Tensor:
+    """terms[0] + terms[1] + … (``sum`` would add a 0 first: one more full-size op)."""
+    out = terms[0]
+    for t in terms[1:]:
+        out = out + t
+    return out
 
 
 def wrap(angle: torch.Tensor) -> torch.Tensor:
@@ -112,11 +124,12 @@ class GoalCritic:
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, 6], actions [N, H, 2] -> J1 [N]."""
-        to_goal = self.goal - states[..., DD_XY]
-        dist = torch.linalg.vector_norm(to_goal, dim=-1)
+        dx = self.goal[0] - states[..., DD_XY.start]
+        dy = self.goal[1] - states[..., DD_XY.start + 1]
+        dist = torch.hypot(dx, dy)
         speed = signed_speed(states)
         v_ref = self.goal_speed * torch.clamp(dist / self.slow_radius, max=1.0)
-        theta_pp = torch.atan2(to_goal[..., 1], to_goal[..., 0])
+        theta_pp = torch.atan2(dy, dx)
         fade = torch.clamp(dist / self.heading_fade_radius, max=1.0)
         heading_err = wrap(states[..., DD_THETA] - theta_pp)
         cost = self.w_velocity * (speed - v_ref) ** 2 + self.w_heading * fade * heading_err ** 2
@@ -164,7 +177,8 @@ class PathCritic:
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, 6], actions [N, H, 2] -> J2 [N]."""
-        pos_err = ((states[..., DD_XY] - self.ref_xy) ** 2).sum(dim=-1)
+        pos_err = ((states[..., DD_XY.start] - self.ref_xy[:, 0]) ** 2
+                   + (states[..., DD_XY.start + 1] - self.ref_xy[:, 1]) ** 2)
         speed = signed_speed(states)
         heading_err = wrap(states[..., DD_THETA] - self.ref_heading)
         cost = (self.w_position * pos_err + self.w_velocity * (speed - self.path_speed) ** 2
@@ -217,10 +231,12 @@ class QuadrotorCritic:
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, 10], actions [N, H, 4] -> J3 [N]."""
-        pos_err = ((states[..., QUAD_POS] - self.ref_pos) ** 2).sum(dim=-1)
-        q = states[..., QUAD_QUAT]
-        dot = (q @ self.q_ref) / torch.linalg.vector_norm(q, dim=-1)
-        cost = self.w_position * pos_err + self.w_quaternion * (1.0 - dot ** 2)
+        pos = [states[..., QUAD_POS.start + i] for i in range(3)]
+        pos_err = _total([(p - self.ref_pos[:, i]) ** 2 for i, p in enumerate(pos)])
+        q = [states[..., QUAD_QUAT.start + i] for i in range(4)]
+        dot = _total([qi * self.q_ref[i] for i, qi in enumerate(q)])  # q_kᵀ q_ref
+        norm_sq = _total([qi * qi for qi in q])  # (q_kᵀ q_ref / ‖q_k‖)² = dot² / ‖q_k‖²
+        cost = self.w_position * pos_err + self.w_quaternion * (1.0 - dot * dot / norm_sq)
         return cost.sum(dim=-1)
 
 

@@ -2,28 +2,37 @@
 integrated by explicit increments (AD-NODE P1/P2 and fixed NODE with the Euler solver, the MLP,
 CaDM and meta-learning baselines: ``DynamicsModel.euler_transition``).
 
-It computes what the per-step ``model.step`` computes, up to float rounding, with less work:
+It computes what the per-step ``model.step`` computes, up to float rounding, with less work.
+Everything is feature-major (samples innermost): a layer is out [o, N] = W [o, i] × in [i, N]
+(for the skinny output layer this orientation is twice as fast on the CPU), and step k reads
+the rows [state (nx), sin and cos of each angle, action (nu)] of one preallocated buffer
+[H+1, nx + 2·n_angles + nu, N]:
 
-* the input normalisation is folded into the first layer (the state columns are scaled by
-  1 / σ_feature, the action columns by 1 / σ_action, the means into the bias);
-* the constant latent term W_z·z goes into the first layer's bias ([h1], or a per-sample [N, h1]
-  for z [N, nz]);
-* the action term of all H steps is one matmul [H·N, nu] × [nu, h1] before the loop;
-* the feature map is a preallocated [N, nx + 2·n_angles] buffer (the state, then sin and cos of
-  each angle), so the first layer reads the raw state through zero columns for the components
-  the network never sees (absolute position) and the plain ones scaled;
-* the output normalisation (σ_Δ / S, μ_Δ / S) is folded into the last layer;
-* one matmul per layer over all N samples, ReLU in place, every intermediate in preallocated
-  buffers (allocated once per (N, H, dtype, device)), no host round trips (nothing is read back
-  from the device inside a rollout).
+* the input normalisation is folded into the first layer (state columns scaled by
+  1 / σ_feature, action columns by 1 / σ_action, the means into the bias); the components the
+  network never reads (absolute position) get zero columns;
+* the constant latent term W_z·z is the first layer's bias ([h1, 1], or [h1, N] for z [N, nz]);
+* the actions of all H steps are copied into their rows at once, so the action term is part of
+  each step's single first-layer matmul;
+* the output normalisation (σ_Δ / S, μ_Δ / S) is folded into the last layer, and its bias is a
+  column read from a row of ones, so x_{k+1} = x_k + W·a + b is one ``addmm``;
+* an angle is held as φ = θ + π inside the loop (the wrap is one ``remainder_`` per step, the
+  −π one op per rollout; sin θ = −sin φ, cos θ = −cos φ go into the weights' signs);
+* ReLU in place, every intermediate preallocated once per (N, H, dtype, device), the loop run
+  by TorchScript where available (a third less per-op overhead than Python on the CPU; the
+  same function runs as plain Python otherwise), and nothing read back from the device inside
+  a rollout (no host round trips on CUDA).
 
-The folded weights are rebuilt when any weight or statistic changes (in-place optimiser steps
-and ``load_state_dict`` bump a tensor's version; ``.to()`` changes its storage), so online
-learning stays visible to the planner. The model's ``step`` stays the reference; the
-equivalence test (tests/unit/test_mppi_fast_rollout.py) checks the two agree.
+The result is a [N, H+1, nx] view of the buffer (not contiguous). The folded weights are
+rebuilt when any weight or statistic changes (in-place optimiser steps and ``load_state_dict``
+bump a tensor's version; ``.to()`` changes its storage), so online learning stays visible to
+the planner. The model's ``step`` stays the reference; tests/unit/test_mppi_fast_rollout.py
+checks the two agree.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import torch
 from torch import nn
@@ -45,7 +54,7 @@ def unsupported_reason(model: object) -> str | None:
     layers = list(net)
     expect_linear = True
     for layer in layers:
-        if isinstance(layer, nn.Dropout) and (layer.p == 0.0 or not net.training):
+        if isinstance(layer, nn.Dropout) and layer.p == 0.0:
             continue
         if expect_linear != isinstance(layer, nn.Linear):
             return f"the transition network is not Linear/ReLU alternating: {net}"
@@ -57,6 +66,64 @@ def unsupported_reason(model: object) -> str | None:
     if any(isinstance(layer, nn.Linear) and layer.bias is None for layer in layers):
         return "a Linear layer without bias"
     return None
+
+
+def _angle_features(rows: list[torch.Tensor]) -> None:
+    """rows = [φ, sin, cos] per angle: sin and cos of φ into their rows."""
+    for j in range(0, len(rows), 3):
+        torch.sin(rows[j], out=rows[j + 1])
+        torch.cos(rows[j], out=rows[j + 2])
+
+
+def _rollout_loop(full: list[torch.Tensor], state: list[torch.Tensor],
+                  actions: list[torch.Tensor], angles: list[list[torch.Tensor]],
+                  quat: list[list[torch.Tensor]], bias: torch.Tensor, w_in: torch.Tensor,
+                  act0: torch.Tensor, ws: list[torch.Tensor], bs: list[torch.Tensor],
+                  outs: list[torch.Tensor], w_out: torch.Tensor, last_act: torch.Tensor,
+                  norm: torch.Tensor, h: int, substeps: int, two_pi: float) -> None:
+    """The H steps in place. Buffers 0..H are the steps' [width + nu, N] inputs (``full``)
+    with their row views (``state`` [nx, N], ``actions`` [nu, N], ``angles`` [φ, sin, cos]
+    per angle, ``quat`` [block [4, N], q0, q1, q2, q3] or []); H+1 and H+2 are scratch for the
+    increments inside a step (substeps > 1)."""
+    for k in range(h):
+        src = k
+        for s in range(substeps):
+            dst = k + 1 if s == substeps - 1 else h + 1 + s % 2
+            torch.addmm(bias, w_in, full[src], out=act0).relu_()
+            a = act0
+            for i in range(len(ws)):
+                a = torch.addmm(bs[i], ws[i], a, out=outs[i]).relu_()
+            torch.addmm(state[src], w_out, last_act, out=state[dst])  # x + W·a + b
+            if s < substeps - 1:  # inside a step the state is not made canonical
+                _angle_features(angles[dst])
+                actions[dst].copy_(actions[src])
+            src = dst
+        rows = angles[k + 1]
+        for j in range(0, len(rows), 3):
+            rows[j].remainder_(two_pi)  # φ to [0, 2π): θ to [−π, π)
+        q = quat[k + 1]
+        if len(q) > 0:  # ‖q‖ as a sum of squares row by row (a reduction over dim 0 of
+            torch.mul(q[1], q[1], out=norm)  # [4, N] is ten times slower on the CPU)
+            for i in range(2, len(q)):
+                norm.addcmul_(q[i], q[i])
+            q[0].div_(norm.sqrt_().clamp_min_(1e-8))
+        _angle_features(rows)
+
+
+_SCRIPTED: list = []
+
+
+def _loop_function():
+    """``_rollout_loop`` under TorchScript (scripted once; its deprecation warning silenced),
+    or the plain function if scripting fails."""
+    if not _SCRIPTED:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                _SCRIPTED.append(torch.jit.script(_rollout_loop))
+        except Exception:  # noqa: BLE001  (no TorchScript, no source: run it as Python)
+            _SCRIPTED.append(_rollout_loop)
+    return _SCRIPTED[0]
 
 
 class FusedRollout:
@@ -89,6 +156,9 @@ class FusedRollout:
         self._sources = [t for lin in self.linears for t in (lin.weight, lin.bias)] + [
             self.norm.feature_mean, self.norm.feature_std, self.norm.action_mean,
             self.norm.action_std, self.norm.delta_mean, self.norm.delta_std]
+        self.loop = _loop_function()
+        #: whether the loop runs under TorchScript (else as plain Python)
+        self.scripted = self.loop is not _rollout_loop
         self._key: tuple | None = None
         self._buffers: dict[tuple, dict[str, torch.Tensor]] = {}
 
@@ -107,33 +177,32 @@ class FusedRollout:
         wu = w1[:, nf:nf + self.nu] / norm.action_std  # [h1, nu]
         self.w_latent = w1[:, nf + self.nu:].contiguous()  # [h1, nz]
         self.b_first = (b1 - wf @ norm.feature_mean - wu @ norm.action_mean)[:, None]  # [h1, 1]
-        w_state = w1.new_zeros(w1.shape[0], self.width)  # reads [state, sin, cos] rows
-        w_state[:, self.plain] = wf[:, :len(self.plain)]
-        w_state[:, self.nx:] = wf[:, len(self.plain):]
-        self.w_state = w_state  # [h1, width]
-        self.w_action = wu.contiguous()  # [h1, nu]
-        self.hidden = [(m.weight.detach(), m.bias.detach()[:, None]) for m in lin[1:-1]]
+        w_in = w1.new_zeros(w1.shape[0], self.width + self.nu)  # reads the rows
+        w_in[:, self.plain] = wf[:, :len(self.plain)]  # [state, sin, cos, action]
+        # angles are held as φ = θ + π ∈ [0, 2π) inside the loop (the wrap
+        # remainder(θ + π, 2π) − π becomes one op per step, the −π one op per rollout), so
+        # sin θ = −sin φ and cos θ = −cos φ: the sin and cos columns change sign
+        w_in[:, self.nx:self.width] = -wf[:, len(self.plain):]
+        w_in[:, self.width:] = wu
+        self.w_in = w_in  # [h1, width + nu]
+        self.hidden_w = [m.weight.detach() for m in lin[1:-1]]  # [o, i]
+        self.hidden_b = [m.bias.detach()[:, None] for m in lin[1:-1]]  # [o, 1]
         scale = norm.delta_std / self.substeps
-        self.w_out = (lin[-1].weight.detach() * scale[:, None]).contiguous()  # [nx, h_L]
-        self.b_out = (lin[-1].bias.detach() * scale + norm.delta_mean / self.substeps)[:, None]
+        w_out = lin[-1].weight.detach() * scale[:, None]  # [nx, h_L]
+        b_out = lin[-1].bias.detach() * scale + norm.delta_mean / self.substeps  # [nx]
+        # the bias as one more column, read from a row of ones under the last activation, so
+        # x + W·a + b is a single addmm
+        self.w_out = torch.cat([w_out, b_out[:, None]], dim=1).contiguous()  # [nx, h_L + 1]
         self._key = self._source_key()
 
     # -- buffers -------------------------------------------------------------------------
     def _get_buffers(self, n: int, h: int, dtype: torch.dtype,
-                     device: torch.device) -> dict[str, torch.Tensor]:
+                     device: torch.device) -> _Buffers:
         key = (n, h, dtype, device)
         buf = self._buffers.get(key)
         if buf is None:
-            kw = {"dtype": dtype, "device": device}
             widths = [m.out_features for m in self.linears[:-1]]
-            buf = {"actions": torch.empty(h, self.nu, n, **kw),
-                   "first": torch.empty(h, widths[0], n, **kw),
-                   "x": torch.empty(2, self.width, n, **kw),
-                   "out": torch.empty(self.nx, n, **kw),
-                   "norm": torch.empty(1, n, **kw)}
-            for i, w in enumerate(widths):
-                buf[f"h{i}"] = torch.empty(w, n, **kw)
-            self._buffers[key] = buf
+            buf = self._buffers[key] = _Buffers(self, n, h, widths, dtype, device)
         return buf
 
     def matches(self, actions: torch.Tensor, z: torch.Tensor) -> bool:
@@ -144,63 +213,54 @@ class FusedRollout:
 
     # -- the rollout ---------------------------------------------------------------------
     @torch.no_grad()
-    def rollout(self, states: torch.Tensor, actions: torch.Tensor, z: torch.Tensor) -> None:
-        """Fill ``states`` [N, H+1, nx] (row 0 already the current state) from actions
-        [N, H, nu] and z [1, nz] or [N, nz]."""
+    def rollout(self, state: torch.Tensor, actions: torch.Tensor,
+                z: torch.Tensor) -> torch.Tensor:
+        """state [nx], actions [N, H, nu], z [1, nz] or [N, nz] -> states [N, H+1, nx] (row 0
+        = ``state``): a view of the feature-major buffer [H+1, ·, N] (samples innermost, not
+        contiguous), overwritten by the next rollout of the same shape."""
         if self._key != self._source_key():
             self._fold()
         n, h, _ = actions.shape
         buf = self._get_buffers(n, h, actions.dtype, actions.device)
-        # the action and latent terms of all H steps: [h1, nu] × [H, nu, N] (+ bias)
-        acts_t = buf["actions"]
-        acts_t.copy_(actions.permute(1, 2, 0))
-        first = buf["first"]
-        torch.matmul(self.w_action, acts_t, out=first)
-        if z.shape[0] == 1:
-            first.add_(torch.addmm(self.b_first, self.w_latent, z.t()))  # [h1, 1]
-        else:
-            first.add_(torch.addmm(self.b_first, self.w_latent, z.t()))  # [h1, N]
-        xs = buf["x"]
-        cur = xs[0]
-        nx = self.nx
-        cur[:nx].copy_(states[:, 0].t())
-        self._angle_features(cur)
-        out, norm = buf["out"], buf["norm"]
-        acts = [buf[f"h{i}"] for i in range(len(self.linears) - 1)]
-        side = 0
-        for k in range(h):
-            for s in range(self.substeps):
-                side = 1 - side
-                nxt = xs[side]
-                a = torch.addmm(first[k], self.w_state, cur, out=acts[0]).relu_()
-                for (w, b), o in zip(self.hidden, acts[1:]):
-                    a = torch.addmm(b, w, a, out=o).relu_()
-                torch.addmm(self.b_out, self.w_out, a, out=out)
-                torch.add(cur[:nx], out, out=nxt[:nx])
-                cur = nxt
-                if s + 1 < self.substeps:  # inside a step the state is not made canonical
-                    self._angle_features(cur)
-            self._canonical(cur, norm)
-            self._angle_features(cur)
-            states[:, k + 1].copy_(cur[:nx].t())
+        buf.actions.copy_(actions.permute(1, 2, 0))  # the action rows of all H steps at once
+        bias = torch.addmm(self.b_first, self.w_latent, z.t())  # [h1, 1] or [h1, N]
+        buf.state[0].copy_(state[:, None])
+        for rows in buf.angle_trajectories:  # φ = θ + π
+            rows[0].add_(torch.pi)
+        _angle_features(buf.angles[0])
+        self.loop(buf.full, buf.state, buf.actions_k, buf.angles, buf.quat, bias, self.w_in,
+                  buf.acts[0], self.hidden_w, self.hidden_b, buf.acts[1:], self.w_out,
+                  buf.last_act, buf.norm, h, self.substeps, 2.0 * torch.pi)
+        for rows in buf.angle_trajectories:  # θ = φ − π for every step at once
+            rows.sub_(torch.pi)
+        return buf.states
 
-    def _angle_features(self, x: torch.Tensor) -> None:
-        """sin and cos of the angle rows of x [width, N] into its last 2·A rows."""
-        na, nx = len(self.angles), self.nx
-        for j, i in enumerate(self.angles):
-            torch.sin(x[i], out=x[nx + j])
-            torch.cos(x[i], out=x[nx + na + j])
 
-    def _canonical(self, x: torch.Tensor, norm: torch.Tensor) -> None:
-        """``StateLayout.canonical`` in place on the state rows of x [width, N]: angles
-        wrapped to [−π, π) (the same remainder formula), quaternion renormalised."""
-        for i in self.angles:
-            x[i].add_(torch.pi).remainder_(2.0 * torch.pi).sub_(torch.pi)
-        if self.quaternion is not None:
-            s, e = self.quaternion
-            q = x[s:e]
-            row = norm[0]  # ‖q‖ per sample as a sum of squares row by row (a reduction over
-            torch.mul(q[0], q[0], out=row)  # dim 0 of [4, N] is ten times slower on the CPU)
-            for i in range(1, e - s):
-                row.addcmul_(q[i], q[i])
-            q.div_(row.sqrt_().clamp_min_(1e-8))
+class _Buffers:
+    """Everything one (N, H, dtype, device) needs, allocated once, with the views the loop
+    uses precomputed (a view costs a dispatcher call)."""
+
+    def __init__(self, fused: FusedRollout, n: int, h: int, widths: list[int],
+                 dtype: torch.dtype, device: torch.device) -> None:
+        kw = {"dtype": dtype, "device": device}
+        nx, na, width = fused.nx, len(fused.angles), fused.width
+        # steps 0..H, then two scratch buffers for the increments inside a step
+        scratch = 2 if fused.substeps > 1 else 0
+        traj = torch.empty(h + 1 + scratch, width + fused.nu, n, **kw)
+        self.actions = traj[:h, width:]  # [H, nu, N]: u_k in step k's rows
+        self.full = list(traj.unbind(0))  # [width + nu, N] each
+        self.state = [x[:nx] for x in self.full]
+        self.actions_k = [x[width:] for x in self.full]
+        self.angles = [[r for j, i in enumerate(fused.angles)
+                        for r in (x[i], x[nx + j], x[nx + na + j])] for x in self.full]
+        self.quat: list[list[torch.Tensor]] = [[] for _ in self.full]
+        if fused.quaternion is not None:
+            s, e = fused.quaternion
+            self.quat = [[x[s:e], *x[s:e].unbind(0)] for x in self.full]
+        self.angle_trajectories = [traj[:h + 1, i] for i in fused.angles]  # [H+1, N] each
+        self.states = traj[:h + 1, :nx].permute(2, 0, 1)  # [N, H+1, nx] view
+        self.norm = torch.empty(n, **kw)
+        # the last activation has a row of ones below it (the output layer's bias column)
+        self.last_act = torch.empty(widths[-1] + 1, n, **kw)
+        self.last_act[-1] = 1.0
+        self.acts = [torch.empty(w, n, **kw) for w in widths[:-1]] + [self.last_act[:-1]]

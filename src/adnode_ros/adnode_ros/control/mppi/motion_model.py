@@ -32,7 +32,8 @@ class MotionModel(Protocol):
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None) -> torch.Tensor:
         """state [nx], actions [N, H, nu], z [1, nz] / [N, nz] / None -> states [N, H+1, nx]
-        (row 0 = ``state``). The returned tensor may be a reused buffer."""
+        (row 0 = ``state``). The returned tensor may be a reused buffer and need not be
+        contiguous (index it; do not ``view`` it)."""
         ...
 
 
@@ -83,19 +84,19 @@ class DynamicsMotionModel(_BufferedRollout):
 
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None) -> torch.Tensor:
-        """state [nx], actions [N, H, nu], z [1, nz] (broadcast) or [N, nz] -> [N, H+1, nx]."""
+        """state [nx], actions [N, H, nu], z [1, nz] (broadcast) or [N, nz] -> [N, H+1, nx]
+        (the fused path returns a non-contiguous view of its buffer)."""
         if z is None:
             raise ValueError("a dynamics model needs a latent z [1, nz] or [N, nz]; compute it "
                              "once per control step with encode_env / encode_history")
         n = actions.shape[0]
         if z.dim() != 2 or z.shape[0] not in (1, n):
             raise ValueError(f"z must have shape [1, nz] or [{n}, nz], got {tuple(z.shape)}")
-        states = self._buffer(state, actions)
         if (self.fused is not None and not torch.is_grad_enabled()
                 and z.shape[1] == self.fused.nz and actions.shape[2] == self.fused.nu
                 and state.shape == (self.fused.nx,) and self.fused.matches(actions, z)):
-            self.fused.rollout(states, actions, z)
-            return states
+            return self.fused.rollout(state, actions, z)
+        states = self._buffer(state, actions)
         z = z.expand(n, -1)
         x = states[:, 0]
         for k in range(actions.shape[1]):
