@@ -176,6 +176,15 @@ def _add_eval_run_options(q: argparse.ArgumentParser) -> None:
     q.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from importlib import import_module
+
+    from adnode_ros.bench.options import BENCHES
+
+    module = {name: mod for name, _, _, mod in BENCHES}[args.bench_command]
+    return import_module(module).run(args)
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     import cv2
 
@@ -344,6 +353,15 @@ def build_parser() -> argparse.ArgumentParser:
                            "is kept as <file>.damaged)")
     q.add_argument("bag")
     q.set_defaults(func=_cmd_bag_reindex)
+
+    p = sub.add_parser("bench", help="benchmarks that print tables (benchmarks/README.md)")
+    bench_sub = p.add_subparsers(dest="bench_command", required=True)
+    from adnode_ros.bench.options import BENCHES
+
+    for name, help_text, add_arguments, _ in BENCHES:
+        q = bench_sub.add_parser(name, help=help_text)
+        add_arguments(q)
+        q.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("graph", help="start a node graph as processes (what ros2 launch "
                        "<name>.launch.py does); Ctrl-C stops it")

@@ -1,0 +1,36 @@
+"""The options of ``adnode bench planner | graph | train`` (kept free of heavy imports: the
+parser is built for every ``adnode`` command)."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+PLANNER_CASES = ("goal", "path", "quadrotor")
+
+
+def add_planner_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``adnode bench planner``."""
+    p.add_argument("--cases", nargs="+", default=list(PLANNER_CASES), choices=PLANNER_CASES,
+                   metavar="CASE", help=f"which cases ({', '.join(PLANNER_CASES)})")
+    p.add_argument("--steps", type=int, default=200, help="timed control steps per case")
+    p.add_argument("--warmup", type=int, default=10, help="untimed steps first")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: torch's own choice)")
+    p.add_argument("--device", default="cpu", help="cpu | cuda")
+    p.add_argument("--samples", type=int, default=None, help="override N (e.g. smoke tests)")
+    p.add_argument("--horizon", type=int, default=None, help="override H")
+    p.add_argument("--models", default="models", help="folder of models/<robot>/<kind>")
+    p.add_argument("--floor-reps", type=int, default=5,
+                   help="matmul calls per floor sample (per layer and step)")
+    p.add_argument("--no-pytorch-mppi", action="store_true", help="skip the comparison")
+    p.add_argument("--profile", type=int, default=0, metavar="STEPS",
+                   help="also print a torch.profiler summary of this many steps per case")
+    p.add_argument("--seed", type=int, default=0)
+
+
+#: (sub-command, help, options, module with run(args))
+BENCHES: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None], str], ...] = (
+    ("planner", "MPPI control step vs the compute floor and pytorch_mppi",
+     add_planner_arguments, "adnode_ros.bench.planner"),
+)
