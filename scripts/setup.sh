@@ -23,5 +23,9 @@ PIP=(.venv/bin/python -m pip --disable-pip-version-check -q)
 "${PIP[@]}" install torch==2.13.0 2>&1 | grep -v "^WARNING: Location" || true
 "${PIP[@]}" install -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
 "${PIP[@]}" install -e src/adnode_ros 2>&1 | grep -v "^WARNING: Location" || true
+# ADNODE_BENCH=1: the benchmark extra (pytorch_mppi, compared against by `adnode bench planner`)
+if [ "${ADNODE_BENCH:-0}" = 1 ]; then
+  "${PIP[@]}" install pytorch-mppi==0.9.1 2>&1 | grep -v "^WARNING: Location" || true
+fi
 .venv/bin/python -c "import torch, rclpy, mujoco, adnode_ros; assert torch.__version__.startswith('2.13.0')"
 echo "setup done: $(.venv/bin/python -c 'import torch; print("torch", torch.__version__)')"

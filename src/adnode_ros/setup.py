@@ -36,6 +36,9 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["setuptools"],
+    # `adnode bench planner` compares against pytorch_mppi (a benchmark extra, not needed
+    # for anything else): pip install -e "src/adnode_ros[bench]"
+    extras_require={"bench": ["pytorch-mppi==0.9.1"]},
     zip_safe=False,
     maintainer="adnode_ros developers",
     maintainer_email="dev@adnode-ros.invalid",
