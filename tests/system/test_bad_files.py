@@ -173,8 +173,8 @@ PARAMS = {
                        "parameter 'fps'"),
     "bad_yaml": ("state_estimator:\n  ros__parameters:\n    fps: [50\n", "not valid YAML"),
     "not_a_mapping": ("- fps\n- 50\n", "maps node names"),
-    "python_tag": ("state_estimator:\n  ros__parameters:\n    fps: !!python/object/apply:"
-                   "os.system ['touch {marker}']\n", "not valid YAML"),
+    "python_tag": (("state_estimator:\n  ros__parameters:\n    fps: !!python/object/apply:"
+                   "os.system ['touch {marker}']\n"), "not valid YAML"),
 }
 
 

@@ -30,7 +30,12 @@ from adnode_ros.dynamics import CheckpointError, read_config
 from adnode_ros.perception.blob_tracker import BlobTrackerSettings
 from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.robots import ROBOT_NAMES, get_robot
-from adnode_ros.settings import SettingsError, field_types, from_mapping, from_ros_params_file
+from adnode_ros.settings import (
+    SettingsError,
+    field_types,
+    from_mapping,
+    from_ros_params_file,
+)
 from adnode_ros.sim.session import SimBridgeSettings
 from adnode_ros.training.online_worker import OnlineLearningSettings
 from hypothesis import HealthCheck, given, settings
