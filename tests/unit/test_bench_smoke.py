@@ -54,3 +54,12 @@ def test_step_cost_sums_to_the_critic_without_its_k0_term(case):
         if hasattr(critic, name):
             setattr(later, name, getattr(critic, name)[1:])
     torch.testing.assert_close(total, later(states[:, 1:], actions))
+
+
+def test_bench_train_prints_its_tables(capsys):
+    argv = ["bench", "train", "--threads", "1", "--windows", "64", "--max-horizon", "2",
+            "--robots", "diffdrive"]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| diffdrive | 1 " in out and "| diffdrive | 2 " in out
+    assert "Over the whole curriculum" in out

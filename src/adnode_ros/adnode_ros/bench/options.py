@@ -29,8 +29,25 @@ def add_planner_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
 
 
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``adnode bench train``."""
+    p.add_argument("--robots", nargs="+", default=["diffdrive", "quadrotor"],
+                   choices=["diffdrive", "quadrotor", "msd"], help="which robots")
+    p.add_argument("--windows", type=int, default=8192,
+                   help="training windows per epoch (the sample bag's, tiled)")
+    p.add_argument("--bags", default="bags", help="folder holding <robot>_sample bags")
+    p.add_argument("--max-horizon", type=int, default=None,
+                   help="stop the curriculum at this horizon (smoke tests)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: torch's own choice)")
+    p.add_argument("--device", default="cpu", help="cpu | cuda")
+    p.add_argument("--seed", type=int, default=0)
+
+
 #: (sub-command, help, options, module with run(args))
 BENCHES: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None], str], ...] = (
     ("planner", "MPPI control step vs the compute floor and pytorch_mppi",
      add_planner_arguments, "adnode_ros.bench.planner"),
+    ("train", "samples per second of Phase 1 training", add_train_arguments,
+     "adnode_ros.bench.train"),
 )
