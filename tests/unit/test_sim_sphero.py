@@ -157,3 +157,17 @@ def test_sphero_settings_errors_name_the_problem(tmp_path):
         SimBridgeSettings(robot="sphero", camera_fps=60.0, episode_gap_s=0.51)
     assert not SimBridgeSettings(robot="sphero", camera_enabled=False).publishes_env_factors
     assert SimBridgeSettings(robot="diffdrive").publishes_env_factors
+
+
+def test_the_firmware_loop_turns_45_degrees_within_three_steps_without_overshoot():
+    sim = SpheroSim("bare_table")
+    sim.reset(0, np.zeros(3))
+    headings = [heading_of(sim.step(np.array([0.0, math.pi / 4 if k == 0 else 0.0])))
+                for k in range(12)]
+    target = math.radians(45)   # sent heading 315° clockwise
+    assert headings[2] > 0.8 * target                     # 60 Hz PID: most of it in 0.2 s
+    assert max(headings) < 1.05 * target                  # and no overshoot
+    assert headings[-1] == pytest.approx(target, abs=0.01)
+    assert sim.step_index == 12 and sim.inner.step_index == 48
+    with pytest.raises(ValueError, match="multiple of 4"):
+        sim.step(np.zeros(2), render_frames=2)

@@ -12,15 +12,19 @@ integer heading from a float one, reverse flag); the stand-in turns it back into
 set-point (speed/255 · ``FULL_SPEED_M_S``, negative when reversing) and the wrapped error
 between the sent heading and the robot's yaw (heading 0 faces +x of odom), which drive
 the diff-drive's low-level PID (the heading error, times ``HEADING_GAIN``, clipped to [−1, 1], is
-the input of its heading terms). Like the Sphero's firmware, it closes the heading loop itself.
+the input of its heading terms). Like the Sphero's firmware, it closes the heading loop itself,
+and faster than the 15 Hz commands: the PID runs once per camera frame (``FIRMWARE_STEPS`` = 4
+per control step, 60 Hz), so a 45° heading command is 89 % done after 3 steps (0.2 s) without
+overshoot on the table (faster PID gains overshot by half: the chassis' yaw inertia and wheel
+damping bound the turn rate, measured).
 
 Textures: the wheels' sliding friction is the coefficient the layout assigns to the texture
 under each wheel (``robots.sphero.ASSIGNED_FRICTION``: table 0.5, paper 0.2), with the
 diff-drive's non-slippery torsional and rolling terms (0.005, 0) on every texture, so the
 privileged label and the simulated contact agree. Measured with one random action sequence from
-rest (60 steps, 4 s): on paper the wheels slip, the path is 13 % shorter (1.31 m vs 1.50 m) and
-the top speed lower (0.82 vs 0.94 m/s); the two trajectories are 0.09 m apart after 30 steps
-and 0.43 m after 60.
+rest (60 steps, 4 s): on paper the wheels slip, the path is 13 % shorter (1.29 m vs 1.48 m) and
+the top speed lower (0.83 vs 0.87 m/s); the two trajectories are 0.16 m apart after 30 steps
+and 0.47 m after 60.
 """
 
 from __future__ import annotations
@@ -47,8 +51,14 @@ from adnode_ros.sim.diffdrive import DiffDriveSim, mujoco  # sets MUJOCO_GL befo
 FULL_SPEED_M_S = 1.0
 #: MuJoCo timestep (s): 10 substeps per camera frame, 40 per control step.
 TIMESTEP = 1.0 / 600.0
+#: The stand-in's "firmware" (the diff-drive PID on the heading error) runs this many times per
+#: control step: at 60 Hz, once per camera frame, as the Sphero's own loop runs faster than 15 Hz.
+FIRMWARE_STEPS = 4
+FIRMWARE_DT = DT / FIRMWARE_STEPS
 #: Heading error (rad) -> input of the PID's heading terms (1/rad), clipped to [−1, 1].
 HEADING_GAIN = 2.0
+#: The stand-in's PID gains: the diff-drive's (module docstring: faster heading gains overshoot).
+STANDIN_GAINS = PIDGains()
 #: Torsional and rolling wheel friction on every texture (the diff-drive's non-slippery terms).
 TORSIONAL_ROLLING = (NON_SLIPPERY[1], NON_SLIPPERY[2])
 #: Visual colours (RGBA) of the table felt, paper and any other texture.
@@ -135,9 +145,16 @@ class SpheroSim:
         self.layout = read_layout(layout) if isinstance(layout, str) else layout
         self.random_start = bool(random_start)
         self.field = LayoutFrictionField(self.layout, friction)
+        frames = fps * FIRMWARE_DT
+        if camera and abs(frames - round(frames)) > 1e-9:
+            raise ValueError(f"fps {fps} must give a whole number of frames per firmware step "
+                             f"({FIRMWARE_DT:.6g} s): 60, 120, …")
         self.inner = DiffDriveSim(field=self.field, seed=seed, camera=camera, width=width,
-                                  height=height, fps=fps, gains=gains, dt=DT, timestep=TIMESTEP,
+                                  height=height, fps=fps,
+                                  gains=STANDIN_GAINS if gains is None else gains,
+                                  dt=FIRMWARE_DT, timestep=TIMESTEP,
                                   floor=_floor_builder(self.layout))
+        self._frames: list[tuple[float, np.ndarray]] = []
         self.mapper = SpheroCommandMapper()
         self.last_command: RollCommand | None = None
         self.reset(seed)
@@ -161,6 +178,7 @@ class SpheroSim:
         state = self.inner.reset(seed, inner)
         self.mapper = SpheroCommandMapper(yaw_to_heading_deg(float(state[2])))
         self.last_command = None
+        self._frames = []
         return self.state
 
     def start_pose(self, seed: int) -> np.ndarray:
@@ -184,15 +202,18 @@ class SpheroSim:
 
     @property
     def step_index(self) -> int:
-        return self.inner.step_index
+        """Control steps since the last reset."""
+        return self.inner.step_index // FIRMWARE_STEPS
 
     @property
     def frames_per_step(self) -> int:
-        return self.inner.frames_per_step
+        """Camera frames per control step (4 at 60 fps)."""
+        return self.inner.frames_per_step * FIRMWARE_STEPS
 
     @property
     def last_frames(self) -> list[tuple[float, np.ndarray]]:
-        return self.inner.last_frames
+        """The frames of the last ``step`` (sim time s, BGR image), the last at its end."""
+        return self._frames
 
     def env_factors(self) -> np.ndarray:
         """[assigned friction of the texture under the robot's centre] (what texture_labeler
@@ -204,21 +225,29 @@ class SpheroSim:
         return self.layout.texture_at(self.inner.state[:2])
 
     # ----------------------------------------------------------------- control
-    def pid_input(self, action: np.ndarray) -> tuple[np.ndarray, RollCommand]:
-        """The diff-drive PID input [velocity set-point m/s, heading-term input] for a clipped
-        action, and the Sphero command it went through (updates the commanded heading)."""
-        cmd = self.mapper.command(float(action[0]), float(action[1]))
+    def pid_input(self, cmd: RollCommand) -> np.ndarray:
+        """The diff-drive PID input [velocity set-point m/s, heading-term input] that tracks a
+        roll command from the robot's current yaw."""
         speed = (-1.0 if cmd.reverse else 1.0) * cmd.speed / FULL_SPEED * FULL_SPEED_M_S
         error = float(wrap_angle(heading_deg_to_yaw(cmd.heading) - self.inner.state[2]))
-        return np.array([speed, float(np.clip(HEADING_GAIN * error, -1.0, 1.0))]), cmd
+        return np.array([speed, float(np.clip(HEADING_GAIN * error, -1.0, 1.0))])
 
     def step(self, action: np.ndarray, render_frames: int = 0) -> np.ndarray:
         """Advance one control period (4/60 s) under ``action`` [u_forward, u_turn] (clipped
-        to the bounds; NaN/Inf raises ValueError); ``render_frames`` as in DiffDriveSim.
-        Returns the state [6]."""
+        to the bounds; NaN/Inf raises ValueError): one roll command, tracked by the PID for
+        ``FIRMWARE_STEPS`` firmware steps. With ``render_frames`` = n > 0 (a multiple of 4),
+        renders n frames evenly, the last at the step's end, into ``last_frames``. Returns the
+        state [6]."""
         a = self.spec.clip_action(action)
-        pid, self.last_command = self.pid_input(a)
-        self.inner.step(pid, render_frames=render_frames)
+        if render_frames % FIRMWARE_STEPS:
+            raise ValueError(f"render_frames must be a multiple of {FIRMWARE_STEPS}, got "
+                             f"{render_frames}")
+        self.last_command = cmd = self.mapper.command(float(a[0]), float(a[1]))
+        self._frames = []
+        for _ in range(FIRMWARE_STEPS):
+            self.inner.step(self.pid_input(cmd),
+                            render_frames=render_frames // FIRMWARE_STEPS)
+            self._frames += self.inner.last_frames
         return self.state
 
     # ------------------------------------------------------------------ camera
