@@ -44,10 +44,29 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
 
 
+def add_graph_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``adnode bench graph``."""
+    p.add_argument("--profiles", nargs="+", default=["diffdrive", "sphero"],
+                   choices=["diffdrive", "sphero"], help="which graph profiles")
+    p.add_argument("--steps", type=int, default=1000, help="control steps per profile")
+    p.add_argument("--rate", type=float, default=1.0, help="bag_player playback speed")
+    p.add_argument("--work", default="out/bench/graph",
+                   help="folder for the pre-rendered bags (kept and reused), logs and records")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads of latent_inference and mppi_planner (0: their files)")
+    p.add_argument("--samples", type=int, default=None,
+                   help="override the planner's N (smoke tests)")
+    p.add_argument("--timeout", type=float, default=900.0,
+                   help="give up on a profile after this many wall seconds")
+    p.add_argument("--seed", type=int, default=0)
+
+
 #: (sub-command, help, options, module with run(args))
 BENCHES: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None], str], ...] = (
     ("planner", "MPPI control step vs the compute floor and pytorch_mppi",
      add_planner_arguments, "adnode_ros.bench.planner"),
+    ("graph", "frame -> /robot/planned_path latency through the node graph",
+     add_graph_arguments, "adnode_ros.bench.graph"),
     ("train", "samples per second of Phase 1 training", add_train_arguments,
      "adnode_ros.bench.train"),
 )

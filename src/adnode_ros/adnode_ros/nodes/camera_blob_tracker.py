@@ -9,7 +9,8 @@ failure reason (missing patch, wrong encoding, zero-size image, no camera_info, 
 from __future__ import annotations
 
 import sys
-from collections import Counter
+import time
+from collections import Counter, deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -28,6 +29,8 @@ POSE_FRAME = "odom"
 BAD_CAMERA_INFO = "bad_camera_info"
 #: Log a failure reason at most this often, wall s.
 LOG_THROTTLE_S = 5.0
+#: Image callbacks whose wall time the diagnostics summarise (callback_mean_ms / _max_ms).
+TIMING_WINDOW = 100
 
 
 class CameraBlobTracker(Node):
@@ -42,6 +45,8 @@ class CameraBlobTracker(Node):
         self.counts: Counter[str] = Counter({"frames": 0, "poses": 0, BAD_CAMERA_INFO: 0,
                                              **{r: 0 for r in REASONS}})
         self.last_reason = ""
+        #: Wall time of the latest image callbacks (tracking and publishing), s.
+        self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
         self.pub_pose = self.create_publisher(PoseStamped, "/robot/pose", LOCKSTEP_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         self.create_subscription(CameraInfo, "/camera/camera_info", self._on_info, LOCKSTEP_QOS)
@@ -60,6 +65,13 @@ class CameraBlobTracker(Node):
                                    throttle_duration_sec=LOG_THROTTLE_S)
 
     def _on_image(self, msg: Image) -> None:
+        start = time.perf_counter()
+        try:
+            self._track(msg)
+        finally:
+            self.callback_s.append(time.perf_counter() - start)
+
+    def _track(self, msg: Image) -> None:
         self.counts["frames"] += 1
         result = self.tracker.track_buffer(msg.data, msg.width, msg.height, msg.step,
                                            msg.encoding, self.intrinsics)
@@ -82,8 +94,12 @@ class CameraBlobTracker(Node):
         failures = self.counts["frames"] - self.counts["poses"]
         level = DiagnosticStatus.WARN if failures else DiagnosticStatus.OK
         message = self.last_reason or "ok"
-        self.pub_diag.publish(diagnostic_array(self, level, message,
-                                               dict(self.counts, last_reason=self.last_reason)))
+        values = dict(self.counts, last_reason=self.last_reason)
+        if self.callback_s:
+            mean_s = sum(self.callback_s) / len(self.callback_s)
+            values.update(callback_mean_ms=f"{1e3 * mean_s:.2f}",
+                          callback_max_ms=f"{1e3 * max(self.callback_s):.2f}")
+        self.pub_diag.publish(diagnostic_array(self, level, message, values))
 
 
 def main(args=None) -> int:

@@ -10,7 +10,8 @@ republished, buffered, out of order, non-finite), the episodes and the velocity 
 from __future__ import annotations
 
 import sys
-from collections import Counter
+import time
+from collections import Counter, deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -36,6 +37,8 @@ INVALID_STAMP = "invalid_stamp"
 #: The state layout the estimator fills ([x, y, θ, ẋ, ẏ, ω]).
 ROBOT = "diffdrive"
 LOG_THROTTLE_S = 5.0
+#: Pose callbacks whose wall time the diagnostics summarise (callback_mean_ms / _max_ms).
+TIMING_WINDOW = 100
 
 
 class StateEstimatorNode(Node):
@@ -48,12 +51,21 @@ class StateEstimatorNode(Node):
         self.spec = get_robot(ROBOT)
         self.estimator = StateEstimator(self.settings)
         self.counts: Counter[str] = Counter({e: 0 for e in EVENTS})
+        #: Wall time of the latest pose callbacks (estimate and publish), s.
+        self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
         self.pub_odom = self.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         self.create_subscription(PoseStamped, "/robot/pose", self._on_pose, LOCKSTEP_QOS)
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
     def _on_pose(self, msg: PoseStamped) -> None:
+        start = time.perf_counter()
+        try:
+            self._estimate(msg)
+        finally:
+            self.callback_s.append(time.perf_counter() - start)
+
+    def _estimate(self, msg: PoseStamped) -> None:
         if not conv.valid_stamp(msg.header.stamp):
             self.counts[INVALID_STAMP] += 1
             return
@@ -75,6 +87,10 @@ class StateEstimatorNode(Node):
         values = dict(self.counts, episodes=self.estimator.episodes,
                       velocity_fallbacks=self.estimator.velocity_fallbacks,
                       mode=self.settings.mode)
+        if self.callback_s:
+            mean_s = sum(self.callback_s) / len(self.callback_s)
+            values.update(callback_mean_ms=f"{1e3 * mean_s:.2f}",
+                          callback_max_ms=f"{1e3 * max(self.callback_s):.2f}")
         self.pub_diag.publish(diagnostic_array(self, level, "ok" if not rejected else
                                                f"{rejected} poses rejected", values))
 

@@ -1,0 +1,341 @@
+"""``adnode bench graph``: frame → /robot/planned_path latency through the node graph.
+
+For each profile (diff-drive: 50 fps camera, 25 Hz control, planner in lock-step; Sphero:
+60 fps, 15 Hz, planner in realtime mode as in the sphero graph) the bench
+
+1. pre-renders a bag (once, cached under ``--work``): the simulator driven to random waypoints
+   inside the arena, every camera frame (/camera/image_raw bgr8 + /camera/camera_info) and the
+   applied action of every step (/cmd_applied, stamped with its state's stamp), so rendering
+   does not compete for the cores while the graph runs and the latent's history fills;
+2. starts camera_blob_tracker, state_estimator, latent_inference and mppi_planner as separate
+   processes (their graph's params files, ``use_sim_time``) and the probe
+   (``nodes/graph_bench_probe.py``), which replays the bag through the real ``bag_player``
+   node (with /clock) and records the wall time each frame is published and each
+   /robot/planned_path is received, plus every node's /diagnostics;
+3. reports, per profile, latency = receipt of the path stamped s − publication of the frame
+   stamped s over every control step that got a path (p50 / p99 / max), how many control
+   steps did, each node's processing time (from its diagnostics) and its CPU share (its
+   process's CPU time over the playing time, from /proc).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from adnode_ros.bench.common import machine_line, median, p99, table
+from adnode_ros.data.bag_io import BagWriter
+from adnode_ros.data.messages import (
+    CMD_APPLIED_TOPIC,
+    TWIST_STAMPED,
+    action_to_twist_stamped,
+    jazzy_typestore,
+    stamp_to_sec_nanosec,
+)
+from adnode_ros.graph import GRAPHS, config_dir, graph_env
+from adnode_ros.launching import NodeProcess
+from adnode_ros.robots import get_robot
+from adnode_ros.settings import setting
+
+IMAGE_TOPIC, INFO_TOPIC = "/camera/image_raw", "/camera/camera_info"
+IMAGE, CAMERA_INFO = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
+#: The nodes between the camera and the plan, in pipeline order.
+PIPELINE = ("camera_blob_tracker", "state_estimator", "latent_inference", "mppi_planner")
+PROBE = "graph_bench_probe"
+#: Frame → command budget of issue 8 on top of the planner step, ms.
+BUDGET_MS = 20.0
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class Profile:
+    """One graph configuration: simulator robot, camera rate and planner mode."""
+
+    name: str
+    robot: str
+    fps: float
+    frames_per_step: int
+    planner_mode: str
+    graph: str
+
+    @property
+    def control_dt_s(self) -> float:
+        return self.frames_per_step / self.fps
+
+
+PROFILES = {
+    "diffdrive": Profile("diffdrive", "diffdrive", 50.0, 2, "realtime", "sim_diffdrive"),
+    "sphero": Profile("sphero", "sphero", 60.0, 4, "realtime", "sphero"),
+}
+
+
+@dataclass(frozen=True)
+class GraphProbeSettings:
+    """Parameters of the ``graph_bench_probe`` node."""
+
+    bag: str = setting("", "the pre-rendered bag to replay through bag_player (required)")
+    output: str = setting("", "JSON file for the recorded times and diagnostics (required)")
+    rate: float = setting(1.0, "bag_player playback speed factor")
+    startup_timeout_s: float = setting(180.0, "wait this long (wall s) for the pipeline's "
+                                       "publishers before giving up")
+    start_delay_s: float = setting(2.0, "after the pipeline is up, wait this long before "
+                                   "playing (wall s)")
+    settle_s: float = setting(3.0, "after the bag, keep listening this long (wall s)")
+
+    def __post_init__(self) -> None:
+        if not self.bag or not self.output:
+            raise ValueError("bag and output must be set")
+        if not self.rate > 0 or min(self.startup_timeout_s, self.start_delay_s,
+                                      self.settle_s) < 0:
+            raise ValueError("rate must be > 0 and the waits >= 0")
+
+
+# -- the pre-rendered bag -------------------------------------------------------------------
+def _heading(robot: str, state: np.ndarray) -> float:
+    if robot == "sphero":
+        return math.atan2(state[3], state[2])
+    return float(state[2])
+
+
+def waypoint_action(robot: str, state: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Drive toward ``target`` (x, y): forward at 0.35 of full speed, turn ∝ heading error."""
+    spec = get_robot(robot)
+    err = math.atan2(target[1] - state[1], target[0] - state[0]) - _heading(robot, state)
+    err = (err + math.pi) % (2 * math.pi) - math.pi
+    turn = float(np.clip(1.5 * err, -1.0, 1.0)) * spec.action_high[1]
+    return np.array([0.35 * spec.action_high[0] * max(math.cos(err), 0.2), turn])
+
+
+def render_bag(profile: Profile, out: Path, steps: int, seed: int) -> Path:
+    """Write the replay bag (module docstring) of ``steps`` control steps to ``out``."""
+    from adnode_ros.sim.session import SimBridgeSettings, SimSession
+
+    settings = SimBridgeSettings(robot=profile.robot, camera_fps=profile.fps, seed=seed)
+    session = SimSession(settings)
+    if session.frames_per_step != profile.frames_per_step:
+        raise ValueError(f"{profile.name}: the simulator renders {session.frames_per_step} "
+                         f"frames per step, the profile expects {profile.frames_per_step}")
+    spec = session.spec
+    ts = jazzy_typestore()
+    info = session.sim.camera_info()
+    rng = np.random.default_rng(seed)
+    tmp = out.with_name(out.name + ".partial")
+    if tmp.exists():
+        import shutil
+        shutil.rmtree(tmp)
+    with BagWriter(tmp, robot=profile.robot) as bag:
+        bag.add_connection(IMAGE_TOPIC, IMAGE)
+        bag.add_connection(INFO_TOPIC, CAMERA_INFO)
+        bag.add_connection(CMD_APPLIED_TOPIC, TWIST_STAMPED)
+        current = session.start()
+        target = rng.uniform(-0.5, 0.5, 2)
+        for _ in range(steps):
+            for frame in current.frames:
+                _write_frame(bag, ts, info, frame.stamp_ns, frame.image)
+            if np.hypot(*(target - current.state[:2])) < 0.1:
+                target = rng.uniform(-0.5, 0.5, 2)
+            applied, nxt = session.advance(waypoint_action(profile.robot, current.state, target))
+            # the bridge publishes the applied action when it advances: just before the next
+            # state's frames
+            log_ns = current.stamp_ns + round(profile.control_dt_s * NS_PER_S) - 1000
+            bag.write(CMD_APPLIED_TOPIC, log_ns, action_to_twist_stamped(
+                spec, applied.action, applied.stamp_ns, typestore=ts))
+            current = nxt
+        for frame in current.frames:
+            _write_frame(bag, ts, info, frame.stamp_ns, frame.image)
+    tmp.rename(out)
+    return out
+
+
+def _header(stamp_ns: int, frame_id: str, ts):
+    sec, nanosec = stamp_to_sec_nanosec(stamp_ns)
+    return ts.types["std_msgs/msg/Header"](
+        stamp=ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
+        frame_id=frame_id)
+
+
+def _write_frame(bag: BagWriter, ts, info: dict, stamp_ns: int, image: np.ndarray) -> None:
+    h, w = image.shape[:2]
+    frame_id = "camera_optical_frame"
+    roi = ts.types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
+                                                        width=0, do_rectify=False)
+    bag.write(INFO_TOPIC, stamp_ns, ts.types[CAMERA_INFO](
+        header=_header(stamp_ns, frame_id, ts), height=h, width=w, distortion_model="plumb_bob",
+        d=np.asarray(info.get("D", [0.0] * 5), dtype=np.float64),
+        k=np.asarray(info["K"], dtype=np.float64),
+        r=np.eye(3).reshape(-1), p=np.asarray(info["P"], dtype=np.float64),
+        binning_x=0, binning_y=0, roi=roi))
+    bag.write(IMAGE_TOPIC, stamp_ns, ts.types[IMAGE](
+        header=_header(stamp_ns, frame_id, ts), height=h, width=w, encoding="bgr8",
+        is_bigendian=0, step=w * 3, data=np.ascontiguousarray(image, dtype=np.uint8).ravel()))
+
+
+# -- running the graph ----------------------------------------------------------------------
+def node_params(profile: Profile, overrides: dict[str, dict]) -> dict[str, tuple[list, dict]]:
+    """Per pipeline node: (params files, parameters) as the profile's graph has them, with
+    ``use_sim_time`` (the player publishes /clock) and the profile's rates."""
+    nodes = {n.executable: n for n in GRAPHS[profile.graph]}
+    out = {}
+    for name in PIPELINE:
+        node = nodes[name]
+        params = {**node.params, "use_sim_time": True, **overrides.get(name, {})}
+        if name == "state_estimator":
+            params.update(mode="stamp", fps=profile.fps, control_dt_s=profile.control_dt_s)
+        if name == "mppi_planner":
+            params["mode"] = profile.planner_mode
+        out[name] = ([config_dir() / f for f in node.params_files], params)
+    return out
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of process ``pid`` from /proc (s); NaN when unreadable."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
+                overrides: dict[str, dict], timeout_s: float) -> dict:
+    """Run the pipeline and the probe over ``bag``; the probe's record plus CPU shares."""
+    log_dir = work / f"logs_{profile.name}"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    output = work / f"probe_{profile.name}.json"
+    marker = Path(str(output) + ".playing")
+    for path in (output, marker):
+        path.unlink(missing_ok=True)
+    env = graph_env()
+    procs: list[NodeProcess] = []
+    try:
+        for name, (files, params) in node_params(profile, overrides).items():
+            procs.append(NodeProcess(name, params, log_dir=log_dir, env=env,
+                                     params_file=files))
+        probe = NodeProcess(PROBE, {"bag": str(bag), "output": str(output), "rate": rate},
+                            log_dir=log_dir, env=env)
+        deadline = time.monotonic() + timeout_s
+        while not marker.exists():
+            _check_alive(procs + [probe], log_dir, deadline)
+            time.sleep(0.05)
+        start_wall = time.monotonic()
+        start_cpu = {p.node: cpu_seconds(p.proc.pid) for p in procs}
+        while probe.proc.poll() is None:
+            _check_alive(procs, log_dir, deadline)
+            time.sleep(0.05)
+        end_cpu = {p.node: cpu_seconds(p.proc.pid) for p in procs}
+        wall = time.monotonic() - start_wall
+        if probe.proc.returncode != 0 or not output.exists():
+            raise RuntimeError(f"{PROBE} exited with {probe.proc.returncode}; see "
+                               f"{log_dir / (PROBE + '.log')}")
+    finally:
+        for p in procs:
+            p.stop()
+    record = json.loads(output.read_text())
+    record["cpu_share"] = {n: (end_cpu[n] - start_cpu[n]) / wall for n in start_cpu}
+    record["cpu_share"][PROBE + " (bag_player)"] = record["probe_cpu_s"] / record["probe_wall_s"]
+    return record
+
+
+def _check_alive(procs: list[NodeProcess], log_dir: Path, deadline: float) -> None:
+    for p in procs:
+        if p.proc.poll() is not None:
+            raise RuntimeError(f"{p.node} exited with {p.proc.returncode} before the bench "
+                               f"ended; see {log_dir / (p.node + '.log')}")
+    if time.monotonic() > deadline:
+        raise RuntimeError(f"the graph did not finish within the timeout; logs in {log_dir}")
+
+
+# -- the report -----------------------------------------------------------------------------
+def latencies_ms(profile: Profile, record: dict) -> tuple[np.ndarray, int]:
+    """Latency (ms) of every control step that got a path, and the number of control frames
+    published (frames on the control-step grid)."""
+    frames = {int(s): t for s, t in record["frames"]}
+    paths: dict[int, float] = {}
+    for s, t in record["paths"]:
+        paths.setdefault(int(s), t)  # the first path for a stamp
+    lat = [1e3 * (t - frames[s]) for s, t in paths.items() if s in frames]
+    control = sum(1 for s in frames
+                  if round(s * profile.fps / NS_PER_S) % profile.frames_per_step == 0)
+    return np.asarray(lat), control
+
+
+def node_timing(record: dict) -> dict[str, str]:
+    """Each node's own processing time from its /diagnostics, as text."""
+    diag = record["diagnostics"]
+    out = {}
+    planner = [float(v["compute_ms"]) for v in diag.get("mppi_planner", [])
+               if "compute_ms" in v and v.get("source") == "plan"]
+    if planner:
+        out["mppi_planner"] = (f"plan step p50 {median(planner):.2f} / p99 {p99(planner):.2f} ms "
+                               f"({len(planner)} steps)")
+    for node, key in (("latent_inference", "odom_callback"), ("camera_blob_tracker", "callback"),
+                      ("state_estimator", "callback")):
+        summaries = [v for v in diag.get(node, []) if f"{key}_mean_ms" in v]
+        if summaries:
+            means = [float(v[f"{key}_mean_ms"]) for v in summaries]
+            peak = max(float(v[f"{key}_max_ms"]) for v in summaries)
+            out[node] = f"callback mean {np.mean(means):.2f} / max {peak:.2f} ms"
+    return out
+
+
+def report(results: list[tuple[Profile, dict]], header: str) -> str:
+    rows, node_rows = [], []
+    for profile, rec in results:
+        lat, control = latencies_ms(profile, rec)
+        plan = [float(v["compute_ms"]) for v in rec["diagnostics"].get("mppi_planner", [])
+                if "compute_ms" in v and v.get("source") == "plan"]
+        step_ms = median(plan) if plan else float("nan")
+        bound = BUDGET_MS + step_ms
+        verdict = "—" if not len(lat) else ("met" if p99(lat) <= bound else "MISSED")
+        rows.append([profile.name, f"{profile.fps:g}", f"{1 / profile.control_dt_s:g}",
+                     f"{len(lat)} / {control}",
+                     *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99, np.max)),
+                     f"{step_ms:.2f}", f"{bound:.1f}", verdict])
+        timing = node_timing(rec)
+        for node, share in rec["cpu_share"].items():
+            node_rows.append([profile.name, node, timing.get(node, "—"), f"{100 * share:.0f}%"])
+    return "\n".join([
+        header, "",
+        "Frame → /robot/planned_path (bag_player publishes the frame stamped s → the bench "
+        "receives the path stamped s), wall ms:", "",
+        table(["profile", "fps", "control Hz", "steps with a path / control frames", "p50",
+               "p99", "max", "planner step p50", "target p99 ≤ 20 + step", ""], rows), "",
+        "Per node (processing time from its /diagnostics; CPU share = CPU time / playing time, "
+        "100% = one core):", "",
+        table(["profile", "node", "processing", "CPU share"], node_rows)])
+
+
+def run(args: argparse.Namespace) -> int:
+    """``adnode bench graph``."""
+    if args.steps < 10:
+        raise ValueError("--steps must be >= 10")
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    overrides: dict[str, dict] = {}
+    if args.threads:
+        overrides = {"latent_inference": {"threads": args.threads},
+                     "mppi_planner": {"threads": args.threads}}
+    if args.samples:
+        overrides.setdefault("mppi_planner", {})["num_samples"] = args.samples
+    results = []
+    for name in args.profiles:
+        profile = PROFILES[name]
+        bag = work / f"frames_{name}_{args.steps}_seed{args.seed}"
+        if not bag.exists():
+            print(f"  {name}: rendering {args.steps} control steps of frames into {bag} …",
+                  flush=True)
+            render_bag(profile, bag, args.steps, args.seed)
+        print(f"  {name}: running the graph …", flush=True)
+        results.append((profile, run_profile(profile, bag, work, args.rate, overrides,
+                                             args.timeout)))
+    header = (f"adnode bench graph: {machine_line()}; {args.steps} control steps per profile, "
+              f"bag_player rate {args.rate:g}")
+    print(report(results, header))
+    return 0
