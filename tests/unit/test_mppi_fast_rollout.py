@@ -245,3 +245,18 @@ def test_the_loop_runs_under_torchscript_and_as_plain_python_alike():
     with torch.no_grad():
         torch.testing.assert_close(plain.rollout(x0, actions, z), scripted.rollout(x0, actions, z),
                                    rtol=0, atol=0)
+
+
+def test_warm_up_changes_nothing_the_planner_computes():
+    """MPPI warms the fused path up at construction (no noise drawn, nothing kept): a planner
+    built twice plans the same first step."""
+    model = load_model(MODELS / "diffdrive" / "adnode_p2")
+    settings = MPPISettings.preset("diffdrive_goal", num_samples=64)
+    z = latent(model, 1, torch.float32)
+    x0 = start_state("diffdrive", torch.float32)
+    first = MPPI(settings, DynamicsMotionModel(model), critic_for(settings)).plan(x0, z)
+    motion = DynamicsMotionModel(model)
+    motion.warm_up(64, 20, torch.float64, torch.device("cpu"))  # not the model's dtype: no-op
+    again = MPPI(settings, motion, critic_for(settings)).plan(x0, z)
+    torch.testing.assert_close(again.sequence, first.sequence, rtol=0, atol=0)
+    torch.testing.assert_close(again.trajectory, first.trajectory, rtol=0, atol=0)

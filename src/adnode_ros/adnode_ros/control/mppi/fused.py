@@ -211,6 +211,22 @@ class FusedRollout:
         w = self.linears[0].weight
         return all(t.dtype == w.dtype and t.device == w.device for t in (actions, z))
 
+    @torch.no_grad()
+    def warm_up(self, num_samples: int, horizon: int, dtype: torch.dtype,
+                device: torch.device) -> None:
+        """Run rollouts of [N, H] and [1, H] zeros twice each (TorchScript optimises a function
+        on its first calls: ~0.1 s), so the first control step is not slow. Nothing is kept
+        but the buffers. A dtype or device other than the model's: nothing to warm."""
+        w = self.linears[0].weight
+        if dtype != w.dtype or torch.device(device) != w.device:
+            return
+        state = torch.zeros(self.nx, dtype=dtype, device=device)
+        z = torch.zeros(1, self.nz, dtype=dtype, device=device)
+        for n in (num_samples, 1):
+            actions = torch.zeros(n, horizon, self.nu, dtype=dtype, device=device)
+            for _ in range(2):
+                self.rollout(state, actions, z)
+
     # -- the rollout ---------------------------------------------------------------------
     @torch.no_grad()
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,

@@ -82,6 +82,13 @@ class DynamicsMotionModel(_BufferedRollout):
             elif fused:
                 raise ValueError(f"fused rollout requested but {reason}")
 
+    def warm_up(self, num_samples: int, horizon: int, dtype: torch.dtype,
+                device: torch.device) -> None:
+        """Prepare the fused path for [N, H] rollouts (and the [1, H] of the mean) so the
+        first control step is not slow; nothing for the reference path."""
+        if self.fused is not None:
+            self.fused.warm_up(num_samples, horizon, dtype, device)
+
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None) -> torch.Tensor:
         """state [nx], actions [N, H, nu], z [1, nz] (broadcast) or [N, nz] -> [N, H+1, nx]

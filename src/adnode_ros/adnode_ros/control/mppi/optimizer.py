@@ -89,6 +89,9 @@ class MPPI:
         self._mean = self.nominal.expand(settings.horizon, -1).clone()
         self._samples = torch.empty(shape, device=self.device, dtype=self.dtype)
         self._flat_samples = self._samples.view(settings.num_samples, -1)
+        warm_up = getattr(motion_model, "warm_up", None)
+        if warm_up is not None:  # e.g. the fused rollout's first calls are slow
+            warm_up(settings.num_samples, settings.horizon, self.dtype, self.device)
 
     def _tensor(self, values: tuple[float, ...]) -> torch.Tensor:
         return torch.tensor(values, device=self.device, dtype=self.dtype)
