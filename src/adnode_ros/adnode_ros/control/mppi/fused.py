@@ -77,23 +77,30 @@ def _angle_features(rows: list[torch.Tensor]) -> None:
 
 def _rollout_loop(full: list[torch.Tensor], state: list[torch.Tensor],
                   actions: list[torch.Tensor], angles: list[list[torch.Tensor]],
-                  quat: list[list[torch.Tensor]], bias: torch.Tensor, w_in: torch.Tensor,
-                  act0: torch.Tensor, ws: list[torch.Tensor], bs: list[torch.Tensor],
-                  outs: list[torch.Tensor], w_out: torch.Tensor, last_act: torch.Tensor,
-                  norm: torch.Tensor, h: int, substeps: int, two_pi: float) -> None:
-    """The H steps in place. Buffers 0..H are the steps' [width + nu, N] inputs (``full``)
-    with their row views (``state`` [nx, N], ``actions`` [nu, N], ``angles`` [φ, sin, cos]
-    per angle, ``quat`` [block [4, N], q0, q1, q2, q3] or []); H+1 and H+2 are scratch for the
-    increments inside a step (substeps > 1)."""
+                  quat: list[list[torch.Tensor]], bias: torch.Tensor | None,
+                  w_in: torch.Tensor, ws: list[torch.Tensor], acts: list[torch.Tensor],
+                  acts_in: list[torch.Tensor], w_out: torch.Tensor, norm: torch.Tensor,
+                  h: int, substeps: int, two_pi: float) -> None:
+    """The H steps in place. Buffers 0..H are the steps' [width + nu + 1, N] inputs
+    (``full``: a row of ones last, for the first layer's bias column) with their row views
+    (``state`` [nx, N], ``actions`` [nu, N], ``angles`` [φ, sin, cos] per angle, ``quat``
+    [block [4, N], q0, q1, q2, q3] or []); H+1 and H+2 are scratch for the increments inside a
+    step (substeps > 1). Layer l writes ``acts[l]`` [w, N], the top rows of ``acts_in[l]``
+    [w + 1, N] whose last row is ones (the next layer's bias column); ``bias`` [h1, N] is a
+    per-sample first-layer bias (z [N, nz]) or None (the bias is w_in's last column)."""
     for k in range(h):
         src = k
         for s in range(substeps):
             dst = k + 1 if s == substeps - 1 else h + 1 + s % 2
-            torch.addmm(bias, w_in, full[src], out=act0).relu_()
-            a = act0
+            if bias is None:
+                torch.mm(w_in, full[src], out=acts[0])
+            else:
+                torch.addmm(bias, w_in, full[src], out=acts[0])
+            acts[0].relu_()
             for i in range(len(ws)):
-                a = torch.addmm(bs[i], ws[i], a, out=outs[i]).relu_()
-            torch.addmm(state[src], w_out, last_act, out=state[dst])  # x + W·a + b
+                torch.mm(ws[i], acts_in[i], out=acts[i + 1])
+                acts[i + 1].relu_()
+            torch.addmm(state[src], w_out, acts_in[-1], out=state[dst])  # x + W·a + b
             if s < substeps - 1:  # inside a step the state is not made canonical
                 _angle_features(angles[dst])
                 actions[dst].copy_(actions[src])
@@ -177,16 +184,17 @@ class FusedRollout:
         wu = w1[:, nf:nf + self.nu] / norm.action_std  # [h1, nu]
         self.w_latent = w1[:, nf + self.nu:].contiguous()  # [h1, nz]
         self.b_first = (b1 - wf @ norm.feature_mean - wu @ norm.action_mean)[:, None]  # [h1, 1]
-        w_in = w1.new_zeros(w1.shape[0], self.width + self.nu)  # reads the rows
-        w_in[:, self.plain] = wf[:, :len(self.plain)]  # [state, sin, cos, action]
+        w_in = w1.new_zeros(w1.shape[0], self.width + self.nu + 1)  # reads the rows
+        w_in[:, self.plain] = wf[:, :len(self.plain)]  # [state, sin, cos, action, 1]
         # angles are held as φ = θ + π ∈ [0, 2π) inside the loop (the wrap
         # remainder(θ + π, 2π) − π becomes one op per step, the −π one op per rollout), so
         # sin θ = −sin φ and cos θ = −cos φ: the sin and cos columns change sign
         w_in[:, self.nx:self.width] = -wf[:, len(self.plain):]
-        w_in[:, self.width:] = wu
-        self.w_in = w_in  # [h1, width + nu]
-        self.hidden_w = [m.weight.detach() for m in lin[1:-1]]  # [o, i]
-        self.hidden_b = [m.bias.detach()[:, None] for m in lin[1:-1]]  # [o, 1]
+        w_in[:, self.width:self.width + self.nu] = wu
+        self.w_in = w_in  # [h1, width + nu + 1]; the last column: the bias, set per rollout
+        # hidden layers: the bias as a last column, read from the ones row below the input
+        self.hidden_w = [torch.cat([m.weight.detach(), m.bias.detach()[:, None]], 1)
+                         .contiguous() for m in lin[1:-1]]  # [o, i + 1]
         scale = norm.delta_std / self.substeps
         w_out = lin[-1].weight.detach() * scale[:, None]  # [nx, h_L]
         b_out = lin[-1].bias.detach() * scale + norm.delta_mean / self.substeps  # [nx]
@@ -240,13 +248,19 @@ class FusedRollout:
         buf = self._get_buffers(n, h, actions.dtype, actions.device)
         buf.actions.copy_(actions.permute(1, 2, 0))  # the action rows of all H steps at once
         bias = torch.addmm(self.b_first, self.w_latent, z.t())  # [h1, 1] or [h1, N]
+        if z.shape[0] == 1:  # the first layer's bias column (read from the ones row)
+            self.w_in[:, -1:].copy_(bias)
+            per_sample = None
+        else:
+            self.w_in[:, -1].zero_()
+            per_sample = bias
         buf.state[0].copy_(state[:, None])
         for rows in buf.angle_trajectories:  # φ = θ + π
             rows[0].add_(torch.pi)
         _angle_features(buf.angles[0])
-        self.loop(buf.full, buf.state, buf.actions_k, buf.angles, buf.quat, bias, self.w_in,
-                  buf.acts[0], self.hidden_w, self.hidden_b, buf.acts[1:], self.w_out,
-                  buf.last_act, buf.norm, h, self.substeps, 2.0 * torch.pi)
+        self.loop(buf.full, buf.state, buf.actions_k, buf.angles, buf.quat, per_sample,
+                  self.w_in, self.hidden_w, buf.acts, buf.acts_in, self.w_out, buf.norm, h,
+                  self.substeps, 2.0 * torch.pi)
         for rows in buf.angle_trajectories:  # θ = φ − π for every step at once
             rows.sub_(torch.pi)
         return buf.states
@@ -262,11 +276,12 @@ class _Buffers:
         nx, na, width = fused.nx, len(fused.angles), fused.width
         # steps 0..H, then two scratch buffers for the increments inside a step
         scratch = 2 if fused.substeps > 1 else 0
-        traj = torch.empty(h + 1 + scratch, width + fused.nu, n, **kw)
-        self.actions = traj[:h, width:]  # [H, nu, N]: u_k in step k's rows
+        traj = torch.empty(h + 1 + scratch, width + fused.nu + 1, n, **kw)
+        traj[:, -1] = 1.0  # the ones row: the first layer's bias column reads it
+        self.actions = traj[:h, width:width + fused.nu]  # [H, nu, N]: u_k in step k's rows
         self.full = list(traj.unbind(0))  # [width + nu, N] each
         self.state = [x[:nx] for x in self.full]
-        self.actions_k = [x[width:] for x in self.full]
+        self.actions_k = [x[width:width + fused.nu] for x in self.full]
         self.angles = [[r for j, i in enumerate(fused.angles)
                         for r in (x[i], x[nx + j], x[nx + na + j])] for x in self.full]
         self.quat: list[list[torch.Tensor]] = [[] for _ in self.full]
@@ -276,7 +291,8 @@ class _Buffers:
         self.angle_trajectories = [traj[:h + 1, i] for i in fused.angles]  # [H+1, N] each
         self.states = traj[:h + 1, :nx].permute(2, 0, 1)  # [N, H+1, nx] view
         self.norm = torch.empty(n, **kw)
-        # the last activation has a row of ones below it (the output layer's bias column)
-        self.last_act = torch.empty(widths[-1] + 1, n, **kw)
-        self.last_act[-1] = 1.0
-        self.acts = [torch.empty(w, n, **kw) for w in widths[:-1]] + [self.last_act[:-1]]
+        # every activation has a row of ones below it (the next layer's bias column)
+        self.acts_in = [torch.empty(w + 1, n, **kw) for w in widths]
+        for a in self.acts_in:
+            a[-1] = 1.0
+        self.acts = [a[:-1] for a in self.acts_in]
