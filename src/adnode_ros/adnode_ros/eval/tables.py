@@ -173,13 +173,17 @@ ORACLE_NOTE = (f"Oracle: MPPI on the simulator's own equations (sim/quadrotor_to
                f"500 Hz PI loop, mixer, motor clipping and the true wind field; the fan's "
                f"Brownian noise held at its current value over the horizon) with N "
                f"{ORACLE_NUM_SAMPLES} samples, not 4096, to bound its cost.")
-ONLINE_NOTE = ("AD-NODE (P2) + online (a) / (b): adapt-then-freeze in each wind field: per "
-               "online seed g, 10 adaptation episodes (hover from random starts in the 0.4 m "
-               "cube, exploration probability 0.1) with online learning on — form (a) "
-               "Algorithm 1, h(history) regressed onto g(e_k) (privileged e_k); form (b) the "
-               "one-step prediction error, no privileged data — then frozen and evaluated on "
-               "the held-out seeds s with s // 8 = g (eval/online.py; --quick: 2 short "
-               "adaptation episodes).")
+_PROTOCOL = OnlineProtocol()
+ONLINE_NOTE = (f"AD-NODE (P2) + online (a) / (b): adapt-then-freeze in each wind field: per "
+               f"online seed g, {_PROTOCOL.episodes} adaptation episodes (hover from random "
+               f"starts in the {_PROTOCOL.start_edge_m} m cube, exploration probability "
+               f"{_PROTOCOL.explore_prob}, an update of {_PROTOCOL.updater.steps_per_update} "
+               f"Adam steps every {_PROTOCOL.updater.period_steps} samples) with online "
+               f"learning on — form (a) Algorithm 1, h(history) regressed onto g(e_k) "
+               f"(privileged e_k); form (b) the one-step prediction error, no privileged data — "
+               f"then frozen and evaluated on the held-out seeds s with s // "
+               f"{_PROTOCOL.group_size} = g (eval/online.py; --quick: "
+               f"{QUICK_PROTOCOL.episodes} short adaptation episodes).")
 PERIODS = (5, 10, 20)
 MSD_REGIMES = [(mode, regime) for mode in ("fixed", "changing")
                for regime in ("standard", "moderate", "extreme")]
@@ -233,7 +237,7 @@ TABLES: dict[str, TableSpec] = {
                   (ONLINE_LABELS["adnode_p2_online_a"], "adnode_p2_online_a", "online"),
                   (ONLINE_LABELS["adnode_p2_online_b"], "adnode_p2_online_b", "online"))),
         (ONLINE_NOTE.replace("in each wind field", "in the 3.5 N wind").replace(
-            "s // 8 = g", "s // 8 = g, g = 0 … 4 (5 seeds)"),
+            f"{_PROTOCOL.group_size} = g", f"{_PROTOCOL.group_size} = g, g = 0 … 4 (5 seeds)"),
          ("The paper reports one online row (its form unstated; 'online') and 'offline' for "
           "the model before adaptation; its online number is printed beside both forms.")),
         relative_to=BASE_KIND),
