@@ -156,8 +156,16 @@ def _hue_mask(hsv: np.ndarray, low: tuple[int, ...], high: tuple[int, ...]) -> n
 
 def largest_blob_centroid(mask: np.ndarray, min_area_px: int) -> tuple[float, float] | None:
     """Centroid (u, v; px) of the largest 8-connected blob of ``mask`` [H, W] with at least
-    ``min_area_px`` pixels, or None."""
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    ``min_area_px`` pixels, or None.
+
+    The labelling runs on the bounding box of the mask's pixels only (every blob lies inside
+    it, in the same scan order): a patch covers a few hundred of the frame's 300 000 pixels,
+    so this is most of the tracker's time saved."""
+    x0, y0, w, h = cv2.boundingRect(mask)
+    if w == 0 or h == 0:
+        return None
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask[y0:y0 + h, x0:x0 + w],
+                                                              connectivity=8)
     if n <= 1:
         return None
     areas = stats[1:, cv2.CC_STAT_AREA]
@@ -165,7 +173,7 @@ def largest_blob_centroid(mask: np.ndarray, min_area_px: int) -> tuple[float, fl
     if areas[best] < min_area_px:
         return None
     u, v = centroids[1 + best]
-    return float(u), float(v)
+    return float(u) + x0, float(v) + y0
 
 
 class BlobTracker:
