@@ -266,6 +266,22 @@ def latencies_ms(profile: Profile, record: dict) -> tuple[np.ndarray, int]:
     return np.asarray(lat), control
 
 
+def hop_latencies_ms(record: dict) -> dict[str, float]:
+    """Median latency (ms) from the frame's publication to each hop's receipt by the probe,
+    over the control steps that got a path."""
+    frames = {int(s): t for s, t in record["frames"]}
+    planned = {int(s) for s, _ in record["paths"]}
+    out = {}
+    for topic, arrivals in [*record.get("hops", {}).items(), ("/robot/planned_path",
+                                                              record["paths"])]:
+        first: dict[int, float] = {}
+        for s, t in arrivals:
+            first.setdefault(int(s), t)
+        lat = [1e3 * (t - frames[s]) for s, t in first.items() if s in frames and s in planned]
+        out[topic] = median(lat) if lat else float("nan")
+    return out
+
+
 def node_timing(record: dict) -> dict[str, str]:
     """Each node's own processing time from its /diagnostics, as text."""
     diag = record["diagnostics"]
@@ -286,7 +302,7 @@ def node_timing(record: dict) -> dict[str, str]:
 
 
 def report(results: list[tuple[Profile, dict]], header: str) -> str:
-    rows, node_rows = [], []
+    rows, node_rows, hop_rows = [], [], []
     for profile, rec in results:
         lat, control = latencies_ms(profile, rec)
         plan = [float(v["compute_ms"]) for v in rec["diagnostics"].get("mppi_planner", [])
@@ -298,6 +314,10 @@ def report(results: list[tuple[Profile, dict]], header: str) -> str:
                      f"{len(lat)} / {control}",
                      *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99, np.max)),
                      f"{step_ms:.2f}", f"{bound:.1f}", verdict])
+        hops = hop_latencies_ms(rec)
+        hop_rows.append([profile.name, *(f"{hops.get(t, float('nan')):.1f}"
+                                         for t in ("/robot/pose", "/robot/odom", "/robot/latent",
+                                                   "/robot/planned_path"))])
         timing = node_timing(rec)
         for node, share in rec["cpu_share"].items():
             node_rows.append([profile.name, node, timing.get(node, "—"), f"{100 * share:.0f}%"])
@@ -307,6 +327,10 @@ def report(results: list[tuple[Profile, dict]], header: str) -> str:
         "receives the path stamped s), wall ms:", "",
         table(["profile", "fps", "control Hz", "steps with a path / control frames", "p50",
                "p99", "max", "planner step p50", "target p99 ≤ 20 + step", ""], rows), "",
+        "Where the latency builds up (median ms from the frame's publication to the probe's "
+        "receipt of each message of that stamp):", "",
+        table(["profile", "/robot/pose (tracker)", "/robot/odom (estimator)",
+               "/robot/latent (latent)", "/robot/planned_path (planner)"], hop_rows), "",
         "Per node (processing time from its /diagnostics; CPU share = CPU time / playing time, "
         "100% = one core):", "",
         table(["profile", "node", "processing", "CPU share"], node_rows)])
@@ -335,7 +359,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {name}: running the graph …", flush=True)
         results.append((profile, run_profile(profile, bag, work, args.rate, overrides,
                                              args.timeout)))
-    header = (f"adnode bench graph: {machine_line()}; {args.steps} control steps per profile, "
-              f"bag_player rate {args.rate:g}")
+    header = (f"adnode bench graph: {machine_line()} (this process; latent_inference and "
+              f"mppi_planner: {args.threads or 'their files'} torch thread(s)); {args.steps} "
+              f"control steps per profile, bag_player rate {args.rate:g}")
     print(report(results, header))
     return 0

@@ -3,7 +3,8 @@
 In one process: the real ``bag_player`` node replaying the pre-rendered bag (with /clock), and
 this probe node, which records the wall time (``time.monotonic``) at which the player publishes
 every camera frame (keyed by the frame's header stamp), the wall time at which each
-/robot/planned_path arrives (keyed by its stamp), and every /diagnostics status. It also
+/robot/planned_path arrives (keyed by its stamp) and, for the hops in between, each
+/robot/pose, /robot/odom and /robot/latent, and every /diagnostics status. It also
 subscribes to /cmd_vel, the command a lock-step planner waits to have a consumer for. It waits
 for the pipeline's publishers, writes ``<output>.playing`` when playback starts, plays the bag,
 listens ``settle_s`` more, writes the JSON record to ``output`` and exits 0.
@@ -19,8 +20,10 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
+from sensor_msgs.msg import JointState
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -35,6 +38,8 @@ from adnode_ros.settings import SettingsError
 #: Topics whose publishers must exist before playing: the pipeline is up.
 PIPELINE_TOPICS = ("/robot/pose", "/robot/odom", "/robot/latent", "/robot/planned_path")
 POLL_S = 0.05
+#: The hops between the frame and the plan whose arrival is recorded too.
+HOPS = {"/robot/pose": PoseStamped, "/robot/odom": Odometry, "/robot/latent": JointState}
 
 
 def cdr_header_stamp_ns(data: bytes) -> int:
@@ -69,11 +74,19 @@ class GraphBenchProbe(Node):
         reject_unknown_parameters(self)
         self.frames: list[tuple[int, float]] = []
         self.paths: list[tuple[int, float]] = []
+        #: Receipt (stamp, wall s) of the intermediate hops, per topic.
+        self.hops: dict[str, list[tuple[int, float]]] = {t: [] for t in HOPS}
+        for topic, msgtype in HOPS.items():
+            self.create_subscription(msgtype, topic, self._hop(self.hops[topic]), LOCKSTEP_QOS)
         self.diagnostics: dict[str, list[dict[str, str]]] = {}
         self.create_subscription(PathMsg, "/robot/planned_path", self._on_path, LOCKSTEP_QOS)
         self.create_subscription(Twist, "/cmd_vel", lambda _msg: None, LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
                                  LOCKSTEP_QOS)
+
+    @staticmethod
+    def _hop(record: list):
+        return lambda msg: record.append((conv.stamp_ns(msg.header.stamp), time.monotonic()))
 
     def _on_path(self, msg: PathMsg) -> None:
         self.paths.append((conv.stamp_ns(msg.header.stamp), time.monotonic()))
@@ -114,7 +127,7 @@ class GraphBenchProbe(Node):
         finally:
             executor.shutdown()
             player.destroy_node()
-        record = {"frames": self.frames, "paths": list(self.paths),
+        record = {"frames": self.frames, "paths": list(self.paths), "hops": self.hops,
                   "diagnostics": self.diagnostics, "probe_cpu_s": cpu, "probe_wall_s": wall,
                   "published": player.published}
         tmp = Path(s.output + ".tmp")
