@@ -32,6 +32,7 @@ checks the two agree.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import torch
@@ -80,7 +81,7 @@ def _rollout_loop(full: list[torch.Tensor], state: list[torch.Tensor],
                   quat: list[list[torch.Tensor]], bias: torch.Tensor | None,
                   w_in: torch.Tensor, ws: list[torch.Tensor], acts: list[torch.Tensor],
                   acts_in: list[torch.Tensor], w_out: torch.Tensor, norm: torch.Tensor,
-                  h: int, substeps: int, two_pi: float) -> None:
+                  h: int, substeps: int, two_pi: torch.Tensor) -> None:
     """The H steps in place. Buffers 0..H are the steps' [width + nu + 1, N] inputs
     (``full``: a row of ones last, for the first layer's bias column) with their row views
     (``state`` [nx, N], ``actions`` [nu, N], ``angles`` [φ, sin, cos] per angle, ``quat``
@@ -107,7 +108,8 @@ def _rollout_loop(full: list[torch.Tensor], state: list[torch.Tensor],
             src = dst
         rows = angles[k + 1]
         for j in range(0, len(rows), 3):
-            rows[j].remainder_(two_pi)  # φ to [0, 2π): θ to [−π, π)
+            rows[j].remainder_(two_pi)  # φ to [0, 2π): θ to [−π, π) (a 0-dim tensor: a
+            # Python float would be wrapped into one on every call)
         q = quat[k + 1]
         if len(q) > 0:  # ‖q‖ as a sum of squares row by row (a reduction over dim 0 of
             torch.mul(q[1], q[1], out=norm)  # [4, N] is ten times slower on the CPU)
@@ -260,7 +262,7 @@ class FusedRollout:
         _angle_features(buf.angles[0])
         self.loop(buf.full, buf.state, buf.actions_k, buf.angles, buf.quat, per_sample,
                   self.w_in, self.hidden_w, buf.acts, buf.acts_in, self.w_out, buf.norm, h,
-                  self.substeps, 2.0 * torch.pi)
+                  self.substeps, buf.two_pi)
         for rows in buf.angle_trajectories:  # θ = φ − π for every step at once
             rows.sub_(torch.pi)
         return buf.states
@@ -291,6 +293,7 @@ class _Buffers:
         self.angle_trajectories = [traj[:h + 1, i] for i in fused.angles]  # [H+1, N] each
         self.states = traj[:h + 1, :nx].permute(2, 0, 1)  # [N, H+1, nx] view
         self.norm = torch.empty(n, **kw)
+        self.two_pi = torch.tensor(2.0 * math.pi, **kw)
         # every activation has a row of ones below it (the next layer's bias column)
         self.acts_in = [torch.empty(w + 1, n, **kw) for w in widths]
         for a in self.acts_in:
