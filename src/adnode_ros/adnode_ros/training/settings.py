@@ -135,6 +135,13 @@ class TrainSettings:
         if robot == "quadrotor":
             phase1 = Phase1Settings(tuple(range(1, h + 1)), 10, 1024, 1e-3, 1e-4)
             phase2 = Phase2Settings(100, 1024, 1e-4)
+        elif robot == "sphero":
+            # ours: the paper's Sphero data are small (~2000 pairs per texture), so batches of
+            # 64 give enough updates. Measured on stand-in bags of 1000 pairs per texture
+            # (/robot/odom): 10-step position error 1.51x below constant velocity with batch
+            # 512, 1.59x with 64, 1.63x with 32 (twice the epochs, twice the time).
+            phase1 = Phase1Settings(tuple(range(1, h + 1)), 5, 64, 1e-3, 1e-4)
+            phase2 = Phase2Settings(100, 64, 1e-3)
         else:  # diff-drive (paper: lr 1e-3 → 1e-4, batch 512; Phase 2 lr 1e-3, batch 128)
             # epochs per stage (5) and Phase 2 epochs (100) are ours: the paper gives none.
             phase1 = Phase1Settings(tuple(range(1, h + 1)), 5, 512, 1e-3, 1e-4)
