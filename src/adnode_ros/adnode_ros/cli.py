@@ -66,12 +66,29 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     return run_graph(args.name, log_dir, overrides, record=bool(args.record))
 
 
+def _cmd_collect_sphero(args: argparse.Namespace) -> int:
+    from adnode_ros.data.sphero_collection import SpheroCollectSettings, collect_sphero
+
+    width, height = args.camera_size
+    settings = SpheroCollectSettings(
+        layouts=tuple(args.layouts), episodes=args.trajectories or 20, steps=args.steps,
+        seed=args.seed, test_set=args.test_set, hold_steps=args.action_hold or 5,
+        camera_width=width, camera_height=height)
+    report = collect_sphero(args.out, settings, split_duration_s=args.split_s)
+    print(f"wrote {report.path}: pairs per layout {report.pairs}, {report.lost_frames} states "
+          f"lost, boundary rule on {report.return_steps} steps, /robot/odom position RMSE "
+          f"{1e3 * report.odom_position_rmse_m:.2f} mm")
+    return 0
+
+
 def _cmd_collect(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from adnode_ros.data.collection import POLICIES, collect
     from adnode_ros.robots import get_robot
 
+    if args.robot == "sphero":
+        return _cmd_collect_sphero(args)
     policy = None
     if args.action_hold and args.robot != "diffdrive":
         raise ValueError("--action-hold applies to the diffdrive policy (the quadrotor and "
@@ -82,7 +99,8 @@ def _cmd_collect(args: argparse.Namespace) -> int:
         base = POLICIES["diffdrive"][args.test_set]
         policy = replace(base, action_hold=args.action_hold or base.action_hold,
                          camera=args.camera).make(get_robot("diffdrive"))
-    out = collect(args.robot, args.out, args.trajectories, args.seed, test_set=args.test_set,
+    out = collect(args.robot, args.out, args.trajectories or 200, args.seed,
+                  test_set=args.test_set,
                   policy=policy, split_duration_s=args.split_s, camera=args.camera)
     print(f"wrote {out}")
     return 0
@@ -271,9 +289,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sim)
 
     p = sub.add_parser("collect", help="run a simulator's collection policy into a bag")
-    p.add_argument("robot", choices=["diffdrive", "quadrotor", "msd"])
+    p.add_argument("robot", choices=["diffdrive", "quadrotor", "msd", "sphero"])
     p.add_argument("--out", required=True, help="bag folder to create (bags/<name>)")
-    p.add_argument("--trajectories", type=int, default=200, help="number of trajectories")
+    p.add_argument("--trajectories", type=int, default=None,
+                   help="number of trajectories (default 200; sphero: episodes per layout, "
+                   "default 20)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--test-set", action="store_true",
                    help="use the test set's sampling parameters")
@@ -281,14 +301,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="split the .mcap every this many seconds of sim time")
     p.add_argument("--action-hold", type=int, default=0,
                    help="diffdrive: re-draw the random action every N steps (0: one action "
-                        "held per trajectory, the paper's protocol)")
+                        "held per trajectory, the paper's protocol); sphero: steps each "
+                        "random action is held (0: 5)")
     p.add_argument("--camera", action="store_true",
                    help="diffdrive: also record /robot/odom estimated from the rendered camera "
                         "(blob tracker + state estimator, as the graph runs them)")
+    p.add_argument("--layouts", nargs="+", default=["bare_table", "all_paper"],
+                   help="sphero: texture layouts, one block of episodes each")
+    p.add_argument("--steps", type=int, default=100,
+                   help="sphero: control steps per episode (random driver, random starts)")
+    p.add_argument("--camera-size", type=int, nargs=2, default=[640, 480],
+                   metavar=("W", "H"), help="sphero: camera image size, px")
     p.set_defaults(func=_cmd_collect)
 
     p = sub.add_parser("train", help="train model kinds on bags into checkpoints")
-    p.add_argument("robot", choices=["diffdrive", "quadrotor", "msd"])
+    p.add_argument("robot", choices=["diffdrive", "quadrotor", "msd", "sphero"])
     p.add_argument("--model", nargs="+", required=True,
                    help="kinds: mlp_p1 mlp_p2 cadm meta fixed_node adnode_p1 adnode_p2")
     p.add_argument("--data", nargs="+", required=True, help="training bag folder(s)")
@@ -306,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate models")
     eval_sub = p.add_subparsers(dest="eval_command", required=True)
     q = eval_sub.add_parser("model", help="multi-step prediction error on a test bag")
-    q.add_argument("robot", choices=["diffdrive", "quadrotor", "msd"])
+    q.add_argument("robot", choices=["diffdrive", "quadrotor", "msd", "sphero"])
     q.add_argument("--data", nargs="+", required=True, help="test bag folder(s)")
     q.add_argument("--models", help="checkpoint root (default models/<robot>)")
     q.add_argument("--model", nargs="*", help="kinds to evaluate (default: all found)")
