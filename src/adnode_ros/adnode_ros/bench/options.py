@@ -23,6 +23,9 @@ def add_planner_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--models", default="models", help="folder of models/<robot>/<kind>")
     p.add_argument("--floor-reps", type=int, default=5,
                    help="matmul calls per floor sample (per layer and step)")
+    p.add_argument("--block", type=int, default=10,
+                   help="steps per block: ours, then pytorch_mppi on the same steps, then the "
+                   "floor, block after block")
     p.add_argument("--no-pytorch-mppi", action="store_true", help="skip the comparison")
     p.add_argument("--profile", type=int, default=0, metavar="STEPS",
                    help="also print a torch.profiler summary of this many steps per case")

@@ -6,7 +6,9 @@ z = h(last M pairs), then ``MPPI.plan`` (noise, rollout, cost, weights, update, 
 trajectory), then the action read back to the host. The state is advanced by the model itself
 with the planned action (untimed), so every step plans from a new state and history.
 
-In the same run, interleaved step by step so that load from other processes hits all three alike:
+In the same run, in alternating blocks of ``--block`` steps (ours drives a block, pytorch_mppi
+plans from the same steps, the floor is sampled once per step), so that load from other
+processes hits all three alike while each keeps its working set in the caches:
 
 * **floor**: for each Linear layer of the state net as specified (the latent and action inputs
   included, nothing folded), 2·in·out multiply-adds over all N·H evaluations divided by the
@@ -185,23 +187,30 @@ class Case:
                            step_dependent_dynamics=True)
 
     # -- the timed calls -----------------------------------------------------------------
-    def _latent(self) -> torch.Tensor:
+    def _latent(self, history: np.ndarray) -> torch.Tensor:
         with torch.no_grad():
-            return self.model.encode_history(self.history.tensor(self.device))
+            return self.model.encode_history(
+                torch.as_tensor(history, dtype=torch.float32, device=self.device)[None])
 
-    def ours(self) -> np.ndarray:
-        """One control step of our planner; the action on the host."""
-        self.z = self._latent()
-        result = self.planner.plan(self.state, self.z, self.time)
-        self._trajectory = result.trajectory
+    def snapshot(self) -> tuple[np.ndarray, float, np.ndarray]:
+        """(state, time, history pairs [M, nx+nu]) of the current step."""
+        return self.state.copy(), self.time, self.history.array()
+
+    def ours(self, step: tuple[np.ndarray, float, np.ndarray]) -> np.ndarray:
+        """One control step of our planner (the adaptive module, then MPPI); the action on
+        the host."""
+        state, t, history = step
+        self.z = self._latent(history)
+        result = self.planner.plan(state, self.z, t)
         return result.action.cpu().numpy()
 
-    def pytorch_mppi(self) -> np.ndarray:
-        """The same control step with pytorch_mppi (the critic's references prepared as ours
-        are)."""
-        self.z = self._latent()
-        x0 = torch.as_tensor(self.state, dtype=torch.float32, device=self.device)
-        self.critic.prepare(x0, self.time)
+    def pytorch_mppi(self, step: tuple[np.ndarray, float, np.ndarray]) -> np.ndarray:
+        """The same control step with pytorch_mppi (the adaptive module, the critic's
+        references prepared as ours are, then ``command``)."""
+        state, t, history = step
+        self.z = self._latent(history)
+        x0 = torch.as_tensor(state, dtype=torch.float32, device=self.device)
+        self.critic.prepare(x0, t)
         with torch.no_grad():
             return self.theirs.command(x0).cpu().numpy()
 
@@ -228,23 +237,36 @@ class Case:
         self.time += self.spec.dt
 
 
-def run_case(case: Case, steps: int, warmup: int, timer: Timer, floor_reps: int) -> CaseResult:
-    """Interleave ours, pytorch_mppi and the floor for ``warmup`` + ``steps`` steps."""
+def run_case(case: Case, steps: int, warmup: int, timer: Timer, floor_reps: int,
+             block: int) -> CaseResult:
+    """``warmup`` + ``steps`` control steps in blocks of ``block``: our planner drives the
+    (model-simulated) robot through a block, then pytorch_mppi plans from the same steps
+    (states, times, histories), then the floor is sampled once per step. Blocks keep each
+    one's working set in the caches as in a control loop that runs one planner, and
+    interleaving them lets load from other processes hit all three alike."""
     r = case.result
-    for k in range(warmup + steps):
-        wall, cpu = timer(lambda: setattr(case, "_action", case.ours()))
-        action = case._action
-        if k >= warmup:
-            r.ours_wall.append(wall)
-            r.ours_cpu.append(cpu)
-        if case.theirs is not None:
-            wall, cpu = timer(case.pytorch_mppi)
+    total = warmup + steps
+    for start in range(0, total, block):
+        ks = range(start, min(start + block, total))
+        visited = []
+        for k in ks:
+            step = case.snapshot()
+            visited.append((k, step))
+            holder: list[np.ndarray] = []
+            wall, cpu = timer(lambda step=step: holder.append(case.ours(step)))
             if k >= warmup:
-                r.theirs_wall.append(wall)
-                r.theirs_cpu.append(cpu)
-        if k >= warmup:
-            case.floor_sample(timer, floor_reps)
-        case.advance(action)
+                r.ours_wall.append(wall)
+                r.ours_cpu.append(cpu)
+            case.advance(holder[0])
+        if case.theirs is not None:
+            for k, step in visited:
+                wall, cpu = timer(lambda step=step: case.pytorch_mppi(step))
+                if k >= warmup:
+                    r.theirs_wall.append(wall)
+                    r.theirs_cpu.append(cpu)
+        for k, _ in visited:
+            if k >= warmup:
+                case.floor_sample(timer, floor_reps)
     return r
 
 
@@ -260,7 +282,7 @@ def report(results: list[CaseResult], note: str, header: str) -> str:
     """The tables: per-step times and ratios, the per-layer floor, the targets."""
     rows = []
     for r in results:
-        floor, floor_cpu = r.floor_s(), r.floor_s(cpu=True)
+        floor = r.floor_s()
         rows.append([r.name, r.num_samples, r.horizon, _ms(floor), _ms(median(r.ours_wall)),
                      _ms(p99(r.ours_wall)), _ratio(median(r.ours_wall), floor),
                      _ms(median(r.theirs_wall)), _ms(p99(r.theirs_wall)),
@@ -328,7 +350,7 @@ def profile_case(case: Case, steps: int) -> str:
         activities.append(ProfilerActivity.CUDA)
     with profile(activities=activities, record_shapes=True) as prof:
         for _ in range(steps):
-            case.advance(case.ours())
+            case.advance(case.ours(case.snapshot()))
     return prof.key_averages(group_by_input_shape=True).table(
         sort_by="self_cpu_time_total", row_limit=20, max_name_column_width=28,
         max_shapes_column_width=60)
@@ -337,8 +359,8 @@ def profile_case(case: Case, steps: int) -> str:
 def run(args: argparse.Namespace) -> int:
     """``adnode bench planner``."""
     set_threads(args.threads)
-    if args.steps < 1 or args.warmup < 0:
-        raise ValueError("--steps must be >= 1 and --warmup >= 0")
+    if args.steps < 1 or args.warmup < 0 or args.block < 1:
+        raise ValueError("--steps and --block must be >= 1 and --warmup >= 0")
     module, note = (None, "pytorch_mppi skipped (--no-pytorch-mppi)")
     if not args.no_pytorch_mppi:
         module, note = pytorch_mppi_module()
@@ -351,11 +373,12 @@ def run(args: argparse.Namespace) -> int:
         case = Case(name, Path(args.models), args.device, args.samples, args.horizon, module,
                     args.seed)
         cases.append(case)
-        results.append(run_case(case, args.steps, args.warmup, timer, args.floor_reps))
+        results.append(run_case(case, args.steps, args.warmup, timer, args.floor_reps,
+                                args.block))
         print(f"  {name}: {args.steps} steps done", flush=True)
     header = (f"adnode bench planner: {machine_line(args.device)}; device "
               f"{cases[0].device if cases else args.device}; {args.steps} steps after "
-              f"{args.warmup} warm-up")
+              f"{args.warmup} warm-up, blocks of {args.block}")
     print(report(results, note, header))
     if args.profile:
         for case in cases:
