@@ -14,10 +14,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-#: Where the shipped checkpoints live in a clone (models/<robot>/<kind>).
-REPO_ROOT = Path(__file__).resolve().parents[4]
-MODELS_DIR = REPO_ROOT / "models"
-
 
 def cpu_model() -> str:
     """The CPU's name from /proc/cpuinfo (``model name``), else ``platform.processor()``."""
@@ -91,6 +87,8 @@ def table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     """A GitHub-markdown table (pipes), numbers formatted by the caller."""
     cells = [list(map(str, header))] + [list(map(str, r)) for r in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
-    fmt = lambda r: "| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |"  # noqa: E731
+    def fmt(row: list[str]) -> str:
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) + " |"
+
     lines = [fmt(cells[0]), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
     return "\n".join(lines + [fmt(r) for r in cells[1:]])

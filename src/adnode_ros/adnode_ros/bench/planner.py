@@ -253,7 +253,7 @@ def run_case(case: Case, steps: int, warmup: int, timer: Timer, floor_reps: int,
             step = case.snapshot()
             visited.append((k, step))
             holder: list[np.ndarray] = []
-            wall, cpu = timer(lambda step=step: holder.append(case.ours(step)))
+            wall, cpu = timer(lambda step=step, holder=holder: holder.append(case.ours(step)))
             if k >= warmup:
                 r.ours_wall.append(wall)
                 r.ours_cpu.append(cpu)
@@ -303,7 +303,7 @@ def report(results: list[CaseResult], note: str, header: str) -> str:
            "step):", ""]
     layer_rows = []
     for r in results:
-        for (i, o), ts in zip(r.layers, r.layer_s):
+        for (i, o), ts in zip(r.layers, r.layer_s, strict=True):
             t = median(ts)
             gflop = 2.0 * r.num_samples * i * o
             layer_rows.append([r.name, f"[{r.num_samples}, {i}] × [{i}, {o}]",
