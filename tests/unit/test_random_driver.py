@@ -139,3 +139,11 @@ def test_texture_labeler_gives_the_assigned_coefficient_under_the_robot():
         labeler.label(float("nan"), 0.0)
     with pytest.raises(SettingsError, match="cannot read layout file"):
         from_mapping(TextureLabelerSettings, {"layout": "nowhere.yaml"}, source="x.yaml")
+
+
+def test_texture_labels_never_go_back_in_time():
+    labeler = TextureLabeler(TextureLabelerSettings(layout="layout1"))
+    assert labeler.label_stamped(100, 0.0, 0.0).env_factors.tolist() == [0.2]
+    assert labeler.label_stamped(200, -1.0, 0.0).env_factors.tolist() == [0.5]
+    assert labeler.label_stamped(150, 0.0, 0.0) is None        # a re-published earlier frame
+    assert labeler.label_stamped(200, -1.0, 0.0) is not None   # the newest again: a repeat

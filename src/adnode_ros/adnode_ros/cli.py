@@ -62,6 +62,11 @@ def _cmd_graph(args: argparse.Namespace) -> int:
                      "mppi_planner": {"model_path": args.model}}
     if args.record:
         overrides["bag_recorder"] = {"output": args.record}
+    if args.layout:
+        if args.name != "sim_sphero":
+            raise ValueError("--layout applies to the sim_sphero graph")
+        for node in ("sim_bridge", "texture_labeler", "random_driver"):
+            overrides.setdefault(node, {})["layout"] = args.layout
     log_dir = Path(args.log_dir or f"out/graph/{args.name}")
     return run_graph(args.name, log_dir, overrides, record=bool(args.record))
 
@@ -392,10 +397,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("graph", help="start a node graph as processes (what ros2 launch "
                        "<name>.launch.py does); Ctrl-C stops it")
-    p.add_argument("name", choices=["sim_diffdrive", "sim_quadrotor", "sphero"])
+    p.add_argument("name", choices=["sim_diffdrive", "sim_quadrotor", "sphero", "sim_sphero"])
     p.add_argument("--model", help="checkpoint directory for latent_inference and mppi_planner "
                    "(default: their params files)")
     p.add_argument("--record", metavar="BAG", help="also run bag_recorder into this bag folder")
+    p.add_argument("--layout", help="sim_sphero: texture layout of the bridge, texture_labeler "
+                   "and random_driver (bare_table, all_paper, layout1, layout2 or a file)")
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
     p.set_defaults(func=_cmd_graph)
 

@@ -35,6 +35,11 @@ SPHERO_DT_S = 4 / 60
 #: What the sphero graph records (no simulator topics; the driver's battery).
 SPHERO_TOPICS = ["/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel", "/robot/latent",
                  "/sphero/battery", "/camera/image_raw", "/camera/camera_info"]
+#: The Sphero stand-in's collection graph: one texture layout for the bridge, the labeler and
+#: the random driver, and what it records (no camera frames: the estimated and true states).
+SIM_SPHERO_LAYOUT = "bare_table"
+SIM_SPHERO_TOPICS = ["/clock", "/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel",
+                     "/sim/ground_truth", "/sim/env_factors"]
 #: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
 FASTDDS_PROFILE = "fastdds_graph.xml"
 FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -82,6 +87,22 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
                   {"mode": "realtime"}),
         GraphNode("bag_recorder", ("bag_recorder.yaml",), {"topics": SPHERO_TOPICS},
                   recorder=True),
+    ),
+    # Data collection on the Sphero stand-in in lock-step: the camera pipeline's /robot/odom
+    # drives random_driver, texture_labeler labels /robot/pose (the bridge publishes no env
+    # factors for the sphero); the bag trains `adnode train sphero --state-topic /robot/odom`.
+    # The recorder subscribes as it discovers the topics (~1.5 s): the first steps may be lost.
+    "sim_sphero": (
+        GraphNode("sim_bridge", ("sim_bridge_sphero.yaml",), {"layout": SIM_SPHERO_LAYOUT}),
+        GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",), SIM_TIME),
+        GraphNode("state_estimator", ("state_estimator.yaml",),
+                  {**SIM_TIME, "fps": SPHERO_FPS, "control_dt_s": SPHERO_DT_S}),
+        GraphNode("texture_labeler", ("texture_labeler.yaml",),
+                  {**SIM_TIME, "layout": SIM_SPHERO_LAYOUT}),
+        GraphNode("random_driver", ("random_driver.yaml",),
+                  {**SIM_TIME, "layout": SIM_SPHERO_LAYOUT}),
+        GraphNode("bag_recorder", ("bag_recorder.yaml",),
+                  {**SIM_TIME, "robot": "sphero", "topics": SIM_SPHERO_TOPICS}, recorder=True),
     ),
 }
 

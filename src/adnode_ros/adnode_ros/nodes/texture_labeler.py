@@ -4,7 +4,9 @@ Publishes, for every pose, the Sphero's privileged factor as sensor_msgs/JointSt
 [``friction``], ``position`` = [the coefficient assigned to the texture under the robot],
 stamped with the pose's stamp), so a bag pairs each /robot/odom state with its label by stamp
 (the estimator stamps odometry with the frame's stamp; logic in perception/texture_labeler.py).
-/diagnostics counts the labels per texture and the poses off the table.
+A pose older than the newest labelled (a lock-step re-publish of earlier frames) is skipped, so
+the output's stamps never decrease. /diagnostics counts the labels per texture, the poses off
+the table and the skipped ones.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ class TextureLabelerNode(Node):
         self.settings = declare_settings(self, TextureLabelerSettings)
         reject_unknown_parameters(self)
         self.labeler = TextureLabeler(self.settings)
-        self.counts: Counter[str] = Counter({"labels": 0, "off_table": 0, "rejected": 0})
+        self.counts: Counter[str] = Counter({"labels": 0, "off_table": 0, "rejected": 0,
+                                             "older_skipped": 0})
         self.pub_env = self.create_publisher(JointState, "/sim/env_factors", LOCKSTEP_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         self.create_subscription(PoseStamped, "/robot/pose", self._on_pose, LOCKSTEP_QOS)
@@ -44,11 +47,15 @@ class TextureLabelerNode(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p = msg.pose.position
+        stamp = conv.stamp_ns(msg.header.stamp)
         try:
-            label = self.labeler.label(p.x, p.y)
+            label = self.labeler.label_stamped(stamp, p.x, p.y)
         except ValueError as exc:
             self.counts["rejected"] += 1
             self.get_logger().warn(f"pose rejected: {exc}", throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        if label is None:
+            self.counts["older_skipped"] += 1
             return
         self.counts["labels"] += 1
         self.counts[f"texture_{label.texture}"] += 1
@@ -56,8 +63,7 @@ class TextureLabelerNode(Node):
             self.counts["off_table"] += 1
             self.get_logger().warn(f"robot off the table at ({p.x:.3f}, {p.y:.3f}) m",
                                    throttle_duration_sec=LOG_THROTTLE_S)
-        self.pub_env.publish(conv.joint_state(self.labeler.labels, label.env_factors,
-                                              conv.stamp_ns(msg.header.stamp)))
+        self.pub_env.publish(conv.joint_state(self.labeler.labels, label.env_factors, stamp))
 
     def _publish_diagnostics(self) -> None:
         bad = self.counts["off_table"] + self.counts["rejected"]

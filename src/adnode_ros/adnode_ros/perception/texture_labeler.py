@@ -5,6 +5,10 @@ On hardware the layout is hand-labelled (the table's rectangle and each paper sh
 odom, ``config/sphero_layouts/*.yaml``); the sim stand-in reads the same file, so the label a
 bag carries means the same on both. The label of a pose is the texture under the robot's centre
 (``robots.sphero.TextureLayout.friction_at``); off the table the background's.
+
+Stamps never go back on the output (the bag reader rejects decreasing stamps): a pose older than
+the newest one labelled (the bridge re-publishing a lock-step step's earlier frames) is skipped,
+one with the newest stamp is labelled again (the reader drops the repeat).
 """
 
 from __future__ import annotations
@@ -46,6 +50,16 @@ class TextureLabeler:
                  layout: TextureLayout | None = None) -> None:
         self.settings = settings or TextureLabelerSettings()
         self.layout = layout if layout is not None else read_layout(self.settings.layout)
+        self.latest_ns: int | None = None
+
+    def label_stamped(self, stamp_ns: int, x: float, y: float) -> TextureLabel | None:
+        """The label of the pose stamped ``stamp_ns`` (ns), or None for a pose older than the
+        newest labelled (see the module docstring); ValueError for a non-finite position."""
+        if self.latest_ns is not None and stamp_ns < self.latest_ns:
+            return None
+        label = self.label(x, y)
+        self.latest_ns = int(stamp_ns)
+        return label
 
     def label(self, x: float, y: float) -> TextureLabel:
         """The label at position (x, y) (m, odom); ValueError for a non-finite position."""

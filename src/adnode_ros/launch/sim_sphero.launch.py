@@ -1,0 +1,13 @@
+"""ros2 launch adnode_ros sim_sphero.launch.py [record:=true]
+
+The same nodes, params files and parameter overrides as ``adnode graph sim_sphero``
+(adnode_ros/graph.py, GRAPHS["sim_sphero"]): the Sphero stand-in collecting random-action data
+through the camera pipeline; needs a full ROS 2 install (launch, launch_ros).
+"""
+
+from adnode_ros.graph import launch_description
+
+
+def generate_launch_description():
+    """The launch description of the sim_sphero graph."""
+    return launch_description("sim_sphero")
