@@ -38,6 +38,8 @@ SPHERO_TOPICS = ["/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel", "/rob
 #: The Sphero stand-in's collection graph: one texture layout for the bridge, the labeler and
 #: the random driver, and what it records (no camera frames: the estimated and true states).
 SIM_SPHERO_LAYOUT = "bare_table"
+#: Episodes of the collection graph, each from a random start (as `adnode collect sphero`).
+SIM_SPHERO_EPISODE_STEPS = 100
 SIM_SPHERO_TOPICS = ["/clock", "/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel",
                      "/sim/ground_truth", "/sim/env_factors"]
 #: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
@@ -93,7 +95,8 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
     # factors for the sphero); the bag trains `adnode train sphero --state-topic /robot/odom`.
     # The recorder subscribes as it discovers the topics (~1.5 s): the first steps may be lost.
     "sim_sphero": (
-        GraphNode("sim_bridge", ("sim_bridge_sphero.yaml",), {"layout": SIM_SPHERO_LAYOUT}),
+        GraphNode("sim_bridge", ("sim_bridge_sphero.yaml",),
+                  {"layout": SIM_SPHERO_LAYOUT, "episode_steps": SIM_SPHERO_EPISODE_STEPS}),
         GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",), SIM_TIME),
         GraphNode("state_estimator", ("state_estimator.yaml",),
                   {**SIM_TIME, "fps": SPHERO_FPS, "control_dt_s": SPHERO_DT_S}),
