@@ -52,9 +52,11 @@ def test_table1_checks_follow_the_records(tmp_path: Path) -> None:
     assert first.met is True and "94" in first.detail
     versus = [c for k, c in checks.items() if k.startswith("table1 Goal")]
     assert len(versus) == 5 and all(c.met is True for c in versus)
-    # five path columns are asked for; one table gives one, so the path checks stay open
+    # five path columns are asked for; one given, where CaDM is ahead: already lost
     cadm = next(c for k, c in checks.items() if "below CaDM" in k)
-    assert cadm.met is None and cadm.detail.startswith("0 of 1")
+    assert cadm.met is False and cadm.detail.startswith("0 of 1")
+    meta = next(c for k, c in checks.items() if "below Meta-learning" in k)
+    assert meta.met is None  # ahead so far, four columns to go
 
 
 def test_a_shortfall_is_reported_not_met(tmp_path: Path) -> None:
@@ -70,3 +72,14 @@ def test_a_shortfall_is_reported_not_met(tmp_path: Path) -> None:
     assert "**not met**" in meta and "+0 pp" in meta
     assert "## Table 1: ours" in text and "## Where we differ" in text
     assert "Not run yet (`adnode eval table2`)" in text
+
+
+def test_a_path_column_already_lost_decides_the_all_columns_check(tmp_path: Path) -> None:
+    rmse = {k: 0.05 for k in KINDS} | {"adnode_p2": 0.02, "mlp_p1": 0.01}
+    _write_table1(tmp_path / "raw", {k: 25 for k in KINDS}, rmse)
+    cells = table_cells(TABLES["table1"], MODELS, tmp_path / "raw")
+    checks = {c.criterion: c for c in diffdrive_checks({"table1": cells})}
+    lost = next(c for k, c in checks.items() if "below MLP (Phase 1)" in k)
+    assert lost.met is False and "0 of 1" in lost.detail
+    open_ = next(c for k, c in checks.items() if "below CaDM" in k)
+    assert open_.met is None  # won so far, four columns to go

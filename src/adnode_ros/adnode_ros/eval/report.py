@@ -156,16 +156,19 @@ def diffdrive_checks(cells: dict[str, dict[tuple[str, str], CellValues]]) -> lis
             ci = "–" if diff is None else f"{diff.mean:+.4f} [{diff.low:+.4f}, {diff.high:+.4f}]"
             lines.append(f"{table} {col}: P2 {ref.mean:.4f} vs fixed {fixed.mean:.4f}, "
                          f"P2 − fixed {ci}")
+        above_fixed = len(path_rows) - below_fixed  # already lost: decided before all 5 ran
         checks.append(Check(f"path RMSE: AD-NODE (Phase 2) below the fixed NODE in ≥ "
                             f"{PATH_BEATS_FIXED} of 5 columns", below_fixed >= PATH_BEATS_FIXED
-                            if complete else None,
+                            if complete else (False if above_fixed > 5 - PATH_BEATS_FIXED
+                                              else None),
                             f"{below_fixed} of {len(path_rows)}; " + "; ".join(lines)))
         for base in BASELINES[1:]:
             wins = [(t, c) for t, c, ref, others in path_rows if ref.mean < others[base].mean]
             losses = [f"{t} {c} ({ref.mean:.4f} vs {others[base].mean:.4f})"
                       for t, c, ref, others in path_rows if ref.mean >= others[base].mean]
             checks.append(Check(f"path RMSE: AD-NODE (Phase 2) below {MODEL_LABELS[base]} in "
-                                "all 5 columns", len(wins) == 5 if complete else None,
+                                "all 5 columns", len(wins) == 5 if complete else
+                                (False if losses else None),
                                 f"{len(wins)} of {len(path_rows)}"
                                 + (f"; not in {', '.join(losses)}" if losses else "")))
     return checks
