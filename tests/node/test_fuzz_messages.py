@@ -260,7 +260,6 @@ def test_the_estimator_takes_any_pose_and_publishes_finite_odometry(nodes, poses
         assert np.all(np.isfinite(conv.state_from_odometry(SPEC, odom)))
 
 
-
 def test_a_step_at_the_end_of_time_and_invalid_stamps_are_survived(nodes):
     """Stamps hypothesis rarely draws: the last representable time (the planned path's later
     poses would overflow builtin_interfaces/Time) and stamps that are not times."""

@@ -20,6 +20,7 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_spin import spin_until
 from sensor_msgs.msg import JointState
 
 SPEC = get_robot("diffdrive")
@@ -51,15 +52,6 @@ class Probe:
 
     def stamps(self) -> list[int]:
         return [conv.stamp_ns(m.header.stamp) for m in self.latents]
-
-
-def spin_until(ex, predicate, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 @pytest.fixture()

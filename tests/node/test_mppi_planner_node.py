@@ -21,6 +21,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry, Path
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_spin import spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -86,15 +87,6 @@ class Probe:
 
     def actions(self) -> list[tuple[float, float]]:
         return [(m.linear.x, m.angular.z) for _, m in self.cmds]
-
-
-def spin_until(ex, predicate, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 def spin_for(ex, seconds: float) -> None:

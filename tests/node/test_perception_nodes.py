@@ -4,7 +4,6 @@ missing patch; lock-step repeats; and the camera_driver publishing a video file.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import cv2
 import numpy as np
 import pytest
 import rclpy
+import ros_spin
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.camera_blob_tracker import CameraBlobTracker
 from adnode_ros.nodes.common import LOCKSTEP_QOS
@@ -38,13 +38,8 @@ VIDEO_FPS = 25.0
 VIDEO_SIZE = (48, 64)  # rows, columns
 
 
-def spin_until(executor, predicate, timeout=10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return False
+def spin_until(executor, predicate, timeout: float = 10) -> bool:
+    return ros_spin.spin_until(executor, predicate, timeout, poll_s=0.02)
 
 
 def frame_stamp(k: int) -> int:

@@ -11,13 +11,13 @@ fault window to the first planned command. The figures are printed (README, "Rel
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 import rclpy
+import ros_spin
 import torch
 from adnode_ros.control.planner_loop import (
     SOURCE_EXPLORE,
@@ -180,13 +180,8 @@ def drain(ex, spins: int = 5) -> None:
         ex.spin_once(timeout_sec=0.001)
 
 
-def spin_until(ex, predicate, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        ex.spin_once(timeout_sec=0.005)
-    return predicate()
+def spin_until(executor, predicate, timeout: float = 10) -> bool:
+    return ros_spin.spin_until(executor, predicate, timeout, poll_s=0.005)
 
 
 @pytest.fixture()

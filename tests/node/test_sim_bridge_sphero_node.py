@@ -3,33 +3,26 @@ frame grid, state in the Sphero layout, the command mapping applied, no env fact
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import Image  # noqa: E402
-
-from adnode_ros.nodes import conversions as conv  # noqa: E402
-from adnode_ros.nodes.common import LOCKSTEP_QOS  # noqa: E402
-from adnode_ros.nodes.sim_bridge import SimBridge  # noqa: E402
-from adnode_ros.robots import get_robot  # noqa: E402
+import ros_spin
+from adnode_ros.nodes import conversions as conv
+from adnode_ros.nodes.common import LOCKSTEP_QOS
+from adnode_ros.nodes.sim_bridge import SimBridge
+from adnode_ros.robots import get_robot
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image
 
 SPEC = get_robot("sphero")
 
 
-def spin_until(executor, predicate, timeout=20.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
+def spin_until(executor, predicate, timeout: float = 20) -> bool:
+    return ros_spin.spin_until(executor, predicate, timeout, poll_s=0.05)
 
 
 @pytest.fixture()

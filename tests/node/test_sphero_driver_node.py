@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 
 import pytest
 import rclpy
@@ -24,6 +23,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_spin import spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState
 
@@ -76,15 +76,6 @@ class Probe:
 
     def clock(self, stamp: int) -> None:
         self.pub_clock.publish(Clock(clock=conv.stamp_msg(stamp)))
-
-
-def spin_until(ex, predicate, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 @pytest.fixture()

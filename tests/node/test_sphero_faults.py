@@ -21,6 +21,7 @@ from fake_sphero import FakeBolt, FakeLinkError
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_spin import spin_until
 
 BACKOFF_INITIAL_S, BACKOFF_MAX_S = 0.05, 0.2
 #: Failed scans before the toy answers again: delays 0.05, 0.1, 0.2, 0.2, 0.2 s.
@@ -47,15 +48,6 @@ class FlakyRadio:
         if not self.toys:
             raise SpheroConnectionError("no Sphero BOLT found")
         return self.toys.pop(0)
-
-
-def spin_until(ex, predicate, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)   # an exception escaping a callback raises here
-        if predicate():
-            return True
-    return False
 
 
 @pytest.fixture()

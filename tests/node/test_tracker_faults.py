@@ -6,8 +6,6 @@ next good frame gives a pose again."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import rclpy
@@ -22,6 +20,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_spin import spin_until
 from sensor_msgs.msg import CameraInfo, Image
 
 FPS = 50.0
@@ -33,15 +32,6 @@ OCCLUDER_PX = 4
 
 def frame_stamp(k: int) -> int:
     return round(k * 1e9 / FPS)
-
-
-def spin_until(ex, predicate, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 @pytest.fixture(scope="module")
