@@ -5,9 +5,23 @@ import math
 import numpy as np
 import pytest
 import torch
-
-from adnode_ros.control.mppi import GoalCritic, MSDCritic, PathCritic, QuadrotorCritic
-from adnode_ros.control.paths import CircleReference, HoverReference, waypoint_path
+from adnode_ros.control.mppi import (
+    GoalCritic,
+    MPPISettings,
+    MSDCritic,
+    PathCritic,
+    PlanarLayout,
+    QuadrotorCritic,
+)
+from adnode_ros.control.mppi.critics import signed_speed
+from adnode_ros.control.paths import (
+    SPHERO_CIRCLE_RADIUS,
+    CircleReference,
+    HoverReference,
+    sphero_circle_path,
+    waypoint_path,
+)
+from adnode_ros.control.planner_loop import make_critic
 
 PI = math.pi
 F64 = torch.float64
@@ -125,3 +139,73 @@ def test_msd_cost_by_hand_and_goal():
 def test_costs_are_batched_per_sample():
     states = torch.tensor([[[0.0, 0.0]], [[1.0, 0.0]], [[0.0, 2.0]]], dtype=F64)
     assert MSDCritic(1.0, 1.0)(states, None).tolist() == [0.0, 1.0, 4.0]
+
+
+# -- the Sphero: J1 / J2 through its heading vector (the same critics as the diff-drive) ------
+def sphero_of(dd_states: torch.Tensor, scale: float = 1.0) -> torch.Tensor:
+    """Diff-drive states [..., 6] as Sphero states [x, y, s·cos θ, s·sin θ, ẋ, ẏ]."""
+    th = dd_states[..., 2]
+    return torch.stack([dd_states[..., 0], dd_states[..., 1], scale * torch.cos(th),
+                        scale * torch.sin(th), dd_states[..., 3], dd_states[..., 4]], dim=-1)
+
+
+def random_dd_states(n: int = 64, steps: int = 7, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    s = torch.rand(n, steps, 6, generator=g, dtype=F64) * 2.0 - 1.0
+    s[..., 2] *= PI
+    return s
+
+
+def test_planar_layouts_come_from_the_robot_specs():
+    assert PlanarLayout.for_robot("diffdrive") == PlanarLayout(vx=3, vy=4, theta=2)
+    assert PlanarLayout.for_robot("sphero") == PlanarLayout(vx=4, vy=5, theta=None,
+                                                            cos_sin=(2, 3))
+    with pytest.raises(ValueError, match="planar"):
+        PlanarLayout.for_robot("quadrotor")
+    with pytest.raises(ValueError, match="either"):
+        PlanarLayout(theta=None)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.7])
+def test_sphero_j1_equals_the_diffdrive_j1_of_the_same_states(scale):
+    """Same positions, velocities and headings: the same cost, also for a heading vector off
+    the unit circle (a model's prediction before renormalising)."""
+    dd_states = random_dd_states()
+    dd = goal_critic()
+    sphero = GoalCritic((0.0, 0.0), w_velocity=2.0, w_heading=0.5, goal_speed=0.6,
+                        slow_radius=0.3, heading_fade_radius=0.05, dtype=F64,
+                        layout=PlanarLayout.for_robot("sphero"))
+    torch.testing.assert_close(sphero(sphero_of(dd_states, scale), None), dd(dd_states, None))
+
+
+def test_sphero_j2_equals_the_diffdrive_j2_on_the_table4_circle():
+    dd_states = random_dd_states(seed=1)
+    path = sphero_circle_path()
+    args = {"horizon": 6, "dt": 4 / 60, "w_position": 100.0, "w_velocity": 1.0,
+            "w_heading": 0.5, "path_speed": 0.3, "dtype": F64}
+    diffdrive = PathCritic(path, **args)
+    sphero = PathCritic(path, **args, layout=PlanarLayout.for_robot("sphero"))
+    x0 = torch.tensor(dd(0.1, 0.38, PI, 0.0, 0.0), dtype=F64)
+    diffdrive.prepare(x0, 0.0)
+    sphero.prepare(sphero_of(x0), 0.0)
+    torch.testing.assert_close(sphero.ref_xy, diffdrive.ref_xy)
+    torch.testing.assert_close(sphero(sphero_of(dd_states), None),
+                               diffdrive(dd_states, None))
+
+
+def test_sphero_reversing_is_negative_speed():
+    # facing +x (cos 1, sin 0) while moving along −x: the signed speed is −0.5
+    states = torch.tensor([[[0.0, 0.0, 1.0, 0.0, -0.5, 0.0]]], dtype=F64)
+    assert signed_speed(states, PlanarLayout.for_robot("sphero")).item() == pytest.approx(-0.5)
+
+
+def test_sphero_tasks_build_their_critics():
+    goal = make_critic(MPPISettings.preset("sphero_goal"), "goal", (0.2, -0.1))
+    assert isinstance(goal, GoalCritic) and goal.layout.cos_sin == (2, 3)
+    circle = make_critic(MPPISettings.preset("sphero_path"), "sphero_circle")
+    assert isinstance(circle, PathCritic) and circle.path.length == pytest.approx(
+        2 * PI * SPHERO_CIRCLE_RADIUS, rel=1e-4)
+    with pytest.raises(ValueError, match="does not run on sphero"):
+        make_critic(MPPISettings.preset("sphero_path"), "stadium")
+    with pytest.raises(ValueError, match="does not run on diffdrive"):
+        make_critic(MPPISettings.preset("diffdrive_path"), "sphero_circle")

@@ -2,20 +2,21 @@
 ``model.step`` rollout (``DynamicsMotionModel(model, fused=False)``).
 
 With the same injected noise tensor, rollout states and costs agree within 1e-4 relative, for
-every shipped diff-drive kind and the quadrotor AD-NODE P2, in float32 and in float64 with
+every shipped diff-drive kind, the quadrotor AD-NODE P2 and the Sphero models (heading vector
+renormalised), in float32 and in float64 with
 λ = 1e-4 (where the MPPI weights collapse onto one sample, so a changed cost would change the
 plan); weight updates reach the fused path; what it does not support runs the reference.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 from unittest import mock
 
 import pytest
 import torch
-
 from adnode_ros.control.mppi import (
     MPPI,
     DynamicsMotionModel,
@@ -27,7 +28,7 @@ from adnode_ros.control.mppi import (
 )
 from adnode_ros.control.mppi import fused as fused_module
 from adnode_ros.control.mppi.fused import unsupported_reason
-from adnode_ros.control.paths import CircleReference, stadium_path
+from adnode_ros.control.paths import CircleReference, sphero_circle_path, stadium_path
 from adnode_ros.dynamics import create_model
 from adnode_ros.dynamics.checkpoint import load_model
 from adnode_ros.dynamics.registry import build_model
@@ -61,6 +62,8 @@ def start_state(robot: str, dtype: torch.dtype) -> torch.Tensor:
     """A moving, turning (diff-drive) or tilted (quadrotor) state off the origin."""
     if robot == "diffdrive":
         values = [0.4, -0.3, 2.9, 0.25, -0.1, 0.8]
+    elif robot == "sphero":
+        values = [0.5, 0.1, math.cos(2.2), math.sin(2.2), -0.2, 0.3]
     elif robot == "quadrotor":
         q = torch.tensor([0.95, 0.1, -0.2, 0.15])
         values = [0.1, -0.2, 0.3, 0.2, 0.0, -0.1, *(q / q.norm()).tolist()]
@@ -70,6 +73,9 @@ def start_state(robot: str, dtype: torch.dtype) -> torch.Tensor:
 
 
 def critic_for(settings: MPPISettings):
+    if settings.robot == "sphero":
+        return (PathCritic.from_settings(settings, sphero_circle_path())
+                if settings.horizon == 15 else GoalCritic.from_settings(settings, (0.0, 0.0)))
     if settings.robot == "quadrotor":
         return QuadrotorCritic.from_settings(settings, CircleReference())
     if settings.robot == "msd":
@@ -138,6 +144,25 @@ def test_shipped_diffdrive_kinds_take_the_fused_path_and_agree(kind):
         compare_rollouts(model, settings, latent(model, settings.num_samples, torch.float32))
     compare_plans(model, MPPISettings.preset("diffdrive_goal", num_samples=96),
                   latent(model, 1, torch.float32))
+
+
+@pytest.mark.parametrize("kind", ["adnode_p2", "fixed_node"])
+def test_sphero_heading_vector_is_renormalised_as_model_step_does(kind):
+    """The Sphero carries θ as (cos θ, sin θ); the fused rollout renormalises the pair after
+    every step as ``model.step`` does, so both presets' rollouts, costs and plans agree."""
+    model = load_model(MODELS / "sphero" / kind)
+    assert unsupported_reason(model) is None
+    for preset in ("sphero_goal", "sphero_path"):
+        settings = MPPISettings.preset(preset, num_samples=96)
+        compare_rollouts(model, settings, latent(model, 1, torch.float32))
+        compare_plans(model, settings, latent(model, 1, torch.float32))
+    fast = DynamicsMotionModel(model)
+    actions = torch.rand(32, 20, 2, generator=torch.Generator().manual_seed(2)) * 1.6 - 0.8
+    with torch.no_grad():
+        states = fast.rollout(start_state("sphero", torch.float32), actions,
+                              latent(model, 1, torch.float32))
+    torch.testing.assert_close(torch.hypot(states[..., 2], states[..., 3]),
+                               torch.ones(32, 21), rtol=0, atol=1e-5)
 
 
 def test_quadrotor_adnode_p2_agrees_in_rollouts_and_plans():

@@ -5,12 +5,14 @@ import math
 
 import numpy as np
 import pytest
-
 from adnode_ros.control.paths import (
+    SPHERO_CIRCLE_RADIUS,
     CircleReference,
     HoverReference,
     LapProgress,
     PolylinePath,
+    circle_path,
+    sphero_circle_path,
     stadium_path,
     stadium_point,
     waypoint_path,
@@ -133,3 +135,17 @@ def test_circle_and_hover_references():
     assert hover.position(np.zeros(4)).shape == (4, 3)
     with pytest.raises(ValueError):
         HoverReference((0.0, 0.0))
+
+
+def test_sphero_circle_starts_at_its_top_heading_minus_x_counter_clockwise():
+    path = sphero_circle_path()
+    r = SPHERO_CIRCLE_RADIUS
+    np.testing.assert_allclose(path.point_at(np.array(0.0)), [0.0, r], atol=1e-12)
+    assert np.cos(path.heading_at(np.array(1e-4))) == pytest.approx(-1.0, abs=1e-3)  # −x
+    # a quarter lap later: the left-most point, heading −y (counter-clockwise)
+    np.testing.assert_allclose(path.point_at(np.array(path.length / 4)), [-r, 0.0], atol=1e-4)
+    assert path.length == pytest.approx(2 * np.pi * r, rel=1e-4)
+    _, dist = path.closest(np.array([[0.0, 0.0], [0.5, 0.0]]))
+    np.testing.assert_allclose(dist, [r, 0.5 - r], atol=1e-4)
+    with pytest.raises(ValueError, match="radius"):
+        circle_path(0.0)

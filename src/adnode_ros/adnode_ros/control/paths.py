@@ -6,6 +6,8 @@
   by semicircles of radius 0.4 m, centred on the origin, driven counter-clockwise from
   (0, −0.4 m) heading +x; length L = 2 + 0.8π ≈ 4.513 m.
 * :func:`waypoint_path`: a user's list of waypoints.
+* :func:`circle_path`: a circle of radius r about a centre, driven counter-clockwise from its
+  top (centre + (0, r)) heading −x (the Sphero's Table 4 path).
 * :class:`LapProgress`: arc length advanced along a path since the start (wrap-around handled).
 * :class:`CircleReference` / :class:`HoverReference`: the quadrotor's time-indexed position
   reference, p_ref(t) = c + 0.5 m·(cos 2πt/5 s, sin 2πt/5 s, 0), or a fixed goal.
@@ -21,6 +23,9 @@ STADIUM_STRAIGHT = 1.0  # m, length of each straight
 STADIUM_RADIUS = 0.4  # m, radius of the semicircles (half the distance between the straights)
 STADIUM_SPACING = 0.005  # m, arc length between polyline vertices (chord error < 10 µm)
 CIRCLE_RADIUS = 0.5  # m
+#: The Sphero's Table 4 circle: radius (m) about the table centre (ours; the paper gives none:
+#: it fits the 1.27 m wide pool table with 0.235 m to spare and crosses the layouts' patches).
+SPHERO_CIRCLE_RADIUS = 0.4
 CIRCLE_PERIOD = 5.0  # s, one lap
 
 
@@ -128,6 +133,25 @@ def stadium_path(straight: float = STADIUM_STRAIGHT, radius: float = STADIUM_RAD
     count = int(np.ceil(length / spacing))
     return PolylinePath(stadium_point(np.arange(count) * (length / count), straight, radius),
                         closed=True)
+
+
+def circle_path(radius: float, centre: Sequence[float] = (0.0, 0.0),
+                spacing: float = STADIUM_SPACING) -> PolylinePath:
+    """A circle of ``radius`` (m) about ``centre`` (m) as a closed polyline with about
+    ``spacing`` m between vertices, counter-clockwise; arc length 0 at the top, centre +
+    (0, radius), heading −x. Length 2π·radius (the chord error is spacing² / (8·radius))."""
+    if not radius > 0.0:
+        raise ValueError(f"circle radius must be > 0, got {radius}")
+    count = max(int(np.ceil(2.0 * np.pi * radius / spacing)), 3)
+    a = np.pi / 2.0 + np.arange(count) * (2.0 * np.pi / count)
+    c = np.asarray(centre, dtype=float)
+    return PolylinePath(c + radius * np.stack([np.cos(a), np.sin(a)], axis=-1), closed=True)
+
+
+def sphero_circle_path() -> PolylinePath:
+    """The Sphero's Table 4 path: :func:`circle_path` of radius :data:`SPHERO_CIRCLE_RADIUS`
+    about the origin, from (0, 0.4 m) heading −x, counter-clockwise."""
+    return circle_path(SPHERO_CIRCLE_RADIUS)
 
 
 def waypoint_path(waypoints: Sequence[Sequence[float]], closed: bool = False) -> PolylinePath:

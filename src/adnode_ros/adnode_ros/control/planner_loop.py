@@ -2,7 +2,8 @@
 matching of odometry with latents (DESIGN.md, "Lock-step" and "Realtime").
 
 * :class:`PlannerNodeSettings`: what the ``mppi_planner`` node adds to :class:`MPPISettings`.
-* :func:`make_critic`: the cost of a task (goal, stadium, path, hover, circle, msd_goal).
+* :func:`make_critic`: the cost of a task (goal, stadium, path, sphero_circle, hover, circle,
+  msd_goal).
 * :class:`PlannerCore`: one command per control step from (stamp, state, z, history complete):
   warm-up actions while the history is incomplete, MPPI otherwise, the safe action on NaN/Inf
   inputs and on a position jump no robot can make within an episode (a tracker glitch, a
@@ -35,15 +36,24 @@ from adnode_ros.control.mppi import (
     QuadrotorCritic,
 )
 from adnode_ros.control.mppi.motion_model import StepModel
-from adnode_ros.control.paths import CircleReference, HoverReference, stadium_path, waypoint_path
+from adnode_ros.control.paths import (
+    CircleReference,
+    HoverReference,
+    sphero_circle_path,
+    stadium_path,
+    waypoint_path,
+)
 from adnode_ros.robots.spec import get_robot
 from adnode_ros.settings import setting
 
-#: Task name -> the robot it runs on.
-TASK_ROBOTS = {"goal": "diffdrive", "stadium": "diffdrive", "path": "diffdrive",
-               "hover": "quadrotor", "circle": "quadrotor", "msd_goal": "msd"}
+#: Task name -> the robots it runs on (``sphero_circle``: the Sphero's Table 4 circle,
+#: control/paths.sphero_circle_path).
+TASK_ROBOTS = {"goal": ("diffdrive", "sphero"), "stadium": ("diffdrive",),
+               "path": ("diffdrive", "sphero"), "sphero_circle": ("sphero",),
+               "hover": ("quadrotor",), "circle": ("quadrotor",), "msd_goal": ("msd",)}
 #: Task name -> number of goal values it reads (0: the task has no goal).
-GOAL_SIZES = {"goal": 2, "stadium": 0, "path": 0, "hover": 3, "circle": 0, "msd_goal": 1}
+GOAL_SIZES = {"goal": 2, "stadium": 0, "path": 0, "sphero_circle": 0, "hover": 3, "circle": 0,
+              "msd_goal": 1}
 MODES = ("lockstep", "realtime")
 #: Second word of the exploration generator's seed (the warm-up stream has its own).
 EXPLORE_STREAM = 0xE8F1
@@ -59,8 +69,8 @@ class PlannerNodeSettings:
                         "wall clock) | realtime (staleness timer on the node clock)")
     model_path: str = setting("", "checkpoint directory of the dynamics model "
                               "(models/<robot>/<kind>)")
-    task: str = setting("goal", "goal | stadium | hover | circle | msd_goal (/goal_pose and "
-                        "/plan replace it at run time)")
+    task: str = setting("goal", "goal | stadium | sphero_circle | hover | circle | msd_goal "
+                        "(/goal_pose and /plan replace it at run time)")
     goal: tuple[float, ...] = setting((), "task goal: goal [x, y] m, hover [x, y, z] m, msd_goal "
                                       "[x] m; empty = the origin")
     lockstep_wait_s: float = setting(1.0, "the bridge's lock-step re-publish period, wall s; "
@@ -130,15 +140,17 @@ def make_critic(settings: MPPISettings, task: str, goal: Sequence[float] = (),
         goal: goal [x, y] (goal), [x, y, z] (hover) or [x] (msd_goal), m.
         waypoints: path vertices [P, 2] (m) for ``path``; closed when the last equals the first.
     """
-    if TASK_ROBOTS.get(task) != settings.robot:
+    if settings.robot not in TASK_ROBOTS.get(task, ()):
         raise ValueError(f"task {task!r} does not run on {settings.robot} (tasks: "
-                         + ", ".join(t for t, r in TASK_ROBOTS.items() if r == settings.robot)
+                         + ", ".join(t for t, r in TASK_ROBOTS.items() if settings.robot in r)
                          + ")")
     goal = tuple(goal) or (0.0,) * GOAL_SIZES[task]
     if task == "goal":
         return GoalCritic.from_settings(settings, goal)
     if task == "stadium":
         return PathCritic.from_settings(settings, stadium_path())
+    if task == "sphero_circle":
+        return PathCritic.from_settings(settings, sphero_circle_path())
     if task == "path":
         if waypoints is None:
             raise ValueError("task path needs waypoints (a /plan message)")

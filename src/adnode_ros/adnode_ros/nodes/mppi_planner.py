@@ -20,7 +20,8 @@ or odometry whose position jumped more than ``max_odom_jump_m`` within an episod
 command for that message. A goal or path outside ±``goal_limit_m`` (or not finite) is rejected
 (counted in ``rejected_tasks``) and the current task kept. Also publishes /robot/planned_path (the optimal rollout,
 nav_msgs/Path in ``odom``) and /diagnostics with the processing time of every step. The task
-is the ``task`` parameter until a /goal_pose (goal / hover) or /plan (diff-drive path) arrives.
+is the ``task`` parameter until a /goal_pose (goal / hover) or /plan (diff-drive or Sphero
+path) arrives.
 """
 
 from __future__ import annotations
@@ -181,8 +182,10 @@ class MPPIPlanner(Node):
     def _on_goal(self, msg: PoseStamped) -> None:
         self.received["goal"] += 1
         p = msg.pose.position
-        goal = {"diffdrive": (p.x, p.y), "quadrotor": (p.x, p.y, p.z), "msd": (p.x,)}
-        task = {"diffdrive": "goal", "quadrotor": "hover", "msd": "msd_goal"}[self.spec.name]
+        goal = {"diffdrive": (p.x, p.y), "sphero": (p.x, p.y), "quadrotor": (p.x, p.y, p.z),
+                "msd": (p.x,)}
+        task = {"diffdrive": "goal", "sphero": "goal", "quadrotor": "hover",
+                "msd": "msd_goal"}[self.spec.name]
         self._set_task(task, goal[self.spec.name])
 
     def _on_plan(self, msg: Path) -> None:

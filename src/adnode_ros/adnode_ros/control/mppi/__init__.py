@@ -14,6 +14,7 @@ from adnode_ros.control.mppi.critics import (
     GoalCritic,
     MSDCritic,
     PathCritic,
+    PlanarLayout,
     QuadrotorCritic,
 )
 from adnode_ros.control.mppi.motion_model import (
@@ -40,5 +41,6 @@ __all__ = [
     "NoiseSource",
     "PathCritic",
     "PlanResult",
+    "PlanarLayout",
     "QuadrotorCritic",
 ]

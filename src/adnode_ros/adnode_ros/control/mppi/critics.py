@@ -10,14 +10,18 @@ Every cost is written component by component (``states[..., i]``, ``hypot``, exp
 products) rather than with reductions over the last dimension, so it is fast for any memory
 layout of ``states``: the fused rollout hands in a feature-major view (samples innermost).
 
-State layouts (``robots/``): diff-drive [x, y, θ, ẋ, ẏ, ω]; quadrotor [p (3), v (3),
-q (4, [w, x, y, z])]; mass-spring-damper [x, ẋ]. Angle differences are wrapped to [−π, π).
+State layouts (``robots/``): diff-drive [x, y, θ, ẋ, ẏ, ω]; Sphero [x, y, cos θ, sin θ, ẋ, ẏ];
+quadrotor [p (3), v (3), q (4, [w, x, y, z])]; mass-spring-damper [x, ẋ]. Angle differences are
+wrapped to [−π, π). The planar goal and path costs (J1, J2) read position, velocity and heading
+through a :class:`PlanarLayout` built from the robot spec, so the diff-drive's angle θ and the
+Sphero's unit vector (cos θ, sin θ) share one implementation.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -31,6 +35,8 @@ from adnode_ros.robots.spec import get_robot
 DD_XY = slice(0, 2)
 DD_THETA = 2
 DD_VXY = slice(3, 5)
+#: Robots with planar goal / path costs (J1, J2).
+PLANAR_ROBOTS = ("diffdrive", "sphero")
 # quadrotor state indices
 QUAD_POS = slice(0, 3)
 QUAD_QUAT = slice(6, 10)
@@ -52,18 +58,70 @@ class Critic(Protocol):
         ...
 
 
-def signed_speed(states: torch.Tensor) -> torch.Tensor:
-    """Diff-drive v_k = ‖(ẋ_k, ẏ_k)‖ (m/s) [...], negative when the robot moves backwards
-    (velocity against its heading θ_k), for states [..., 6].
+@dataclass(frozen=True)
+class PlanarLayout:
+    """Where a planar robot's state keeps position, world-frame velocity and heading.
+
+    Attributes:
+        x, y: position indices (m).  vx, vy: world-frame velocity indices (m/s).
+        theta: index of the heading angle θ (rad), or None when the heading is a unit vector.
+        cos_sin: (cos θ index, sin θ index) of a heading carried as a unit vector, or None.
+    """
+
+    x: int = 0
+    y: int = 1
+    vx: int = DD_VXY.start
+    vy: int = DD_VXY.start + 1
+    theta: int | None = DD_THETA
+    cos_sin: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.theta is None) == (self.cos_sin is None):
+            raise ValueError("a planar layout has either a heading angle or a heading vector")
+
+    @classmethod
+    def for_robot(cls, robot: str) -> PlanarLayout:
+        """The layout of ``robot``'s state from its spec (``planar_velocity``,
+        ``heading_vector``): diff-drive θ at 2, Sphero (cos θ, sin θ) at (2, 3)."""
+        spec = get_robot(robot)
+        if robot not in PLANAR_ROBOTS or spec.planar_velocity is None:
+            raise ValueError(f"goal and path costs J1 / J2 are for the planar robots "
+                             f"({', '.join(PLANAR_ROBOTS)}), not {robot}")
+        vx, vy, theta = spec.planar_velocity
+        if spec.heading_vector is not None:
+            return cls(vx=vx, vy=vy, theta=None, cos_sin=spec.heading_vector)
+        return cls(vx=vx, vy=vy, theta=theta)
+
+    def heading(self, states: torch.Tensor) -> torch.Tensor:
+        """θ_k (rad) [...] of states [..., nx] (atan2 of the vector: its norm does not
+        matter)."""
+        if self.cos_sin is None:
+            return states[..., self.theta]
+        return torch.atan2(states[..., self.cos_sin[1]], states[..., self.cos_sin[0]])
+
+    def forward(self, states: torch.Tensor) -> torch.Tensor:
+        """Velocity along the heading, up to a positive factor (only its sign is used) [...]."""
+        vx, vy = states[..., self.vx], states[..., self.vy]
+        if self.cos_sin is None:
+            theta = states[..., self.theta]
+            return vx * torch.cos(theta) + vy * torch.sin(theta)
+        return vx * states[..., self.cos_sin[0]] + vy * states[..., self.cos_sin[1]]
+
+
+#: The diff-drive layout [x, y, θ, ẋ, ẏ, ω] (the default of the planar costs).
+DIFFDRIVE_LAYOUT = PlanarLayout()
+
+
+def signed_speed(states: torch.Tensor, layout: PlanarLayout = DIFFDRIVE_LAYOUT) -> torch.Tensor:
+    """v_k = ‖(ẋ_k, ẏ_k)‖ (m/s) [...], negative when the robot moves backwards (velocity
+    against its heading θ_k), for planar states [..., nx] laid out as ``layout`` says.
 
     The paper's v_k is the norm alone; with it, reversing away from the goal while facing it
     costs exactly what driving to it costs, and J1 (which has no position term) lets MPPI drive
     off the arena. The sign leaves forward motion, lateral slip included, as the paper has it.
     """
-    vx, vy = states[..., DD_VXY.start], states[..., DD_VXY.start + 1]
-    theta = states[..., DD_THETA]
-    forward = vx * torch.cos(theta) + vy * torch.sin(theta)
-    return torch.copysign(torch.hypot(vx, vy), forward)
+    vx, vy = states[..., layout.vx], states[..., layout.vy]
+    return torch.copysign(torch.hypot(vx, vy), layout.forward(states))
 
 
 def _total(terms: list[torch.Tensor]) -> torch.Tensor:
@@ -80,7 +138,8 @@ def wrap(angle: torch.Tensor) -> torch.Tensor:
 
 
 class GoalCritic:
-    """J1 = Σ_k w_v (v_k − v_ref,k)² + w_θ·f_k·wrap(θ_k − θ_pp,k)², diff-drive goal reaching.
+    """J1 = Σ_k w_v (v_k − v_ref,k)² + w_θ·f_k·wrap(θ_k − θ_pp,k)², planar goal reaching
+    (diff-drive, Sphero).
 
     v_k = ‖(ẋ_k, ẏ_k)‖, negative when reversing (:func:`signed_speed`), and θ_pp,k =
     atan2(y_goal − y_k, x_goal − x_k) as in the paper. The paper has no position term, so the
@@ -98,14 +157,18 @@ class GoalCritic:
         goal: (x, y) of the goal, m.
         w_velocity, w_heading: weights (s²/m², 1/rad²).
         goal_speed: m/s.  slow_radius, heading_fade_radius: m.
+        layout: where the state keeps position, velocity and heading (default diff-drive;
+            :meth:`PlanarLayout.for_robot` gives the Sphero's).
     """
 
     def __init__(self, goal: Sequence[float], w_velocity: float, w_heading: float,
                  goal_speed: float, slow_radius: float, heading_fade_radius: float,
-                 device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32) -> None:
+                 device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32,
+                 layout: PlanarLayout = DIFFDRIVE_LAYOUT) -> None:
         self.goal = torch.tensor(tuple(goal), device=device, dtype=dtype)
         if self.goal.shape != (2,):
-            raise ValueError(f"a diff-drive goal needs 2 values [x, y], got {tuple(goal)}")
+            raise ValueError(f"a planar goal needs 2 values [x, y], got {tuple(goal)}")
+        self.layout = layout
         self.w_velocity = w_velocity
         self.w_heading = w_heading
         self.goal_speed = goal_speed
@@ -117,21 +180,22 @@ class GoalCritic:
         """J1 with the weights, device and dtype of ``settings``."""
         return cls(goal, settings.w_velocity, settings.w_heading, settings.goal_speed,
                    settings.slow_radius, settings.heading_fade_radius, settings.torch_device,
-                   settings.torch_dtype)
+                   settings.torch_dtype, PlanarLayout.for_robot(settings.robot))
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
         """Nothing to prepare: the goal is fixed."""
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """states [N, H+1, 6], actions [N, H, 2] -> J1 [N]."""
-        dx = self.goal[0] - states[..., DD_XY.start]
-        dy = self.goal[1] - states[..., DD_XY.start + 1]
+        """states [N, H+1, nx], actions [N, H, 2] -> J1 [N]."""
+        lay = self.layout
+        dx = self.goal[0] - states[..., lay.x]
+        dy = self.goal[1] - states[..., lay.y]
         dist = torch.hypot(dx, dy)
-        speed = signed_speed(states)
+        speed = signed_speed(states, lay)
         v_ref = self.goal_speed * torch.clamp(dist / self.slow_radius, max=1.0)
         theta_pp = torch.atan2(dy, dx)
         fade = torch.clamp(dist / self.heading_fade_radius, max=1.0)
-        heading_err = wrap(states[..., DD_THETA] - theta_pp)
+        heading_err = wrap(lay.heading(states) - theta_pp)
         cost = self.w_velocity * (speed - v_ref) ** 2 + self.w_heading * fade * heading_err ** 2
         return cost.sum(dim=-1)
 
@@ -147,12 +211,15 @@ class PathCritic:
         path: the reference path.  horizon: H.  dt: control period, s.
         w_position, w_velocity, w_heading: weights (1/m², s²/m², 1/rad²).
         path_speed: v_ref, m/s.
+        layout: where the state keeps position, velocity and heading (default diff-drive).
     """
 
     def __init__(self, path: PolylinePath, horizon: int, dt: float, w_position: float,
                  w_velocity: float, w_heading: float, path_speed: float,
-                 device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32) -> None:
+                 device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32,
+                 layout: PlanarLayout = DIFFDRIVE_LAYOUT) -> None:
         self.path = path
+        self.layout = layout
         self.w_position = w_position
         self.w_velocity = w_velocity
         self.w_heading = w_heading
@@ -166,21 +233,24 @@ class PathCritic:
         """J2 with the horizon, weights, device and dtype of ``settings``."""
         return cls(path, settings.horizon, get_robot(settings.robot).dt, settings.w_position,
                    settings.w_velocity, settings.w_heading, settings.path_speed,
-                   settings.torch_device, settings.torch_dtype)
+                   settings.torch_device, settings.torch_dtype,
+                   PlanarLayout.for_robot(settings.robot))
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
-        """References [H+1] ahead of the path point closest to ``state`` [6]."""
-        s0, _ = self.path.closest(state[DD_XY].detach().cpu().double().numpy())
+        """References [H+1] ahead of the path point closest to ``state`` [nx]."""
+        xy = state[[self.layout.x, self.layout.y]]
+        s0, _ = self.path.closest(xy.detach().cpu().double().numpy())
         s = float(s0) + self._ahead
         self.ref_xy.copy_(torch.from_numpy(self.path.point_at(s)))
         self.ref_heading.copy_(torch.from_numpy(self.path.heading_at(s)))
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """states [N, H+1, 6], actions [N, H, 2] -> J2 [N]."""
-        pos_err = ((states[..., DD_XY.start] - self.ref_xy[:, 0]) ** 2
-                   + (states[..., DD_XY.start + 1] - self.ref_xy[:, 1]) ** 2)
-        speed = signed_speed(states)
-        heading_err = wrap(states[..., DD_THETA] - self.ref_heading)
+        """states [N, H+1, nx], actions [N, H, 2] -> J2 [N]."""
+        lay = self.layout
+        pos_err = ((states[..., lay.x] - self.ref_xy[:, 0]) ** 2
+                   + (states[..., lay.y] - self.ref_xy[:, 1]) ** 2)
+        speed = signed_speed(states, lay)
+        heading_err = wrap(lay.heading(states) - self.ref_heading)
         cost = (self.w_position * pos_err + self.w_velocity * (speed - self.path_speed) ** 2
                 + self.w_heading * heading_err ** 2)
         return cost.sum(dim=-1)

@@ -16,6 +16,8 @@ the rows [state (nx), sin and cos of each angle, action (nu)] of one preallocate
   each step's single first-layer matmul;
 * the output normalisation (σ_Δ / S, μ_Δ / S) is folded into the last layer, and its bias is a
   column read from a row of ones, so x_{k+1} = x_k + W·a + b is one ``addmm``;
+* a unit quaternion, or a heading carried as a unit vector (the Sphero's cos θ, sin θ), is
+  renormalised after every step, as ``layout.canonical`` does in ``model.step``;
 * an angle is held as φ = θ + π inside the loop (the wrap is one ``remainder_`` per step, the
   −π one op per rollout; sin θ = −sin φ, cos θ = −cos φ go into the weights' signs);
 * ReLU in place, every intermediate preallocated once per (N, H, dtype, device), the loop run
@@ -67,6 +69,17 @@ def unsupported_reason(model: object) -> str | None:
     if any(isinstance(layer, nn.Linear) and layer.bias is None for layer in layers):
         return "a Linear layer without bias"
     return None
+
+
+def _unit_vector_slice(indices: tuple[int, int] | None) -> tuple[int, int] | None:
+    """(start, stop) of a heading vector at adjacent indices (i, i + 1), None without one;
+    ValueError for non-adjacent ones (the loop renormalises one contiguous block)."""
+    if indices is None:
+        return None
+    first, second = indices
+    if second != first + 1:
+        raise ValueError(f"no fused rollout: heading vector at {indices} is not contiguous")
+    return first, second + 1
 
 
 def _angle_features(rows: list[torch.Tensor]) -> None:
@@ -156,7 +169,9 @@ class FusedRollout:
         self.nz = model.nz
         self.angles = [int(i) for i in layout.angle_idx.tolist()]
         self.plain = [int(i) for i in layout.plain_idx.tolist()]
-        self.quaternion = layout.quaternion_slice
+        #: (start, stop) of the unit block renormalised after every step: the quaternion, or
+        #: the Sphero's heading vector (cos θ, sin θ), as ``layout.canonical`` does
+        self.quaternion = layout.quaternion_slice or _unit_vector_slice(layout.heading_vector)
         self.width = self.nx + 2 * len(self.angles)  # [state, sin(angles), cos(angles)]
         first = self.linears[0]
         if first.in_features != len(self.plain) + 2 * len(self.angles) + self.nu + self.nz:

@@ -50,6 +50,16 @@ PRESETS: dict[str, dict[str, Any]] = {
         "horizon": 15, "num_samples": 800, "lambda_": 1e-4, "noise_sigma": (0.5, 0.3),
         "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
     },
+    "sphero_goal": {
+        "robot": "sphero", "horizon": 20, "num_samples": 500, "lambda_": 1e-2,
+        "noise_sigma": (0.1, 0.1), "w_velocity": 1.0, "w_heading": 0.5, "goal_speed": 0.5,
+        "slow_radius": 0.3, "heading_fade_radius": 0.05,
+    },
+    "sphero_path": {
+        "robot": "sphero", "horizon": 15, "num_samples": 800, "lambda_": 1e-4,
+        "noise_sigma": (0.5, 0.3), "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
+        "path_speed": 0.3,
+    },
     "quadrotor": {
         "robot": "quadrotor", "horizon": 40, "num_samples": 4096, "lambda_": 0.05,
         "noise_sigma": (0.25, 0.7, 0.7, 0.7), "w_position": 10.0, "w_velocity": 0.0,
@@ -66,7 +76,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 class MPPISettings:
     """Batched MPPI over a learned (or analytic) dynamics model; defaults = diff-drive goal."""
 
-    robot: str = setting("diffdrive", "platform: diffdrive | quadrotor | msd")
+    robot: str = setting("diffdrive", "platform: diffdrive | sphero | quadrotor | msd")
     horizon: int = setting(20, "H, control steps per sampled sequence")
     num_samples: int = setting(500, "N, sampled control sequences per iteration")
     lambda_: float = setting(1e-2, "temperature λ of the softmax over −cost (cost units)")

@@ -1,0 +1,26 @@
+# MPPI preset sphero_goal: Sphero BOLT goal reaching (Table 4; cost J1 on [x, y, cos θ, sin θ, ẋ, ẏ]).
+# The paper gives no Sphero MPPI values; see control/mppi/settings.py for how these were chosen.
+# Equal to MPPISettings.preset("sphero_goal") (tests/unit/test_mppi_settings.py checks it).
+# ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
+mppi_planner:
+  ros__parameters:
+    robot: sphero
+    horizon: 20
+    num_samples: 500
+    lambda_: 0.01
+    noise_sigma: [0.1, 0.1]
+    iterations: 1
+    warm_start: true
+    seed: 0
+    device: cpu
+    dtype: float32
+    action_low: []
+    action_high: []
+    w_position: 0.0
+    w_velocity: 1.0
+    w_heading: 0.5
+    w_quaternion: 0.0
+    goal_speed: 0.5
+    slow_radius: 0.3
+    heading_fade_radius: 0.05
+    path_speed: 0.3

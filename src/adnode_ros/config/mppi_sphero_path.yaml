@@ -1,0 +1,26 @@
+# MPPI preset sphero_path: Sphero BOLT path tracking (Table 4's circle; cost J2 on [x, y, cos θ, sin θ, ẋ, ẏ]).
+# The paper gives no Sphero MPPI values; see control/mppi/settings.py for how these were chosen.
+# Equal to MPPISettings.preset("sphero_path") (tests/unit/test_mppi_settings.py checks it).
+# ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
+mppi_planner:
+  ros__parameters:
+    robot: sphero
+    horizon: 15
+    num_samples: 800
+    lambda_: 0.0001
+    noise_sigma: [0.5, 0.3]
+    iterations: 1
+    warm_start: true
+    seed: 0
+    device: cpu
+    dtype: float32
+    action_low: []
+    action_high: []
+    w_position: 100.0
+    w_velocity: 1.0
+    w_heading: 0.5
+    w_quaternion: 0.0
+    goal_speed: 0.6
+    slow_radius: 0.3
+    heading_fade_radius: 0.05
+    path_speed: 0.3
