@@ -94,7 +94,8 @@ def test_the_recorder_runs_only_when_recording():
 def test_the_sphero_graph_drives_the_driver_in_realtime_on_the_wall_clock():
     nodes = {n.executable: n for n in GRAPHS["sphero"]}
     assert set(nodes) == {"sphero_driver", "camera_driver", "camera_blob_tracker",
-                          "state_estimator", "latent_inference", "mppi_planner", "bag_recorder"}
+                          "state_estimator", "texture_labeler", "random_driver",
+                          "latent_inference", "mppi_planner", "bag_recorder"}
     assert not any(n.params.get("use_sim_time") for n in nodes.values())
     estimator = node_params(nodes["state_estimator"].params_files, "state_estimator")
     estimator.update(nodes["state_estimator"].params)
@@ -104,7 +105,38 @@ def test_the_sphero_graph_drives_the_driver_in_realtime_on_the_wall_clock():
     assert {**planner, **nodes["mppi_planner"].params}["mode"] == "realtime"
     assert nodes["camera_driver"].params["fps"] == 60.0
     recorded = nodes["bag_recorder"].params["topics"]
-    assert "/cmd_applied" in recorded and not any(t.startswith("/sim/") for t in recorded)
+    # what `adnode train sphero --state-topic /robot/odom` reads, and the texture labels (the
+    # only /sim/ topic: texture_labeler publishes it on hardware too), no simulator topics
+    assert {"/robot/odom", "/cmd_applied", "/sim/env_factors"} <= set(recorded)
+    assert not any(t.startswith("/sim/") for t in set(recorded) - {"/sim/env_factors"})
+
+
+@pytest.mark.parametrize("graph", ["sphero", "sim_sphero"])
+def test_the_sphero_graphs_drive_by_random_driver_or_by_the_planner(graph):
+    collect = {n.executable for n in graph_nodes(graph)}
+    plan = {n.executable for n in graph_nodes(graph, driver="mppi")}
+    assert "random_driver" in collect and not collect & {"latent_inference", "mppi_planner"}
+    assert {"latent_inference", "mppi_planner"} <= plan and "random_driver" not in plan
+    assert collect - {"random_driver"} == plan - {"latent_inference", "mppi_planner"}
+    assert "texture_labeler" in collect   # labels /robot/pose on hardware and on the stand-in
+    nodes = {n.executable: n for n in GRAPHS[graph]}
+    recorder = node_params(nodes["bag_recorder"].params_files, "bag_recorder")
+    planner = {**node_params(nodes["mppi_planner"].params_files, "mppi_planner"),
+               **nodes["mppi_planner"].params}
+    latent = node_params(nodes["latent_inference"].params_files, "latent_inference")
+    assert recorder["robot"] == planner["robot"] == latent["robot"] == "sphero"
+    assert planner["model_path"] == latent["model_path"] == "models/sphero/adnode_p2"
+    assert planner["mode"] == ("realtime" if graph == "sphero" else "lockstep")
+    assert MPPISettings.preset("sphero_goal") == from_mapping(
+        MPPISettings, {k: v for k, v in planner.items()
+                       if k in {f.name for f in dataclasses.fields(MPPISettings)}})
+
+
+def test_only_the_sphero_graphs_have_a_driver_choice():
+    with pytest.raises(ValueError, match="no driver choice"):
+        graph_nodes("sim_diffdrive", driver="mppi")
+    with pytest.raises(ValueError, match="unknown driver"):
+        graph_nodes("sim_sphero", driver="joystick")
 
 
 def test_unknown_override_starts_nothing(tmp_path):

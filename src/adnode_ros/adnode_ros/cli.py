@@ -54,21 +54,27 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
-    from adnode_ros.graph import run_graph
+    from adnode_ros.graph import graph_nodes, run_graph
 
+    if args.layout and args.name not in ("sim_sphero", "sphero"):
+        raise ValueError("--layout applies to the Sphero graphs (sim_sphero, sphero)")
+    nodes = {n.executable for n in graph_nodes(args.name, bool(args.record), args.driver)}
     overrides: dict[str, dict] = {}
     if args.model:
+        if not nodes & {"latent_inference", "mppi_planner"}:
+            raise ValueError(f"--model needs the planner: graph {args.name} with --driver "
+                             "mppi")
         overrides = {"latent_inference": {"model_path": args.model},
                      "mppi_planner": {"model_path": args.model}}
     if args.record:
         overrides["bag_recorder"] = {"output": args.record}
     if args.layout:
-        if args.name != "sim_sphero":
-            raise ValueError("--layout applies to the sim_sphero graph")
         for node in ("sim_bridge", "texture_labeler", "random_driver"):
-            overrides.setdefault(node, {})["layout"] = args.layout
+            if node in nodes:
+                overrides.setdefault(node, {})["layout"] = args.layout
     log_dir = Path(args.log_dir or f"out/graph/{args.name}")
-    return run_graph(args.name, log_dir, overrides, record=bool(args.record))
+    return run_graph(args.name, log_dir, overrides, record=bool(args.record),
+                     driver=args.driver)
 
 
 def _cmd_collect_sphero(args: argparse.Namespace) -> int:
@@ -401,8 +407,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", help="checkpoint directory for latent_inference and mppi_planner "
                    "(default: their params files)")
     p.add_argument("--record", metavar="BAG", help="also run bag_recorder into this bag folder")
-    p.add_argument("--layout", help="sim_sphero: texture layout of the bridge, texture_labeler "
-                   "and random_driver (bare_table, all_paper, layout1, layout2 or a file)")
+    p.add_argument("--layout", help="Sphero graphs: texture layout of the bridge (stand-in), "
+                   "texture_labeler and random_driver (bare_table, all_paper, layout1, layout2 "
+                   "or a file: on hardware, your table's hand-labelled layout)")
+    p.add_argument("--driver", choices=["random", "mppi"],
+                   help="Sphero graphs: who drives /cmd_vel, random_driver (data collection, "
+                   "the default) or latent_inference + mppi_planner")
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
     p.set_defaults(func=_cmd_graph)
 

@@ -5,6 +5,10 @@ with which params files from ``config/`` and which parameter overrides.
 install (the PyPI wheels have no launch system): every node runs as its own process in its own
 process group (launching.py); Ctrl-C sends SIGINT to every group and waits for clean exits.
 The launch files in ``launch/`` read :data:`GRAPHS`, so both start the same graph.
+
+The Sphero graphs (``sphero`` on hardware, ``sim_sphero`` on the stand-in) have two drivers of
+``/cmd_vel``: ``random`` (data collection: random_driver) and ``mppi`` (latent_inference +
+mppi_planner over a trained model); ``driver`` picks one (default :data:`DEFAULT_DRIVER`).
 """
 
 from __future__ import annotations
@@ -32,16 +36,23 @@ SIM_TIME = {"use_sim_time": True}
 #: The Sphero BOLT's rates (DESIGN.md "Rates"): a 60 fps camera, a command every 4 frames.
 SPHERO_FPS = 60.0
 SPHERO_DT_S = 4 / 60
-#: What the sphero graph records (no simulator topics; the driver's battery).
-SPHERO_TOPICS = ["/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel", "/robot/latent",
-                 "/sphero/battery", "/camera/image_raw", "/camera/camera_info"]
-#: The Sphero stand-in's collection graph: one texture layout for the bridge, the labeler and
-#: the random driver, and what it records (no camera frames: the estimated and true states).
+#: What the sphero graph records (no simulator topics; the texture labels, the driver's
+#: battery and the camera).
+SPHERO_TOPICS = ["/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel", "/sim/env_factors",
+                 "/robot/latent", "/sphero/battery", "/camera/image_raw", "/camera/camera_info"]
+#: The Sphero stand-in's graph: one texture layout for the bridge, the labeler and the random
+#: driver, and what it records (no camera frames: the estimated and true states).
 SIM_SPHERO_LAYOUT = "bare_table"
 #: Episodes of the collection graph, each from a random start (as `adnode collect sphero`).
 SIM_SPHERO_EPISODE_STEPS = 100
 SIM_SPHERO_TOPICS = ["/clock", "/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel",
-                     "/sim/ground_truth", "/sim/env_factors"]
+                     "/sim/ground_truth", "/sim/env_factors", "/robot/latent"]
+#: Who drives /cmd_vel in a graph with a choice (the Sphero graphs): random_driver (data
+#: collection) or latent_inference + mppi_planner (a trained model).
+DRIVERS = ("random", "mppi")
+DEFAULT_DRIVER = "random"
+#: The Sphero graphs' planner: the MPPI preset (Table 4's goal task) and the node's own file.
+SPHERO_PLANNER_FILES = ("mppi_sphero_goal.yaml", "mppi_planner_sphero.yaml")
 #: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
 FASTDDS_PROFILE = "fastdds_graph.xml"
 FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -56,6 +67,8 @@ class GraphNode:
     params: Mapping[str, Any] = field(default_factory=dict)
     #: Started only when the graph records a bag.
     recorder: bool = False
+    #: Started only with this driver of /cmd_vel (:data:`DRIVERS`); "" = always.
+    driver: str = ""
 
 
 GRAPHS: dict[str, tuple[GraphNode, ...]] = {
@@ -75,24 +88,27 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
                   SIM_TIME),
         GraphNode("bag_recorder", ("bag_recorder_quadrotor.yaml",), SIM_TIME, recorder=True),
     ),
-    # The real Sphero BOLT: wall clock, live camera, realtime planner; sphero_driver in place
-    # of sim_bridge. Latent and planner use the diff-drive params files until a Sphero model
-    # ships (point them at one with --model or their own files).
+    # The real Sphero BOLT: wall clock, live camera, sphero_driver in place of sim_bridge;
+    # texture_labeler labels /robot/pose from the hand-labelled layout of your table (its
+    # `layout` parameter). Driver random: random_driver collects data; driver mppi: latent +
+    # realtime planner over models/sphero/adnode_p2 (or --model).
     "sphero": (
         GraphNode("sphero_driver", ("sphero_driver.yaml",)),
         GraphNode("camera_driver", ("camera_driver.yaml",), {"fps": SPHERO_FPS}),
         GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",)),
         GraphNode("state_estimator", ("state_estimator.yaml",),
                   {"mode": "live", "fps": SPHERO_FPS, "control_dt_s": SPHERO_DT_S}),
-        GraphNode("latent_inference", ("latent_inference.yaml",)),
-        GraphNode("mppi_planner", ("mppi_diffdrive_goal.yaml", "mppi_planner_diffdrive.yaml"),
-                  {"mode": "realtime"}),
-        GraphNode("bag_recorder", ("bag_recorder.yaml",), {"topics": SPHERO_TOPICS},
+        GraphNode("texture_labeler", ("texture_labeler.yaml",)),
+        GraphNode("random_driver", ("random_driver.yaml",), driver="random"),
+        GraphNode("latent_inference", ("latent_inference_sphero.yaml",), driver="mppi"),
+        GraphNode("mppi_planner", SPHERO_PLANNER_FILES, {"mode": "realtime"}, driver="mppi"),
+        GraphNode("bag_recorder", ("bag_recorder_sphero.yaml",), {"topics": SPHERO_TOPICS},
                   recorder=True),
     ),
-    # Data collection on the Sphero stand-in in lock-step: the camera pipeline's /robot/odom
-    # drives random_driver, texture_labeler labels /robot/pose (the bridge publishes no env
-    # factors for the sphero); the bag trains `adnode train sphero --state-topic /robot/odom`.
+    # The Sphero stand-in in lock-step: the camera pipeline's /robot/odom drives random_driver
+    # (driver random: data collection) or latent_inference + mppi_planner (driver mppi: what
+    # `adnode eval sphero` runs); texture_labeler labels /robot/pose (the bridge publishes no
+    # env factors for the sphero); a bag trains `adnode train sphero --state-topic /robot/odom`.
     # The recorder subscribes as it discovers the topics (~1.5 s): the first steps may be lost.
     "sim_sphero": (
         GraphNode("sim_bridge", ("sim_bridge_sphero.yaml",),
@@ -103,9 +119,12 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
         GraphNode("texture_labeler", ("texture_labeler.yaml",),
                   {**SIM_TIME, "layout": SIM_SPHERO_LAYOUT}),
         GraphNode("random_driver", ("random_driver.yaml",),
-                  {**SIM_TIME, "layout": SIM_SPHERO_LAYOUT}),
-        GraphNode("bag_recorder", ("bag_recorder.yaml",),
-                  {**SIM_TIME, "robot": "sphero", "topics": SIM_SPHERO_TOPICS}, recorder=True),
+                  {**SIM_TIME, "layout": SIM_SPHERO_LAYOUT}, driver="random"),
+        GraphNode("latent_inference", ("latent_inference_sphero.yaml",), SIM_TIME,
+                  driver="mppi"),
+        GraphNode("mppi_planner", SPHERO_PLANNER_FILES, SIM_TIME, driver="mppi"),
+        GraphNode("bag_recorder", ("bag_recorder_sphero.yaml",),
+                  {**SIM_TIME, "topics": SIM_SPHERO_TOPICS}, recorder=True),
     ),
 }
 
@@ -127,22 +146,36 @@ def graph_env(env: Mapping[str, str] | None = None) -> dict[str, str]:
     return out
 
 
-def graph_nodes(name: str, record: bool = False) -> tuple[GraphNode, ...]:
-    """The nodes of graph ``name`` (the recorder only with ``record``)."""
+def has_driver_choice(name: str) -> bool:
+    """Whether graph ``name`` has nodes that run with one driver only (the Sphero graphs)."""
+    return any(n.driver for n in GRAPHS.get(name, ()))
+
+
+def graph_nodes(name: str, record: bool = False, driver: str | None = None
+                ) -> tuple[GraphNode, ...]:
+    """The nodes of graph ``name``: the recorder only with ``record``, driver-specific nodes
+    only for ``driver`` (:data:`DRIVERS`; None = :data:`DEFAULT_DRIVER`)."""
     if name not in GRAPHS:
         raise ValueError(f"unknown graph {name!r}; choose one of {', '.join(GRAPHS)}")
-    return tuple(n for n in GRAPHS[name] if record or not n.recorder)
+    if driver is not None and driver not in DRIVERS:
+        raise ValueError(f"unknown driver {driver!r}; choose one of {', '.join(DRIVERS)}")
+    if driver is not None and not has_driver_choice(name):
+        raise ValueError(f"graph {name} has no driver choice (the Sphero graphs have)")
+    chosen = driver or DEFAULT_DRIVER
+    return tuple(n for n in GRAPHS[name] if (record or not n.recorder)
+                 and n.driver in ("", chosen))
 
 
 def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
-                record: bool = False, env: Mapping[str, str] | None = None) -> list[NodeProcess]:
+                record: bool = False, env: Mapping[str, str] | None = None,
+                driver: str | None = None) -> list[NodeProcess]:
     """Start every node of graph ``name`` as a process, logs in ``log_dir/<node>.log``.
 
     ``overrides`` maps an executable to ``-p`` parameters that win over its params files
     (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); a key naming no node of the graph is
-    an error. Returns the processes in start order.
+    an error; ``driver`` as in :func:`graph_nodes`. Returns the processes in start order.
     """
-    nodes = graph_nodes(name, record)
+    nodes = graph_nodes(name, record, driver)
     unknown = set(overrides) - {n.executable for n in nodes}
     if unknown:
         raise ValueError(f"graph {name} has no node(s) {', '.join(sorted(unknown))}")
@@ -184,10 +217,10 @@ def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S) ->
 
 
 def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
-              record: bool = False) -> int:
+              record: bool = False, driver: str | None = None) -> int:
     """Start graph ``name`` and run it until Ctrl-C or until a node exits; then stop every
     node. Returns 0 when every node exited cleanly."""
-    processes = start_graph(name, log_dir, overrides, record)
+    processes = start_graph(name, log_dir, overrides, record, driver=driver)
     print(f"graph {name}: started " + ", ".join(f"{p.node} (pid {p.proc.pid})"
                                                for p in processes)
           + f"; logs in {log_dir}; Ctrl-C stops it")
@@ -215,11 +248,16 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
 def launch_description(name: str):
     """The ``launch.LaunchDescription`` of graph ``name`` for ``ros2 launch`` (full ROS 2
     installs only: imports launch and launch_ros). Argument ``record:=true`` adds the
-    recorder; the Fast DDS profile is set as :func:`graph_env` sets it."""
+    recorder, ``driver:=random|mppi`` picks the Sphero graphs' driver; the Fast DDS profile is
+    set as :func:`graph_env` sets it."""
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
     from launch.conditions import IfCondition
-    from launch.substitutions import EnvironmentVariable, LaunchConfiguration
+    from launch.substitutions import (
+        EnvironmentVariable,
+        EqualsSubstitution,
+        LaunchConfiguration,
+    )
     from launch_ros.actions import Node
 
     cfg = config_dir()
@@ -229,9 +267,20 @@ def launch_description(name: str):
         SetEnvironmentVariable(FASTDDS_PROFILE_ENV, EnvironmentVariable(
             FASTDDS_PROFILE_ENV, default_value=str(cfg / FASTDDS_PROFILE))),
     ]
+    if has_driver_choice(name):
+        actions.append(DeclareLaunchArgument("driver", default_value=DEFAULT_DRIVER,
+                                             choices=list(DRIVERS),
+                                             description="who drives /cmd_vel: random_driver "
+                                             "(data collection) or mppi (latent + planner)"))
     for node in GRAPHS[name]:
+        condition = None
+        if node.recorder:
+            condition = IfCondition(LaunchConfiguration("record"))
+        elif node.driver:
+            condition = IfCondition(EqualsSubstitution(LaunchConfiguration("driver"),
+                                                       node.driver))
         actions.append(Node(
             package=PACKAGE, executable=node.executable, name=node.executable, output="screen",
             parameters=[str(cfg / f) for f in node.params_files] + [dict(node.params)],
-            condition=IfCondition(LaunchConfiguration("record")) if node.recorder else None))
+            condition=condition))
     return LaunchDescription(actions)

@@ -1,4 +1,5 @@
-"""goal_monitor: watches /sim/ground_truth for a goal run and exits when it is decided.
+"""goal_monitor: watches /sim/ground_truth (or ``topic``) for a goal run and exits when it is
+decided.
 
 Records every new ground-truth stamp of the current episode (a stamp gap > 3·dt starts the
 next one; repeated stamps are lock-step re-publishes), decides each episode as success (the
@@ -6,7 +7,10 @@ position within ``tolerance_m`` of ``goal`` at a step ≤ ``max_steps``) or fail
 ``max_steps`` passed), writes ``record_path`` (.npz: per episode ``stamps_ns_<e>``,
 ``states_<e>``; ``reached_step`` [episodes], −1 where not reached; and the planner's per-step
 timings from /diagnostics, ``planner_compute_ms`` and ``planner_odom_to_cmd_ms``) and exits 0
-after ``episodes`` episodes. What the demo and the system tests use instead of a scenario file.
+after ``episodes`` episodes. What the demo and the system tests use instead of a scenario file;
+``adnode eval sphero`` records its Table 4 episodes with it (``tolerance_m`` 0: every episode
+runs to ``max_steps``; on hardware ``topic`` /robot/odom, the camera's estimate, as there is no
+ground truth).
 """
 
 from __future__ import annotations
@@ -37,13 +41,21 @@ PLANNER_TIMINGS = {"compute_ms": "planner_compute_ms", "odom_to_cmd_ms": "planne
 class GoalMonitorSettings:
     """What counts as reaching the goal, and how many episodes to watch."""
 
-    robot: str = setting("diffdrive", "platform: diffdrive | quadrotor | msd")
+    robot: str = setting("diffdrive", "platform: diffdrive | sphero | quadrotor | msd")
     goal: tuple[float, ...] = setting((0.0, 0.0), "goal position (the state's leading "
-                                      "components: [x, y] diff-drive), m")
-    tolerance_m: float = setting(0.01, "success when the position is this close to the goal, m")
+                                      "components: [x, y] diff-drive and sphero), m")
+    tolerance_m: float = setting(0.01, "success when the position is this close to the goal, "
+                                 "m; 0 = never (every episode runs to max_steps)")
+    topic: str = setting("/sim/ground_truth", "odometry topic the runs are decided and recorded "
+                         "from (/robot/odom on hardware)")
     max_steps: int = setting(150, "control steps per episode before it counts as failed")
     episodes: int = setting(1, "episodes to decide before exiting")
     record_path: str = setting("", "write the runs here (.npz) when done; empty = nowhere")
+
+    def __post_init__(self) -> None:
+        if self.tolerance_m < 0.0 or self.max_steps < 1 or self.episodes < 1:
+            raise ValueError(f"tolerance_m must be >= 0, max_steps and episodes >= 1, got "
+                             f"{self.tolerance_m}, {self.max_steps} and {self.episodes}")
 
 
 class GoalMonitor(Node):
@@ -61,7 +73,7 @@ class GoalMonitor(Node):
         self.reached: list[int] = []
         self.decided = 0
         self.timings: dict[str, list[float]] = {k: [] for k in PLANNER_TIMINGS}
-        self.create_subscription(Odometry, "/sim/ground_truth", self._on_truth, LOCKSTEP_QOS)
+        self.create_subscription(Odometry, self.settings.topic, self._on_truth, LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
                                  LOCKSTEP_QOS)
 
@@ -90,7 +102,7 @@ class GoalMonitor(Node):
             return   # decided already; keep recording until the next episode starts
         step = self.episodes.steps(stamp)
         distance = float(np.linalg.norm(state[:len(self.goal)] - self.goal))
-        if distance <= self.settings.tolerance_m:
+        if self.settings.tolerance_m > 0.0 and distance <= self.settings.tolerance_m:
             self.reached[episode] = step
             self._decide(episode, f"reached the goal at step {step}")
         elif step >= self.settings.max_steps:

@@ -1,0 +1,13 @@
+# bag_recorder for the Sphero graphs: what `adnode train sphero --state-topic /robot/odom` reads
+# (/robot/odom, /cmd_applied, the texture_labeler's /sim/env_factors) plus the poses, commands and
+# latents; the graphs add /clock and /sim/ground_truth (stand-in) or /sphero/battery (hardware).
+# ros2 run adnode_ros bag_recorder --ros-args --params-file <this file> -p output:=bags/run1
+bag_recorder:
+  ros__parameters:
+    topics: [/robot/odom, /robot/pose, /cmd_applied, /cmd_vel, /sim/env_factors, /robot/latent]
+    output: ""
+    robot: sphero
+    split_duration_s: 1.0
+    compression: zstd
+    discovery_period_s: 0.5
+    queue_depth: 100
