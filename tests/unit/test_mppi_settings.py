@@ -1,11 +1,13 @@
 """MPPI settings: the paper's presets, the shipped params files, validation, device fallback."""
 
+import dataclasses
+import math
 from pathlib import Path
 
 import pytest
 import torch
-
 from adnode_ros.control.mppi import NODE_NAME, PRESETS, MPPISettings
+from adnode_ros.control.mppi.settings import SPHERO_TURN_LIMIT
 from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_file
 
 CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
@@ -74,3 +76,16 @@ def test_unknown_preset():
 def test_cuda_falls_back_to_cpu_with_a_warning():
     with pytest.warns(RuntimeWarning, match="CUDA"):
         assert MPPISettings(device="cuda").torch_device == torch.device("cpu")
+
+
+@pytest.mark.parametrize("sphero, diffdrive, also", [("sphero_goal", "diffdrive_goal", set()),
+                                                      ("sphero_path", "diffdrive_path",
+                                                       {"noise_sigma"})])
+def test_sphero_presets_are_the_diffdrive_ones_with_the_turn_bound(sphero, diffdrive, also):
+    """The paper gives no Sphero MPPI values: ours are the diff-drive task's, on the Sphero,
+    with u_turn bounded to ±0.3 rad per step (and a smaller σ for the path)."""
+    s, d = MPPISettings.preset(sphero), MPPISettings.preset(diffdrive)
+    assert s.bounds == ((-1.0, -SPHERO_TURN_LIMIT), (1.0, SPHERO_TURN_LIMIT))
+    assert SPHERO_TURN_LIMIT < math.pi / 4   # inside the robot's own bound
+    differs = {f.name for f in dataclasses.fields(s) if getattr(s, f.name) != getattr(d, f.name)}
+    assert differs == {"robot", "action_low", "action_high"} | also

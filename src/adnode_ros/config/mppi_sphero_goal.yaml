@@ -1,5 +1,5 @@
-# MPPI preset sphero_goal: Sphero BOLT goal reaching (Table 4; cost J1 on [x, y, cos θ, sin θ, ẋ, ẏ]).
-# The paper gives no Sphero MPPI values; see control/mppi/settings.py for how these were chosen.
+# MPPI preset sphero_goal: Sphero BOLT goal reaching (Table 4; cost J1 on [x, y, cos θ, sin θ, ẋ, ẏ]):
+# the diff-drive goal preset with u_turn bounded to ±0.3 rad per step (control/mppi/settings.py says why).
 # Equal to MPPISettings.preset("sphero_goal") (tests/unit/test_mppi_settings.py checks it).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
@@ -14,13 +14,13 @@ mppi_planner:
     seed: 0
     device: cpu
     dtype: float32
-    action_low: []
-    action_high: []
+    action_low: [-1.0, -0.3]
+    action_high: [1.0, 0.3]
     w_position: 0.0
     w_velocity: 1.0
     w_heading: 0.5
     w_quaternion: 0.0
-    goal_speed: 0.5
+    goal_speed: 0.6
     slow_radius: 0.3
     heading_fade_radius: 0.05
     path_speed: 0.3

@@ -1,5 +1,5 @@
-# MPPI preset sphero_path: Sphero BOLT path tracking (Table 4's circle; cost J2 on [x, y, cos θ, sin θ, ẋ, ẏ]).
-# The paper gives no Sphero MPPI values; see control/mppi/settings.py for how these were chosen.
+# MPPI preset sphero_path: Sphero BOLT path tracking (Table 4's circle; cost J2 on [x, y, cos θ, sin θ, ẋ, ẏ]):
+# the diff-drive path preset with σ (0.1, 0.05) and u_turn bounded to ±0.3 rad per step (settings.py says why).
 # Equal to MPPISettings.preset("sphero_path") (tests/unit/test_mppi_settings.py checks it).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
@@ -8,14 +8,14 @@ mppi_planner:
     horizon: 15
     num_samples: 800
     lambda_: 0.0001
-    noise_sigma: [0.5, 0.3]
+    noise_sigma: [0.1, 0.05]
     iterations: 1
     warm_start: true
     seed: 0
     device: cpu
     dtype: float32
-    action_low: []
-    action_high: []
+    action_low: [-1.0, -0.3]
+    action_high: [1.0, 0.3]
     w_position: 100.0
     w_velocity: 1.0
     w_heading: 0.5

@@ -25,6 +25,19 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
   collapses the weights onto single samples (hover RMSE about 20 cm).
 * Mass-spring-damper: ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m²: 1 cm of position error
   costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
+* Sphero (Table 4; the paper says its costs are J1 and J2 and gives no MPPI values): the
+  diff-drive presets on the Sphero state (the critics read its heading vector), with u_turn
+  bounded to ±``SPHERO_TURN_LIMIT`` = 0.3 rad per step (the robot accepts π/4) and, for the
+  path, σ = (0.1, 0.05) instead of (0.5, 0.3). u_turn moves the *commanded* heading, which the
+  robot follows at up to about 0.4 rad per step (the stand-in); beyond that the commanded
+  heading runs ahead, a lag the state does not carry, and the models, trained on data whose
+  u_turn mostly stays below that (data/sphero_collection.py), extrapolate. Chosen on the
+  stand-in with both models alike (in-process loop, ground-truth state, 4 goal starts and 3
+  path starts per layout, fixed NODE and AD-NODE P2 pooled, models trained on stand-in data
+  of the shipped policy; nothing chosen per model): goal mean min distance 6 mm with the bound
+  against 20 mm without (single misses up to 0.1 m); path mean distance 12 mm with σ
+  (0.1, 0.05) against 22 mm with (0.2, 0.1), and with the diff-drive's (0.5, 0.3) no lap
+  finished within 1.5 lap times.
 """
 
 from __future__ import annotations
@@ -39,6 +52,8 @@ import torch
 from adnode_ros.robots.spec import get_robot
 from adnode_ros.settings import setting
 
+#: The Sphero presets' bound on u_turn (rad per control step; the robot's bound is π/4).
+SPHERO_TURN_LIMIT = 0.3
 #: The ROS node that loads these settings (``config/mppi_<preset>.yaml``).
 NODE_NAME = "mppi_planner"
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
@@ -51,14 +66,14 @@ PRESETS: dict[str, dict[str, Any]] = {
         "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
     },
     "sphero_goal": {
-        "robot": "sphero", "horizon": 20, "num_samples": 500, "lambda_": 1e-2,
-        "noise_sigma": (0.1, 0.1), "w_velocity": 1.0, "w_heading": 0.5, "goal_speed": 0.5,
-        "slow_radius": 0.3, "heading_fade_radius": 0.05,
+        "robot": "sphero", "action_low": (-1.0, -SPHERO_TURN_LIMIT),
+        "action_high": (1.0, SPHERO_TURN_LIMIT),
     },
     "sphero_path": {
         "robot": "sphero", "horizon": 15, "num_samples": 800, "lambda_": 1e-4,
-        "noise_sigma": (0.5, 0.3), "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
-        "path_speed": 0.3,
+        "noise_sigma": (0.1, 0.05), "action_low": (-1.0, -SPHERO_TURN_LIMIT),
+        "action_high": (1.0, SPHERO_TURN_LIMIT), "w_position": 100.0, "w_velocity": 1.0,
+        "w_heading": 0.5,
     },
     "quadrotor": {
         "robot": "quadrotor", "horizon": 40, "num_samples": 4096, "lambda_": 0.05,
