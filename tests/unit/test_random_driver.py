@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
+from adnode_ros.data.sphero_collection import COLLECT_NOISE_SIGMA
 from adnode_ros.perception.texture_labeler import TextureLabeler, TextureLabelerSettings
 from adnode_ros.robots.sphero import DT, state_from_pose_velocity
 from adnode_ros.settings import SettingsError, from_mapping
@@ -40,10 +41,12 @@ def drive(layout: str, settings: RandomDriverSettings, steps: int, seed: int):
     return closest, left_at, driver, np.array(actions)
 
 
-@pytest.mark.parametrize("layout, mode, seed", [("layout1", "uniform", 0),
-                                                ("all_paper", "nominal_noise", 1)])
-def test_random_actions_never_leave_the_table_in_two_minutes(layout, mode, seed):
-    settings = RandomDriverSettings(mode=mode, seed=seed, layout=layout)
+@pytest.mark.parametrize("layout, mode, seed, sigma", [
+    ("layout1", "uniform", 0, None), ("all_paper", "nominal_noise", 1, None),
+    ("bare_table", "nominal_noise", 2, COLLECT_NOISE_SIGMA)])   # what `adnode collect` draws
+def test_random_actions_never_leave_the_table_in_two_minutes(layout, mode, seed, sigma):
+    settings = RandomDriverSettings(mode=mode, seed=seed, layout=layout,
+                                    **({"noise_sigma": sigma} if sigma else {}))
     closest, left_at, driver, actions = drive(layout, settings, TWO_MINUTES, seed)
     assert left_at is None, f"the robot reached the table edge at step {left_at}"
     assert closest > BODY_HALF_LENGTH_M

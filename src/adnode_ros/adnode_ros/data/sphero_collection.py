@@ -19,6 +19,16 @@ state, for checking the camera pipeline; hardware bags have none). Train on it w
 ``adnode train sphero --data <bag> --state-topic /robot/odom``. Episodes follow each other
 ``EPISODE_GAP_S`` apart. A frame whose patches are lost gives no state (the reader cuts the
 trajectory there) and the last action is held, as the bridge would wait for a command.
+
+The random actions (ours; the paper says only "random actions") are the nominal action plus
+N(0, σ) with σ = (0.5, 0.15) (:data:`COLLECT_NOISE_SIGMA`), clipped and held 5 steps: u_turn
+mostly stays within the ±0.4 rad per step the robot's heading can follow (the stand-in turns at
+most about 0.4 rad per 4/60 s step). Uniform draws over the bounds (u_turn up to π/4, held 5
+steps) run the commanded heading, a state the Sphero state does not carry, up to 3.9 rad ahead
+of the robot; the robot then turns unpredictably and the models learnt to hedge (measured on the
+stand-in: the 20-step validation position RMSE fell from 0.19 m to 0.10 m with the same amount
+of data, and a straight run held its heading instead of drifting up to 60° in 20 steps;
+models/README.md).
 """
 
 from __future__ import annotations
@@ -49,13 +59,20 @@ from adnode_ros.data.messages import (
 from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.perception.texture_labeler import TextureLabeler
 from adnode_ros.robots import get_robot
-from adnode_ros.robots.sphero import CAMERA_FPS, DT, FRAMES_PER_STEP, state_from_pose_velocity
+from adnode_ros.robots.sphero import (
+    CAMERA_FPS,
+    DT,
+    FRAMES_PER_STEP,
+    state_from_pose_velocity,
+)
 from adnode_ros.settings import setting
 
 #: Sim time between one episode's last state and the next one's first (DESIGN.md), s.
 EPISODE_GAP_S = 1.0
 #: Seed streams, so a test set differs from the training set at equal seeds.
 TRAIN_STREAM, TEST_STREAM = 0, 1
+#: The random actions' noise [u_forward, u_turn rad] around the nominal zero (module docstring).
+COLLECT_NOISE_SIGMA = (0.5, 0.15)
 
 
 @dataclass(frozen=True)
@@ -70,7 +87,9 @@ class SpheroCollectSettings:
                          "~2000 pairs per texture)")
     seed: int = setting(0, "seed of the start poses and the action draws")
     test_set: bool = setting(False, "draw from the test stream of the seed")
-    mode: str = setting("uniform", "random_driver mode: uniform | nominal_noise")
+    mode: str = setting("nominal_noise", "random_driver mode: uniform | nominal_noise")
+    noise_sigma: tuple[float, ...] = setting(COLLECT_NOISE_SIGMA, "nominal_noise: standard "
+                                             "deviation [u_forward, u_turn rad]")
     hold_steps: int = setting(5, "steps each random action is held")
     camera_width: int = setting(640, "camera image width, px")
     camera_height: int = setting(480, "camera image height, px")
@@ -124,7 +143,8 @@ def collect_sphero(out_path: str | Path, settings: SpheroCollectSettings | None 
                             random_start=True)
             labeler = TextureLabeler(layout=sim.layout)
             driver = RandomDriver(RandomDriverSettings(
-                mode=s.mode, hold_steps=s.hold_steps, layout=layout,
+                mode=s.mode, noise_sigma=s.noise_sigma, hold_steps=s.hold_steps,
+                layout=layout,
                 seed=int(np.random.SeedSequence([s.seed, stream, li]).generate_state(1)[0])))
             seeds = np.random.SeedSequence([s.seed, stream, li, 1]).generate_state(s.episodes)
             pairs[layout] = 0
