@@ -192,6 +192,21 @@ def _cmd_eval_table(args: argparse.Namespace) -> int:
                                    kinds=args.kinds))
 
 
+def _cmd_eval_sphero(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.table4 import LAYOUTS, MODELS, TASKS, Table4Options, run_table4
+    from adnode_ros.training.workflow import set_threads
+
+    set_threads(args.threads)
+    options = Table4Options(
+        runs=args.runs, resume=args.resume, quick=args.quick, hardware=args.hardware,
+        layouts=tuple(args.layouts or LAYOUTS), tasks=tuple(args.tasks or TASKS),
+        models=tuple(args.kinds or MODELS),
+        camera=tuple(args.camera_size) if args.camera_size else None,
+        toy_name=args.toy_name or "")
+    return _print_report(run_table4(args.models, args.out, options,
+                                    command=" ".join(["adnode", *sys.argv[1:]])))
+
+
 def _add_eval_run_options(q: argparse.ArgumentParser) -> None:
     q.add_argument("--models", default="models",
                    help="checkpoint root holding <robot>/<kind>/ (or <kind>/) folders")
@@ -373,6 +388,24 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
                        "rows in parallel processes; a last run without it summarises them all)")
         q.set_defaults(func=_cmd_eval_table)
+
+    q = eval_sub.add_parser("sphero", help="the paper's Table 4: Sphero goal reaching and "
+                            "path tracking on two friction layouts, fixed NODE vs AD-NODE (P2), "
+                            "through the ROS graph (the sim stand-in, or --hardware)")
+    _add_eval_run_options(q)
+    q.add_argument("--hardware", action="store_true",
+                   help="run the sphero graph on a real Sphero BOLT (realtime; you place the "
+                   "robot before each run; results under results/hardware by default)")
+    q.add_argument("--layouts", nargs=2, metavar=("LAYOUT1", "LAYOUT2"),
+                   help="the two layout files (default layout1 layout2 of "
+                   "config/sphero_layouts; on hardware your table's hand-labelled ones)")
+    q.add_argument("--tasks", nargs="+", choices=["goal", "path"], help="only these tasks")
+    q.add_argument("--kinds", nargs="+", choices=["fixed_node", "adnode_p2"],
+                   help="only these model rows")
+    q.add_argument("--camera-size", type=int, nargs=2, metavar=("W", "H"),
+                   help="stand-in camera image, px (default 640 480; --quick 320 240)")
+    q.add_argument("--toy-name", help="hardware: the BOLT's name (default: sphero_driver.yaml)")
+    q.set_defaults(func=_cmd_eval_sphero)
 
     q = eval_sub.add_parser("report", help="RESULTS.md from the tables' summaries and raw "
                             "results, with the acceptance criteria checked")

@@ -15,7 +15,9 @@ The criteria (the MPPI + evaluation issue), for AD-NODE (Phase 2):
   and meta-learning, the paired-bootstrap 95 % interval of the difference excluding 0;
 * path RMSE (five columns): mean below the fixed NODE's in ≥ 4 of 5 and below the four other
   baselines in all 5;
-* Table 7: the goal criterion met in ≥ 95 % of the runs of every regime.
+* Table 7: the goal criterion met in ≥ 95 % of the runs of every regime;
+* Table 4 (the Sphero issue, on the sim stand-in): on both layouts, for goal reaching and for
+  path tracking, the mean error below the fixed NODE's.
 """
 
 from __future__ import annotations
@@ -42,8 +44,9 @@ from adnode_ros.eval.tables import (
     resolve_checkpoint,
 )
 
-#: Tables in RESULTS.md, in this order (those present in :data:`TABLES`).
-REPORT_TABLES = ("table1", "table2", "table5", "table7", "table3", "table6", "online")
+#: Tables in RESULTS.md, in this order (those of :data:`TABLES`, and Table 4: eval/table4.py).
+REPORT_TABLES = ("table1", "table2", "table5", "table7", "table3", "table6", "online",
+                 "table4")
 #: The baselines AD-NODE (Phase 2) must beat (AD-NODE Phase 1 is not one).
 BASELINES = ("fixed_node", "mlp_p1", "mlp_p2", "cadm", "meta")
 DIFFDRIVE_TABLES = ("table1", "table2", "table5")
@@ -188,6 +191,36 @@ def msd_checks(cells: dict[tuple[str, str], CellValues]) -> list[Check]:
     return checks
 
 
+def sphero_checks(raw_root: Path, models_root: str | Path) -> list[Check]:
+    """Table 4: per task, AD-NODE (Phase 2)'s mean error below the fixed NODE's on both
+    layouts (decided once every cell has its runs; already lost once one layout has)."""
+    from adnode_ros.eval import table4
+
+    cells = table4.cell_values(raw_root, models_root)
+    runs = table4.RUNS
+    checks = []
+    for task in table4.TASKS:
+        parts, below, complete, lost = [], 0, True, False
+        for layout in table4.LAYOUTS:
+            ref = cells[(task, layout, REFERENCE_MODEL)]
+            fixed = cells[(task, layout, "fixed_node")]
+            done = len(ref) >= runs and len(fixed) >= runs
+            complete &= done
+            if not ref or not fixed:
+                parts.append(f"{table4.LAYOUT_LABEL[layout]}: no runs")
+                continue
+            wins = table4.mean_mm(ref) < table4.mean_mm(fixed)
+            below += wins
+            lost |= done and not wins
+            parts.append(f"{table4.LAYOUT_LABEL[layout]}: P2 {table4.mean_mm(ref):.1f} mm vs "
+                         f"fixed {table4.mean_mm(fixed):.1f} mm (n {len(ref)} / {len(fixed)})")
+        met = (below == len(table4.LAYOUTS)) if complete else (False if lost else None)
+        checks.append(Check(f"Table 4 {table4.COLUMN_LABEL[task].lower()} (Sphero stand-in): "
+                            "AD-NODE (Phase 2) mean error below the fixed NODE's on both "
+                            "layouts", met, "; ".join(parts)))
+    return checks
+
+
 def _demote(markdown: str) -> str:
     """Headings one level down, so each table sits under RESULTS.md's title."""
     return re.sub(r"^(#+) ", r"#\1 ", markdown, flags=re.MULTILINE)
@@ -212,6 +245,10 @@ def build_report(results_dir: str | Path = DEFAULT_OUT, models_root: str | Path 
     checks = diffdrive_checks(cells)
     if "table7" in cells:
         checks += msd_checks(cells["table7"])
+    if (raw / "table4").is_dir():
+        checks += sphero_checks(raw, models_root)
+    else:
+        checks.append(Check("table4 has been run", None, "no raw results"))
     lines = [
         "# Results",
         "",
@@ -235,6 +272,9 @@ def build_report(results_dir: str | Path = DEFAULT_OUT, models_root: str | Path 
             lines += [_demote(md.read_text()).rstrip(), ""]
         elif name in TABLES:
             lines += [f"## {TABLES[name].title}", "", f"Not run yet (`adnode eval {name}`).", ""]
+        elif name == "table4":
+            from adnode_ros.eval.table4 import TITLE
+            lines += [f"## {TITLE}", "", "Not run yet (`adnode eval sphero`).", ""]
     return "\n".join(lines)
 
 

@@ -93,6 +93,8 @@ class Metric:
     value: Callable[[dict[str, Any]], float]
     failed: Callable[[dict[str, Any]], bool]
     digits: int
+    #: Printed before a cell whose mean includes a fail (the paper's "> 0.1"), "" = nothing.
+    fail_bound: str = ""
 
 
 def _msd(key: str) -> Callable[[dict[str, Any]], float]:
@@ -103,12 +105,19 @@ METRICS = {
     "success_pct": Metric("success_pct", "goal success (%)", lambda r: 100.0 * r["success"],
                           lambda r: not r["success"], 0),
     "path_rmse_m": Metric("path_rmse_m", "path RMSE (m)", lambda r: float(r["rmse_m"]),
-                          lambda r: not r["lap_complete"], 4),
+                          lambda r: not r["lap_complete"], 4, PATH_FAIL_BOUND),
     "position_rmse_mm": Metric("position_rmse_mm", "position RMSE (mm)",
                                _msd("position_rmse_mm"), lambda r: not r["goal_met"], 3),
     "velocity_rmse_mm_s": Metric("velocity_rmse_mm_s", "velocity RMSE (mm/s)",
                                  _msd("velocity_rmse_mm_s"), lambda r: not r["goal_met"], 3),
     "rmse_m": Metric("rmse_m", "RMSE (m)", lambda r: float(r["rmse_m"]), lambda r: False, 4),
+    # Table 4 (eval/table4.py puts each record's cell value under the metric's name)
+    "goal_min_distance_mm": Metric("goal_min_distance_mm", "min distance to the goal (mm)",
+                                   lambda r: float(r["goal_min_distance_mm"]),
+                                   lambda r: False, 1),
+    "path_mean_distance_mm": Metric("path_mean_distance_mm", "mean distance to the path (mm)",
+                                    lambda r: float(r["path_mean_distance_mm"]),
+                                    lambda r: not r["lap_complete"], 1, "> 100"),
 }
 #: The metrics a single-scenario run reports, per task.
 TASK_METRICS = {"goal": ("success_pct",), "path": ("path_rmse_m",),
@@ -510,8 +519,8 @@ def format_cell(metric: str, values: Sequence[float], fails: int) -> str:
         return f"– (n {len(values)}, {fails} fail)"
     body = f"{s.mean:.{m.digits}f} ± {s.std:.{m.digits}f}"
     tail = f"n {len(values)}" + (f", {fails} fail" if fails else "")
-    if metric == "path_rmse_m" and fails:
-        return f"{PATH_FAIL_BOUND} ({body}, {tail})"
+    if m.fail_bound and fails:
+        return f"{m.fail_bound} ({body}, {tail})"
     return f"{body} ({tail})"
 
 

@@ -1,0 +1,630 @@
+"""The paper's Table 4 (Section 6, the Sphero BOLT on a pool table with paper patches) as
+``adnode eval sphero``, run through the ROS graph.
+
+Protocol (paper Section 6; the sizes are ours, the paper gives none):
+
+* Goal reaching: from a random start near a short end of the table to the table centre
+  (0, 0), :data:`GOAL_STEPS` control steps (10 s at 15 Hz); score = the minimum distance of the
+  trajectory to the goal (mm).
+* Path tracking: the circle of radius 0.4 m about the centre (control/paths.sphero_circle_path),
+  counter-clockwise from a similar start each run (its top, (0, 0.4 m) facing −x, perturbed);
+  one lap, at most :data:`PATH_STEPS` steps (2 × the lap time at v_ref, as DESIGN.md's stadium);
+  score = the mean distance of the trajectory to the closest path point over the lap (mm).
+  A lap not finished
+  within the step limit is a fail and enters the cell as :data:`PATH_FAIL_MM` (DESIGN.md's
+  convention for path cells); its measured mean is kept in the record.
+* Two friction layouts (config/sphero_layouts): ``layout1`` starts on the table, ``layout2`` on
+  paper, for both tasks; a seed gives the same start pose in both layouts.
+* 3 runs per cell (seeds 0, 1, 2); fixed NODE (its latent g(e₀): the friction at the start
+  location, as latent_inference holds it) against AD-NODE (Phase 2), with the same MPPI preset
+  (``sphero_goal`` / ``sphero_path``), noise and warm-up seeds for both.
+
+Every episode runs the graph as ``adnode graph sim_sphero --driver mppi`` starts it — sim_bridge
+(the stand-in, lock-step), camera_blob_tracker, state_estimator, texture_labeler,
+latent_inference, mppi_planner, each its own process — plus a ``goal_monitor`` that records the
+ground truth. With ``hardware`` the ``sphero`` graph runs instead (sphero_driver, camera_driver,
+realtime planner) and the monitor records ``/robot/odom``, the camera's estimate; before each
+run the user places the robot at the printed start pose and presses Enter.
+
+Raw records go to ``<out>/raw/table4/<model>.jsonl`` (one JSON line per episode; ``resume``
+skips the episodes already there: same scenario, seed, step limit, sample count and
+checkpoint), trajectories of every run to ``<out>/raw/table4/trajectories/``, the summary in
+the other tables' form to ``<out>/table4.md`` and one plot per cell under
+``<out>/plots/table4/``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import subprocess
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from adnode_ros.control.mppi import MPPISettings
+from adnode_ros.control.paths import (
+    SPHERO_CIRCLE_RADIUS,
+    LapProgress,
+    sphero_circle_path,
+)
+from adnode_ros.eval.stats import summarize
+from adnode_ros.eval.tables import (
+    MODEL_LABELS,
+    Cell,
+    RawStore,
+    TableReport,
+    TableSpec,
+    checkpoint_digest,
+    episode_key,
+    find_paper_results,
+    resolve_checkpoint,
+    summarize_table,
+)
+from adnode_ros.robots.sphero import DT, TextureLayout, read_layout
+
+TABLE = "table4"
+TITLE = ("Table 4: Sphero BOLT stand-in (sim), goal reaching and path tracking on two friction "
+         "layouts; error (mm)")
+ROBOT = "sphero"
+MODELS = ("fixed_node", "adnode_p2")
+TASKS = ("goal", "path")
+#: Layout files (config/sphero_layouts) and the texture each one's runs start on.
+LAYOUTS = ("layout1", "layout2")
+START_TEXTURES = ("table", "paper")
+RUNS = 3
+GOAL = (0.0, 0.0)
+#: Goal reaching: control steps per episode (10 s at 15 Hz; the warm-up's M steps included).
+GOAL_STEPS = 150
+#: Goal starts: |x| in this range (a short end of the table; the side drawn), y in ±GOAL_START_Y,
+#: heading uniform; m, rad.
+GOAL_START_X = (0.75, 0.95)
+GOAL_START_Y = 0.35
+#: Path tracking: the planner's reference speed (the sphero_path preset's path_speed, m/s), the
+#: lap's step limit (2 × the lap time, as DESIGN.md's) and the start perturbation (m, rad).
+PATH_SPEED = MPPISettings.preset("sphero_path").path_speed
+PATH_STEPS = math.ceil(2.0 * 2.0 * math.pi * SPHERO_CIRCLE_RADIUS / PATH_SPEED / DT)
+PATH_START = (0.0, SPHERO_CIRCLE_RADIUS, math.pi)
+PATH_START_JITTER = (0.02, 0.1)
+#: A path run that does not finish its lap enters its cell as this error (1.0 m, DESIGN.md).
+PATH_FAIL_MM = 1000.0
+#: Preset and planner task of each task.
+PRESETS = {"goal": "sphero_goal", "path": "sphero_path"}
+PLANNER_TASKS = {"goal": "goal", "path": "sphero_circle"}
+#: ``quick``: one run per cell, short episodes, fewer MPPI samples, a small camera.
+QUICK_RUNS = 1
+QUICK_STEPS = {"goal": 30, "path": 30}
+QUICK_NUM_SAMPLES = 128
+QUICK_CAMERA = (320, 240)
+CAMERA = (640, 480)
+#: Wall seconds one episode may take, start-up included, before it is abandoned (sim).
+EPISODE_TIMEOUT_S = 600.0
+#: Hardware: wall seconds to wait for the planner to load before the monitor starts.
+PLANNER_READY_TIMEOUT_S = 120.0
+PLANNER_READY_LOG = "planner for sphero"
+LOCKSTEP_WAIT_S = 1.0
+WATCH_PERIOD_S = 0.5
+#: Seconds of the seed stream of the goal starts (the same start in both layouts).
+START_STREAM = 0x7AB4
+DEFAULT_OUT = Path("results")
+QUICK_OUT = Path("results/quick")
+HARDWARE_OUT = Path("results/hardware")
+#: The paper's values in shared/paper/results.yaml.
+PAPER_KEY = "sphero_real_world"
+PAPER_METRIC = {"goal": "goal_rmse_mm", "path": "path_rmse_mm"}
+METRIC = {"goal": "goal_min_distance_mm", "path": "path_mean_distance_mm"}
+COLUMN_LABEL = {"goal": "Goal-reaching", "path": "Path-tracking"}
+LAYOUT_LABEL = {"layout1": "Layout 1", "layout2": "Layout 2"}
+
+
+def scenario_name(task: str, layout: str) -> str:
+    """Name of a cell's episodes in the raw records, e.g. ``table4_goal_layout1``."""
+    return f"{TABLE}_{task}_{layout}"
+
+
+def column(task: str, layout: str) -> str:
+    return f"{COLUMN_LABEL[task]} {LAYOUT_LABEL.get(layout, layout)}"
+
+
+def table_spec(tasks: Sequence[str] = TASKS, layouts: Sequence[str] = LAYOUTS,
+               models: Sequence[str] = MODELS) -> TableSpec:
+    """Table 4's cells: rows = the models, columns = (task, layout) in the paper's order."""
+    cells = []
+    for model in models:
+        for task in tasks:
+            for i, layout in enumerate(layouts):
+                cells.append(Cell(MODEL_LABELS[model], column(task, layout),
+                                  scenario_name(task, layout), model, METRIC[task],
+                                  (PAPER_KEY, PAPER_METRIC[task], model, i)))
+    notes = (
+        ("The stand-in is the MuJoCo diff-drive robot driven through the Sphero command mapping "
+        "(sim/sphero.py), not a Sphero: these numbers test the pipeline, not the paper's "
+        "hardware result. Layout 1 starts on the table (0.5), Layout 2 on paper (0.2); the "
+        "fixed NODE holds the friction at its start location, AD-NODE (Phase 2) infers it from "
+        "the last 5 state-action pairs."),
+        (f"Goal: min distance to the table centre over {GOAL_STEPS} steps from a random start "
+        f"with |x| in [{GOAL_START_X[0]}, {GOAL_START_X[1]}] m, |y| <= {GOAL_START_Y} m (the "
+        f"same start in both layouts). Path: mean distance to the closest point of the "
+        f"{SPHERO_CIRCLE_RADIUS} m circle over one lap from its top (perturbed by "
+        f"±{PATH_START_JITTER[0]} m, ±{PATH_START_JITTER[1]} rad), at most {PATH_STEPS} "
+        f"steps; an unfinished lap is a fail and enters as {PATH_FAIL_MM:.0f} mm. The paper "
+        "reports both as 'RMSE (mm)'."),
+    )
+    return TableSpec(TABLE, TITLE, tuple(cells), notes)
+
+
+# -- starts and metrics ---------------------------------------------------------------------
+def start_pose(task: str, seed: int, layout: TextureLayout | None = None,
+               texture: str = "") -> np.ndarray:
+    """The start [x, y, θ] (m, rad) of run ``seed`` of ``task`` (the same in both layouts);
+    with ``layout``, ValueError unless it lies on ``texture`` there."""
+    rng = np.random.default_rng([int(seed), START_STREAM, TASKS.index(task)])
+    if task == "goal":
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        pose = np.array([side * rng.uniform(*GOAL_START_X),
+                         rng.uniform(-GOAL_START_Y, GOAL_START_Y), rng.uniform(-math.pi, math.pi)])
+    else:
+        dxy, dth = PATH_START_JITTER
+        pose = np.array(PATH_START) + np.array([rng.uniform(-dxy, dxy), rng.uniform(-dxy, dxy),
+                                                rng.uniform(-dth, dth)])
+    if layout is not None and layout.texture_at(pose[:2]) != texture:
+        raise ValueError(f"layout {layout.name}: the {task} start "
+                         f"{np.round(pose[:2], 3).tolist()} of seed {seed} lies on "
+                         f"{layout.texture_at(pose[:2])}, not {texture} (Table 4 starts "
+                         f"layout 1 on {START_TEXTURES[0]}, layout 2 on {START_TEXTURES[1]})")
+    return pose
+
+
+def goal_metrics(states: np.ndarray, goal: Sequence[float] = GOAL) -> dict[str, Any]:
+    """Goal reaching from states [T, 6]: min and final distance to ``goal`` (mm)."""
+    d = np.hypot(states[:, 0] - goal[0], states[:, 1] - goal[1])
+    return {"min_distance_mm": 1e3 * float(np.min(d)), "final_distance_mm": 1e3 * float(d[-1]),
+            "min_distance_step": int(np.argmin(d))}
+
+
+def path_metrics(states: np.ndarray) -> dict[str, Any]:
+    """Path tracking from states [T, 6]: the mean distance to the circle's closest point (mm)
+    over the lap (until the progress reaches its length; every state when it never does)."""
+    path = sphero_circle_path()
+    progress = LapProgress(path, states[0, :2])
+    end = len(states)
+    for k in range(1, len(states)):
+        progress.update(states[k, :2])
+        if progress.complete:
+            end = k + 1
+            break
+    _, d = path.closest(states[:end, :2])
+    return {"mean_distance_mm": 1e3 * float(np.mean(d)), "lap_complete": bool(progress.complete),
+            "lap_steps": end - 1, "progress_m": round(float(progress.progress), 4)}
+
+
+def metric_value(task: str, record: dict[str, Any]) -> float:
+    """A record's value in its cell (mm): a failed lap counts as :data:`PATH_FAIL_MM`."""
+    if task == "goal":
+        return float(record["min_distance_mm"])
+    return float(record["mean_distance_mm"]) if record["lap_complete"] else PATH_FAIL_MM
+
+
+# -- options --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Table4Options:
+    """What to run: runs per cell (None = :data:`RUNS`, 1 with ``quick``), resume, quick,
+    hardware (the real robot over the ``sphero`` graph), the layout files (on hardware: your
+    table's hand-labelled layouts 1 and 2), tasks and models, the camera size (stand-in) and
+    the toy name (hardware)."""
+
+    runs: int | None = None
+    resume: bool = False
+    quick: bool = False
+    hardware: bool = False
+    layouts: tuple[str, ...] = LAYOUTS
+    tasks: tuple[str, ...] = TASKS
+    models: tuple[str, ...] = MODELS
+    camera: tuple[int, int] | None = None
+    toy_name: str = ""
+    progress: bool = True
+    env: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if len(self.layouts) != len(LAYOUTS):
+            raise ValueError(f"Table 4 has two layouts (start on table, start on paper); got "
+                             f"{list(self.layouts)}")
+        for name, values, allowed in (("task", self.tasks, TASKS),
+                                      ("model", self.models, MODELS)):
+            bad = [v for v in values if v not in allowed]
+            if bad or not values:
+                raise ValueError(f"unknown {name}(s) {bad or values}; choose from "
+                                 f"{', '.join(allowed)}")
+        if self.runs is not None and self.runs < 1:
+            raise ValueError(f"runs must be >= 1, got {self.runs}")
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return tuple(range(self.runs or (QUICK_RUNS if self.quick else RUNS)))
+
+    def step_limit(self, task: str) -> int:
+        full = GOAL_STEPS if task == "goal" else PATH_STEPS
+        return min(full, QUICK_STEPS[task]) if self.quick else full
+
+    def settings(self, task: str) -> MPPISettings:
+        """The planner's MPPI settings for ``task`` (the same for both models)."""
+        s = MPPISettings.preset(PRESETS[task])
+        if self.quick:
+            s = MPPISettings.preset(PRESETS[task], num_samples=min(s.num_samples,
+                                                                   QUICK_NUM_SAMPLES))
+        return s
+
+    @property
+    def camera_size(self) -> tuple[int, int]:
+        return self.camera or (QUICK_CAMERA if self.quick else CAMERA)
+
+    @property
+    def out_default(self) -> Path:
+        return HARDWARE_OUT if self.hardware else (QUICK_OUT if self.quick else DEFAULT_OUT)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One run to do: task, layout (index and file), model, seed, start pose [x, y, θ]."""
+
+    task: str
+    layout_index: int
+    layout: str
+    model: str
+    seed: int
+    start: np.ndarray
+
+    @property
+    def scenario(self) -> str:
+        return scenario_name(self.task, LAYOUTS[self.layout_index])
+
+
+@dataclass(frozen=True)
+class EpisodeRun:
+    """What the graph produced for one episode: states [T, 6] (ground truth, or /robot/odom on
+    hardware), their stamps [T] (ns), the planner's per-step compute times (ms), exit codes
+    and the wall time (s, start-up included)."""
+
+    states: np.ndarray
+    stamps_ns: np.ndarray
+    planner_compute_ms: np.ndarray
+    exit_codes: dict[str, int]
+    wall_s: float
+
+
+# -- one episode through the graph ------------------------------------------------------------
+def planner_params(settings: MPPISettings) -> dict[str, Any]:
+    """The MPPI settings as ``-p`` overrides of mppi_planner (empty lists left to the params
+    file: a ``-p`` empty list has no element type)."""
+    return {k: v for k, v in settings.as_params().items() if v != []}
+
+
+def graph_overrides(episode: Episode, model_dir: Path, settings: MPPISettings, steps: int,
+                    options: Table4Options) -> dict[str, dict[str, Any]]:
+    """Parameter overrides of the graph's nodes for ``episode`` (sim or hardware)."""
+    x, y, th = (float(v) for v in episode.start)
+    planner = {**planner_params(settings), "model_path": str(model_dir),
+               "task": PLANNER_TASKS[episode.task], "warmup_seed": episode.seed,
+               "seed": episode.seed}
+    overrides: dict[str, dict[str, Any]] = {
+        "texture_labeler": {"layout": episode.layout},
+        "latent_inference": {"model_path": str(model_dir)},
+        "mppi_planner": planner,
+    }
+    if options.hardware:
+        planner["mode"] = "realtime"
+        if options.toy_name:
+            overrides["sphero_driver"] = {"toy_name": options.toy_name}
+        return overrides
+    width, height = options.camera_size
+    overrides["sim_bridge"] = {
+        "layout": episode.layout, "random_start": False, "seed": episode.seed,
+        "initial_state": [x, y, math.cos(th), math.sin(th), 0.0, 0.0],
+        "episode_steps": steps, "episodes": 1, "lockstep_wait_s": LOCKSTEP_WAIT_S,
+        "camera_width": width, "camera_height": height}
+    planner["lockstep_wait_s"] = LOCKSTEP_WAIT_S
+    return overrides
+
+
+def _log_tail(path: Path | None) -> str:
+    if path is None or not path.is_file():
+        return ""
+    lines = path.read_text(errors="replace").strip().splitlines()
+    return lines[-1] if lines else ""
+
+
+def _wait(monitor, graph: list, deadline: float) -> int:
+    """The monitor's exit code; RuntimeError when a graph node exits first or at
+    ``deadline`` (monotonic s)."""
+    while time.monotonic() < deadline:
+        try:
+            return monitor.wait(WATCH_PERIOD_S)
+        except subprocess.TimeoutExpired:
+            pass
+        dead = next((p for p in graph if p.proc.poll() is not None), None)
+        if dead is not None:
+            raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode} during the run: "
+                               f"{_log_tail(dead.log_path)} (log {dead.log_path})")
+    raise RuntimeError("the episode did not end in time")
+
+
+def _wait_for_log(path: Path, text: str, graph: list, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.is_file() and text in path.read_text(errors="replace"):
+            return
+        dead = next((p for p in graph if p.proc.poll() is not None), None)
+        if dead is not None:
+            raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode}: "
+                               f"{_log_tail(dead.log_path)} (log {dead.log_path})")
+        time.sleep(WATCH_PERIOD_S)
+    raise RuntimeError(f"{path.name} did not say {text!r} within {timeout_s:.0f} s")
+
+
+def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings, steps: int,
+                      options: Table4Options, log_dir: Path) -> EpisodeRun:
+    """Run one episode through the graph (module docstring) and return what the monitor
+    recorded. Raises RuntimeError when a node fails or the episode does not end in time."""
+    from adnode_ros.graph import graph_env, start_graph, stop_graph
+    from adnode_ros.launching import NodeProcess
+
+    log_dir.mkdir(parents=True, exist_ok=True)
+    record = log_dir / "monitor.npz"
+    record.unlink(missing_ok=True)
+    env = graph_env(options.env)
+    monitor_params = {"robot": ROBOT, "goal": list(GOAL), "tolerance_m": 0.0,
+                      "max_steps": steps, "record_path": str(record),
+                      "topic": "/robot/odom" if options.hardware else "/sim/ground_truth"}
+    began = time.monotonic()
+    overrides = graph_overrides(episode, model_dir, settings, steps, options)
+    processes: list = []
+    monitor = None
+    try:
+        if options.hardware:
+            processes = start_graph("sphero", log_dir, overrides, env=env, driver="mppi")
+            _wait_for_log(log_dir / "mppi_planner.log", PLANNER_READY_LOG, processes,
+                          PLANNER_READY_TIMEOUT_S)
+            monitor = NodeProcess("goal_monitor", monitor_params, log_dir=log_dir, env=env)
+        else:   # the monitor first: it must see the episode's first lock-step state
+            monitor = NodeProcess("goal_monitor", monitor_params, log_dir=log_dir, env=env)
+            processes = start_graph("sim_sphero", log_dir, overrides, env=env, driver="mppi")
+        code = _wait(monitor, processes, began + EPISODE_TIMEOUT_S)
+    except BaseException:
+        stop_graph([p for p in (monitor, *processes) if p is not None])
+        raise
+    codes = {"goal_monitor": code, **stop_graph(processes)}
+    if code != 0 or not record.exists():
+        raise RuntimeError(f"goal_monitor exited {code} without a record: "
+                           f"{_log_tail(monitor.log_path)} (logs in {log_dir})")
+    with np.load(record) as run:
+        states = run["states_0"]
+        stamps = run["stamps_ns_0"]
+        compute = run["planner_compute_ms"]
+    bad = {n: c for n, c in codes.items() if c != 0}
+    if bad:
+        raise RuntimeError(f"node(s) exited uncleanly: {bad} (logs in {log_dir})")
+    return EpisodeRun(states, stamps, compute, codes, time.monotonic() - began)
+
+
+# -- the table --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Scenario:
+    name: str
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What :func:`~adnode_ros.eval.tables.summarize_table` reads of a job."""
+
+    scenario: _Scenario
+    model: str
+    seeds: tuple[int, ...]
+    step_limit: int
+    num_samples: int
+
+
+def _jobs(spec: TableSpec, options: Table4Options) -> dict[tuple[str, str], _Job]:
+    jobs = {}
+    for cell in spec.cells:
+        task = cell.scenario.split("_")[1]
+        jobs[(cell.scenario, cell.model)] = _Job(
+            _Scenario(cell.scenario), cell.model, options.seeds, options.step_limit(task),
+            options.settings(task).num_samples)
+    return jobs
+
+
+def wanted_records(store: RawStore, jobs: dict[tuple[str, str], _Job],
+                   digests: dict[str, str]) -> list[dict[str, Any]]:
+    """The newest record of every (job, seed) whose key matches the options and checkpoint."""
+    latest: dict[tuple, dict[str, Any]] = {}
+    for model in {j.model for j in jobs.values()}:
+        wanted = {(j.scenario.name, s, j.step_limit, j.num_samples, digests[model])
+                  for j in jobs.values() if j.model == model for s in j.seeds}
+        for record in store.load(model):
+            if episode_key(record) in wanted:
+                latest[(model, *episode_key(record))] = record
+    return list(latest.values())
+
+
+def _cell_records(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Records with the cell value under the metric's key (what summarize_table reads)."""
+    out = []
+    for r in records:
+        r = dict(r)
+        r[METRIC[r["task"]]] = metric_value(r["task"], r)
+        out.append(r)
+    return out
+
+
+def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = None,
+               options: Table4Options | None = None, command: str = "",
+               log: Callable[[str], None] = print) -> TableReport:
+    """Run Table 4's missing episodes through the graph and write its summary and plots."""
+    options = options or Table4Options()
+    out = Path(out_dir) if out_dir is not None else options.out_default
+    raw_dir = out / "raw" / TABLE
+    store = RawStore(raw_dir)
+    layouts = [read_layout(name) for name in options.layouts]
+    spec = table_spec(options.tasks, LAYOUTS, options.models)
+    jobs = _jobs(spec, options)
+    dirs = {m: resolve_checkpoint(models_root, ROBOT, m) for m in options.models}
+    digests = {m: checkpoint_digest(d) for m, d in dirs.items()}
+    if not options.resume:
+        for model in options.models:
+            store.reset(model)
+    done = {episode_key(r) for m in options.models for r in store.load(m)}
+    todo = []
+    for task in options.tasks:
+        for li, layout in enumerate(layouts):
+            for seed in options.seeds:
+                start = start_pose(task, seed, None if options.hardware else layout,
+                                   START_TEXTURES[li])
+                for model in options.models:
+                    ep = Episode(task, li, options.layouts[li], model, seed, start)
+                    key = (ep.scenario, seed, options.step_limit(task),
+                           options.settings(task).num_samples, digests[model])
+                    if key not in done:
+                        todo.append(ep)
+    started = time.perf_counter()
+    for i, ep in enumerate(todo):
+        steps = options.step_limit(ep.task)
+        settings = options.settings(ep.task)
+        if options.hardware:
+            input(f"[{i + 1}/{len(todo)}] {ep.scenario} {ep.model} seed {ep.seed}: place the "
+                  f"robot at x {ep.start[0]:.2f} m, y {ep.start[1]:.2f} m facing "
+                  f"{math.degrees(ep.start[2]):.0f}° (odom) and press Enter ")
+        run = run_graph_episode(ep, dirs[ep.model], settings, steps, options,
+                                raw_dir / "logs" / ep.scenario / f"{ep.model}_seed{ep.seed}")
+        metrics = goal_metrics(run.states) if ep.task == "goal" else path_metrics(run.states)
+        record = {"table": TABLE, "scenario": ep.scenario, "task": ep.task,
+                  "layout": LAYOUTS[ep.layout_index], "layout_file": ep.layout,
+                  "model": ep.model, "seed": ep.seed, "steps": len(run.states) - 1,
+                  "wall_s": round(run.wall_s, 2), **metrics, "step_limit": steps,
+                  "num_samples": settings.num_samples, "checkpoint": digests[ep.model],
+                  "quick": options.quick, "backend": "hardware" if options.hardware else "sim",
+                  "start": np.round(ep.start, 4).tolist(),
+                  "planner_compute_ms_median": float(np.median(run.planner_compute_ms))
+                  if len(run.planner_compute_ms) else None}
+        store.append(ep.model, record)
+        traj = raw_dir / "trajectories" / ep.scenario / f"{ep.model}_seed{ep.seed}.npz"
+        traj.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(traj, states=run.states.astype(np.float32), stamps_ns=run.stamps_ns)
+        value = metric_value(ep.task, record)
+        if options.progress:
+            log(f"table4 [{i + 1}/{len(todo)}] {ep.scenario} {ep.model} seed {ep.seed}: "
+                f"{value:.1f} mm ({len(run.states) - 1} steps, {run.wall_s:.0f} s wall)")
+    wall = time.perf_counter() - started
+    records = wanted_records(store, jobs, digests)
+    paper_file = find_paper_results()
+    paper = yaml.safe_load(paper_file.read_text()) if paper_file else None
+    where = ("the real Sphero BOLT (sphero graph, realtime; states from /robot/odom)"
+             if options.hardware else "the sim stand-in (sim_sphero graph, lock-step; states "
+             "from /sim/ground_truth)")
+    header = [
+        f"Command: `{command or 'adnode eval sphero'}`" + (" (quick: not comparable to the "
+                                                           "paper)" if options.quick else ""),
+        (f"Machine: {platform.machine()} {platform.system()}, {os.cpu_count()} CPUs, torch "
+         f"{torch.__version__}; every node one torch thread; this run {wall:.0f} s wall for "
+         f"{len(todo)} episode(s) (episodes resumed from the raw files are not re-timed)."),
+        (f"Through the ROS graph on {where}: every node its own process, as "
+         f"`adnode graph {'sphero' if options.hardware else 'sim_sphero'} --driver mppi` "
+         f"starts them; layouts {', '.join(options.layouts)}; MPPI presets "
+         f"{', '.join(PRESETS[t] for t in options.tasks)} (N "
+         + ", ".join(str(options.settings(t).num_samples) for t in options.tasks) + ")."),
+        (f"Raw results: `{raw_dir}/<model>.jsonl`; paper values: "
+         f"{paper_file if paper_file else 'shared/paper/results.yaml not found'}."),
+    ]
+    if options.hardware:
+        spec = TableSpec(spec.name, spec.title.replace("stand-in (sim)", "(hardware)"),
+                         spec.cells, spec.notes[1:])
+    text = summarize_table(spec, _cell_records(records), jobs, paper, header)
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / f"{TABLE}.md"
+    md.write_text(text)
+    pngs = plot_table4(raw_dir, out / "plots" / TABLE, jobs, layouts)
+    return TableReport(text, md, tuple(pngs), len(records))
+
+
+# -- results for the report -------------------------------------------------------------------
+def cell_values(raw_root: Path, models_root: str | Path, options: Table4Options | None = None
+                ) -> dict[tuple[str, str, str], dict[int, float]]:
+    """{(task, layout, model): {seed: value (mm)}} from ``raw_root/table4/`` for the shipped
+    checkpoints and the full protocol's step limits and sample counts."""
+    options = options or Table4Options()
+    store = RawStore(raw_root / TABLE)
+    spec = table_spec()
+    jobs = _jobs(spec, options)
+    digests = {m: checkpoint_digest(resolve_checkpoint(models_root, ROBOT, m)) for m in MODELS}
+    out: dict[tuple[str, str, str], dict[int, float]] = {
+        (t, lay, m): {} for t in TASKS for lay in LAYOUTS for m in MODELS}
+    for r in wanted_records(store, jobs, digests):
+        out[(r["task"], r["layout"], r["model"])][r["seed"]] = metric_value(r["task"], r)
+    return out
+
+
+def mean_mm(values: dict[int, float]) -> float:
+    return summarize(list(values.values())).mean
+
+
+# -- plots ------------------------------------------------------------------------------------
+def plot_table4(raw_dir: Path, plot_dir: Path, jobs: dict[tuple[str, str], _Job],
+                layouts: Sequence[TextureLayout]) -> list[Path]:
+    """One PNG per cell (task, layout): the table, its paper patches, the goal or the circle
+    and every recorded run of each model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle as Box
+
+    colours = {"fixed_node": "tab:orange", "adnode_p2": "tab:blue"}
+    pngs = []
+    plot_dir.mkdir(parents=True, exist_ok=True)
+    for name in dict.fromkeys(j.scenario.name for j in jobs.values()):
+        task, layout_name = name.split("_")[1], name.split("_", 2)[2]
+        layout = layouts[LAYOUTS.index(layout_name)]
+        fig, ax = plt.subplots(figsize=(7.5, 4.2))
+        t = layout.table
+        ax.add_patch(Box((t.x_min, t.y_min), t.x_max - t.x_min, t.y_max - t.y_min,
+                         facecolor="#1b6b38", alpha=0.25, edgecolor="k"))
+        for p in layout.patches:
+            r = p.rect
+            ax.add_patch(Box((r.x_min, r.y_min), r.x_max - r.x_min, r.y_max - r.y_min,
+                             facecolor="0.95", edgecolor="0.6", hatch="//" if
+                             p.texture == "paper" else None))
+        if task == "goal":
+            ax.plot(*GOAL, marker="*", color="k", markersize=12, linestyle="none")
+        else:
+            pts = sphero_circle_path().points
+            ax.plot(np.r_[pts[:, 0], pts[:1, 0]], np.r_[pts[:, 1], pts[:1, 1]], "k--", lw=1)
+        for job in (j for j in jobs.values() if j.scenario.name == name):
+            for seed in job.seeds:
+                f = raw_dir / "trajectories" / name / f"{job.model}_seed{seed}.npz"
+                if not f.exists():
+                    continue
+                with np.load(f) as data:
+                    xy = data["states"][:, :2].astype(float)
+                ax.plot(xy[:, 0], xy[:, 1], color=colours.get(job.model, "0.3"), lw=1.2,
+                        label=MODEL_LABELS[job.model] if seed == job.seeds[0] else None)
+                ax.plot(*xy[0], marker="o", color=colours.get(job.model, "0.3"), ms=4)
+        ax.set_xlim(t.x_min - 0.05, t.x_max + 0.05)
+        ax.set_ylim(t.y_min - 0.05, t.y_max + 0.05)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title(f"{column(task, layout_name)} ({layout.name})")
+        if ax.get_legend_handles_labels()[1]:
+            ax.legend(loc="upper right", fontsize=8)
+        png = plot_dir / f"{name}.png"
+        fig.tight_layout()
+        fig.savefig(png, dpi=110)
+        plt.close(fig)
+        pngs.append(png)
+    return pngs

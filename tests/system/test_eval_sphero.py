@@ -1,0 +1,57 @@
+"""``adnode eval sphero --quick`` through the ROS graph: each episode starts the sim_sphero graph
+with the planner (sim_bridge, camera_blob_tracker, state_estimator, texture_labeler,
+latent_inference, mppi_planner: separate processes) and a goal_monitor in lock-step, writes raw
+records and trajectories, ``--resume`` runs nothing twice, and ``adnode eval report`` puts the
+Table 4 section and its criterion into RESULTS.md."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from adnode_ros.cli import main as adnode
+from adnode_ros.eval import table4
+
+
+def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
+    out = tmp_path / "results"
+    args = ["eval", "sphero", "--quick", "--tasks", "goal", "--out", str(out), "--threads", "1"]
+    assert adnode(args) == 0
+    raw = out / "raw" / "table4"
+    records = {m: [json.loads(line) for line in (raw / f"{m}.jsonl").read_text().splitlines()]
+               for m in table4.MODELS}
+    steps = table4.QUICK_STEPS["goal"]
+    for model, recs in records.items():
+        assert [r["layout"] for r in recs] == list(table4.LAYOUTS)   # one run per layout
+        for r in recs:
+            assert r["steps"] == steps and r["backend"] == "sim" and r["quick"]
+            start = table4.start_pose("goal", r["seed"])
+            assert r["start"] == np.round(start, 4).tolist()   # both models, the same start
+            with np.load(raw / "trajectories" / r["scenario"] / f"{model}_seed0.npz") as f:
+                states = f["states"]
+            assert states.shape == (steps + 1, 6)
+            # the monitor recorded the episode from its first state: the start pose, at rest
+            np.testing.assert_allclose(states[0, :2], start[:2], atol=1e-4)
+            turn = math.atan2(states[0, 3], states[0, 2]) - start[2]
+            assert abs(math.remainder(turn, 2 * math.pi)) < 1e-3
+            np.testing.assert_allclose(states[0, 4:], 0.0, atol=1e-6)
+            # the planner drove it toward the table centre within the short episode
+            assert r["min_distance_mm"] < 1e3 * np.hypot(*start[:2]) - 100.0, r
+            assert r["planner_compute_ms_median"] is not None
+    text = (out / "table4.md").read_text()
+    assert "Goal-reaching Layout 1 (paper)" in text and "(n 1)" in text
+    assert "quick: not comparable" in text
+    before = {m: (raw / f"{m}.jsonl").read_text() for m in table4.MODELS}
+    capsys.readouterr()
+    assert adnode([*args, "--resume"]) == 0
+    assert "table4 [" not in capsys.readouterr().out   # no episode ran again
+    assert before == {m: (raw / f"{m}.jsonl").read_text() for m in table4.MODELS}
+    report = tmp_path / "RESULTS.md"
+    assert adnode(["eval", "report", "--results", str(out), "--out", str(report)]) == 0
+    results = report.read_text()
+    assert "## Table 4: Sphero BOLT stand-in (sim)" in results
+    # quick records are not the full protocol's: the criterion stays undecided
+    assert "Table 4 goal-reaching (Sphero stand-in)" in results
+    assert "undecided" in next(line for line in results.splitlines()
+                               if line.startswith("| Table 4 goal-reaching"))
