@@ -4,6 +4,7 @@ RESULTS.md's Table 4 criterion."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -12,14 +13,26 @@ import numpy as np
 import pytest
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.paths import SPHERO_CIRCLE_RADIUS
+from adnode_ros.control.planner_loop import PlannerNodeSettings
 from adnode_ros.eval import table4
 from adnode_ros.eval.report import build_report, sphero_checks
 from adnode_ros.eval.tables import checkpoint_digest, resolve_checkpoint
-from adnode_ros.graph import graph_nodes
+from adnode_ros.graph import GRAPHS, graph_nodes
 from adnode_ros.robots.sphero import read_layout
 from adnode_ros.settings import from_mapping
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
+
+
+def node_params(files, node: str) -> dict:
+    """The flat parameters ``node`` gets from its params files in config/ (later files win)."""
+    import yaml
+    from adnode_ros.graph import config_dir
+
+    params: dict = {}
+    for name in files:
+        params.update(yaml.safe_load((config_dir() / name).read_text())[node]["ros__parameters"])
+    return params
 
 
 def circle_states(fraction: float, offset_m: float = 0.0, n: int = 400) -> np.ndarray:
@@ -89,6 +102,17 @@ def test_the_episode_runs_the_sim_graph_with_the_task_preset_for_both_models(tmp
     assert planner["model_path"] == over["latent_inference"]["model_path"]
     fields = {k: v for k, v in planner.items() if k in settings.as_params()}
     assert from_mapping(MPPISettings, fields) == MPPISettings.preset("sphero_path", seed=1)
+    # the node's params files and these overrides make valid planner settings for each task
+    files = next(n for n in GRAPHS["sim_sphero"] if n.executable == "mppi_planner").params_files
+    for task in table4.TASKS:
+        ep_task = table4.Episode(task, 0, "layout1", "adnode_p2", 0, start)
+        params = node_params(files, "mppi_planner")
+        params.update(table4.graph_overrides(ep_task, Path("m"), options.settings(task), 10,
+                                             options)["mppi_planner"])
+        node_fields = {f.name for f in dataclasses.fields(PlannerNodeSettings)}
+        node = from_mapping(PlannerNodeSettings, {k: v for k, v in params.items()
+                                                  if k in node_fields})
+        assert node.task == table4.PLANNER_TASKS[task] and node.goal == ()
     hw = table4.graph_overrides(ep, Path("m"), settings, 252,
                                 table4.Table4Options(hardware=True, toy_name="SB-1234"))
     assert "sim_bridge" not in hw and hw["mppi_planner"]["mode"] == "realtime"

@@ -7,8 +7,8 @@ mppi_planner:
   ros__parameters:
     mode: lockstep
     model_path: models/sphero/adnode_p2
-    task: goal                 # the table centre; sphero_circle: Table 4's circle
-    goal: [0.0, 0.0]
+    task: goal                 # goal: the table centre (no goal parameter = the origin);
+                               # sphero_circle: Table 4's circle (takes no goal)
     lockstep_wait_s: 1.0       # = the sim_bridge's lockstep_wait_s
     odom_timeout_s: 0.3        # realtime: 4.5 control steps of 4/60 s (Bluetooth and camera delay)
     threads: 1
