@@ -16,9 +16,12 @@ from adnode_ros.eval import table4
 
 def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
     out = tmp_path / "results"
-    args = ["eval", "sphero", "--quick", "--tasks", "goal", "--out", str(out), "--threads", "1"]
+    args = ["eval", "sphero", "--quick", "--tasks", "goal", "--out", str(out), "--threads", "1",
+            "--log-dir", str(tmp_path / "logs")]
     assert adnode(args) == 0
     raw = out / "raw" / "table4"
+    assert (tmp_path / "logs" / "table4_goal_layout1" / "adnode_p2_seed0" / "mppi_planner.log"
+            ).is_file()
     records = {m: [json.loads(line) for line in (raw / f"{m}.jsonl").read_text().splitlines()]
                for m in table4.MODELS}
     steps = table4.QUICK_STEPS["goal"]

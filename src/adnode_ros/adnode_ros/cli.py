@@ -202,7 +202,7 @@ def _cmd_eval_sphero(args: argparse.Namespace) -> int:
         layouts=tuple(args.layouts or LAYOUTS), tasks=tuple(args.tasks or TASKS),
         models=tuple(args.kinds or MODELS),
         camera=tuple(args.camera_size) if args.camera_size else None,
-        toy_name=args.toy_name or "")
+        toy_name=args.toy_name or "", log_dir=args.log_dir)
     return _print_report(run_table4(args.models, args.out, options,
                                     command=" ".join(["adnode", *sys.argv[1:]])))
 
@@ -405,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--camera-size", type=int, nargs=2, metavar=("W", "H"),
                    help="stand-in camera image, px (default 640 480; --quick 320 240)")
     q.add_argument("--toy-name", help="hardware: the BOLT's name (default: sphero_driver.yaml)")
+    q.add_argument("--log-dir", default="out/eval_sphero",
+                   help="node logs, one folder per episode (default out/eval_sphero)")
     q.set_defaults(func=_cmd_eval_sphero)
 
     q = eval_sub.add_parser("report", help="RESULTS.md from the tables' summaries and raw "

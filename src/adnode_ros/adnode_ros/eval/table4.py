@@ -26,7 +26,8 @@ ground truth. With ``hardware`` the ``sphero`` graph runs instead (sphero_driver
 realtime planner) and the monitor records ``/robot/odom``, the camera's estimate; before each
 run the user places the robot at the printed start pose and presses Enter.
 
-Raw records go to ``<out>/raw/table4/<model>.jsonl`` (one JSON line per episode; ``resume``
+Node logs go to ``out/eval_sphero/`` (``log_dir``). Raw records go to
+``<out>/raw/table4/<model>.jsonl`` (one JSON line per episode; ``resume``
 skips the episodes already there: same scenario, seed, step limit, sample count and
 checkpoint), trajectories of every run to ``<out>/raw/table4/trajectories/``, the summary in
 the other tables' form to ``<out>/table4.md`` and one plot per cell under
@@ -231,6 +232,8 @@ class Table4Options:
     toy_name: str = ""
     progress: bool = True
     env: dict[str, str] = field(default_factory=dict)
+    #: Node logs of every episode go to <log_dir>/<scenario>/<model>_seed<k>/.
+    log_dir: str = "out/eval_sphero"
 
     def __post_init__(self) -> None:
         if len(self.layouts) != len(LAYOUTS):
@@ -501,7 +504,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                   f"robot at x {ep.start[0]:.2f} m, y {ep.start[1]:.2f} m facing "
                   f"{math.degrees(ep.start[2]):.0f}° (odom) and press Enter ")
         run = run_graph_episode(ep, dirs[ep.model], settings, steps, options,
-                                raw_dir / "logs" / ep.scenario / f"{ep.model}_seed{ep.seed}")
+                                Path(options.log_dir) / ep.scenario / f"{ep.model}_seed{ep.seed}")
         metrics = goal_metrics(run.states) if ep.task == "goal" else path_metrics(run.states)
         record = {"table": TABLE, "scenario": ep.scenario, "task": ep.task,
                   "layout": LAYOUTS[ep.layout_index], "layout_file": ep.layout,
