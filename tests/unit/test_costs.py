@@ -128,6 +128,30 @@ def test_j3_circle_is_time_indexed():
     assert critic(at_origin, None).item() == pytest.approx(2 * 0.25)
 
 
+def test_j3_velocity_term_uses_the_reference_velocity():
+    dt = 0.02
+    critic = QuadrotorCritic(CircleReference(), horizon=1, dt=dt, w_position=0.0,
+                             w_quaternion=0.0, w_velocity=2.0, dtype=F64)
+    critic.prepare(torch.zeros(10, dtype=F64), time=0.0)
+    speed = 0.5 * 2 * PI / 5.0  # m/s along the circle
+    phase = 2 * PI * dt / 5.0
+    np.testing.assert_allclose(
+        critic.ref_vel, [[0.0, speed, 0.0], [-speed * math.sin(phase), speed * math.cos(phase),
+                                              0.0]], atol=1e-6)
+    on_track = torch.tensor([[quad((0.5, 0, 0), (1, 0, 0, 0), v.tolist())
+                              for v in critic.ref_vel]], dtype=F64)
+    assert critic(on_track, None).item() == pytest.approx(0.0, abs=1e-9)
+    at_rest = torch.tensor([[quad((0.5, 0, 0), (1, 0, 0, 0))] * 2], dtype=F64)
+    assert critic(at_rest, None).item() == pytest.approx(2 * 2.0 * speed ** 2, rel=1e-6)
+    hover = QuadrotorCritic(HoverReference((0.0, 0.0, 1.0)), horizon=1, dt=dt, w_position=0.0,
+                            w_quaternion=0.0, w_velocity=3.0, dtype=F64)
+    hover.prepare(torch.zeros(10, dtype=F64), time=2.0)
+    moving = torch.tensor([[quad((0, 0, 1), (1, 0, 0, 0), (0.1, -0.2, 0.3))] * 2], dtype=F64)
+    assert hover(moving, None).item() == pytest.approx(2 * 3.0 * 0.14)
+    assert QuadrotorCritic(HoverReference((0.0, 0.0, 1.0)), horizon=1, dt=dt, w_position=0.0,
+                           w_quaternion=0.0, dtype=F64)(moving, None).item() == 0.0
+
+
 def test_msd_cost_by_hand_and_goal():
     states = torch.tensor([[[0.1, -0.5], [0.2, 0.0]]], dtype=F64)
     assert MSDCritic(100.0, 1.0)(states, None).item() == pytest.approx(

@@ -39,6 +39,7 @@ DD_VXY = slice(3, 5)
 PLANAR_ROBOTS = ("diffdrive", "sphero")
 # quadrotor state indices
 QUAD_POS = slice(0, 3)
+QUAD_VEL = slice(3, 6)
 QUAD_QUAT = slice(6, 10)
 LEVEL_QUATERNION = (1.0, 0.0, 0.0, 0.0)  # [w, x, y, z], identity: level, yaw 0
 # mass-spring-damper state indices
@@ -265,27 +266,37 @@ class PositionReference(Protocol):
 
 
 class QuadrotorCritic:
-    """J3 = Σ_k w_p ‖p_k − p_ref,k‖² + w_q (1 − (q_kᵀ q_ref)²), p_ref,k = p_ref(t + k·dt).
+    """J3 = Σ_k w_p ‖p_k − p_ref,k‖² + w_q (1 − (q_kᵀ q_ref)²) [+ w_v ‖v_k − v_ref,k‖²],
+    p_ref,k = p_ref(t + k·dt).
 
     q_ref is level (the identity by default). The predicted q_k is normalised first, so a
     learned model whose quaternion drifts off the unit sphere cannot lower the cost by growing
-    its norm; for unit quaternions this is the paper's term exactly.
+    its norm; for unit quaternions this is the paper's term exactly. The velocity term is ours
+    (the paper's J3 has none; w_v = 0 leaves J3 as the paper writes it): v_ref,k is the
+    reference's velocity, a central difference of p_ref over ±``VELOCITY_STEP_S`` (zero for a
+    hover goal), so it damps the approach without slowing a tracked circle.
 
     Args:
         reference: p_ref(t).  horizon: H.  dt: control period, s.
         w_position, w_quaternion: weights (1/m², 1).  q_ref: [w, x, y, z].
+        w_velocity: weight of the speed error (s²/m²).
     """
+
+    #: Half-width (s) of the central difference giving the reference velocity.
+    VELOCITY_STEP_S = 1e-3
 
     def __init__(self, reference: PositionReference, horizon: int, dt: float,
                  w_position: float, w_quaternion: float,
                  q_ref: Sequence[float] = LEVEL_QUATERNION, device: torch.device | str = "cpu",
-                 dtype: torch.dtype = torch.float32) -> None:
+                 dtype: torch.dtype = torch.float32, w_velocity: float = 0.0) -> None:
         self.reference = reference
         self.w_position = w_position
         self.w_quaternion = w_quaternion
+        self.w_velocity = w_velocity
         self._step_times = dt * np.arange(horizon + 1)  # s, [H+1]
         self.q_ref = torch.tensor(tuple(q_ref), device=device, dtype=dtype)
         self.ref_pos = torch.zeros(horizon + 1, 3, device=device, dtype=dtype)
+        self.ref_vel = torch.zeros(horizon + 1, 3, device=device, dtype=dtype)
 
     @classmethod
     def from_settings(cls, settings: MPPISettings,
@@ -293,11 +304,16 @@ class QuadrotorCritic:
         """J3 with the horizon, weights, device and dtype of ``settings``."""
         return cls(reference, settings.horizon, get_robot(settings.robot).dt,
                    settings.w_position, settings.w_quaternion, device=settings.torch_device,
-                   dtype=settings.torch_dtype)
+                   dtype=settings.torch_dtype, w_velocity=settings.w_velocity)
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
-        """Reference positions at ``time`` + k·dt, k = 0..H."""
-        self.ref_pos.copy_(torch.from_numpy(self.reference.position(time + self._step_times)))
+        """Reference positions (and, with w_v > 0, velocities) at ``time`` + k·dt, k = 0..H."""
+        times = time + self._step_times
+        self.ref_pos.copy_(torch.from_numpy(self.reference.position(times)))
+        if self.w_velocity > 0.0:
+            h = self.VELOCITY_STEP_S
+            ahead, behind = self.reference.position(times + h), self.reference.position(times - h)
+            self.ref_vel.copy_(torch.from_numpy((ahead - behind) / (2.0 * h)))
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, 10], actions [N, H, 4] -> J3 [N]."""
@@ -307,6 +323,10 @@ class QuadrotorCritic:
         dot = _total([qi * self.q_ref[i] for i, qi in enumerate(q)])  # q_kᵀ q_ref
         norm_sq = _total([qi * qi for qi in q])  # (q_kᵀ q_ref / ‖q_k‖)² = dot² / ‖q_k‖²
         cost = self.w_position * pos_err + self.w_quaternion * (1.0 - dot * dot / norm_sq)
+        if self.w_velocity > 0.0:
+            vel = [states[..., QUAD_VEL.start + i] for i in range(3)]
+            cost = cost + self.w_velocity * _total(
+                [(v - self.ref_vel[:, i]) ** 2 for i, v in enumerate(vel)])
         return cost.sum(dim=-1)
 
 
