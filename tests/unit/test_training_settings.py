@@ -13,7 +13,10 @@ def test_full_profile_has_the_papers_values():
     assert quad.phase1.curriculum == tuple(range(1, 31))
     assert (quad.phase1.epochs_per_stage, quad.phase1.batch_size) == (10, 1024)
     assert (quad.phase1.lr_start, quad.phase1.lr_end) == (1e-3, 1e-4)
-    assert (quad.phase2.epochs, quad.phase2.batch_size, quad.phase2.lr) == (100, 1024, 1e-4)
+    # the quadrotor's Phase 2 stages take the paper's diff-drive values (settings.py says why)
+    assert (quad.phase2.epochs, quad.phase2.batch_size, quad.phase2.lr) == (100, 128, 1e-3)
+    quad_mlp = TrainSettings.for_profile("quadrotor", "mlp_p2", "full").mlp_p2
+    assert (quad_mlp.epochs, quad_mlp.batch_size, quad_mlp.lr) == (100, 128, 1e-3)
     dd = TrainSettings.for_profile("diffdrive", "adnode_p2", "full")
     assert dd.phase1.curriculum == tuple(range(1, 21))
     assert (dd.phase1.batch_size, dd.phase1.lr_start, dd.phase1.lr_end) == (512, 1e-3, 1e-4)

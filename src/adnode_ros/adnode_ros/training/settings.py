@@ -1,7 +1,8 @@
 """Training settings: frozen dataclasses whose defaults are the paper's values (Appendix
 "Implementation Details of Dynamics Learning" and "of Baselines"), and two profiles.
 
-``full``  the paper's epochs and batch sizes on this project's (small) data sets;
+``full``  the paper's epochs and batch sizes on this project's (small) data sets (except the
+          quadrotor's Phase 2 stages: see ``TrainSettings.for_profile``);
 ``quick`` a few epochs and a short curriculum, for tests and the fresh-clone check.
 
 Where the paper is silent the value is ours and the field's comment says so.
@@ -132,9 +133,18 @@ class TrainSettings:
         """The settings of ``profile`` for ``kind`` on ``robot`` (see module docstring)."""
         base = cls(robot, kind, profile, device)
         h = HORIZON[robot]
+        mlp_p2 = MLPPhase2Settings()
         if robot == "quadrotor":
             phase1 = Phase1Settings(tuple(range(1, h + 1)), 10, 1024, 1e-3, 1e-4)
-            phase2 = Phase2Settings(100, 1024, 1e-4)
+            # Phase 2 (both history encoders, AD-NODE's h and MLP P2's): the paper's
+            # diff-drive values (batch 128, lr 1e-3), not its quadrotor ones (batch 1024,
+            # lr 1e-4; MLP P2 15 epochs at 5e-5). The paper's quadrotor Phase 2 ran an hour on
+            # a GPU, i.e. on far more windows; on our 4510 its values give h about 500 Adam
+            # steps and h learns nothing of the wind (decoded d_x vs true: correlation 0.05,
+            # MLP P2 0.04, on the validation windows); 100 epochs of batch 128 at 1e-3
+            # (~3500 steps, 20 s) give 0.985 (MLP P2 0.97) and 20-step errors near Phase 1's.
+            phase2 = Phase2Settings(100, 128, 1e-3)
+            mlp_p2 = MLPPhase2Settings(100, 128, 1e-3)
         elif robot == "sphero":
             # ours: the paper's Sphero data are small (~2000 pairs per texture), so batches of
             # 64 give enough updates. Measured on stand-in bags of 1000 pairs per texture
@@ -146,8 +156,8 @@ class TrainSettings:
             # epochs per stage (5) and Phase 2 epochs (100) are ours: the paper gives none.
             phase1 = Phase1Settings(tuple(range(1, h + 1)), 5, 512, 1e-3, 1e-4)
             phase2 = Phase2Settings(100, 128, 1e-3)
-        full = replace(base, phase1=phase1, phase2=phase2, mlp_p1=MLPPhase1Settings(horizon=h), cadm=CaDMSettings(horizon=h),
-                       meta=MetaSettings(horizon=h))
+        full = replace(base, phase1=phase1, phase2=phase2, mlp_p1=MLPPhase1Settings(horizon=h),
+                       mlp_p2=mlp_p2, cadm=CaDMSettings(horizon=h), meta=MetaSettings(horizon=h))
         if profile == "full":
             return full
         # quick: about a quarter of the full epochs, horizons roughly doubling up to H.
