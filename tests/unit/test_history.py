@@ -55,9 +55,10 @@ def test_warmup_actions_are_seeded():
 def test_warmup_actions_are_nominal_plus_sigma_noise():
     w = warmup("quadrotor", 0)
     draws = np.stack([w.next() for _ in range(4000)])
-    # u_f = 0 (hover) and zero rates, σ = [0.25, 0.7, 0.7, 0.7] well inside the bounds
+    # u_f = 0 (hover) and zero rates, σ = [0.25, 0.7, 0.7, 0.1] well inside the preset's
+    # bounds (±2 N, ±2 / ±2 / ±0.5 rad/s: a 2.9σ clip moves the roll / pitch std by < 3 %)
     np.testing.assert_allclose(draws.mean(axis=0), 0.0, atol=0.05)
-    np.testing.assert_allclose(draws.std(axis=0), [0.25, 0.7, 0.7, 0.7], rtol=0.05)
+    np.testing.assert_allclose(draws.std(axis=0), [0.25, 0.7, 0.7, 0.1], rtol=0.05)
 
 
 def test_warmup_actions_are_clipped():

@@ -12,11 +12,12 @@ from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_fil
 
 CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
 
-# (robot, H, N, λ, σ) from the paper's appendix "Implementation Details of MPC" (msd: DESIGN.md)
+# (robot, H, N, λ, σ) from the paper's appendix "Implementation Details of MPC" (msd: DESIGN.md;
+# quadrotor: the paper's H and N, our λ and σ_yaw, see settings.py)
 PAPER = {
     "diffdrive_goal": ("diffdrive", 20, 500, 1e-2, (0.1, 0.1)),
     "diffdrive_path": ("diffdrive", 15, 800, 1e-4, (0.5, 0.3)),
-    "quadrotor": ("quadrotor", 40, 4096, 0.05, (0.25, 0.7, 0.7, 0.7)),
+    "quadrotor": ("quadrotor", 40, 4096, 0.3, (0.25, 0.7, 0.7, 0.1)),
     "msd": ("msd", 20, 500, 1e-2, (5.0,)),
 }
 
@@ -30,8 +31,11 @@ def test_presets_are_the_papers(name):
 
 def test_defaults_are_the_goal_preset_and_bounds_come_from_the_spec():
     assert MPPISettings() == MPPISettings.preset("diffdrive_goal")
-    assert MPPISettings.preset("quadrotor").bounds == ((-9.8, -20.0, -20.0, -2.0),
-                                                       (30.0, 20.0, 20.0, 2.0))
+    assert MPPISettings(robot="quadrotor", noise_sigma=(0.1,) * 4).bounds == (
+        (-9.8, -20.0, -20.0, -2.0), (30.0, 20.0, 20.0, 2.0))
+    # the quadrotor preset keeps the samples in the training data's action range
+    assert MPPISettings.preset("quadrotor").bounds == ((-2.0, -2.0, -2.0, -0.5),
+                                                       (2.0, 2.0, 2.0, 0.5))
     s = MPPISettings.preset("msd", action_low=(-5.0,), action_high=(5.0,))
     assert s.bounds == ((-5.0,), (5.0,))
 

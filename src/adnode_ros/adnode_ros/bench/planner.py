@@ -109,7 +109,7 @@ class StepCost:
     critic's term k = t + 1 (its references sliced to that row); the k = 0 term is the same
     for every sample and pytorch_mppi has none."""
 
-    REFERENCES = ("ref_xy", "ref_heading", "ref_pos")
+    REFERENCES = ("ref_xy", "ref_heading", "ref_pos", "ref_vel")
 
     def __init__(self, critic, horizon: int) -> None:
         self.per_step = []

@@ -18,11 +18,31 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
   dominates the tracking RMSE the tables report while the heading term keeps the robot aligned
   with the path; ``path_speed`` = v_ref = 0.3 m/s (DESIGN.md). The same unicycle drives the
   stadium lap at about 5 mm RMSE (w_p = 10: about 11 mm; 1000: no better).
-* Quadrotor (J3): ``w_position`` = 10 1/m², ``w_quaternion`` = 1: a 10 cm position error costs
-  what a tilt of about 37° costs (1 − cos²(θ/2)), so the drone tilts as far as it needs to
-  move but is pulled back level once it is near its reference. On an analytic rigid-body
-  model (rates tracked exactly) hover and circle RMSE were 2–4 cm for w_p = 3…30; w_p = 100
-  collapses the weights onto single samples (hover RMSE about 20 cm).
+* Quadrotor (J3 plus a velocity term; H 40 and N 4096 as the paper, λ, σ_yaw, the bounds and
+  the weights ours). The paper's λ 0.05 and σ [0.25, 0.7, 0.7, 0.7] do not hover even with
+  the oracle (sim/quadrotor_torch.py): the summed costs differ by tens between samples, the
+  weights collapse (effective sample size 1), each step's best sample adds its noise to the
+  warm start and the drone tumbles. Two causes, measured with the oracle at N 1024 on the
+  Table 3 (i) hover (vertices 0, 3, 5; hover RMSE over the last second):
+
+  - σ_yaw = 0.7 rad/s: the yaw torque per unit of motor thrust is 0.01 m, so a yaw-rate error
+    of 1 rad/s asks about ±7 N per motor; the motors clip and the total thrust jumps (v_z
+    0.6 m/s after the 10 warm-up steps at u_f ≈ 0). With σ_yaw 0.7, λ 1 and 10 tumbled
+    and λ 100 drifted 0.85 m off; with σ_yaw = 0.1: λ 0.05 → 0.071 m (one vertex tumbled), 0.1 → 0.053, **0.3 → 0.023**,
+    1 → 0.050, 3 → 0.107, 10 → 0.42 m (circle at λ 0.3: 0.022 m).
+  - the learned models, trained on body rates within ±1.3 rad/s, u_f within ±2 N and tilts
+    mostly below 30° (data/collection.py), were asked for 3–5 rad/s and flipped (AD-NODE P1 and
+    P2 tens of metres off from vertex 3). Bounds ``action_low`` / ``action_high`` = u_f ±2 N,
+    ω_roll, ω_pitch ±2 rad/s, ω_yaw ±0.5 rad/s keep the samples in the data's range (±1 rad/s
+    was too tight: vertex 3 oscillated away with AD-NODE P1); ``w_quaternion`` = 5 (a 10 cm
+    error costs what a 16° tilt costs) keeps the tilt there (AD-NODE P1, 8 vertices: max tilt
+    ≤ 37° against up to 78° with w_q 1, RMSE 0.043 vs 0.046 m); ``w_velocity`` = 0.3 s²/m² on
+    ‖v − v_ref‖² (v_ref the reference's velocity, zero for hover) damps the approach (P1, 4
+    vertices: 0.065 m without it with one 97° excursion, 0.041 with 0.3; w_v 1 slows the
+    oracle's circle, 0.047 against 0.033 m). ``w_position`` = 10 1/m².
+
+  Chosen on the oracle and AD-NODE P1 (then checked on the others, nothing chosen per
+  model), 2-core AMD EPYC, no GPU, one torch thread.
 * Mass-spring-damper: ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m²: 1 cm of position error
   costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
 * Sphero (Table 4; the paper says its costs are J1 and J2 and gives no MPPI values): the
@@ -54,6 +74,10 @@ from adnode_ros.settings import setting
 
 #: The Sphero presets' bound on u_turn (rad per control step; the robot's bound is π/4).
 SPHERO_TURN_LIMIT = 0.3
+#: The quadrotor preset's action bounds [u_f (N), ω_roll, ω_pitch, ω_yaw (rad/s)]: the range of
+#: the training data (the robot accepts [−9.8, 30] N and ±20 / ±20 / ±2 rad/s).
+QUADROTOR_ACTION_LOW = (-2.0, -2.0, -2.0, -0.5)
+QUADROTOR_ACTION_HIGH = (2.0, 2.0, 2.0, 0.5)
 #: The ROS node that loads these settings (``config/mppi_<preset>.yaml``).
 NODE_NAME = "mppi_planner"
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
@@ -76,9 +100,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "w_heading": 0.5,
     },
     "quadrotor": {
-        "robot": "quadrotor", "horizon": 40, "num_samples": 4096, "lambda_": 0.05,
-        "noise_sigma": (0.25, 0.7, 0.7, 0.7), "w_position": 10.0, "w_velocity": 0.0,
-        "w_heading": 0.0, "w_quaternion": 1.0,
+        "robot": "quadrotor", "horizon": 40, "num_samples": 4096, "lambda_": 0.3,
+        "noise_sigma": (0.25, 0.7, 0.7, 0.1), "action_low": QUADROTOR_ACTION_LOW,
+        "action_high": QUADROTOR_ACTION_HIGH, "w_position": 10.0, "w_velocity": 0.3,
+        "w_heading": 0.0, "w_quaternion": 5.0,
     },
     "msd": {
         "robot": "msd", "horizon": 20, "num_samples": 500, "lambda_": 1e-2, "noise_sigma": (5.0,),
