@@ -110,3 +110,35 @@ def test_matcher_answers_a_stamp_once_and_drops_superseded_steps():
     assert matcher.expired(3.0) is None
     missed = matcher.expired(3.6)
     assert missed.stamp_ns == 2 * STEP_NS and missed.missing == "latent"
+
+
+def test_a_latent_missing_its_factors_is_retried_when_they_come_late():
+    """Lock-step: the first pose reached texture_labeler late, so the fixed NODE had no e₀
+    within pair_wait_s; the factors arriving later (or the bridge re-publishing the step)
+    produce the latent then, instead of never (the planner waits for the first latent)."""
+    model = create_model("diffdrive", "fixed_node")
+    core = LatentCore(model, pair_wait_s=0.5)
+    assert core.add_odometry(0, STATE, now_s=10.0) == []
+    assert core.poll(10.6) == [] and core.counts["no_env_factors"] == 1
+    (lat,) = core.add_env(0, env_at(0), 11.5)   # the label of the start, late
+    assert lat.stamp_ns == 0
+    np.testing.assert_allclose(lat.z, encode(model, env_at(0)), atol=1e-6)
+    (again,) = core.add_odometry(0, STATE, 12.0)   # a re-publish now gets the stored latent
+    assert again is lat
+    # the same through a re-published step: the factors came while nothing was pending
+    core = LatentCore(model, pair_wait_s=0.5)
+    core.add_odometry(0, STATE, now_s=10.0)
+    assert core.poll(10.6) == []
+    core._failed_ns, failed = None, core._failed_ns   # as if the env came before the retry
+    core.add_env(0, env_at(0), 11.0)
+    core._failed_ns = failed
+    (lat,) = core.add_odometry(0, STATE, 11.5)
+    np.testing.assert_allclose(lat.z, encode(model, env_at(0)), atol=1e-6)
+    # a failed stamp of an earlier episode is not retried in the next one
+    core = LatentCore(model, pair_wait_s=0.5)
+    core.add_odometry(0, STATE, now_s=10.0)
+    assert core.poll(10.6) == []
+    start = 10 * STEP_NS
+    core.add_env(start, env_at(3), 11.0)
+    (lat,) = core.add_odometry(start, STATE, 11.0)
+    assert lat.stamp_ns == start and core.add_env(0, env_at(0), 11.2) == []

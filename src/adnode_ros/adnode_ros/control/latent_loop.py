@@ -15,7 +15,11 @@ encode_env(e₀) of the episode's first state, held. Every kind reports ``histor
 the pair count, so every model takes the same M warm-up actions (DESIGN.md).
 
 Each stamp is answered once: a repeated stamp returns the stored latent; an older one is
-rejected. A stamp gap > 3·dt starts an episode: history, e₀ and pending pairs are cleared.
+rejected. A stamp whose latent could not be computed (a privileged kind whose factors had not
+come within ``pair_wait_s``) is retried when its factors arrive later or its odometry is
+re-published (lock-step), so a late first label cannot stall a lock-step graph whose planner
+waits for the first latent. A stamp gap > 3·dt starts an episode: history, e₀ and pending
+pairs are cleared.
 
 Online learning form (b): every contiguous (M pairs, x_k, u_k, x_{k+1}) is handed to
 ``on_sample`` (the background updater); :meth:`LatentCore.load_adaptive` swaps adapted
@@ -116,6 +120,8 @@ class LatentCore:
         self._env0: np.ndarray | None = None
         self._prev_stamp: int | None = None
         self._pending: tuple[int, float] | None = None   # (stamp, wall s when it arrived)
+        #: The newest stamp whose latent could not be computed (no env factors yet).
+        self._failed_ns: int | None = None
         self._sampled_ns: int | None = None
 
     # -- inputs ---------------------------------------------------------------------------
@@ -125,6 +131,8 @@ class LatentCore:
         if stamp_ns in self._stored:
             self.counts[EVENT_REPUBLISHED] += 1
             return [self._stored[stamp_ns]]
+        if stamp_ns == self._failed_ns and self._pending is None:
+            return self._retry(now_s)   # a re-published step that got no latent yet
         latest = self.episodes.latest_ns
         if latest is not None and stamp_ns <= latest:
             self.counts[EVENT_OUT_OF_ORDER] += 1
@@ -160,6 +168,8 @@ class LatentCore:
             self._remember(self._env, stamp_ns, env)
             if self._env0 is None and stamp_ns == self.episodes.start_ns:
                 self._env0 = env
+            if stamp_ns == self._failed_ns and self._pending is None:
+                return self._retry(now_s)   # the factors a failed latent waited for
         return self.poll(now_s)
 
     def poll(self, now_s: float) -> list[Latent]:
@@ -181,12 +191,18 @@ class LatentCore:
                 self.model.get_parameter(name).copy_(value)
 
     # -- internals --------------------------------------------------------------------------
+    def _retry(self, now_s: float) -> list[Latent]:
+        """Pend the failed stamp again (it is the newest: a newer one clears it)."""
+        self._pending = (self._failed_ns, now_s)
+        return self.poll(now_s)
+
     def _remember(self, table: OrderedDict, stamp_ns: int, value: np.ndarray) -> None:
         table[stamp_ns] = value
         while len(table) > PAIRING_MEMORY:
             table.popitem(last=False)
 
     def _start_episode(self) -> None:
+        self._failed_ns = None
         self._pairs.clear()
         self._pairs_in_episode = 0
         self._env0 = None
@@ -227,7 +243,8 @@ class LatentCore:
         prev = self._prev_stamp
         # the previous step's applied command: resolved when its pair formed or it never had
         # a (finite) state to pair with
-        prev_done = prev is None or prev not in self._states or prev in self._applied
+        prev_done = prev is None or prev == stamp_ns or prev not in self._states \
+            or prev in self._applied   # (prev == stamp_ns: a retry of a failed latent)
         if self.model.latent_source == "env":
             return prev_done and stamp_ns in self._env
         if self.model.latent_source == "env0":
@@ -243,7 +260,10 @@ class LatentCore:
         latent = self._compute(stamp)
         if latent is None:
             self.counts[EVENT_NO_ENV] += 1
+            self._failed_ns = stamp
             return []
+        if self._failed_ns is not None and self._failed_ns <= stamp:
+            self._failed_ns = None
         self._stored[stamp] = latent
         while len(self._stored) > self._stored_max:
             self._stored.popitem(last=False)
