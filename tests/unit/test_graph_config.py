@@ -20,6 +20,7 @@ from adnode_ros.graph import (
     config_dir,
     graph_env,
     graph_nodes,
+    parse_node_params,
     start_graph,
 )
 from adnode_ros.hardware.sphero_driver_core import SpheroDriverSettings
@@ -161,3 +162,28 @@ def test_launch_file_builds_the_graph_of_the_same_name(graph):
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
              and getattr(n.func, "id", "") == "launch_description"]
     assert [c.args[0].value for c in calls] == [graph]
+
+
+def test_node_params_files_are_read_after_the_graphs_own(tmp_path, monkeypatch):
+    mine = tmp_path / "my_tracker.yaml"
+    mine.write_text("camera_blob_tracker:\n  ros__parameters:\n    patch_height_m: 0.07\n")
+    started = []
+
+    class Recorder:
+        def __init__(self, node, params, log_dir, env, params_file):
+            started.append((node, [Path(f) for f in params_file]))
+            self.node = node
+
+    monkeypatch.setattr("adnode_ros.graph.NodeProcess", Recorder)
+    start_graph("sphero", tmp_path, params_files=parse_node_params(
+        [f"camera_blob_tracker={mine}"]))
+    files = dict(started)["camera_blob_tracker"]
+    assert files[-1] == mine and files[0].name == "camera_blob_tracker.yaml"
+    assert dict(started)["sphero_driver"][-1].name == "sphero_driver.yaml"
+    with pytest.raises(ValueError, match="no node"):
+        start_graph("sphero", tmp_path, params_files={"sim_bridge": [str(mine)]})
+    with pytest.raises(ValueError, match="not found"):
+        start_graph("sphero", tmp_path, params_files={"sphero_driver": ["nope.yaml"]})
+    with pytest.raises(ValueError, match="NODE=FILE"):
+        parse_node_params(["camera_blob_tracker"])
+    assert parse_node_params(["a=x.yaml", "a=y.yaml"]) == {"a": ["x.yaml", "y.yaml"]}

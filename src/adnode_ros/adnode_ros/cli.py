@@ -54,7 +54,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
-    from adnode_ros.graph import graph_nodes, run_graph
+    from adnode_ros.graph import graph_nodes, parse_node_params, run_graph
 
     if args.layout and args.name not in ("sim_sphero", "sphero"):
         raise ValueError("--layout applies to the Sphero graphs (sim_sphero, sphero)")
@@ -74,7 +74,7 @@ def _cmd_graph(args: argparse.Namespace) -> int:
                 overrides.setdefault(node, {})["layout"] = args.layout
     log_dir = Path(args.log_dir or f"out/graph/{args.name}")
     return run_graph(args.name, log_dir, overrides, record=bool(args.record),
-                     driver=args.driver)
+                     driver=args.driver, params_files=parse_node_params(args.node_params))
 
 
 def _cmd_collect_sphero(args: argparse.Namespace) -> int:
@@ -194,6 +194,7 @@ def _cmd_eval_table(args: argparse.Namespace) -> int:
 
 def _cmd_eval_sphero(args: argparse.Namespace) -> int:
     from adnode_ros.eval.table4 import LAYOUTS, MODELS, TASKS, Table4Options, run_table4
+    from adnode_ros.graph import parse_node_params
     from adnode_ros.training.workflow import set_threads
 
     set_threads(args.threads)
@@ -202,7 +203,8 @@ def _cmd_eval_sphero(args: argparse.Namespace) -> int:
         layouts=tuple(args.layouts or LAYOUTS), tasks=tuple(args.tasks or TASKS),
         models=tuple(args.kinds or MODELS),
         camera=tuple(args.camera_size) if args.camera_size else None,
-        toy_name=args.toy_name or "", log_dir=args.log_dir)
+        toy_name=args.toy_name or "", log_dir=args.log_dir,
+        params_files=parse_node_params(args.node_params))
     return _print_report(run_table4(args.models, args.out, options,
                                     command=" ".join(["adnode", *sys.argv[1:]])))
 
@@ -407,6 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--toy-name", help="hardware: the BOLT's name (default: sphero_driver.yaml)")
     q.add_argument("--log-dir", default="out/eval_sphero",
                    help="node logs, one folder per episode (default out/eval_sphero)")
+    q.add_argument("--node-params", action="append", default=[], metavar="NODE=FILE",
+                   help="a further params file for one node of the graph (as adnode graph "
+                   "--node-params: your calibrated tracker, camera, robot)")
     q.set_defaults(func=_cmd_eval_sphero)
 
     q = eval_sub.add_parser("report", help="RESULTS.md from the tables' summaries and raw "
@@ -448,6 +453,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--driver", choices=["random", "mppi"],
                    help="Sphero graphs: who drives /cmd_vel, random_driver (data collection, "
                    "the default) or latent_inference + mppi_planner")
+    p.add_argument("--node-params", action="append", default=[], metavar="NODE=FILE",
+                   help="a further params file for one node, read after the graph's own (e.g. "
+                   "camera_blob_tracker=my_tracker.yaml from adnode calibrate, "
+                   "sphero_driver=my_sphero.yaml); repeat for more")
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
     p.set_defaults(func=_cmd_graph)
 

@@ -18,7 +18,7 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -129,6 +129,19 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
 }
 
 
+def parse_node_params(items: Sequence[str]) -> dict[str, list[str]]:
+    """``NODE=FILE`` items (``adnode graph --node-params``) as {node: [files]}; ValueError
+    naming a malformed item."""
+    out: dict[str, list[str]] = {}
+    for item in items:
+        node, sep, path = item.partition("=")
+        if not sep or not node or not path:
+            raise ValueError(f"--node-params {item!r}: expected NODE=FILE, e.g. "
+                             "camera_blob_tracker=my_tracker.yaml")
+        out.setdefault(node, []).append(path)
+    return out
+
+
 def config_dir() -> Path:
     """config/ of the source tree, else share/adnode_ros/config of an installed package."""
     if SOURCE_CONFIG.is_dir():
@@ -168,17 +181,23 @@ def graph_nodes(name: str, record: bool = False, driver: str | None = None
 
 def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
                 record: bool = False, env: Mapping[str, str] | None = None,
-                driver: str | None = None) -> list[NodeProcess]:
+                driver: str | None = None,
+                params_files: Mapping[str, Sequence[str | Path]] = {}) -> list[NodeProcess]:
     """Start every node of graph ``name`` as a process, logs in ``log_dir/<node>.log``.
 
     ``overrides`` maps an executable to ``-p`` parameters that win over its params files
-    (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); a key naming no node of the graph is
-    an error; ``driver`` as in :func:`graph_nodes`. Returns the processes in start order.
+    (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); ``params_files`` maps an executable to
+    further params files read after the graph's own (yours: a calibrated tracker, your robot's
+    driver settings); a key naming no node of the graph is an error, and so is a missing file;
+    ``driver`` as in :func:`graph_nodes`. Returns the processes in start order.
     """
     nodes = graph_nodes(name, record, driver)
-    unknown = set(overrides) - {n.executable for n in nodes}
+    unknown = (set(overrides) | set(params_files)) - {n.executable for n in nodes}
     if unknown:
         raise ValueError(f"graph {name} has no node(s) {', '.join(sorted(unknown))}")
+    missing = [str(f) for files in params_files.values() for f in files if not Path(f).is_file()]
+    if missing:
+        raise ValueError(f"params file(s) not found: {', '.join(missing)}")
     cfg = config_dir()
     log_dir.mkdir(parents=True, exist_ok=True)
     env = graph_env(env)
@@ -186,6 +205,7 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
     try:
         for node in nodes:
             files = [cfg / f for f in node.params_files]
+            files += [Path(f) for f in params_files.get(node.executable, ())]
             started.append(NodeProcess(node.executable,
                                        {**node.params, **overrides.get(node.executable, {})},
                                        log_dir=log_dir, env=env, params_file=files))
@@ -217,10 +237,12 @@ def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S) ->
 
 
 def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
-              record: bool = False, driver: str | None = None) -> int:
+              record: bool = False, driver: str | None = None,
+              params_files: Mapping[str, Sequence[str | Path]] = {}) -> int:
     """Start graph ``name`` and run it until Ctrl-C or until a node exits; then stop every
     node. Returns 0 when every node exited cleanly."""
-    processes = start_graph(name, log_dir, overrides, record, driver=driver)
+    processes = start_graph(name, log_dir, overrides, record, driver=driver,
+                            params_files=params_files)
     print(f"graph {name}: started " + ", ".join(f"{p.node} (pid {p.proc.pid})"
                                                for p in processes)
           + f"; logs in {log_dir}; Ctrl-C stops it")

@@ -234,6 +234,8 @@ class Table4Options:
     env: dict[str, str] = field(default_factory=dict)
     #: Node logs of every episode go to <log_dir>/<scenario>/<model>_seed<k>/.
     log_dir: str = "out/eval_sphero"
+    #: Further params files per node, read after the graph's own (graph.start_graph).
+    params_files: dict[str, list[str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(self.layouts) != len(LAYOUTS):
@@ -391,13 +393,15 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
     monitor = None
     try:
         if options.hardware:
-            processes = start_graph("sphero", log_dir, overrides, env=env, driver="mppi")
+            processes = start_graph("sphero", log_dir, overrides, env=env, driver="mppi",
+                                    params_files=options.params_files)
             _wait_for_log(log_dir / "mppi_planner.log", PLANNER_READY_LOG, processes,
                           PLANNER_READY_TIMEOUT_S)
             monitor = NodeProcess("goal_monitor", monitor_params, log_dir=log_dir, env=env)
         else:   # the monitor first: it must see the episode's first lock-step state
             monitor = NodeProcess("goal_monitor", monitor_params, log_dir=log_dir, env=env)
-            processes = start_graph("sim_sphero", log_dir, overrides, env=env, driver="mppi")
+            processes = start_graph("sim_sphero", log_dir, overrides, env=env, driver="mppi",
+                                    params_files=options.params_files)
         code = _wait(monitor, processes, began + EPISODE_TIMEOUT_S)
     except BaseException:
         stop_graph([p for p in (monitor, *processes) if p is not None])
