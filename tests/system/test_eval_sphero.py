@@ -16,7 +16,7 @@ from adnode_ros.eval import table4
 
 def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
     out = tmp_path / "results"
-    args = ["eval", "sphero", "--quick", "--tasks", "goal", "--out", str(out), "--threads", "1",
+    args = ["eval", "sphero", "--quick", "--out", str(out), "--threads", "1",
             "--log-dir", str(tmp_path / "logs")]
     assert adnode(args) == 0
     raw = out / "raw" / "table4"
@@ -24,12 +24,14 @@ def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
             ).is_file()
     records = {m: [json.loads(line) for line in (raw / f"{m}.jsonl").read_text().splitlines()]
                for m in table4.MODELS}
-    steps = table4.QUICK_STEPS["goal"]
     for model, recs in records.items():
-        assert [r["layout"] for r in recs] == list(table4.LAYOUTS)   # one run per layout
+        # one run per task and layout
+        assert [(r["task"], r["layout"]) for r in recs] == [
+            (task, layout) for task in table4.TASKS for layout in table4.LAYOUTS]
         for r in recs:
+            steps = table4.QUICK_STEPS[r["task"]]
             assert r["steps"] == steps and r["backend"] == "sim" and r["quick"]
-            start = table4.start_pose("goal", r["seed"])
+            start = table4.start_pose(r["task"], r["seed"])
             assert r["start"] == np.round(start, 4).tolist()   # both models, the same start
             with np.load(raw / "trajectories" / r["scenario"] / f"{model}_seed0.npz") as f:
                 states = f["states"]
@@ -39,11 +41,15 @@ def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
             turn = math.atan2(states[0, 3], states[0, 2]) - start[2]
             assert abs(math.remainder(turn, 2 * math.pi)) < 1e-3
             np.testing.assert_allclose(states[0, 4:], 0.0, atol=1e-6)
-            # the planner drove it toward the table centre within the short episode
-            assert r["min_distance_mm"] < 1e3 * np.hypot(*start[:2]) - 100.0, r
             assert r["planner_compute_ms_median"] is not None
+            if r["task"] == "goal":   # the planner drove it toward the table centre
+                assert r["min_distance_mm"] < 1e3 * np.hypot(*start[:2]) - 100.0, r
+            else:   # it followed the circle it starts on (no lap in a quick run)
+                assert not r["lap_required"] and r["progress_m"] > 0.1
+                assert table4.metric_value("path", r) < 100.0, r
     text = (out / "table4.md").read_text()
     assert "Goal-reaching Layout 1 (paper)" in text and "(n 1)" in text
+    assert "fail" not in text.split("Paired differences")[0].split("| Fixed NODE |")[1]
     assert "quick: not comparable" in text
     before = {m: (raw / f"{m}.jsonl").read_text() for m in table4.MODELS}
     capsys.readouterr()

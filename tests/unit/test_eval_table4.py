@@ -82,6 +82,9 @@ def test_path_metric_is_the_mean_distance_over_one_lap_and_an_unfinished_lap_fai
         math.pi * SPHERO_CIRCLE_RADIUS, rel=1e-3)
     assert half["mean_distance_mm"] < 0.1
     assert table4.metric_value("path", half) == table4.PATH_FAIL_MM
+    # a quick run asks for no lap: its mean is the value, not a fail
+    quick = {**half, "lap_required": False}
+    assert not table4.path_failed(quick) and table4.metric_value("path", quick) < 0.1
 
 
 def test_the_episode_runs_the_sim_graph_with_the_task_preset_for_both_models(tmp_path):

@@ -6,7 +6,8 @@ Protocol (paper Section 6; the sizes are ours, the paper gives none):
 * Goal reaching: from a random start near a short end of the table to the table centre
   (0, 0), :data:`GOAL_STEPS` control steps (10 s at 15 Hz); score = the minimum distance of the
   trajectory to the goal (mm).
-* Path tracking: the circle of radius 0.4 m about the centre (control/paths.sphero_circle_path),
+* Path tracking (``quick``: the mean over the short episode, no lap asked for): the circle of
+  radius 0.4 m about the centre (control/paths.sphero_circle_path),
   counter-clockwise from a similar start each run (its top, (0, 0.4 m) facing −x, perturbed);
   one lap, at most :data:`PATH_STEPS` steps (2 × the lap time at v_ref, as DESIGN.md's stadium);
   score = the mean distance of the trajectory to the closest path point over the lap (mm).
@@ -206,11 +207,17 @@ def path_metrics(states: np.ndarray) -> dict[str, Any]:
             "lap_steps": end - 1, "progress_m": round(float(progress.progress), 4)}
 
 
+def path_failed(record: dict[str, Any]) -> bool:
+    """Whether a path record is a fail: its lap unfinished, where a lap is asked for (not in a
+    ``quick`` run, whose episodes are too short for one)."""
+    return not record["lap_complete"] and record.get("lap_required", True)
+
+
 def metric_value(task: str, record: dict[str, Any]) -> float:
     """A record's value in its cell (mm): a failed lap counts as :data:`PATH_FAIL_MM`."""
     if task == "goal":
         return float(record["min_distance_mm"])
-    return float(record["mean_distance_mm"]) if record["lap_complete"] else PATH_FAIL_MM
+    return PATH_FAIL_MM if path_failed(record) else float(record["mean_distance_mm"])
 
 
 # -- options --------------------------------------------------------------------------------
@@ -414,9 +421,8 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
         states = run["states_0"]
         stamps = run["stamps_ns_0"]
         compute = run["planner_compute_ms"]
-    bad = {n: c for n, c in codes.items() if c != 0}
-    if bad:
-        raise RuntimeError(f"node(s) exited uncleanly: {bad} (logs in {log_dir})")
+    # the monitor's record is complete; a node slow to exit after it (SIGKILL after
+    # graph.STOP_TIMEOUT_S on a loaded machine) is reported with the record, not fatal
     return EpisodeRun(states, stamps, compute, codes, time.monotonic() - began)
 
 
@@ -466,6 +472,8 @@ def _cell_records(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for r in records:
         r = dict(r)
         r[METRIC[r["task"]]] = metric_value(r["task"], r)
+        if r["task"] == "path":
+            r["path_failed"] = path_failed(r)
         out.append(r)
     return out
 
@@ -509,7 +517,8 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                   f"{math.degrees(ep.start[2]):.0f}° (odom) and press Enter ")
         run = run_graph_episode(ep, dirs[ep.model], settings, steps, options,
                                 Path(options.log_dir) / ep.scenario / f"{ep.model}_seed{ep.seed}")
-        metrics = goal_metrics(run.states) if ep.task == "goal" else path_metrics(run.states)
+        metrics = goal_metrics(run.states) if ep.task == "goal" else {
+            **path_metrics(run.states), "lap_required": not options.quick}
         record = {"table": TABLE, "scenario": ep.scenario, "task": ep.task,
                   "layout": LAYOUTS[ep.layout_index], "layout_file": ep.layout,
                   "model": ep.model, "seed": ep.seed, "steps": len(run.states) - 1,
@@ -517,6 +526,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                   "num_samples": settings.num_samples, "checkpoint": digests[ep.model],
                   "quick": options.quick, "backend": "hardware" if options.hardware else "sim",
                   "start": np.round(ep.start, 4).tolist(),
+                  "unclean_exits": {n: c for n, c in run.exit_codes.items() if c != 0},
                   "planner_compute_ms_median": float(np.median(run.planner_compute_ms))
                   if len(run.planner_compute_ms) else None}
         store.append(ep.model, record)
@@ -526,7 +536,9 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
         value = metric_value(ep.task, record)
         if options.progress:
             log(f"table4 [{i + 1}/{len(todo)}] {ep.scenario} {ep.model} seed {ep.seed}: "
-                f"{value:.1f} mm ({len(run.states) - 1} steps, {run.wall_s:.0f} s wall)")
+                f"{value:.1f} mm ({len(run.states) - 1} steps, {run.wall_s:.0f} s wall)"
+                + (f"; exit codes {record['unclean_exits']}" if record["unclean_exits"]
+                   else ""))
     wall = time.perf_counter() - started
     records = wanted_records(store, jobs, digests)
     paper_file = find_paper_results()

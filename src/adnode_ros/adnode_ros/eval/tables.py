@@ -117,7 +117,7 @@ METRICS = {
                                    lambda r: False, 1),
     "path_mean_distance_mm": Metric("path_mean_distance_mm", "mean distance to the path (mm)",
                                     lambda r: float(r["path_mean_distance_mm"]),
-                                    lambda r: not r["lap_complete"], 1, "> 100"),
+                                    lambda r: bool(r["path_failed"]), 1, "> 100"),
 }
 #: The metrics a single-scenario run reports, per task.
 TASK_METRICS = {"goal": ("success_pct",), "path": ("path_rmse_m",),
