@@ -1,5 +1,6 @@
 # The real Sphero BOLT graph (adnode graph sphero: sphero_driver, camera_driver,
-# camera_blob_tracker, state_estimator, latent_inference, mppi_planner, bag_recorder).
+# camera_blob_tracker, state_estimator, texture_labeler, random_driver, bag_recorder; with
+# --driver mppi latent_inference + mppi_planner instead of random_driver).
 #   docker compose -f docker/compose.sphero.yaml up --build
 # Needs BlueZ running on the host (bleak talks to it over the system D-Bus) and the overhead
 # camera as /dev/video0. Name the robot in sphero_driver.yaml (toy_name) and mount your copy.

@@ -512,9 +512,13 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
         steps = options.step_limit(ep.task)
         settings = options.settings(ep.task)
         if options.hardware:
-            input(f"[{i + 1}/{len(todo)}] {ep.scenario} {ep.model} seed {ep.seed}: place the "
-                  f"robot at x {ep.start[0]:.2f} m, y {ep.start[1]:.2f} m facing "
-                  f"{math.degrees(ep.start[2]):.0f}° (odom) and press Enter ")
+            try:
+                input(f"[{i + 1}/{len(todo)}] {ep.scenario} {ep.model} seed {ep.seed}: place "
+                      f"the robot at x {ep.start[0]:.2f} m, y {ep.start[1]:.2f} m facing "
+                      f"{math.degrees(ep.start[2]):.0f}° (odom) and press Enter ")
+            except EOFError:
+                raise ValueError("--hardware waits for Enter before each run (you place the "
+                                 "robot): run it from a terminal") from None
         run = run_graph_episode(ep, dirs[ep.model], settings, steps, options,
                                 Path(options.log_dir) / ep.scenario / f"{ep.model}_seed{ep.seed}")
         metrics = goal_metrics(run.states) if ep.task == "goal" else {
