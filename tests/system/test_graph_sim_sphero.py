@@ -58,11 +58,15 @@ def test_the_collection_graph_records_a_bag_that_trains(tmp_path):
     truth = read_trajectories([bag], "sphero", progress=False, privileged=False)
     # one trajectory per episode, every step paired with its action and label; the recorder
     # subscribes once it discovers the topics (about 1.5 s here, ~20 steps: the lock-step loop
-    # runs at ~13 steps/s), so the first episodes may be cut or missing
-    assert len(odom) == len(truth) >= EPISODES - 1
+    # runs at ~13 steps/s), so the first episodes may be cut or missing, and cut differently
+    # on each topic (a first episode may be a trajectory on one topic and too short on the
+    # other): the complete episodes pair up
+    assert min(len(odom), len(truth)) >= EPISODES - 1
     assert [t.length for t in odom[-2:]] == [EPISODE_STEPS] * 2
     assert all(t.length <= EPISODE_STEPS for t in odom)
-    for t, g in zip(odom, truth):
+    assert len(odom) - len(truth) in (-1, 0, 1)
+    for t in odom:
+        g = next(g for g in truth if np.intersect1d(t.stamps_ns, g.stamps_ns).size)
         common, it, ig = np.intersect1d(t.stamps_ns, g.stamps_ns, return_indices=True)
         assert len(common) >= min(t.length, g.length)
         np.testing.assert_array_equal(t.actions[it[:-1]], g.actions[ig[:-1]])
