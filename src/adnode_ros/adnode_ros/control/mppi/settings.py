@@ -27,9 +27,9 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
 
   - σ_yaw = 0.7 rad/s: the yaw torque per unit of motor thrust is 0.01 m, so a yaw-rate error
     of 1 rad/s asks about ±7 N per motor; the motors clip and the total thrust jumps (v_z
-    0.6 m/s after the 10 warm-up steps at u_f ≈ 0). With σ_yaw 0.7, λ 1 and 10 tumbled
-    and λ 100 drifted 0.85 m off; with σ_yaw = 0.1: λ 0.05 → 0.071 m (one vertex tumbled), 0.1 → 0.053, **0.3 → 0.023**,
-    1 → 0.050, 3 → 0.107, 10 → 0.42 m (circle at λ 0.3: 0.022 m).
+    0.6 m/s after the 10 warm-up steps at u_f ≈ 0). With σ_yaw 0.7, λ 1 and 10 tumbled and
+    λ 100 drifted 0.85 m off; with σ_yaw = 0.1: λ 0.05 → 0.071 m (one vertex tumbled),
+    0.1 → 0.053, **0.3 → 0.023**, 1 → 0.050, 3 → 0.107, 10 → 0.42 m (circle at λ 0.3: 0.022).
   - the learned models, trained on body rates within ±1.3 rad/s, u_f within ±2 N and tilts
     mostly below 30° (data/collection.py), were asked for 3–5 rad/s and flipped (AD-NODE P1 and
     P2 tens of metres off from vertex 3). Bounds ``action_low`` / ``action_high`` = u_f ±2 N,
@@ -42,7 +42,9 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
     oracle's circle, 0.047 against 0.033 m). ``w_position`` = 10 1/m².
 
   Chosen on the oracle and AD-NODE P1 (then checked on the others, nothing chosen per
-  model), 2-core AMD EPYC, no GPU, one torch thread.
+  model), 2-core AMD EPYC, no GPU, one torch thread. With these values, Table 3 (i), all 8
+  vertices: hover oracle 0.021 m (N 1024), AD-NODE P1 0.043, P2 0.071, fixed NODE 0.074,
+  MLP P1 0.49 m (one run 3.1 m off); circle oracle 0.034, P1 0.078, P2 0.100, fixed 0.126 m.
 * Mass-spring-damper: ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m²: 1 cm of position error
   costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
 * Sphero (Table 4; the paper says its costs are J1 and J2 and gives no MPPI values): the
