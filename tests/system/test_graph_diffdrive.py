@@ -47,9 +47,10 @@ POSE_TOLERANCE_M = 1e-6
 REPLAYED = ["/camera/image_raw", "/camera/camera_info", "/clock"]
 DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
-#: Half speed: the tracker's keep-last-10 queue must not overflow on a loaded 2-core machine.
+#: Quarter speed: the tracker's keep-last-10 queue must not overflow on a loaded 2-core
+#: machine (at half speed one frame of 252 was dropped once with the load average at 5).
 PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 200,
-          "rate": 0.5}
+          "rate": 0.25}
 #: Goal runs of the slow test that are recorded and trained on.
 TRAIN_BAGS = 2
 #: Steps at a run's start the bag may lack (the recorder joins each topic once its publisher
@@ -57,8 +58,8 @@ TRAIN_BAGS = 2
 RECORDER_JOIN_STEPS = 10
 #: The one-start regression guard's distance, m.
 NEAR_GOAL_M = 0.02
-#: Wall seconds the replay may take (the bag holds 6 s of sim time).
-REPLAY_TIMEOUT_S = 60.0
+#: Wall seconds the replay may take (the bag holds 6 s of sim time, played at a quarter speed).
+REPLAY_TIMEOUT_S = 90.0
 
 
 @pytest.fixture()
