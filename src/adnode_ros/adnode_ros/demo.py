@@ -104,7 +104,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
     try:
         processes = start_graph("sim_diffdrive", out_dir, overrides, record=bag is not None,
                                 env=env)
-        monitor_rc = _wait_for_monitor(monitor, processes, began + timeout_s)
+        monitor_rc = wait_for_monitor(monitor, processes, began + timeout_s)
     except BaseException:
         stop_graph([monitor, *processes])
         raise
@@ -122,9 +122,10 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
                    wall_s=time.monotonic() - began)
 
 
-def _wait_for_monitor(monitor: NodeProcess, graph: list[NodeProcess], deadline: float) -> int:
-    """The monitor's exit code once it has decided the run; RuntimeError when a graph node
-    exits first (its log named) or at ``deadline`` (monotonic s)."""
+def wait_for_monitor(monitor: NodeProcess, graph: list[NodeProcess], deadline: float,
+                     what: str = "the goal run") -> int:
+    """The monitor's exit code once it has decided ``what``; RuntimeError when a graph node
+    exits first (its log's last line named) or at ``deadline`` (monotonic s)."""
     while time.monotonic() < deadline:
         try:
             return monitor.wait(WATCH_PERIOD_S)
@@ -132,10 +133,11 @@ def _wait_for_monitor(monitor: NodeProcess, graph: list[NodeProcess], deadline: 
             pass
         dead = next((p for p in graph if p.proc.poll() is not None), None)
         if dead is not None:
-            tail = dead.log_path.read_text().strip().splitlines()[-1:] if dead.log_path else []
+            tail = dead.log_path.read_text(errors="replace").strip().splitlines()[-1:] \
+                if dead.log_path and dead.log_path.exists() else []
             raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode} during the run: "
                                f"{' '.join(tail)} (log {dead.log_path})")
-    raise RuntimeError("the goal run was not decided in time; logs in "
+    raise RuntimeError(f"{what} was not decided in time; logs in "
                        f"{monitor.log_path.parent if monitor.log_path else '?'}")
 
 

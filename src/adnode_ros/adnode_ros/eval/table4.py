@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 import os
 import platform
-import subprocess
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -57,6 +56,7 @@ from adnode_ros.control.paths import (
     LapProgress,
     sphero_circle_path,
 )
+from adnode_ros.demo import wait_for_monitor
 from adnode_ros.eval.stats import summarize
 from adnode_ros.eval.tables import (
     MODEL_LABELS,
@@ -352,21 +352,6 @@ def _log_tail(path: Path | None) -> str:
     return lines[-1] if lines else ""
 
 
-def _wait(monitor, graph: list, deadline: float) -> int:
-    """The monitor's exit code; RuntimeError when a graph node exits first or at
-    ``deadline`` (monotonic s)."""
-    while time.monotonic() < deadline:
-        try:
-            return monitor.wait(WATCH_PERIOD_S)
-        except subprocess.TimeoutExpired:
-            pass
-        dead = next((p for p in graph if p.proc.poll() is not None), None)
-        if dead is not None:
-            raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode} during the run: "
-                               f"{_log_tail(dead.log_path)} (log {dead.log_path})")
-    raise RuntimeError("the episode did not end in time")
-
-
 def _wait_for_log(path: Path, text: str, graph: list, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -409,7 +394,7 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
             monitor = NodeProcess("goal_monitor", monitor_params, log_dir=log_dir, env=env)
             processes = start_graph("sim_sphero", log_dir, overrides, env=env, driver="mppi",
                                     params_files=options.params_files)
-        code = _wait(monitor, processes, began + EPISODE_TIMEOUT_S)
+        code = wait_for_monitor(monitor, processes, began + EPISODE_TIMEOUT_S, "the episode")
     except BaseException:
         stop_graph([p for p in (monitor, *processes) if p is not None])
         raise
