@@ -54,8 +54,9 @@ PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 2
 #: Goal runs of the slow test that are recorded and trained on.
 TRAIN_BAGS = 2
 #: Steps at a run's start the bag may lack (the recorder joins each topic once its publisher
-#: appears); every later step must be there with odometry, latent and applied command.
-RECORDER_JOIN_STEPS = 10
+#: appears); every later step must be there with odometry, latent and applied command. A
+#: fresh-clone rehearsal saw the recorder join /robot/latent 19 steps (0.7 s wall) late.
+RECORDER_JOIN_STEPS = 30
 #: The one-start regression guard's distance, m.
 NEAR_GOAL_M = 0.02
 #: Wall seconds the replay may take (the bag holds 6 s of sim time, played at a quarter speed).
