@@ -61,6 +61,7 @@ from adnode_ros.eval.stats import summarize
 from adnode_ros.eval.tables import (
     MODEL_LABELS,
     Cell,
+    Job,
     RawStore,
     TableReport,
     TableSpec,
@@ -414,31 +415,22 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
 # -- the table --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Scenario:
+    """The part of a scenario :class:`~adnode_ros.eval.tables.Job` readers use here: its name."""
+
     name: str
 
 
-@dataclass(frozen=True)
-class _Job:
-    """What :func:`~adnode_ros.eval.tables.summarize_table` reads of a job."""
-
-    scenario: _Scenario
-    model: str
-    seeds: tuple[int, ...]
-    step_limit: int
-    num_samples: int
-
-
-def _jobs(spec: TableSpec, options: Table4Options) -> dict[tuple[str, str], _Job]:
+def _jobs(spec: TableSpec, options: Table4Options) -> dict[tuple[str, str], Job]:
     jobs = {}
     for cell in spec.cells:
         task = cell.scenario.split("_")[1]
-        jobs[(cell.scenario, cell.model)] = _Job(
+        jobs[(cell.scenario, cell.model)] = Job(
             _Scenario(cell.scenario), cell.model, options.seeds, options.step_limit(task),
             options.settings(task).num_samples)
     return jobs
 
 
-def wanted_records(store: RawStore, jobs: dict[tuple[str, str], _Job],
+def wanted_records(store: RawStore, jobs: dict[tuple[str, str], Job],
                    digests: dict[str, str]) -> list[dict[str, Any]]:
     """The newest record of every (job, seed) whose key matches the options and checkpoint."""
     latest: dict[tuple, dict[str, Any]] = {}
@@ -582,7 +574,7 @@ def mean_mm(values: dict[int, float]) -> float:
 
 
 # -- plots ------------------------------------------------------------------------------------
-def plot_table4(raw_dir: Path, plot_dir: Path, jobs: dict[tuple[str, str], _Job],
+def plot_table4(raw_dir: Path, plot_dir: Path, jobs: dict[tuple[str, str], Job],
                 layouts: Sequence[TextureLayout]) -> list[Path]:
     """One PNG per cell (task, layout): the table, its paper patches, the goal or the circle
     and every recorded run of each model."""
