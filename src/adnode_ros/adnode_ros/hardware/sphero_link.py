@@ -255,9 +255,9 @@ class SpheroLink:
                               f"{self.last_error}; next in {delay:g} s")
                 time.sleep(delay)
         self.backoff.reset()
-        self._set_state(LinkState.CONNECTED, self.toy_name)
-        self._send(stop)
         self._battery_at = time.monotonic()
+        if self._send(stop):   # announced connected only once stopped
+            self._set_state(LinkState.CONNECTED, self.toy_name)
         self._thread = threading.Thread(target=self._run, name="sphero_link", daemon=True)
         self._thread.start()
 
@@ -332,15 +332,17 @@ class SpheroLink:
                 return
             self._callback(self.on_battery, reading)
 
-    def _send(self, command: RollCommand) -> None:
+    def _send(self, command: RollCommand) -> bool:
+        """Drive ``command``; False (and the link lost) when the toy call failed."""
         try:
             self._adapter.drive(command)
         except Exception as exc:  # noqa: BLE001 - any toy failure is a lost link
             self._lost(f"drive command failed: {_one_line(exc)}")
-            return
+            return False
         self._last_sent = command
         self.counts["sent"] += 1
         self._callback(self.on_sent, command)
+        return True
 
     def _lost(self, reason: str) -> None:
         """The connection failed: stop if it still answers, close it, schedule a reconnect."""
@@ -367,9 +369,9 @@ class SpheroLink:
             return
         self.counts["reconnects"] += 1
         self.backoff.reset()
-        self._set_state(LinkState.CONNECTED, f"reconnected to {self.toy_name}")
         self._battery_at = time.monotonic()
-        self._send(self._stop_command("stop on reconnection"))
+        if self._send(self._stop_command("stop on reconnection")):   # connected once stopped
+            self._set_state(LinkState.CONNECTED, f"reconnected to {self.toy_name}")
 
     def _shutdown(self, stop: RollCommand | None) -> None:
         adapter, self._adapter = self._adapter, None
