@@ -83,3 +83,63 @@ def test_a_path_column_already_lost_decides_the_all_columns_check(tmp_path: Path
     assert lost.met is False and "0 of 1" in lost.detail
     open_ = next(c for k, c in checks.items() if "below CaDM" in k)
     assert open_.met is None  # won so far, four columns to go
+
+
+def _quadrotor_cells(means: dict[str, float], n: int = 16) -> dict:
+    """cells[table][(column, row)] with ``n`` runs of ``means[row]`` in every RMSE cell of
+    Tables 3 and 6 (rows not named: 1.0 m)."""
+    from adnode_ros.eval.report import CellValues
+    from adnode_ros.eval.tables import QUADROTOR_ROWS
+
+    return {t: {(c.column, m): CellValues({s: means.get(m, 1.0) for s in range(n)}, 16, 0)
+                for c in TABLES[t].cells for m in QUADROTOR_ROWS if c.model == m}
+            for t in ("table3", "table6")}
+
+
+def test_quadrotor_checks_decide_on_complete_cells_only() -> None:
+    from adnode_ros.eval.report import CellValues, quadrotor_checks
+
+    good = {"oracle": 0.01, "adnode_p2": 0.05, "fixed_node": 0.06}
+    checks = {c.criterion: c for c in quadrotor_checks(_quadrotor_cells(good))}
+    assert checks["online has been run"].met is None
+    fixed = next(c for k, c in checks.items() if "below the fixed NODE" in k)
+    assert fixed.met is True and fixed.detail.startswith("6 of 6")
+    assert all(c.met is True for k, c in checks.items() if "below M" in k or "CaDM" in k)
+    oracle = next(c for k, c in checks.items() if "oracle" in k)
+    assert oracle.met is True
+    # an oracle worse than one learned row in one cell loses its criterion
+    cells = _quadrotor_cells(good)
+    column = TABLES["table6"].cells[0].column
+    cells["table6"][(column, "oracle")] = CellValues({s: 0.9 for s in range(16)}, 16, 0)
+    oracle = next(c for c in quadrotor_checks(cells) if "oracle" in c.criterion)
+    assert oracle.met is False and "0.9000" in oracle.detail
+    # P2 behind fixed in two cells of six: lost; behind in one, with a cell short: undecided
+    cells = _quadrotor_cells(good)
+    for t in ("table3", "table6"):
+        col = TABLES[t].cells[0].column
+        cells[t][(col, "adnode_p2")] = CellValues({s: 0.07 for s in range(16)}, 16, 0)
+    fixed = next(c for c in quadrotor_checks(cells) if "fixed NODE" in c.criterion)
+    assert fixed.met is False and fixed.detail.startswith("4 of 6")
+    col = TABLES["table6"].cells[0].column
+    cells["table6"][(col, "adnode_p2")] = CellValues({s: 0.07 for s in range(8)}, 16, 0)
+    fixed = next(c for c in quadrotor_checks(cells) if "fixed NODE" in c.criterion)
+    assert fixed.met is None and "(runs missing)" in fixed.detail
+
+
+def test_online_check_pairs_the_held_out_runs() -> None:
+    from adnode_ros.eval.report import CellValues, quadrotor_checks
+
+    col = TABLES["online"].cells[0].column
+    cells = _quadrotor_cells({}) | {"online": {
+        (col, "adnode_p2"): CellValues({s: 0.2 for s in range(40)}, 40, 0),
+        (col, "adnode_p2_online_a"): CellValues({s: 0.15 for s in range(40)}, 40, 0),
+        (col, "adnode_p2_online_b"): CellValues({s: 0.12 for s in range(40)}, 40, 0)}}
+    online = next(c for c in quadrotor_checks(cells) if c.criterion.startswith("online"))
+    assert online.met is True and "cut 25 %" in online.detail and "cut 40 %" in online.detail
+    cells["online"][(col, "adnode_p2_online_b")] = CellValues({s: 0.15 for s in range(40)}, 40,
+                                                              0)
+    online = next(c for c in quadrotor_checks(cells) if c.criterion.startswith("online"))
+    assert online.met is False
+    cells["online"][(col, "adnode_p2_online_b")] = CellValues({s: 0.1 for s in range(5)}, 40, 0)
+    online = next(c for c in quadrotor_checks(cells) if c.criterion.startswith("online"))
+    assert online.met is None and "(n 5 of 40)" in online.detail

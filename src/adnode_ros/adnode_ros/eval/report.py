@@ -17,7 +17,14 @@ The criteria (the MPPI + evaluation issue), for AD-NODE (Phase 2):
   baselines in all 5;
 * Table 7: the goal criterion met in ≥ 95 % of the runs of every regime;
 * Table 4 (the Sphero issue, on the sim stand-in): on both layouts, for goal reaching and for
-  path tracking, the mean error below the fixed NODE's.
+  path tracking, the mean error below the fixed NODE's;
+* quadrotor (the quadrotor evaluation issue), over the six RMSE cells of Tables 3 and 6: the
+  mean below the fixed NODE's in ≥ 5 of 6 and below MLP P1, MLP P2, CaDM and meta-learning in
+  all 6; the oracle at least as good as every learned row in each cell; the online-learning
+  experiment cutting the hover RMSE by ≥ 30 % with at least one of the two forms.
+
+A criterion is decided once every cell it reads has its runs, or earlier when a complete cell
+has already lost it; otherwise it is listed as undecided.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from adnode_ros.eval.online import BASE_KIND, FORMS, online_kind
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
 from adnode_ros.eval.stats import paired_bootstrap, summarize
 from adnode_ros.eval.tables import (
@@ -36,13 +44,15 @@ from adnode_ros.eval.tables import (
     REFERENCE_MODEL,
     TABLES,
     RawStore,
+    ROW_LABELS,
     RunOptions,
     TableSpec,
     _jobs,
-    checkpoint_digest,
+    QUADROTOR_ROWS,
     episode_key,
-    resolve_checkpoint,
+    row_digests,
 )
+from adnode_ros.sim.quadrotor_torch import ORACLE_KIND
 
 #: Tables in RESULTS.md, in this order (those of :data:`TABLES`, and Table 4: eval/table4.py).
 REPORT_TABLES = ("table1", "table2", "table5", "table7", "table3", "table6", "online",
@@ -53,7 +63,12 @@ DIFFDRIVE_TABLES = ("table1", "table2", "table5")
 TABLE1_SUCCESS_PCT = 90.0
 PATH_BEATS_FIXED = 4
 MSD_GOAL_PCT = 95.0
+#: The rows the oracle must match or beat: every row but the oracle itself.
+LEARNED_ROWS = tuple(m for m in QUADROTOR_ROWS if m != ORACLE_KIND)
 DIFFERENCES_FILE = "differences.md"
+QUADROTOR_TABLES = ("table3", "table6")
+QUAD_BEATS_FIXED = 5
+ONLINE_CUT = 0.30
 
 
 @dataclass(frozen=True)
@@ -89,7 +104,8 @@ def table_cells(spec: TableSpec, models_root: str | Path, raw_root: Path
     keeping only records of the shipped checkpoints and the scenarios' seeds and settings."""
     folder = scenario_dir()
     scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
-    jobs = _jobs(spec.cells, scenarios, RunOptions())
+    options = RunOptions()
+    jobs = _jobs(spec.cells, scenarios, options)
     store = RawStore(raw_root / spec.name)
     digests: dict[tuple[str, str], str] = {}
     out: dict[tuple[str, str], CellValues] = {}
@@ -97,7 +113,7 @@ def table_cells(spec: TableSpec, models_root: str | Path, raw_root: Path
         job = jobs[(cell.scenario, cell.model)]
         key = (job.scenario.robot, cell.model)
         if key not in digests:
-            digests[key] = checkpoint_digest(resolve_checkpoint(models_root, *key))
+            digests[key] = row_digests(models_root, *key, options.protocol)[1]
         wanted = {(job.scenario.name, s, job.step_limit, job.num_samples, digests[key])
                   for s in job.seeds}
         chosen = {r["seed"]: r for r in store.load(cell.model) if episode_key(r) in wanted}
@@ -221,6 +237,101 @@ def sphero_checks(raw_root: Path, models_root: str | Path) -> list[Check]:
     return checks
 
 
+def _verdict(complete: bool, lost: bool, met: bool) -> bool | None:
+    """Decided when complete, or lost early; else undecided (module docstring)."""
+    return met if complete else (False if lost else None)
+
+
+def quadrotor_checks(cells: dict[str, dict[tuple[str, str], CellValues]]) -> list[Check]:
+    """The quadrotor criteria over the six RMSE cells of Tables 3 and 6 and the online-learning
+    experiment (``cells[table]``; a table not run is reported as such)."""
+    checks = []
+    missing = [t for t in (*QUADROTOR_TABLES, "online") if t not in cells]
+    checks += [Check(f"{t} has been run", None, "no raw results") for t in missing]
+    columns = [(t, c) for t in QUADROTOR_TABLES if t in cells
+               for c in _columns(TABLES[t], "rmse_m")]
+    if columns:
+        n_cells = sum(len(_columns(TABLES[t], "rmse_m")) for t in QUADROTOR_TABLES)
+        everything = len(columns) == n_cells
+
+        def cell(t: str, c: str, model: str) -> CellValues:
+            return cells[t][(c, model)]
+
+        def compare(other: str) -> tuple[list[str], list[str], bool, int]:
+            """(cells won, one text per cell, every cell complete, complete cells lost)."""
+            wins, parts, complete, lost = [], [], everything, 0
+            for t, c in columns:
+                ref, o = cell(t, c, REFERENCE_MODEL), cell(t, c, other)
+                done = ref.complete and o.complete
+                complete &= done
+                if not ref.values or not o.values:
+                    parts.append(f"{t} {c}: no runs")
+                    continue
+                won = ref.mean < o.mean
+                if won:
+                    wins.append(f"{t} {c}")
+                lost += done and not won
+                parts.append(f"{t} {c}: {ref.mean:.4f} vs {o.mean:.4f}"
+                             + ("" if done else " (runs missing)"))
+            return wins, parts, complete, lost
+
+        wins, parts, complete, lost = compare("fixed_node")
+        checks.append(Check(
+            f"quadrotor RMSE: AD-NODE (Phase 2) below the fixed NODE in ≥ {QUAD_BEATS_FIXED} "
+            f"of {n_cells} cells", _verdict(complete, lost > n_cells - QUAD_BEATS_FIXED,
+                                            len(wins) >= QUAD_BEATS_FIXED),
+            f"{len(wins)} of {len(columns)}; " + "; ".join(parts)))
+        for base in BASELINES[1:]:
+            wins, parts, complete, lost = compare(base)
+            checks.append(Check(
+                f"quadrotor RMSE: AD-NODE (Phase 2) below {MODEL_LABELS[base]} in all "
+                f"{n_cells} cells", _verdict(complete, lost > 0, len(wins) == n_cells),
+                f"{len(wins)} of {len(columns)}; " + "; ".join(parts)))
+        parts, complete, lost, good = [], everything, False, True
+        for t, c in columns:
+            oracle = cell(t, c, ORACLE_KIND)
+            learned = {m: cell(t, c, m) for m in LEARNED_ROWS}
+            done = oracle.complete and all(v.complete for v in learned.values())
+            complete &= done
+            ran = {m: v.mean for m, v in learned.items() if v.values}
+            if not oracle.values or not ran:
+                parts.append(f"{t} {c}: runs missing")
+                continue
+            best = min(ran, key=ran.get)
+            ok = oracle.mean <= ran[best]
+            good &= ok
+            lost |= done and not ok
+            parts.append(f"{t} {c}: oracle {oracle.mean:.4f} vs best learned "
+                         f"{ROW_LABELS[best]} {ran[best]:.4f}" + ("" if done else
+                                                                 " (runs missing)"))
+        checks.append(Check("quadrotor RMSE: the oracle at least as good as every learned row "
+                            "in each cell", _verdict(complete, lost, good), "; ".join(parts)))
+    online = cells.get("online")
+    if online is not None:
+        col = _columns(TABLES["online"], "rmse_m")[0]
+        base = online[(col, BASE_KIND)]
+        parts, cuts, complete = [], [], base.complete
+        for form in FORMS:
+            adapted = online[(col, online_kind(form))]
+            complete &= adapted.complete
+            paired = sorted(set(base.values) & set(adapted.values))
+            if not paired:
+                parts.append(f"form ({form}): no paired runs")
+                continue
+            before = summarize([base.values[s] for s in paired]).mean
+            after = summarize([adapted.values[s] for s in paired]).mean
+            cut = 1.0 - after / before
+            cuts.append(cut)
+            parts.append(f"form ({form}): {before:.4f} → {after:.4f} m, cut {100 * cut:.0f} % "
+                         f"(n {len(paired)}" + ("" if adapted.complete else
+                                                f" of {adapted.expected}") + ")")
+        met = bool(cuts) and max(cuts) >= ONLINE_CUT
+        checks.append(Check(f"online learning cuts the hover RMSE by ≥ {100 * ONLINE_CUT:.0f} % "
+                            "with at least one form", _verdict(complete, False, met),
+                            "; ".join(parts)))
+    return checks
+
+
 def _demote(markdown: str) -> str:
     """Headings one level down, so each table sits under RESULTS.md's title."""
     return re.sub(r"^(#+) ", r"#\1 ", markdown, flags=re.MULTILINE)
@@ -239,7 +350,7 @@ def build_report(results_dir: str | Path = DEFAULT_OUT, models_root: str | Path 
     results = Path(results_dir)
     raw = results / "raw"
     cells: dict[str, dict[tuple[str, str], CellValues]] = {}
-    for name in (*DIFFDRIVE_TABLES, "table7"):
+    for name in (*DIFFDRIVE_TABLES, "table7", *QUADROTOR_TABLES, "online"):
         if (raw / name).is_dir():
             cells[name] = table_cells(TABLES[name], models_root, raw)
     checks = diffdrive_checks(cells)
@@ -249,6 +360,7 @@ def build_report(results_dir: str | Path = DEFAULT_OUT, models_root: str | Path 
         checks += sphero_checks(raw, models_root)
     else:
         checks.append(Check("table4 has been run", None, "no raw results"))
+    checks += quadrotor_checks(cells)
     lines = [
         "# Results",
         "",

@@ -301,10 +301,11 @@ def oracle_digest() -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _load_row(models_root: str | Path, robot: str, kind: str, protocol: OnlineProtocol
-              ) -> tuple[DynamicsModel | None, str, str]:
-    """(model, episode-key digest, checkpoint digest) of a row: a checkpoint kind, the oracle
-    (no model) or an online row (the base checkpoint; its key adds the protocol's digest)."""
+def row_digests(models_root: str | Path, robot: str, kind: str, protocol: OnlineProtocol
+                ) -> tuple[Path | None, str, str]:
+    """(checkpoint folder, episode-key digest, checkpoint digest) of a row: a checkpoint kind,
+    the oracle (no checkpoint) or an online row (the base checkpoint; its key adds the
+    protocol's digest)."""
     if kind == ORACLE_KIND:
         if robot != "quadrotor":
             raise ValueError(f"the oracle row exists for the quadrotor only, not {robot}")
@@ -312,7 +313,14 @@ def _load_row(models_root: str | Path, robot: str, kind: str, protocol: OnlinePr
     path = resolve_checkpoint(models_root, robot, BASE_KIND if kind in ONLINE_KINDS else kind)
     digest = checkpoint_digest(path)
     key = f"{digest}+{protocol.digest()}" if kind in ONLINE_KINDS else digest
-    return load_model(path, robot=robot), key, digest
+    return path, key, digest
+
+
+def _load_row(models_root: str | Path, robot: str, kind: str, protocol: OnlineProtocol
+              ) -> tuple[DynamicsModel | None, str, str]:
+    """(model, episode-key digest, checkpoint digest) of a row (:func:`row_digests`)."""
+    path, key, digest = row_digests(models_root, robot, kind, protocol)
+    return (None if path is None else load_model(path, robot=robot)), key, digest
 
 
 class RawStore:
