@@ -142,3 +142,18 @@ def test_kinds_runs_only_those_rows_and_a_last_run_summarises_all(tmp_path, mode
     assert len((out / "raw" / "table1" / "adnode_p2.jsonl").read_text().splitlines()) == 4
     assert main(["eval", "table1", *common, "--kinds", "boat"]) == 1
     assert "table1 has no row for boat" in capsys.readouterr().err
+
+
+def test_summary_only_summarises_the_records_and_runs_nothing(tmp_path, models_dir,
+                                                             monkeypatch):
+    out = tmp_path / "results"
+    seeds = count_runs(monkeypatch)
+    common = ["--quick", "--models", str(models_dir), "--out", str(out), "--threads", "1"]
+    assert main(["eval", "table1", *common, "--kinds", "adnode_p2", "--runs", "1"]) == 0
+    assert seeds == [0, 0]   # one goal and one path episode
+    assert main(["eval", "table1", *common, "--summary-only"]) == 0
+    assert seeds == [0, 0]
+    assert sorted(p.name for p in (out / "raw" / "table1").glob("*.jsonl")) == [
+        "adnode_p2.jsonl"]
+    text = (out / "table1.md").read_text()
+    assert "| CaDM | not run |" in text and "(n 1 of 2" in text

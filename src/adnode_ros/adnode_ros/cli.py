@@ -156,7 +156,8 @@ def _eval_options(args: argparse.Namespace) -> RunOptions:
     from adnode_ros.training.workflow import set_threads
 
     set_threads(args.threads)
-    return RunOptions(runs=args.runs, resume=args.resume, quick=args.quick)
+    return RunOptions(runs=args.runs, resume=args.resume, quick=args.quick,
+                      summary_only=getattr(args, "summary_only", False))
 
 
 def _print_report(report: TableReport) -> int:
@@ -389,6 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
         _add_eval_run_options(q)
         q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
                        "rows in parallel processes; a last run without it summarises them all)")
+        q.add_argument("--summary-only", action="store_true",
+                       help="write the summary from the episodes already recorded and run "
+                       "none (cells still missing runs say how many they have)")
         q.set_defaults(func=_cmd_eval_table)
 
     q = eval_sub.add_parser("sphero", help="the paper's Table 4: Sphero goal reaching and "

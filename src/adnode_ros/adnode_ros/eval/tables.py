@@ -265,11 +265,13 @@ def scenario_table(scenario: Scenario, models: Sequence[str]) -> TableSpec:
 @dataclass(frozen=True)
 class RunOptions:
     """runs: seeds per scenario (None = the scenario's list); resume: skip recorded
-    episodes; quick: :data:`QUICK_RUNS` seeds, short step limits, fewer samples."""
+    episodes; quick: :data:`QUICK_RUNS` seeds, short step limits, fewer samples;
+    summary_only: run nothing, summarise the recorded episodes (implies resume)."""
 
     runs: int | None = None
     resume: bool = False
     quick: bool = False
+    summary_only: bool = False
     progress: bool = True
     plot_seeds: int = PLOT_SEEDS
     online: OnlineProtocol | None = None  # None: OnlineProtocol(), QUICK_PROTOCOL if quick
@@ -419,7 +421,7 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
             if job.model in ONLINE_KINDS and job.scenario.robot not in adapted:
                 adapted[job.scenario.robot] = AdaptedModels(raw_dir, model, base_digest,
                                                             protocol, options.resume)
-    if not options.resume:
+    if not (options.resume or options.summary_only):
         for model in {job.model for job in jobs}:
             store.reset(model)
     done = {model: {episode_key(r) for r in store.load(model)} for model in
@@ -429,7 +431,7 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
         digest = models[(job.scenario.robot, job.model)][1]
         for seed in job.seeds:
             key = (job.scenario.name, seed, job.step_limit, job.num_samples, digest)
-            if key not in done[job.model]:
+            if key not in done[job.model] and not options.summary_only:
                 todo.append((job, seed, digest))
     runners: dict[tuple[str, str, int | None], EpisodeRunner] = {}
 
@@ -516,8 +518,10 @@ def _cell_values(records: Sequence[dict[str, Any]], cell: Cell, scenario: str,
     return values, sum(metric.failed(r) for r in chosen.values())
 
 
-def format_cell(metric: str, values: Sequence[float], fails: int) -> str:
-    """mean ± std (n, fails); a path cell with a fail prints the bound first."""
+def format_cell(metric: str, values: Sequence[float], fails: int,
+                expected: int | None = None) -> str:
+    """mean ± std (n, fails); a path cell with a fail prints the bound first; with fewer
+    values than ``expected``, n says "of <expected>"."""
     if not values:
         return "not run"
     m = METRICS[metric]
@@ -526,7 +530,8 @@ def format_cell(metric: str, values: Sequence[float], fails: int) -> str:
     if s.n == 0:
         return f"– (n {len(values)}, {fails} fail)"
     body = f"{s.mean:.{m.digits}f} ± {s.std:.{m.digits}f}"
-    tail = f"n {len(values)}" + (f", {fails} fail" if fails else "")
+    tail = (f"n {len(values)}" + (f" of {expected}" if expected and len(values) < expected
+                                  else "") + (f", {fails} fail" if fails else ""))
     if m.fail_bound and fails:
         return f"{m.fail_bound} ({body}, {tail})"
     return f"{body} ({tail})"
@@ -568,7 +573,8 @@ def summarize_table(spec: TableSpec, records: Sequence[dict[str, Any]],
         job = jobs[(cell.scenario, cell.model)]
         vals, fails = _cell_values(records, cell, job.scenario.name, job.seeds)
         ordered = [vals[s] for s in job.seeds if s in vals]
-        grid[(cell.row, cell.column)] = format_cell(cell.metric, ordered, fails)
+        grid[(cell.row, cell.column)] = format_cell(cell.metric, ordered, fails,
+                                                    len(job.seeds))
         if show_paper:
             grid[(cell.row, f"{cell.column} (paper)")] = paper_value(paper, cell.paper,
                                                                      METRICS[cell.metric].digits)
