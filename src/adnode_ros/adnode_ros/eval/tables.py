@@ -415,7 +415,9 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
     adapted: dict[str, AdaptedModels] = {}
     for job in jobs:
         key = (job.scenario.robot, job.model)
-        if key not in models:
+        if key not in models and options.summary_only:   # the keys only: nothing runs
+            models[key] = (None, row_digests(models_root, *key, protocol)[1])
+        elif key not in models:
             model, digest, base_digest = _load_row(models_root, *key, protocol)
             models[key] = (model, digest)
             if job.model in ONLINE_KINDS and job.scenario.robot not in adapted:
