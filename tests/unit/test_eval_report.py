@@ -40,7 +40,7 @@ def _write_table1(raw: Path, success: dict[str, int], rmse: dict[str, float]) ->
 
 
 def test_table1_checks_follow_the_records(tmp_path: Path) -> None:
-    success = {k: 20 for k in KINDS} | {"adnode_p2": 47}
+    success = {k: 40 for k in KINDS} | {"adnode_p2": 47, "fixed_node": 20}
     rmse = {k: 0.05 for k in KINDS} | {"adnode_p2": 0.02, "cadm": 0.01}
     _write_table1(tmp_path / "raw", success, rmse)
     cells = table_cells(TABLES["table1"], MODELS, tmp_path / "raw")
@@ -48,41 +48,49 @@ def test_table1_checks_follow_the_records(tmp_path: Path) -> None:
     assert cells[(goal_col, "adnode_p2")].mean == 94.0
     assert len(cells[(goal_col, "adnode_p2")].values) == 50  # the foreign record dropped
     checks = {c.criterion: c for c in diffdrive_checks({"table1": cells})}
-    first = next(c for k, c in checks.items() if k.startswith("Table 1 goal success"))
+    first = checks[f"table1 {goal_col}: AD-NODE (Phase 2) goal success ≥ 90 %"]
     assert first.met is True and "94" in first.detail
-    versus = [c for k, c in checks.items() if k.startswith("table1 Goal")]
+    versus = [c for k, c in checks.items() if k.startswith("table1 Goal") and "not sig" in k]
     assert len(versus) == 5 and all(c.met is True for c in versus)
-    # five path columns are asked for; one given, where CaDM is ahead: already lost
-    cadm = next(c for k, c in checks.items() if "below CaDM" in k)
-    assert cadm.met is False and cadm.detail.startswith("0 of 1")
-    meta = next(c for k, c in checks.items() if "below Meta-learning" in k)
-    assert meta.met is None  # ahead so far, four columns to go
+    weak_fixed = next(c for k, c in checks.items() if "above the fixed NODE" in k)
+    assert weak_fixed.met is True   # fixed at 40 % < 85 %: P2 ahead, the interval excludes 0
+    # the path cell: below the fixed NODE, but CaDM is significantly better
+    path = "Path-tracking RMSE (m)"
+    assert checks[f"table1 {path}: AD-NODE (Phase 2) path RMSE below the fixed NODE, "
+                  "interval excluding 0"].met is True
+    cadm = next(c for k, c in checks.items() if k.startswith(f"table1 {path}: CaDM"))
+    assert cadm.met is False
+    meta = next(c for k, c in checks.items() if k.startswith(f"table1 {path}: Meta"))
+    assert meta.met is True
+    # the seed rows have no records here: not decided
+    seeds = [c for k, c in checks.items() if "with h seed" in k]
+    assert [c.met for c in seeds] == [True, None, None]
 
 
 def test_a_shortfall_is_reported_not_met(tmp_path: Path) -> None:
-    success = {k: 20 for k in KINDS} | {"adnode_p2": 40, "meta": 40}
+    success = {k: 20 for k in KINDS} | {"adnode_p2": 40, "meta": 48}
     _write_table1(tmp_path / "raw", success, {k: 0.05 for k in KINDS})
     (tmp_path / "table1.md").write_text("# Table 1: ours\n\n| a |\n")
     (tmp_path / "differences.md").write_text("# Where we differ\n\nNotes.\n")
     text = build_report(tmp_path, MODELS)
-    assert "| Table 1 goal success of AD-NODE (Phase 2) ≥ 90 % | **not met** | 80 (n 50) % |" \
-        in text
+    assert ("| table1 Goal-reaching success (%): AD-NODE (Phase 2) goal success ≥ 90 % | "
+            "**not met** | 80 (n 50) % |") in text
     meta = next(line for line in text.splitlines()
-                if "− Meta-learning" in line and line.startswith("| table1"))
-    assert "**not met**" in meta and "+0 pp" in meta
+                if "Meta-learning not significantly" in line and line.startswith("| table1"))
+    assert "**not met**" in meta and "-16 pp" in meta
     assert "## Table 1: ours" in text and "## Where we differ" in text
     assert "Not run yet (`adnode eval table2`)" in text
 
 
-def test_a_path_column_already_lost_decides_the_all_columns_check(tmp_path: Path) -> None:
-    rmse = {k: 0.05 for k in KINDS} | {"adnode_p2": 0.02, "mlp_p1": 0.01}
-    _write_table1(tmp_path / "raw", {k: 25 for k in KINDS}, rmse)
+def test_a_fixed_node_above_85_percent_needs_no_significant_lead(tmp_path: Path) -> None:
+    success = {k: 45 for k in KINDS} | {"adnode_p2": 46}
+    _write_table1(tmp_path / "raw", success, {k: 0.05 for k in KINDS})
     cells = table_cells(TABLES["table1"], MODELS, tmp_path / "raw")
-    checks = {c.criterion: c for c in diffdrive_checks({"table1": cells})}
-    lost = next(c for k, c in checks.items() if "below MLP (Phase 1)" in k)
-    assert lost.met is False and "0 of 1" in lost.detail
-    open_ = next(c for k, c in checks.items() if "below CaDM" in k)
-    assert open_.met is None  # won so far, four columns to go
+    checks = diffdrive_checks({"table1": cells})
+    assert not any("above the fixed NODE" in c.criterion for c in checks)
+    # equal path RMSE: not below the fixed NODE significantly, no baseline better either
+    path = [c for c in checks if "Path-tracking" in c.criterion]
+    assert [c.met for c in path] == [False, True, True, True, True]
 
 
 def _quadrotor_cells(means: dict[str, float], n: int = 16) -> dict:

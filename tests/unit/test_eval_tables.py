@@ -10,7 +10,7 @@ import pytest
 import torch
 import yaml
 from adnode_ros.cli import main
-from adnode_ros.dynamics import KINDS, create_model, save_model
+from adnode_ros.dynamics import KINDS, create_model, save_model, save_with_decoding
 from adnode_ros.eval import tables
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.tables import RunOptions, run_scenario_file, run_table
@@ -33,6 +33,7 @@ def models_dir(tmp_path_factory) -> Path:
     torch.manual_seed(0)
     for kind in KINDS:
         save_model(create_model("diffdrive", kind), root / "diffdrive" / kind)
+    save_with_decoding(root / "diffdrive" / "adnode_p2", "raw", root / "diffdrive" / "adnode_p2_raw")
     save_model(create_model("msd", "adnode_p2"), root / "msd" / "adnode_p2")
     return root
 
@@ -106,6 +107,9 @@ def test_table1_quick_end_to_end_through_the_cli(tmp_path, models_dir, capsys):
     assert capsys.readouterr().out.startswith("# Table 1")
     for label in tables.MODEL_LABELS.values():
         assert f"| {label} |" in text
+    assert "| AD-NODE (Phase 2), raw z̃ | 0 ± 0 (n 2, 2 fail) | 98 |" in text
+    # the seed rows have no checkpoint here: skipped and named
+    assert "Rows not run" in text and "adnode_p2_seed1, adnode_p2_seed2" in text
     assert "| AD-NODE (Phase 2) | 0 ± 0 (n 2, 2 fail) | 98 |" in text  # untrained: no success
     assert "0.0206 ± 0.0116" in text and "Paired differences" in text
     for kind in KINDS:

@@ -124,12 +124,34 @@ def _cmd_train(args: argparse.Namespace) -> int:
     out = args.out or f"models/{args.robot}"
     records = train_kinds(args.robot, args.model, args.data, out, profile=args.profile,
                           seed=args.seed, val_fraction=args.val_fraction, device=args.device,
-                          state_topic=args.state_topic, env_topic=args.env_topic)
+                          state_topic=args.state_topic, env_topic=args.env_topic,
+                          latent_decoding=args.latent_decoding, split_seed=args.split_seed)
     print("| kind | train windows | epochs | time (s) | val position RMSE @H (m) |")
     print("|---|---|---|---|---|")
     for r in records:
         print(f"| {r.kind} | {r.train_windows} | {r.epochs} | {r.seconds:.0f} | "
               f"{r.val_rmse_position:.4f} |")
+    return 0
+
+
+def _cmd_model_decoding(args: argparse.Namespace) -> int:
+    from adnode_ros.dynamics import save_with_decoding
+
+    out = save_with_decoding(args.checkpoint, args.decoding, args.out or args.checkpoint)
+    print(f"wrote {out} (latent decoding {args.decoding})")
+    return 0
+
+
+def _cmd_eval_decoding(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.decoding_choice import compare_decodings
+    from adnode_ros.training.workflow import set_threads
+
+    set_threads(args.threads)
+    text = compare_decodings([Path(c) for c in args.checkpoints], args.data)
+    print(text, end="")
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
     return 0
 
 
@@ -357,7 +379,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--state-topic", default="/sim/ground_truth",
                    help="state topic (/robot/odom for camera-pipeline or hardware bags)")
     p.add_argument("--env-topic", default="/sim/env_factors", help="privileged factors topic")
+    p.add_argument("--split-seed", type=int, default=None,
+                   help="seed of the validation split (default: --seed)")
+    p.add_argument("--latent-decoding", choices=["raw", "nearest"], default=None,
+                   help="adnode_p2 / mlp_p2: latent returned to the planner — nearest = the "
+                        "nearest training latent g(e) (default), raw = h's output (the paper)")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("model", help="inspect or re-save checkpoints")
+    model_sub = p.add_subparsers(dest="model_command", required=True)
+    q = model_sub.add_parser("decoding", help="save a checkpoint with another latent decoding "
+                             "(adnode_p2 / mlp_p2: raw = h's output, nearest = the nearest "
+                             "training latent)")
+    q.add_argument("checkpoint", help="checkpoint directory")
+    q.add_argument("decoding", choices=["raw", "nearest"])
+    q.add_argument("--out", help="directory of the copy (default: in place)")
+    q.set_defaults(func=_cmd_model_decoding)
 
     p = sub.add_parser("eval", help="evaluate models")
     eval_sub = p.add_subparsers(dest="eval_command", required=True)
@@ -372,6 +409,14 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", help="output folder (default results/prediction/<robot>)")
     q.add_argument("--threads", type=int, default=0)
     q.set_defaults(func=_cmd_eval_model)
+    q = eval_sub.add_parser("decoding", help="diffdrive: raw vs nearest latent decoding of "
+                            "history checkpoints on the validation split and the held-out "
+                            "texture-switch windows (how the decoding is chosen)")
+    q.add_argument("checkpoints", nargs="+", help="adnode_p2 / mlp_p2 checkpoint directories")
+    q.add_argument("--data", nargs="+", required=True, help="the training bag(s)")
+    q.add_argument("--out", help="also write the table to this markdown file")
+    q.add_argument("--threads", type=int, default=1)
+    q.set_defaults(func=_cmd_eval_decoding)
     q = eval_sub.add_parser("run", help="closed-loop episodes of one scenario file")
     q.add_argument("--scenario", required=True, help="scenario YAML (config/scenarios/*.yaml)")
     q.add_argument("--model", nargs="+", required=True,

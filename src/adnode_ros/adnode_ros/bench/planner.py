@@ -189,8 +189,8 @@ class Case:
     # -- the timed calls -----------------------------------------------------------------
     def _latent(self, history: np.ndarray) -> torch.Tensor:
         with torch.no_grad():
-            return self.model.encode_history(
-                torch.as_tensor(history, dtype=torch.float32, device=self.device)[None])
+            return self.model.latent(
+                history=torch.as_tensor(history, dtype=torch.float32, device=self.device)[None])
 
     def snapshot(self) -> tuple[np.ndarray, float, np.ndarray]:
         """(state, time, history pairs [M, nx+nu]) of the current step."""

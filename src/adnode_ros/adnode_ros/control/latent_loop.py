@@ -9,9 +9,9 @@ command has arrived) and, for the privileged kinds, the environment factors it n
 or when ``pair_wait_s`` (wall clock) has passed, so every odometry message gets its latent even
 when a message is lost.
 
-Where z̃ comes from (``model.latent_source``): ``history`` → encode_history of the M pairs
-(zeros while fewer than M); ``env`` → encode_env(e_k); ``env0`` (the fixed NODE) →
-encode_env(e₀) of the episode's first state, held. Every kind reports ``history_complete`` from
+Where z̃ comes from (``model.latent``, by ``model.latent_source``, decoded as the checkpoint
+says): ``history`` → the M pairs (zeros while fewer than M); ``env`` → e_k; ``env0`` (the fixed
+NODE) → e₀ of the episode's first state, held. Every kind reports ``history_complete`` from
 the pair count, so every model takes the same M warm-up actions (DESIGN.md).
 
 Each stamp is answered once: a repeated stamp returns the stored latent; an older one is
@@ -281,7 +281,7 @@ class LatentCore:
                 if not complete:
                     return Latent(stamp_ns, np.zeros(self.model.nz), False)
                 hist = np.stack([np.concatenate([s, a]) for _, s, a in before])
-                z = self.model.encode_history(torch.as_tensor(hist, dtype=torch.float32,
+                z = self.model.latent(history=torch.as_tensor(hist, dtype=torch.float32,
                                                               device=dev)[None])
             else:
                 env = self._env.get(stamp_ns) if source == "env" else self._env0
@@ -289,6 +289,6 @@ class LatentCore:
                     env = next(reversed(self._env.values()))   # the newest factors known
                 if env is None:
                     return None
-                z = self.model.encode_env(torch.as_tensor(env, dtype=torch.float32,
-                                                          device=dev)[None])
+                e = torch.as_tensor(env, dtype=torch.float32, device=dev)[None]
+                z = self.model.latent(env=e, env0=e)
         return Latent(stamp_ns, z[0].detach().cpu().double().numpy(), complete)

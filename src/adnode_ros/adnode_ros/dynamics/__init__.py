@@ -9,9 +9,11 @@
 from adnode_ros.dynamics.base import DynamicsModel, MissingEncoderError
 from adnode_ros.dynamics.checkpoint import (
     CheckpointError,
+    decoding_digest,
     load_model,
     read_config,
     save_model,
+    save_with_decoding,
     windows_digest,
 )
 from adnode_ros.dynamics.config import KINDS, LATENT_SOURCE, ModelConfig, default_config
@@ -26,10 +28,12 @@ __all__ = [
     "ModelConfig",
     "build_model",
     "create_model",
+    "decoding_digest",
     "default_config",
     "derive_model",
     "load_model",
     "read_config",
     "save_model",
+    "save_with_decoding",
     "windows_digest",
 ]

@@ -8,10 +8,15 @@ nz latent. All tensors are float32 on the model's device.
     step(state [B, nx], action [B, nu], z [B, nz]) -> next_state [B, nx]
     rollout(state [B, nx], actions [B, H, nu], z [B, nz] or [B, H, nz]) -> states [B, H, nx]
 
-Which encoder a consumer calls is ``model.latent_source``: ``env`` (encode_env(e_k) each
-step), ``env0`` (the fixed NODE: encode_env(e₀) once at the episode start, held for the
-whole episode) or ``history`` (encode_history of the last M pairs each step). ``uses_env`` /
-``uses_history`` say the same as booleans. adnode_p2 and mlp_p2 keep their Phase 1 encoder g,
+    latent(history=..., env=..., env0=...) -> z [B, nz]   what every consumer calls
+
+``latent`` is the one place that picks the encoder by ``model.latent_source`` — ``env``
+(encode_env(e_k) each step), ``env0`` (the fixed NODE: encode_env(e₀) once at the episode
+start, held for the whole episode) or ``history`` (encode_history of the last M pairs each
+step) — and applies the checkpoint's latent decoding (``config.latent_decoding``: ``raw`` or
+``nearest``, the nearest point of the latent support g(anchors); :meth:`decode_latent`).
+``encode_history`` stays the raw, differentiable h for training. ``uses_env`` /
+``uses_history`` say which inputs ``latent`` needs. adnode_p2 and mlp_p2 keep their Phase 1 encoder g,
 so ``encode_env`` works on them too (the teacher of online learning form (a)); a kind without
 an encoder raises :class:`MissingEncoderError` naming the kind.
 """
@@ -43,6 +48,9 @@ class DynamicsModel(nn.Module):
         self.config = config
         self.spec: RobotSpec = get_robot(config.robot)
         self.norm = Normalization(StateLayout(self.spec), self.spec.nu, self.spec.ne)
+        anchors = torch.tensor(config.latent_anchors, dtype=torch.float32)
+        self.register_buffer("latent_anchors", anchors.reshape(-1, self.spec.ne),
+                             persistent=False)   # in config.json, not in model.pt
 
     # -- what consumers read -------------------------------------------------------------
     @property
@@ -93,6 +101,36 @@ class DynamicsModel(nn.Module):
         raise MissingEncoderError(
             f"model kind {self.kind!r} has no history encoder (encode_history); its latent "
             f"comes from {self.latent_source!r}")
+
+    def latent(self, *, history: torch.Tensor | None = None, env: torch.Tensor | None = None,
+               env0: torch.Tensor | None = None) -> torch.Tensor:
+        """The deployment latent z [B, nz] from whichever input ``latent_source`` names:
+        ``history`` [B, M, nx+nu], ``env`` (e_k) [B, ne] or ``env0`` (e at the episode start)
+        [B, ne]; a history latent is decoded by :meth:`decode_latent`. Raises ValueError when
+        the input the model needs is missing."""
+        source = self.latent_source
+        given = {"history": history, "env": env, "env0": env0}[source]
+        if given is None:
+            raise ValueError(f"{self.kind}: its latent comes from {source!r}, which was not "
+                             f"given")
+        if source == "history":
+            return self.decode_latent(self.encode_history(given))
+        return self.encode_env(given)
+
+    def latent_support(self) -> torch.Tensor:
+        """g(anchors) [K, nz]: the Phase 1 latents of the training factors (K may be 0)."""
+        if self.latent_anchors.shape[0] == 0:
+            return self.latent_anchors.new_zeros(0, self.nz)
+        return self.encode_env(self.latent_anchors)
+
+    def decode_latent(self, z: torch.Tensor) -> torch.Tensor:
+        """``raw``: z unchanged; ``nearest``: each row replaced by the nearest (Euclidean)
+        point of :meth:`latent_support`."""
+        if self.config.latent_decoding == "raw":
+            return z
+        support = self.latent_support()
+        index = torch.cdist(z.to(support.dtype), support).argmin(dim=-1)
+        return support[index].to(z.dtype)
 
     def step(self, state: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """One control step: state [B, nx], action [B, nu], z [B, nz] -> next state [B, nx]."""

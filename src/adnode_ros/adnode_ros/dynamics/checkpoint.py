@@ -25,7 +25,7 @@ import torch
 from adnode_ros.data.windows import WindowSet
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.config import KINDS, ModelConfig
-from adnode_ros.dynamics.registry import build_model
+from adnode_ros.dynamics.registry import build_model, derive_model
 
 FORMAT_VERSION = 1
 WEIGHTS_FILE = "model.pt"
@@ -147,3 +147,30 @@ def load_model(path: str | os.PathLike, robot: str | None = None,
         raise CheckpointError(f"{weights_file}: weights do not fit the {model_config.kind} "
                               f"architecture in {CONFIG_FILE} ({exc})") from exc
     return model.to(device).eval()
+
+
+def save_with_decoding(path: str | os.PathLike, decoding: str, out: str | os.PathLike) -> Path:
+    """A copy of the checkpoint ``path`` at ``out`` whose history latent is decoded by
+    ``decoding`` (``raw`` / ``nearest``; the weights and the latent support unchanged, the
+    training record kept with ``derived_from``). Raises CheckpointError when the kind has no
+    decodable latent or the checkpoint stores no latent support."""
+    source = load_model(path)
+    config = read_config(path)
+    try:
+        copy = derive_model(source, source.kind, latent_decoding=decoding)
+    except ValueError as exc:
+        raise CheckpointError(f"{Path(path) / CONFIG_FILE}: {exc}") from exc
+    training = {**config.get("training", {}), "derived_from": str(path),
+                "latent_decoding": decoding}
+    return save_model(copy, out, training=training, data_digest=config.get("data_digest", ""))
+
+
+def decoding_digest(config: dict[str, Any]) -> str:
+    """"" for the raw decoding, else a text naming the decoding and its latent support: what
+    an evaluation's episode key adds to the weights' digest."""
+    model = config.get("model", {})
+    decoding = model.get("latent_decoding", "raw")
+    if decoding == "raw":
+        return ""
+    return json.dumps({"latent_decoding": decoding,
+                       "latent_anchors": model.get("latent_anchors", [])}, sort_keys=True)

@@ -14,6 +14,14 @@ from adnode_ros.robots.spec import get_robot
 KINDS = ("mlp_p1", "mlp_p2", "cadm", "meta", "fixed_node", "adnode_p1", "adnode_p2")
 NODE_KINDS = ("fixed_node", "adnode_p1", "adnode_p2")
 SOLVERS = ("euler", "midpoint", "rk4")
+#: How a history latent is returned to its consumers (the latent node, the evaluation, the
+#: prediction errors): ``raw`` = h's output as it is (the paper's inference); ``nearest`` =
+#: the nearest point of the support g(anchors), the Phase 1 latents of the training factors
+#: (see :attr:`ModelConfig.latent_anchors`), so the state net is only ever asked about
+#: latents it was trained on.
+DECODINGS = ("raw", "nearest")
+#: The kinds whose history latent regresses a Phase 1 latent g(e), so ``nearest`` applies.
+DECODABLE_KINDS = ("adnode_p2", "mlp_p2")
 #: Where each kind's deployment latent z comes from: ``env`` = encode_env(e_k) every step,
 #: ``env0`` = encode_env(e₀) once at the episode start and held, ``history`` =
 #: encode_history(the last M pairs) every step.
@@ -41,6 +49,12 @@ class ModelConfig:
         solver: torchdiffeq fixed-grid method for the NODE kinds (``euler`` in the paper).
         solver_substeps: integration steps per control period dt.
         history_len: M, the number of past (state, action) pairs.
+        latent_decoding: one of :data:`DECODINGS` (``nearest`` for adnode_p2 / mlp_p2 only).
+        latent_anchors: environment factors [K][ne] whose g(e) are the latent support of the
+            ``nearest`` decoding: the distinct training factors when training used few
+            (textures), else a grid over their range (training/phase2.py
+            ``latent_anchors``). Stored with every adnode_p2 / mlp_p2 checkpoint, so its
+            decoding can be switched without retraining.
     """
 
     kind: str
@@ -56,6 +70,8 @@ class ModelConfig:
     solver: str = "euler"
     solver_substeps: int = 1
     history_len: int = 5
+    latent_decoding: str = "raw"
+    latent_anchors: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -65,6 +81,20 @@ class ModelConfig:
             raise ValueError(f"unknown solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
         if self.history_net not in ("mlp", "cnn"):
             raise ValueError(f"history_net must be 'mlp' or 'cnn', got {self.history_net!r}")
+        if self.latent_decoding not in DECODINGS:
+            raise ValueError(f"unknown latent_decoding {self.latent_decoding!r}; choose one of "
+                             f"{', '.join(DECODINGS)}")
+        if self.latent_decoding != "raw" and self.kind not in DECODABLE_KINDS:
+            raise ValueError(f"latent_decoding {self.latent_decoding!r} needs a history latent "
+                             f"regressed onto g(e) ({', '.join(DECODABLE_KINDS)}); "
+                             f"{self.kind} has none")
+        ne = get_robot(self.robot).ne
+        if any(len(a) != ne for a in self.latent_anchors):
+            raise ValueError(f"latent_anchors must each hold the robot's {ne} environment "
+                             f"factors")
+        if self.latent_decoding == "nearest" and not self.latent_anchors:
+            raise ValueError("latent_decoding 'nearest' needs latent_anchors (the training "
+                             "factors); retrain the checkpoint or keep 'raw'")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -76,7 +106,11 @@ class ModelConfig:
         unknown = set(d) - names
         if unknown:
             raise ValueError(f"unknown model config keys: {sorted(unknown)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        if "latent_anchors" in values:
+            values["latent_anchors"] = tuple(tuple(float(x) for x in a)
+                                             for a in values["latent_anchors"])
+        return cls(**values)
 
 
 def default_config(robot: str, kind: str, nz: int = 8, solver: str = "euler") -> ModelConfig:

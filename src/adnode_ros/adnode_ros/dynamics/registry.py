@@ -8,7 +8,7 @@ import torch
 
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.baselines import CaDMDynamics, MetaDynamics, MLPDynamics
-from adnode_ros.dynamics.config import ModelConfig, default_config
+from adnode_ros.dynamics.config import DECODABLE_KINDS, ModelConfig, default_config
 from adnode_ros.dynamics.node import NodeDynamics
 
 MODEL_CLASSES: dict[str, type[DynamicsModel]] = {
@@ -28,16 +28,20 @@ def create_model(robot: str, kind: str, nz: int = 8, solver: str = "euler",
     return build_model(default_config(robot, kind, nz, solver), device)
 
 
-def derive_model(model: DynamicsModel, kind: str,
-                 device: str | torch.device | None = None) -> DynamicsModel:
+def derive_model(model: DynamicsModel, kind: str, device: str | torch.device | None = None,
+                 **config_changes) -> DynamicsModel:
     """A model of ``kind`` starting from ``model``'s weights: every submodule the two share
     (state/main net, encoders, normalisation) is copied; a submodule only the new kind has
     (e.g. adnode_p2's adaptive module) is freshly initialised.
 
-    Used for adnode_p1 → adnode_p2 / fixed_node and mlp_p1 → mlp_p2. Raises ValueError when
-    the two kinds share no architecture.
+    Used for adnode_p1 → adnode_p2 / fixed_node and mlp_p1 → mlp_p2, and (same kind, with
+    ``config_changes`` such as ``latent_decoding``) for a copy with another setting. A kind
+    without a decodable latent gets the ``raw`` decoding. Raises ValueError when the two kinds
+    share no architecture.
     """
-    config = replace(model.config, kind=kind)
+    if kind not in DECODABLE_KINDS:
+        config_changes.setdefault("latent_decoding", "raw")
+    config = replace(model.config, kind=kind, **config_changes)
     if MODEL_CLASSES[kind] is not MODEL_CLASSES[model.kind]:
         raise ValueError(f"cannot derive a {kind!r} model from a {model.kind!r} model")
     new = build_model(config, device or model.device)

@@ -7,10 +7,10 @@ history is cleared and the warm-up actions are re-seeded by s. Per control step 
 1. k < M (``scenario.warmup_steps``, the robot's history length): the warm-up action (nominal
    + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the same for
    every model of a seed, privileged ones included;
-2. else z is computed once by the model's ``latent_source`` — ``history``: encode_history of
-   the last M (state, action) pairs; ``env``: encode_env of ``sim.env_factors()`` (privileged,
-   simulation only); ``env0``: encode_env of the factors at the episode start, held (the fixed
-   NODE) — and the action is ``MPPI.plan(state, z, t)``;
+2. else z is computed once by ``model.latent`` (by its ``latent_source``, decoded as the
+   checkpoint says) — ``history``: the last M (state, action) pairs; ``env``:
+   ``sim.env_factors()`` (privileged, simulation only); ``env0``: the factors at the episode
+   start, held (the fixed NODE) — and the action is ``MPPI.plan(state, z, t)``;
 3. the action is applied, the pair pushed to the history and the new ground-truth state fed to
    the task monitor, which may end the episode (goal reached, lap finished); otherwise it ends
    at the step limit (warm-up steps count toward it).
@@ -177,7 +177,7 @@ class EpisodeRunner:
     # -- the latent -------------------------------------------------------------------------
     def _env_latent(self, env: np.ndarray) -> torch.Tensor:
         e = torch.as_tensor(env, dtype=torch.float32, device=self.model.device)[None]
-        return self.model.encode_env(e).to(self.dtype)
+        return self.model.latent(env=e, env0=e).to(self.dtype)
 
     def _latent(self, z0: torch.Tensor | None) -> torch.Tensor | None:
         """z [1, nz] for this step, or None for a plain motion model."""
@@ -189,7 +189,7 @@ class EpisodeRunner:
         if source == "env":
             return self._env_latent(self.sim.env_factors())
         history = self.history.tensor(self.model.device)
-        return self.model.encode_history(history).to(self.dtype)
+        return self.model.latent(history=history).to(self.dtype)
 
     # -- one episode ------------------------------------------------------------------------
     @torch.no_grad()

@@ -1,7 +1,7 @@
 """Multi-step prediction error of learned dynamics (the paper's prediction-error figure).
 
-For every window the latent is held over the whole horizon, chosen by the model's
-``latent_source``: ``env`` → g(e at the window start), ``env0`` → g(e at the trajectory's first
+For every window the latent (``model.latent``, decoded as the checkpoint says) is held over
+the whole horizon, chosen by the model's ``latent_source``: ``env`` → g(e at the window start), ``env0`` → g(e at the trajectory's first
 step) (the fixed NODE), ``history`` → h(the M pairs before the window). Errors are RMSE over
 windows at each prediction step 1..H: position (m), velocity (m/s) and heading (rad; wrapped
 difference for the diff-drive, the angle between the (cos θ, sin θ) vectors for the
@@ -33,11 +33,9 @@ ERROR_GROUPS = {
 def latent_for_windows(model: DynamicsModel, windows: WindowSet) -> torch.Tensor:
     """The held latent z [B, nz] of every window (see module docstring)."""
     dev = model.device
-    if model.latent_source == "env":
-        return model.encode_env(torch.as_tensor(windows.env[:, 0], device=dev))
-    if model.latent_source == "env0":
-        return model.encode_env(torch.as_tensor(windows.env0, device=dev))
-    return model.encode_history(torch.as_tensor(windows.history, device=dev))
+    return model.latent(history=torch.as_tensor(windows.history, device=dev),
+                        env=torch.as_tensor(windows.env[:, 0], device=dev),
+                        env0=torch.as_tensor(windows.env0, device=dev))
 
 
 @torch.no_grad()

@@ -8,13 +8,15 @@ machine, wall time) and the raw records ``results/raw/<table>/<model>.jsonl`` �
 with fewer episodes than its scenario asks for says so. The hand-written account of where the
 project differs from the paper lives in ``results/differences.md`` and is copied in verbatim.
 
-The criteria (the MPPI + evaluation issue), for AD-NODE (Phase 2):
+The criteria, for AD-NODE (Phase 2) (the diff-drive ones from the adaptation issue; paired
+differences P2 − other by seed, 95 % bootstrap interval):
 
-* goal success ≥ 90 % on Table 1;
-* on every goal column (Tables 1, 2 per period, 5) above the fixed NODE, MLP P1, MLP P2, CaDM
-  and meta-learning, the paired-bootstrap 95 % interval of the difference excluding 0;
-* path RMSE (five columns): mean below the fixed NODE's in ≥ 4 of 5 and below the four other
-  baselines in all 5;
+* every goal cell of Tables 1, 2 (each period) and 5: success ≥ 90 %, no baseline (fixed NODE,
+  MLP P1, MLP P2, CaDM, meta-learning) significantly better (upper end ≥ 0), and above the
+  fixed NODE with the interval excluding 0 where the fixed NODE is below 85 %;
+* every path cell (five): RMSE below the fixed NODE with the interval excluding 0, no other
+  baseline significantly better (interval not entirely above 0);
+* Table 1's goal cell with Phase 2 trained with h seeds 0, 1 and 2: each ≥ 90 %;
 * Table 7: the goal criterion met in ≥ 95 % of the runs of every regime;
 * Table 4 (the Sphero issue, on the sim stand-in): on both layouts, for goal reaching and for
   path tracking, the mean error below the fixed NODE's;
@@ -46,6 +48,7 @@ from adnode_ros.eval.tables import (
     ROW_LABELS,
     TABLES,
     RawStore,
+    SEED_ROWS,
     RunOptions,
     TableSpec,
     _jobs,
@@ -60,8 +63,9 @@ REPORT_TABLES = ("table1", "table2", "table5", "table7", "table3", "table6", "on
 #: The baselines AD-NODE (Phase 2) must beat (AD-NODE Phase 1 is not one).
 BASELINES = ("fixed_node", "mlp_p1", "mlp_p2", "cadm", "meta")
 DIFFDRIVE_TABLES = ("table1", "table2", "table5")
-TABLE1_SUCCESS_PCT = 90.0
-PATH_BEATS_FIXED = 4
+GOAL_SUCCESS_PCT = 90.0
+#: Below this goal success the fixed NODE must be beaten with the interval excluding 0.
+FIXED_WEAK_PCT = 85.0
 MSD_GOAL_PCT = 95.0
 #: The rows the oracle must match or beat: every row but the oracle itself.
 LEARNED_ROWS = tuple(m for m in QUADROTOR_ROWS if m != ORACLE_KIND)
@@ -113,7 +117,10 @@ def table_cells(spec: TableSpec, models_root: str | Path, raw_root: Path
         job = jobs[(cell.scenario, cell.model)]
         key = (job.scenario.robot, cell.model)
         if key not in digests:
-            digests[key] = row_digests(models_root, *key, options.protocol)[1]
+            try:
+                digests[key] = row_digests(models_root, *key, options.protocol)[1]
+            except FileNotFoundError:   # a variant row whose checkpoint is not there
+                digests[key] = ""
         wanted = {(job.scenario.name, s, job.step_limit, job.num_samples, digests[key])
                   for s in job.seeds}
         chosen = {r["seed"]: r for r in store.load(cell.model) if episode_key(r) in wanted}
@@ -133,63 +140,73 @@ def _short(cv: CellValues, digits: int) -> str:
     return f"{cv.mean:.{digits}f} ({n})"
 
 
+def _versus(ref: CellValues, other: CellValues, digits: int, unit: str
+            ) -> tuple[object, bool, str]:
+    """(paired difference ref − other or None, decided, detail)."""
+    diff = paired_bootstrap(ref.values, other.values)
+    decided = ref.complete and other.complete and diff is not None
+    detail = "no paired runs" if diff is None else (
+        f"{diff.mean:+.{digits}f}{unit} [{diff.low:+.{digits}f}, {diff.high:+.{digits}f}] "
+        f"(n {diff.n}; P2 {ref.mean:.{digits}f}, other {other.mean:.{digits}f})")
+    return diff, decided, detail
+
+
 def diffdrive_checks(cells: dict[str, dict[tuple[str, str], CellValues]]) -> list[Check]:
-    """The goal and path criteria over Tables 1, 2 and 5 (``cells[table]``)."""
+    """The diff-drive criteria of the adaptation issue over Tables 1, 2 and 5
+    (``cells[table]``), per cell, with P2 − other paired by seed (95 % bootstrap interval):
+
+    * every goal cell: P2 success ≥ 90 %; no baseline significantly better (upper end ≥ 0);
+      where the fixed NODE is below 85 %, P2 above it with the interval excluding 0;
+    * every path cell: P2 below the fixed NODE with the interval excluding 0; no other
+      baseline significantly better (the interval not entirely above 0);
+    * Table 1's goal cell: every h seed (the shipped one, :data:`SEED_ROWS`) ≥ 90 %.
+    """
     checks = []
-    t1 = cells.get("table1")
-    if t1 is not None:
-        col = _columns(TABLES["table1"], "success_pct")[0]
-        cv = t1[(col, REFERENCE_MODEL)]
-        met = cv.mean >= TABLE1_SUCCESS_PCT if cv.complete else None
-        checks.append(Check(f"Table 1 goal success of AD-NODE (Phase 2) ≥ {TABLE1_SUCCESS_PCT:g} %",
-                            met, _short(cv, 0) + " %"))
-    path_rows: list[tuple[str, str, CellValues, dict[str, CellValues]]] = []
+    p2 = MODEL_LABELS[REFERENCE_MODEL]
     for table in DIFFDRIVE_TABLES:
         if table not in cells:
             checks.append(Check(f"{table} has been run", None, "no raw results"))
             continue
-        spec = TABLES[table]
-        for col in _columns(spec, "success_pct"):
-            ref = cells[table][(col, REFERENCE_MODEL)]
+        got = cells[table]
+        for col in _columns(TABLES[table], "success_pct"):
+            ref = got[(col, REFERENCE_MODEL)]
+            checks.append(Check(f"{table} {col}: {p2} goal success ≥ {GOAL_SUCCESS_PCT:g} %",
+                                ref.mean >= GOAL_SUCCESS_PCT if ref.complete else None,
+                                _short(ref, 0) + " %"))
             for base in BASELINES:
-                other = cells[table][(col, base)]
-                diff = paired_bootstrap(ref.values, other.values)
-                decided = ref.complete and other.complete and diff is not None
-                label = (f"{table} {col}: AD-NODE (Phase 2) − {MODEL_LABELS[base]} > 0 "
-                         "(95 % paired-bootstrap interval excludes 0)")
-                detail = "no paired runs" if diff is None else (
-                    f"{diff.mean:+.0f} pp [{diff.low:+.0f}, {diff.high:+.0f}] (n {diff.n})")
-                checks.append(Check(label, (diff.low > 0) if decided else None, detail))
-        for col in _columns(spec, "path_rmse_m"):
-            path_rows.append((table, col, cells[table][(col, REFERENCE_MODEL)],
-                              {b: cells[table][(col, b)] for b in BASELINES}))
-    if path_rows:
-        complete = all(ref.complete and all(o.complete for o in others.values())
-                       for _, _, ref, others in path_rows) and len(path_rows) == 5
-        below_fixed = 0
-        lines = []
-        for table, col, ref, others in path_rows:
-            fixed = others["fixed_node"]
-            below_fixed += ref.mean < fixed.mean
-            diff = paired_bootstrap(ref.values, fixed.values)
-            ci = "–" if diff is None else f"{diff.mean:+.4f} [{diff.low:+.4f}, {diff.high:+.4f}]"
-            lines.append(f"{table} {col}: P2 {ref.mean:.4f} vs fixed {fixed.mean:.4f}, "
-                         f"P2 − fixed {ci}")
-        above_fixed = len(path_rows) - below_fixed  # already lost: decided before all 5 ran
-        checks.append(Check(f"path RMSE: AD-NODE (Phase 2) below the fixed NODE in ≥ "
-                            f"{PATH_BEATS_FIXED} of 5 columns", below_fixed >= PATH_BEATS_FIXED
-                            if complete else (False if above_fixed > 5 - PATH_BEATS_FIXED
-                                              else None),
-                            f"{below_fixed} of {len(path_rows)}; " + "; ".join(lines)))
-        for base in BASELINES[1:]:
-            wins = [(t, c) for t, c, ref, others in path_rows if ref.mean < others[base].mean]
-            losses = [f"{t} {c} ({ref.mean:.4f} vs {others[base].mean:.4f})"
-                      for t, c, ref, others in path_rows if ref.mean >= others[base].mean]
-            checks.append(Check(f"path RMSE: AD-NODE (Phase 2) below {MODEL_LABELS[base]} in "
-                                "all 5 columns", len(wins) == 5 if complete else
-                                (False if losses else None),
-                                f"{len(wins)} of {len(path_rows)}"
-                                + (f"; not in {', '.join(losses)}" if losses else "")))
+                diff, decided, detail = _versus(ref, got[(col, base)], 0, " pp")
+                checks.append(Check(f"{table} {col}: {MODEL_LABELS[base]} not significantly "
+                                    f"better than {p2} (upper end of P2 − it ≥ 0)",
+                                    diff.high >= 0 if decided else None, detail))
+            fixed = got[(col, "fixed_node")]
+            if not fixed.complete or fixed.mean < FIXED_WEAK_PCT:
+                diff, decided, detail = _versus(ref, fixed, 0, " pp")
+                checks.append(Check(f"{table} {col}: {p2} above the fixed NODE (below "
+                                    f"{FIXED_WEAK_PCT:g} %), interval excluding 0",
+                                    diff.low > 0 if decided else None, detail))
+        for col in _columns(TABLES[table], "path_rmse_m"):
+            ref = got[(col, REFERENCE_MODEL)]
+            diff, decided, detail = _versus(ref, got[(col, "fixed_node")], 4, " m")
+            checks.append(Check(f"{table} {col}: {p2} path RMSE below the fixed NODE, "
+                                "interval excluding 0", diff.high < 0 if decided else None,
+                                detail))
+            for base in BASELINES[1:]:
+                diff, decided, detail = _versus(ref, got[(col, base)], 4, " m")
+                checks.append(Check(f"{table} {col}: {MODEL_LABELS[base]} not significantly "
+                                    f"better than {p2} (P2 − it not entirely above 0)",
+                                    diff.low <= 0 if decided else None, detail))
+    t1 = cells.get("table1")
+    if t1 is not None:
+        col = _columns(TABLES["table1"], "success_pct")[0]
+        for row in (REFERENCE_MODEL, *SEED_ROWS):
+            cv = t1.get((col, row))
+            if cv is None:
+                continue
+            seed = "seed 0 (shipped)" if row == REFERENCE_MODEL else f"seed {row[-1]}"
+            checks.append(Check(f"Table 1 goal success of {p2} with h {seed} ≥ "
+                                f"{GOAL_SUCCESS_PCT:g} %",
+                                cv.mean >= GOAL_SUCCESS_PCT if cv.complete else None,
+                                _short(cv, 0) + " %" if cv.values else "no runs"))
     return checks
 
 

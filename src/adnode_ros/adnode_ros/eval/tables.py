@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import yaml
 
-from adnode_ros.dynamics import KINDS, DynamicsModel, load_model
+from adnode_ros.dynamics import KINDS, DynamicsModel, decoding_digest, load_model, read_config
 from adnode_ros.eval.episode import EpisodeRunner, quick_settings
 from adnode_ros.eval.online import (
     BASE_KIND,
@@ -58,8 +58,18 @@ from adnode_ros.sim.quadrotor_torch import ORACLE_KIND, QuadrotorOracle
 MODEL_LABELS = {"mlp_p1": "MLP (Phase 1)", "mlp_p2": "MLP (Phase 2)", "cadm": "CaDM",
                 "meta": "Meta-learning", "fixed_node": "Fixed NODE",
                 "adnode_p1": "AD-NODE (Phase 1)", "adnode_p2": "AD-NODE (Phase 2)"}
-#: Labels of every row: the seven kinds, the quadrotor oracle and the online rows.
-ROW_LABELS = {**MODEL_LABELS, ORACLE_KIND: "Oracle (simulator)", **ONLINE_LABELS}
+#: Diff-drive rows beside the seven kinds, each a checkpoint folder of its own
+#: (``models/diffdrive/<row>``): AD-NODE Phase 2 with the paper's raw z̃ (the shipped weights,
+#: ``latent_decoding: raw``) in every cell, and Phase 2 trained with other seeds of h in
+#: Table 1's goal cell.
+RAW_ROW = "adnode_p2_raw"
+SEED_ROWS = ("adnode_p2_seed1", "adnode_p2_seed2")
+VARIANT_LABELS = {RAW_ROW: "AD-NODE (Phase 2), raw z̃",
+                  **{r: f"AD-NODE (Phase 2), h seed {r[-1]}" for r in SEED_ROWS}}
+#: Labels of every row: the seven kinds, the diff-drive variants, the quadrotor oracle and the
+#: online rows.
+ROW_LABELS = {**MODEL_LABELS, **VARIANT_LABELS, ORACLE_KIND: "Oracle (simulator)",
+              **ONLINE_LABELS}
 #: The model every other one is compared with (AD-NODE Phase 1 is not a baseline, but it is
 #: listed like the others).
 REFERENCE_MODEL = "adnode_p2"
@@ -151,15 +161,22 @@ class TableSpec:
 
 
 def _diffdrive_table(name: str, title: str, paper_key: str,
-                     columns: Sequence[tuple[str, str, str, int | None]]) -> TableSpec:
-    """Rows = the seven models; columns (label, scenario file, task, paper index)."""
+                     columns: Sequence[tuple[str, str, str, int | None]],
+                     seed_rows_in: Sequence[str] = ()) -> TableSpec:
+    """Rows = the seven models and :data:`RAW_ROW` (beside it the paper's AD-NODE (Phase 2)
+    value: the paper's inference is raw), then :data:`SEED_ROWS` in the columns
+    ``seed_rows_in``; columns (label, scenario file, task, paper index)."""
     cells = []
-    for model in KINDS:
+    for model in (*KINDS, RAW_ROW, *SEED_ROWS):
         for label, scenario, task, index in columns:
+            if model in SEED_ROWS and label not in seed_rows_in:
+                continue
             metric = "success_pct" if task == "goal" else "path_rmse_m"
             key = "goal_success_pct" if task == "goal" else "path_rmse_m"
-            paper = (paper_key, key, model) + (() if index is None else (index,))
-            cells.append(Cell(MODEL_LABELS[model], label, scenario, model, metric, paper))
+            paper = () if model in SEED_ROWS else \
+                (paper_key, key, REFERENCE_MODEL if model == RAW_ROW else model) \
+                + (() if index is None else (index,))
+            cells.append(Cell(ROW_LABELS[model], label, scenario, model, metric, paper))
     return TableSpec(name, title, tuple(cells))
 
 
@@ -201,7 +218,8 @@ TABLES: dict[str, TableSpec] = {
         "table1", "Table 1: diff-drive, spatially continuous (radial) friction",
         "diffdrive_env1",
         [("Goal-reaching success (%)", "table1_goal_radial.yaml", "goal", None),
-         ("Path-tracking RMSE (m)", "table1_path_radial.yaml", "path", None)]),
+         ("Path-tracking RMSE (m)", "table1_path_radial.yaml", "path", None)],
+        seed_rows_in=("Goal-reaching success (%)",)),
     "table2": _diffdrive_table(
         "table2", "Table 2: diff-drive, time-varying friction (redrawn every 5 / 10 / 20 steps)",
         "diffdrive_env2",
@@ -293,8 +311,12 @@ def resolve_checkpoint(models_root: str | Path, robot: str, kind: str) -> Path:
 
 
 def checkpoint_digest(path: Path) -> str:
-    """First 16 hex digits of the SHA-256 of the checkpoint's weights file."""
-    return hashlib.sha256((path / "model.pt").read_bytes()).hexdigest()[:16]
+    """First 16 hex digits of the SHA-256 of the checkpoint's weights file and, unless the
+    latent decoding is ``raw`` (keys recorded before the decoding existed stay valid), of its
+    decoding and latent support (:func:`~adnode_ros.dynamics.decoding_digest`)."""
+    h = hashlib.sha256((path / "model.pt").read_bytes())
+    h.update(decoding_digest(read_config(path)).encode())
+    return h.hexdigest()[:16]
 
 
 def oracle_digest() -> str:
@@ -460,7 +482,8 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
             result = runner(job, online_seed).run(seed, record=plot)
             record = {"table": table, **result.record(), "model": job.model,
                       "step_limit": job.step_limit, "num_samples": job.num_samples,
-                      "checkpoint": digest, "quick": options.quick}
+                      "checkpoint": digest, "quick": options.quick,
+                      "threads": torch.get_num_threads()}
             if online_seed is not None:
                 record["online_seed"] = online_seed
             store.append(job.model, record)
@@ -675,6 +698,25 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
     return TableReport(text, md, tuple(pngs), len(records))
 
 
+def _without_missing_variants(spec: TableSpec, models_root: str | Path) -> TableSpec:
+    """``spec`` less the variant rows (:data:`VARIANT_LABELS`) whose checkpoint folder is not
+    under ``models_root`` (e.g. a user's own retrained kinds), each named in the notes."""
+    missing = []
+    for model in dict.fromkeys(c.model for c in spec.cells if c.model in VARIANT_LABELS):
+        robot = "diffdrive"
+        try:
+            resolve_checkpoint(models_root, robot, model)
+        except FileNotFoundError:
+            missing.append(model)
+    if not missing:
+        return spec
+    note = (f"Rows not run (no checkpoint under {models_root}/diffdrive/): "
+            f"{', '.join(missing)}; `adnode model decoding` / `adnode train --seed` make them "
+            "(models/README.md).")
+    return replace(spec, cells=tuple(c for c in spec.cells if c.model not in missing),
+                   notes=(*spec.notes, note))
+
+
 def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path | None = None,
               options: RunOptions = RunOptions(), command: str = "",
               kinds: Sequence[str] | None = None) -> TableReport:
@@ -691,6 +733,7 @@ def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path
             raise ValueError(f"{name} has no row for {', '.join(unknown)}; its models are "
                              f"{', '.join(sorted(rows))}")
         spec = replace(spec, cells=tuple(c for c in spec.cells if c.model in kinds))
+    spec = _without_missing_variants(spec, models_root)
     folder = scenario_dir()
     scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
     return run_spec(spec, scenarios, models_root, out_dir, options, command)

@@ -8,10 +8,13 @@ import torch
 
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.baselines import CaDMDynamics, MetaDynamics
-from adnode_ros.dynamics.registry import derive_model
 from adnode_ros.training.loop import LossHistory, WindowTensors, fit_epochs
 from adnode_ros.training.losses import kl_to_standard_normal, normalized_state_mse
-from adnode_ros.training.phase2 import freeze_all_but_adaptive, latent_regression_loss
+from adnode_ros.training.phase2 import (
+    derive_history_model,
+    freeze_all_but_adaptive,
+    latent_regression_loss,
+)
 from adnode_ros.training.settings import CaDMSettings, MetaSettings, MLPPhase2Settings
 
 
@@ -45,16 +48,19 @@ def meta_loss(model: MetaDynamics, w: WindowTensors, kl_weight: float) -> torch.
 
 def train_mlp_phase2(phase1_model: DynamicsModel, train: WindowTensors, val: WindowTensors,
                      settings: MLPPhase2Settings, generator: torch.Generator,
-                     history: LossHistory, progress: bool = True) -> DynamicsModel:
+                     history: LossHistory, progress: bool = True, *, decoding: str = "raw",
+                     val_rollout: WindowTensors | None = None) -> DynamicsModel:
     """An mlp_p2 model from a trained mlp_p1: main net and privileged encoder frozen, a new
-    history encoder regressing z = g(e_k) as AD-NODE's Phase 2 does (the backbone is then the
-    only difference between the two)."""
-    model = derive_model(phase1_model, "mlp_p2")
+    history encoder regressing z = g(e_k) as AD-NODE's Phase 2 does, on the same history
+    windows and with the same latent decoding (the backbone is then the only difference
+    between the two)."""
+    model = derive_history_model(phase1_model, "mlp_p2", train, decoding)
     params = freeze_all_but_adaptive(model)
     fit_epochs(model, lambda w: latent_regression_loss(model, w), params, train, val,
                epochs=settings.epochs, batch_size=settings.batch_size, lr=settings.lr,
                horizon=1, generator=generator, history=history, stage="mlp_p2",
-               train_modules=[model.history_encoder], progress=progress)
+               train_modules=[model.history_encoder], progress=progress,
+               val_rollout=val_rollout)
     for p in model.parameters():
         p.requires_grad_(True)
     return model

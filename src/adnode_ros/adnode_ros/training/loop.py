@@ -53,15 +53,12 @@ def window_latent(model: DynamicsModel, w: WindowTensors, per_step_env: bool = T
                   ) -> torch.Tensor:
     """The latent a model uses for windows: ``env`` kinds g(e) per step [B, H, nz] (or g(e_k)
     held [B, nz] if not ``per_step_env``), ``env0`` g(e₀) held [B, nz], ``history`` h(the M
-    pairs before the window) held [B, nz]."""
-    if model.latent_source == "history":
-        return model.encode_history(w.history)
-    if model.latent_source == "env0":
-        return model.encode_env(w.env0)
-    if not per_step_env:
-        return model.encode_env(w.env[:, 0])
-    b, h, ne = w.env.shape
-    return model.encode_env(w.env.reshape(b * h, ne)).reshape(b, h, -1)
+    pairs before the window) held [B, nz]; :meth:`DynamicsModel.latent`, so a history latent
+    is decoded as the model's config says."""
+    if model.latent_source == "env" and per_step_env:
+        b, h, ne = w.env.shape
+        return model.latent(env=w.env.reshape(b * h, ne)).reshape(b, h, -1)
+    return model.latent(history=w.history, env=w.env[:, 0], env0=w.env0)
 
 
 def rollout_windows(model: DynamicsModel, w: WindowTensors, per_step_env: bool = True
@@ -113,11 +110,12 @@ def fit_epochs(model: DynamicsModel, loss_fn: Callable[[WindowTensors], torch.Te
                epochs: int, batch_size: int, lr: float, horizon: int,
                generator: torch.Generator, history: LossHistory, stage: str,
                train_modules: Iterable[nn.Module] | None = None,
-               progress: bool = True) -> None:
+               progress: bool = True, val_rollout: WindowTensors | None = None) -> None:
     """Adam at a constant ``lr`` on ``params`` for ``epochs`` epochs of ``loss_fn`` on windows
     cut to ``horizon`` steps. ``train_modules`` (default: the whole model) are in train mode
     during the epoch. Records per epoch ``train``, ``val`` (the same loss) and ``val_full``
-    (rollout MSE over every future step of ``val`` with the model's deployment latent)."""
+    (rollout MSE over every future step of ``val_rollout``, default ``val``, with the model's
+    deployment latent)."""
     if horizon > train.horizon:
         raise ValueError(f"{stage}: needs {horizon} future steps but the windows hold "
                          f"{train.horizon}")
@@ -129,7 +127,7 @@ def fit_epochs(model: DynamicsModel, loss_fn: Callable[[WindowTensors], torch.Te
     for _ in bar:
         train_loss = run_epoch(loss_fn, train, batch_size, optimizer, generator, modules, horizon)
         val_loss = evaluate(loss_fn, val, model, horizon)
-        record(history, stage, train=train_loss, val=val_loss, val_full=evaluate(full, val, model),
-               lr=lr)
+        record(history, stage, train=train_loss, val=val_loss,
+               val_full=evaluate(full, val if val_rollout is None else val_rollout, model), lr=lr)
         bar.set_postfix(train=f"{train_loss:.3g}", val=f"{val_loss:.3g}")
     model.eval()

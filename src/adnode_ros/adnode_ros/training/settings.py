@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
-from adnode_ros.dynamics.config import KINDS, SOLVERS
+from adnode_ros.dynamics.config import DECODINGS, KINDS, SOLVERS
 from adnode_ros.robots.spec import get_robot
 
 PROFILES = ("full", "quick")
@@ -101,7 +101,10 @@ class TrainSettings:
     Every stage's settings are present; a kind uses its own and those of the stages it builds
     on (adnode_p2: phase1 + phase2; fixed_node: phase1; mlp_p2: mlp_p1 + mlp_p2).
     ``device`` is where training runs (``cpu`` or ``cuda``); ``nz`` and ``solver`` shape the
-    model.
+    model. ``latent_decoding`` is the decoding written into adnode_p2 and mlp_p2 checkpoints
+    (dynamics/config.py ``DECODINGS``; both kinds alike): ``nearest`` was chosen on the
+    diff-drive validation split and texture-switch windows before any table ran
+    (results/differences.md, "Latent decoding"); ``raw`` is the paper's inference.
     """
 
     robot: str
@@ -110,6 +113,7 @@ class TrainSettings:
     device: str = "cpu"
     nz: int = 8
     solver: str = "euler"
+    latent_decoding: str = "nearest"
     phase1: Phase1Settings = field(default_factory=Phase1Settings)
     phase2: Phase2Settings = field(default_factory=Phase2Settings)
     mlp_p1: MLPPhase1Settings = field(default_factory=MLPPhase1Settings)
@@ -126,6 +130,9 @@ class TrainSettings:
                              f"{', '.join(PROFILES)}")
         if self.solver not in SOLVERS:
             raise ValueError(f"unknown solver {self.solver!r}; choose one of {', '.join(SOLVERS)}")
+        if self.latent_decoding not in DECODINGS:
+            raise ValueError(f"unknown latent_decoding {self.latent_decoding!r}; choose one of "
+                             f"{', '.join(DECODINGS)}")
 
     @classmethod
     def for_profile(cls, robot: str, kind: str, profile: str = "full",

@@ -25,7 +25,8 @@ PHASE1_OF = {"adnode_p2": ("adnode_p1", "fixed_node"), "fixed_node": ("adnode_p1
 
 def train_model(kind: str, robot: str | RobotSpec, train_windows: WindowSet,
                 val_windows: WindowSet, settings: TrainSettings, seed: int,
-                progress: bool = True, phase1_model: DynamicsModel | None = None
+                progress: bool = True, phase1_model: DynamicsModel | None = None,
+                regression_windows: tuple[WindowSet, WindowSet] | None = None
                 ) -> tuple[DynamicsModel, LossHistory]:
     """Train a model of ``kind`` for ``robot`` on windows (``make_windows(trajs, M, H)`` with
     H ≥ ``settings.window_horizon()``); returns the model (eval mode, on ``settings.device``)
@@ -35,6 +36,10 @@ def train_model(kind: str, robot: str | RobotSpec, train_windows: WindowSet,
     ``phase1_model`` (adnode_p1 / mlp_p1), which is trained first when None. fixed_node is the
     adnode_p1 network relabelled (``phase1_model`` copied, or trained first). Seeds torch and
     numpy with ``seed``; ``torch.set_num_threads`` is the caller's business.
+
+    ``regression_windows`` (train, validation) are the history windows adnode_p2 and mlp_p2
+    regress their latent on (``make_windows(trajs, M, 1)``: every step with a full history);
+    default the prediction windows. Their ``val_full`` stays on ``val_windows``.
     """
     name = robot.name if isinstance(robot, RobotSpec) else robot
     if (settings.kind, settings.robot) != (kind, name):
@@ -65,12 +70,15 @@ def train_model(kind: str, robot: str | RobotSpec, train_windows: WindowSet,
         phase1_model = derive_model(phase1_model, phase1_model.kind, device)  # a copy
         if kind == "fixed_node":
             model = derive_model(phase1_model, "fixed_node", device)
-        elif kind == "adnode_p2":
-            model = train_phase2(phase1_model, train, val, settings.phase2, generator, history,
-                                 progress)
         else:
-            model = train_mlp_phase2(phase1_model, train, val, settings.mlp_p2, generator,
-                                     history, progress)
+            reg_train, reg_val = train, val
+            if regression_windows is not None:
+                reg_train, reg_val = (WindowTensors.from_windows(w, device)
+                                      for w in regression_windows)
+            fit = train_phase2 if kind == "adnode_p2" else train_mlp_phase2
+            stage = settings.phase2 if kind == "adnode_p2" else settings.mlp_p2
+            model = fit(phase1_model, reg_train, reg_val, stage, generator, history, progress,
+                        decoding=settings.latent_decoding, val_rollout=val)
     else:
         model = _train_from_scratch(kind, settings, train, train_windows, val, generator,
                                     history, progress)

@@ -12,7 +12,7 @@ checkpoint already in ``<out>``, so every variant shares one state net.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -27,6 +27,9 @@ from adnode_ros.training.train import PHASE1_OF, train_model
 
 #: Order in which kinds are trained so that Phase 1 models exist before their dependants.
 TRAIN_ORDER = ("adnode_p1", "fixed_node", "adnode_p2", "mlp_p1", "mlp_p2", "cadm", "meta")
+#: Kinds whose (second-phase) loss regresses a latent from the history alone: trained on every
+#: history window of each trajectory; the others on the prediction windows their loss needs.
+REGRESSION_KINDS = ("adnode_p2", "mlp_p2")
 
 
 @dataclass(frozen=True)
@@ -51,9 +54,13 @@ def _epochs(history: dict[str, list[float]]) -> int:
 def train_kinds(robot: str, kinds: list[str], bags: list[str | Path], out_dir: str | Path,
                 profile: str = "full", seed: int = 0, val_fraction: float = 0.2,
                 device: str = "cpu", state_topic: str = "/sim/ground_truth",
-                env_topic: str = "/sim/env_factors", progress: bool = True
+                env_topic: str = "/sim/env_factors", progress: bool = True,
+                latent_decoding: str | None = None, split_seed: int | None = None
                 ) -> list[TrainRecord]:
-    """Train ``kinds`` for ``robot`` on ``bags`` into ``out_dir`` (see module docstring)."""
+    """Train ``kinds`` for ``robot`` on ``bags`` into ``out_dir`` (see module docstring).
+    ``seed`` seeds the networks and batches, ``split_seed`` (default ``seed``) the validation
+    split; ``latent_decoding`` (default the settings') goes into adnode_p2 / mlp_p2
+    checkpoints."""
     from adnode_ros.eval.prediction import prediction_errors
 
     unknown = [k for k in kinds if k not in KINDS]
@@ -62,33 +69,45 @@ def train_kinds(robot: str, kinds: list[str], bags: list[str | Path], out_dir: s
     spec = get_robot(robot)
     trajectories = read_trajectories(bags, robot, state_topic=state_topic, env_topic=env_topic,
                                      progress=progress)
-    train_tr, val_tr = split_trajectories(trajectories, val_fraction, seed)
+    train_tr, val_tr = split_trajectories(trajectories, val_fraction,
+                                          seed if split_seed is None else split_seed)
     horizon = max(TrainSettings.for_profile(robot, k, profile).window_horizon() for k in kinds)
     train_w = make_windows(train_tr, spec.history_len, horizon)
     val_w = make_windows(val_tr, spec.history_len, horizon)
+    # the latent regression of adnode_p2 / mlp_p2 needs no future: every history window
+    history_w = (make_windows(train_tr, spec.history_len, 1),
+                 make_windows(val_tr, spec.history_len, 1))
     digest = windows_digest(train_w)
     out = Path(out_dir)
     trained: dict[str, DynamicsModel] = {}
     records = []
     for kind in sorted(kinds, key=TRAIN_ORDER.index):
         settings = TrainSettings.for_profile(robot, kind, profile, device)
+        if latent_decoding is not None:
+            settings = replace(settings, latent_decoding=latent_decoding)
         phase1 = _phase1_for(kind, trained, out, robot, device)
         start = time.perf_counter()
+        regression = kind in REGRESSION_KINDS
         model, history = train_model(kind, robot, train_w, val_w, settings, seed,
-                                     progress=progress, phase1_model=phase1)
+                                     progress=progress, phase1_model=phase1,
+                                     regression_windows=history_w if regression else None)
         seconds = time.perf_counter() - start
         trained[kind] = model
         rmse = float(prediction_errors(model, val_w)["position"][-1])
+        n_train, n_val = (len(w) for w in (history_w if regression else (train_w, val_w)))
         path = save_model(model, out / kind, data_digest=digest, training={
-            "profile": profile, "seed": seed, "bags": [str(b) for b in bags],
-            "train_windows": len(train_w), "val_windows": len(val_w),
+            "profile": profile, "seed": seed, "split_seed": seed if split_seed is None
+            else split_seed, "bags": [str(b) for b in bags],
+            "train_windows": n_train, "val_windows": n_val,
+            "windows": "history (every step with M pairs before it)" if regression
+            else f"prediction (M pairs + {horizon} future steps)",
             "epochs": _epochs(history), "seconds": round(seconds, 1),
             "settings": settings.to_dict(relevant_only=True),
             "val_rmse_position_last_step": rmse, "torch": torch.__version__})
         if history:  # fixed_node is adnode_p1's network relabelled: nothing trained
             plot_losses(history, path / "losses.png", title=f"{robot} {kind} ({profile})")
-        records.append(TrainRecord(kind, path, seconds, len(train_w), len(val_w),
-                                   _epochs(history), rmse))
+        records.append(TrainRecord(kind, path, seconds, n_train, n_val, _epochs(history),
+                                   rmse))
     return records
 
 
