@@ -203,6 +203,78 @@ def split_trajectories(trajectories: list[Trajectory], val_fraction: float, seed
             [t for i, t in enumerate(trajectories) if i in val])
 
 
+def _usable(trajectories: list[Trajectory], need: int) -> bool:
+    """Whether at least one trajectory holds ``need`` actions (one window)."""
+    return any(t.length >= need for t in trajectories)
+
+
+def _segment(tr: Trajectory, start: int, stop: int) -> Trajectory:
+    """The part of ``tr`` from state ``start`` to state ``stop`` (inclusive): actions
+    start … stop−1."""
+    return Trajectory(states=tr.states[start:stop + 1], actions=tr.actions[start:stop],
+                      env=tr.env[start:stop + 1], stamps_ns=tr.stamps_ns[start:stop + 1])
+
+
+def time_segments(tr: Trajectory, val_fraction: float, need: int
+                  ) -> tuple[Trajectory, Trajectory] | None:
+    """(training head, validation tail) of one trajectory of T actions, or None if it is
+    shorter than ``3·need + 1``: the tail holds the last max(round(val_fraction·T), need)
+    actions, the head at least ``need`` from the start, and the ``need`` states between them
+    belong to neither, so no window of ``need`` actions cut from ``tr`` touches both."""
+    t = tr.length
+    n_val = min(max(round(val_fraction * t), need), t - 2 * need - 1)
+    head_end = t - n_val - need - 1           # last state of the head
+    if n_val < need or head_end < need:
+        return None
+    return _segment(tr, 0, head_end), _segment(tr, t - n_val, t)
+
+
+def min_training_steps(history_len: int, horizon: int) -> tuple[int, int]:
+    """(steps one trajectory needs to be split in time, steps each of two trajectories needs
+    to be split by trajectory) for windows of ``history_len`` pairs + ``horizon`` steps."""
+    need = history_len + horizon
+    return 3 * need + 1, need
+
+
+def split_for_training(trajectories: list[Trajectory], val_fraction: float, seed: int,
+                       history_len: int, horizon: int
+                       ) -> tuple[list[Trajectory], list[Trajectory], str]:
+    """(train, validation, how) trajectories for windows of ``history_len`` pairs and
+    ``horizon`` future steps, each side holding at least one window.
+
+    By trajectory first (:func:`split_trajectories`, ``how = "trajectories"``). Where that leaves
+    either side without a window (one trajectory, as a bag recorded from the live graph is, or
+    held-out trajectories that are all too short), every trajectory long enough is split in
+    time instead (:func:`time_segments`: the last ``val_fraction`` of it validates, with a gap of
+    history + horizon states) and the shorter ones that hold a window train (``how =
+    "time segments"``). Raises ValueError naming the trajectories, their steps and the steps
+    needed when neither works."""
+    if not 0.0 < val_fraction < 1.0:
+        raise ValueError(f"val_fraction must be in (0, 1) to validate, got {val_fraction}")
+    need = history_len + horizon
+    train, val = split_trajectories(trajectories, val_fraction, seed)
+    if _usable(train, need) and _usable(val, need):
+        return train, val, "trajectories"
+    train, val = [], []
+    for tr in trajectories:
+        parts = time_segments(tr, val_fraction, need)
+        if parts is not None:
+            train.append(parts[0])
+            val.append(parts[1])
+        elif tr.length >= need:
+            train.append(tr)
+    if _usable(train, need) and _usable(val, need):
+        return train, val, "time segments"
+    lengths = sorted((t.length for t in trajectories), reverse=True)
+    one, each = min_training_steps(history_len, horizon)
+    have = (f"{len(lengths)} trajector{'y' if len(lengths) == 1 else 'ies'} with "
+            f"{sum(lengths)} steps" + (f" (longest {lengths[0]})" if len(lengths) > 1 else ""))
+    raise ValueError(
+        f"too little data to train and validate: {have}; history {history_len} + horizon "
+        f"{horizon} needs one trajectory of at least {one} steps (held out in time) or two of "
+        f"at least {each} steps")
+
+
 def split_windows(windows: WindowSet, val_fraction: float, seed: int
                   ) -> tuple[WindowSet, WindowSet]:
     """(train, validation) windows, split by ``traj_index`` so no trajectory is in both."""

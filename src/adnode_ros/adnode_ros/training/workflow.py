@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from adnode_ros.data.dataset import read_trajectories, split_trajectories
+from adnode_ros.data.dataset import read_trajectories, split_for_training
 from adnode_ros.data.windows import make_windows
 from adnode_ros.dynamics import DynamicsModel, KINDS, load_model, save_model, windows_digest
 from adnode_ros.robots import get_robot
@@ -69,9 +69,13 @@ def train_kinds(robot: str, kinds: list[str], bags: list[str | Path], out_dir: s
     spec = get_robot(robot)
     trajectories = read_trajectories(bags, robot, state_topic=state_topic, env_topic=env_topic,
                                      progress=progress)
-    train_tr, val_tr = split_trajectories(trajectories, val_fraction,
-                                          seed if split_seed is None else split_seed)
     horizon = max(TrainSettings.for_profile(robot, k, profile).window_horizon() for k in kinds)
+    try:
+        train_tr, val_tr, split = split_for_training(
+            trajectories, val_fraction, seed if split_seed is None else split_seed,
+            spec.history_len, horizon)
+    except ValueError as err:
+        raise ValueError(f"{', '.join(str(b) for b in bags)}: {err}") from None
     train_w = make_windows(train_tr, spec.history_len, horizon)
     val_w = make_windows(val_tr, spec.history_len, horizon)
     # the latent regression of adnode_p2 / mlp_p2 needs no future: every history window
@@ -98,7 +102,7 @@ def train_kinds(robot: str, kinds: list[str], bags: list[str | Path], out_dir: s
         path = save_model(model, out / kind, data_digest=digest, training={
             "profile": profile, "seed": seed, "split_seed": seed if split_seed is None
             else split_seed, "bags": [str(b) for b in bags],
-            "train_windows": n_train, "val_windows": n_val,
+            "train_windows": n_train, "val_windows": n_val, "validation_split": split,
             "windows": "history (every step with M pairs before it)" if regression
             else f"prediction (M pairs + {horizon} future steps)",
             "epochs": _epochs(history), "seconds": round(seconds, 1),
