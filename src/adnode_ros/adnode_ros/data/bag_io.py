@@ -17,7 +17,10 @@ The reader wraps ``rosbags.highlevel.AnyReader``; every problem with a bag is a
 from __future__ import annotations
 
 import os
+import queue
+import threading
 import time
+from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -346,6 +349,104 @@ class BagWriter:
     def _write_metadata(self) -> None:
         _atomic_write_text(self.path / METADATA_FILE,
                            yaml.safe_dump(self._metadata(), sort_keys=False))
+
+
+class QueuedBagWriter:
+    """A :class:`BagWriter` written by one thread from a queue (see the module docstring).
+
+    ``put`` never touches the file, so it is safe from any thread (an rclpy callback) and a
+    signal cannot interrupt a split half-written; ``close`` drains the queue, closes the last
+    split and joins the thread. A failure of the writer thread (a full disk, say) is kept in
+    :attr:`error`; ``put`` and ``close`` then raise it as a BagError.
+
+    Args:
+        bag: an open BagWriter (its topics added, or added later through :meth:`add_connection`).
+        split_every_s: close the open split at least this often, wall s (None: only as the
+            BagWriter's own ``split_duration_s`` says, at a write).
+    """
+
+    #: How long the thread waits for a message before it checks the split clock, s.
+    POLL_S = 0.05
+
+    def __init__(self, bag: BagWriter, split_every_s: float | None = None) -> None:
+        if split_every_s is not None and not split_every_s > 0.0:
+            raise BagError(f"{bag.path}: split_every_s must be > 0, got {split_every_s}")
+        self.bag = bag
+        self.split_every_s = split_every_s
+        self.error: BaseException | None = None
+        #: Messages written per topic (by the writer thread).
+        self.written: Counter[str] = Counter()
+        #: Splits the wall clock closed.
+        self.timed_splits = 0
+        self._queue: queue.SimpleQueue[tuple[str, int, bytes] | None] = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=f"bag writer {bag.path.name}",
+                                        daemon=True)
+        self._thread.start()
+
+    @property
+    def path(self) -> Path:
+        return self.bag.path
+
+    @property
+    def pending(self) -> int:
+        """Messages queued and not yet written."""
+        return self._queue.qsize()
+
+    def add_connection(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
+        """:meth:`BagWriter.add_connection`, serialised with the writer thread."""
+        with self._lock:
+            self.bag.add_connection(topic, msgtype, qos)
+
+    def put(self, topic: str, stamp_ns: int, data: bytes | memoryview) -> None:
+        """Queue one message (CDR bytes at log time ``stamp_ns``, ns) for the writer thread."""
+        if self.error is not None:
+            raise BagError(f"{self.path}: the bag writer failed: {self.error}")
+        if self._closed:
+            raise BagError(f"{self.path}: the bag writer is closed")
+        self._queue.put((topic, int(stamp_ns), bytes(data)))
+
+    def close(self, timeout: float | None = None) -> None:
+        """Write every queued message, close the last split and the final ``metadata.yaml``,
+        then join the thread (at most ``timeout`` s; BagError if it is still writing then)."""
+        if not self._closed:
+            self._closed = True
+            self._queue.put(None)
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            raise BagError(f"{self.path}: the bag writer did not finish within {timeout} s "
+                           f"({self.pending} messages queued)")
+        if self.error is not None:
+            raise BagError(f"{self.path}: the bag writer failed: {self.error}")
+
+    def _run(self) -> None:
+        next_split = time.monotonic() + (self.split_every_s or float("inf"))
+        try:
+            while True:
+                try:
+                    item = self._queue.get(timeout=self.POLL_S)
+                except queue.Empty:
+                    item = ()
+                if item is None:
+                    break
+                with self._lock:
+                    if item:
+                        topic, stamp_ns, data = item
+                        self.bag.write_cdr(topic, stamp_ns, data)
+                        self.written[topic] += 1
+                    if time.monotonic() >= next_split:
+                        self.bag.split()
+                        self.timed_splits += 1
+                        next_split = time.monotonic() + self.split_every_s
+        except BaseException as exc:   # kept for put / close; what was closed stays readable
+            self.error = exc
+        finally:
+            with self._lock:
+                try:
+                    self.bag.close()
+                except BaseException as exc:
+                    self.error = self.error or exc
 
 
 # ---------------------------------------------------------------------------------------------

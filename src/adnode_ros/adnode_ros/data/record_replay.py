@@ -26,16 +26,42 @@ from adnode_ros.settings import setting
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 TIME_TYPE = "builtin_interfaces/msg/Time"
+#: Where bag_recorder announces (std_msgs/String, transient local) that every recorded topic
+#: has a matched publisher; the data: the recorded topics, space-separated.
+RECORDER_READY_TOPIC = "/bag_recorder/ready"
 #: rosbag2's default bag folder name: rosbag2_YYYY_MM_DD-HH_MM_SS.
 DEFAULT_BAG_FORMAT = "rosbag2_%Y_%m_%d-%H_%M_%S"
+
+
+#: The message type of every topic the project's nodes publish: what ``bag_recorder`` records a
+#: topic as when its ``types`` parameter is left empty.
+PROJECT_TOPIC_TYPES = {
+    "/clock": CLOCK_TYPE,
+    "/robot/odom": "nav_msgs/msg/Odometry",
+    "/robot/pose": "geometry_msgs/msg/PoseStamped",
+    "/robot/latent": "sensor_msgs/msg/JointState",
+    "/robot/planned_path": "nav_msgs/msg/Path",
+    "/cmd_vel": "geometry_msgs/msg/Twist",
+    "/cmd": "geometry_msgs/msg/TwistStamped",
+    "/cmd_applied": "geometry_msgs/msg/TwistStamped",
+    "/sim/ground_truth": "nav_msgs/msg/Odometry",
+    "/sim/env_factors": "sensor_msgs/msg/JointState",
+    "/camera/image_raw": "sensor_msgs/msg/Image",
+    "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
+    "/sphero/battery": "sensor_msgs/msg/BatteryState",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
 
 
 @dataclass(frozen=True)
 class BagRecorderSettings:
     """Settings of ``bag_recorder`` (its ROS parameters)."""
 
-    topics: tuple[str, ...] = setting((), "topics to record (at least one); each is "
-                                      "subscribed once it appears on the graph")
+    topics: tuple[str, ...] = setting((), "topics to record (at least one); all subscribed "
+                                      "at start-up")
+    types: tuple[str, ...] = setting((), "message type of each topic, in the order of topics "
+                                     "(pkg/msg/Name); empty = the project's own types of its "
+                                     "topics (/robot/odom nav_msgs/msg/Odometry, ...)")
     output: str = setting("", "bag folder to create (must not exist); empty = "
                           "rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory")
     robot: str = setting("", "robot stored in the bag's custom_data as adnode.robot "
@@ -43,21 +69,42 @@ class BagRecorderSettings:
     split_duration_s: float = setting(1.0, "close the open .mcap and rewrite metadata.yaml "
                                       "at least this often, wall s")
     compression: str = setting("zstd", "MCAP chunk compression: zstd | lz4 | none")
-    discovery_period_s: float = setting(0.5, "look for topics not yet subscribed this often, "
-                                        "wall s")
-    queue_depth: int = setting(100, "subscription queue depth (keep-last), messages")
+    queue_depth: int = setting(100, "subscription queue depth (reliable, keep-last), messages")
+    drain_idle_s: float = setting(0.2, "on a stop (Ctrl-C, SIGTERM), keep taking messages "
+                                  "until none has come for this long, wall s")
+    drain_timeout_s: float = setting(2.0, "... but for at most this long, wall s")
 
     def __post_init__(self) -> None:
         if not self.topics:
             raise ValueError("topics: name at least one topic to record")
         if bad := [t for t in self.topics if not t.startswith("/")]:
             raise ValueError(f"topics must be absolute names, got {', '.join(bad)}")
+        if dup := sorted({t for t in self.topics if self.topics.count(t) > 1}):
+            raise ValueError(f"topics names {', '.join(dup)} more than once")
+        if self.types and len(self.types) != len(self.topics):
+            raise ValueError(f"types needs one message type per topic ({len(self.topics)}), "
+                             f"got {len(self.types)}; or leave it empty for the project's "
+                             "topics")
+        if not self.types and (unknown := [t for t in self.topics
+                                           if t not in PROJECT_TOPIC_TYPES]):
+            raise ValueError(f"types: {', '.join(unknown)} is not a topic of this project; "
+                             "give every topic's message type in types (same order as topics)")
+        if bad := [t for t in self.types if len(t.split("/")) != 3 or t.split("/")[1] != "msg"
+                   or not all(t.split("/"))]:
+            raise ValueError(f"types must be of the form pkg/msg/Name, got {', '.join(bad)}")
         if self.compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSIONS)}, "
                              f"got {self.compression!r}")
-        if self.split_duration_s <= 0 or self.discovery_period_s <= 0 or self.queue_depth < 1:
-            raise ValueError("split_duration_s and discovery_period_s must be > 0 and "
-                             "queue_depth >= 1")
+        if self.split_duration_s <= 0 or self.queue_depth < 1:
+            raise ValueError("split_duration_s must be > 0 and queue_depth >= 1")
+        if self.drain_idle_s <= 0 or self.drain_timeout_s < self.drain_idle_s:
+            raise ValueError("drain_idle_s must be > 0 and drain_timeout_s >= drain_idle_s")
+
+    def topic_types(self) -> dict[str, str]:
+        """Topic -> message type (``pkg/msg/Name``), in the order of ``topics``."""
+        if self.types:
+            return dict(zip(self.topics, self.types, strict=True))
+        return {t: PROJECT_TOPIC_TYPES[t] for t in self.topics}
 
 
 @dataclass(frozen=True)

@@ -1,29 +1,38 @@
 """bag_recorder: records chosen topics to a rosbag2 bag (MCAP, zstd chunks, metadata.yaml v9).
 
-Each topic in ``topics`` is subscribed as soon as it appears on the graph (its type from
-``get_topic_names_and_types``) with a raw subscription, so the CDR bytes go to the bag
-untouched. The subscription QoS adapts to the publishers, as rosbag2's does: reliable unless a
-publisher is best effort, transient local only if every publisher is; the publishers' offered
-QoS is stored in the bag.
+Every topic in ``topics`` is subscribed at start-up with its type from ``types`` (or the
+project's own type of that topic), as a raw, reliable, keep-last ``queue_depth`` subscription,
+so the CDR bytes go to the bag untouched and no message waits for discovery. Once every topic
+has a matched publisher the recorder announces it on ``/bag_recorder/ready`` (std_msgs/String,
+transient local: the recorded topics, space-separated); a lock-step sim_bridge started with
+``wait_for_recorder`` publishes its first state only then, so the first message of every topic
+is in the bag.
 
 Log time: like rosbag2, a message is logged at its receive time on the node clock, i.e. sim time
 (/clock) when ``use_sim_time`` is true and wall time otherwise; the message's header stamp is
 left to the message. With sim time, messages received before the first /clock are logged at 0.
 
-Crash safety: a wall timer closes the open ``.mcap`` and rewrites ``metadata.yaml`` atomically
-every ``split_duration_s`` (data/bag_io.py), so a killed recorder loses at most its open split.
-Ctrl-C closes the bag cleanly.
+Nothing is written in a callback or a signal handler: callbacks queue the message and one writer
+thread (data/bag_io.py ``QueuedBagWriter``) writes it and closes the open ``.mcap`` and rewrites
+``metadata.yaml`` atomically every ``split_duration_s``, so a killed recorder (``kill -9``)
+loses at most its open split. Ctrl-C (SIGINT) and SIGTERM are an orderly stop: the recorder
+keeps taking what has arrived until none has come for ``drain_idle_s`` (at most
+``drain_timeout_s``), then writes the queue out and closes the last split, so ``metadata.yaml``
+counts exactly what readers decode. A second signal cuts the taking short, never the close.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
-from collections import Counter
 from datetime import datetime
 from functools import partial
 from pathlib import Path
 
+import rclpy
+import rclpy.signals
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (
@@ -34,21 +43,36 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+from std_msgs.msg import String
 
-from adnode_ros.data.bag_io import BagError, BagWriter
-from adnode_ros.data.record_replay import BagRecorderSettings, default_bag_name
+from adnode_ros.data.bag_io import BagError, BagWriter, QueuedBagWriter
+from adnode_ros.data.record_replay import (
+    RECORDER_READY_TOPIC,
+    BagRecorderSettings,
+    default_bag_name,
+)
 from adnode_ros.nodes.common import (
     LOCKSTEP_QOS,
     diagnostic_array,
     message_class,
     run_node,
+    wall_now_s,
     wall_timer,
 )
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 
 DIAGNOSTICS_PERIOD_S = 1.0
+#: How often the recorder checks that every topic has a matched publisher, wall s.
+MATCH_CHECK_PERIOD_S = 0.05
+#: How often it names the topics still without a publisher, wall s.
+MATCH_WARN_PERIOD_S = 5.0
+#: Wall seconds the writer gets to write out its queue at close.
+CLOSE_TIMEOUT_S = 60.0
 NS_PER_S = 1_000_000_000
+READY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _qos_time(duration) -> QosTime:
@@ -57,7 +81,7 @@ def _qos_time(duration) -> QosTime:
 
 
 def offered_qos(profile: QoSProfile) -> Qos:
-    """A publisher's offered QoS as the bag stores it (rosbags' Qos; same enum values)."""
+    """A QoS profile as the bag stores it (rosbags' Qos; same enum values)."""
     return Qos(history=QosHistory(int(profile.history)), depth=profile.depth,
                reliability=QosReliability(int(profile.reliability)),
                durability=QosDurability(int(profile.durability)),
@@ -67,15 +91,12 @@ def offered_qos(profile: QoSProfile) -> Qos:
                avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
 
 
-def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
-    """A keep-last ``depth`` subscription QoS that matches every offered profile."""
-    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-    transient = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                                      for p in offered)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+def subscription_qos(depth: int) -> QoSProfile:
+    """The recorder's subscription QoS: reliable, volatile, keep-last ``depth`` (it matches
+    every reliable publisher; the project's publishers all are)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 class BagRecorder(Node):
@@ -86,75 +107,116 @@ class BagRecorder(Node):
         self.settings = declare_settings(self, BagRecorderSettings)
         reject_unknown_parameters(self)
         s = self.settings
+        self.writer: QueuedBagWriter | None = None
+        classes = {}
+        for topic, msgtype in s.topic_types().items():
+            try:
+                classes[topic] = message_class(msgtype)
+            except ValueError as exc:
+                raise SettingsError(f"node {self.get_name()}: cannot record {topic}: {exc}"
+                                    ) from exc
         self.path = Path(s.output or default_bag_name(datetime.now()))
-        self.bag = BagWriter(self.path, robot=s.robot or None,
-                             split_duration_s=s.split_duration_s, split_clock="wall",
-                             compression=s.compression)
+        bag = BagWriter(self.path, robot=s.robot or None, compression=s.compression)
         try:
-            self.bag.open()
+            bag.open()
+            qos = subscription_qos(s.queue_depth)
+            for topic, msgtype in s.topic_types().items():
+                bag.add_connection(topic, msgtype, [offered_qos(qos)])
         except (BagError, OSError) as exc:
             raise SettingsError(f"node {self.get_name()}: cannot create the bag: {exc}") from exc
-        self.counts: Counter[str] = Counter({t: 0 for t in s.topics})
-        self.splits = 0
-        self._recording: dict[str, object] = {}
-        self._unusable: dict[str, str] = {}
+        self.writer = QueuedBagWriter(bag, split_every_s=s.split_duration_s)
+        self.received = dict.fromkeys(s.topics, 0)
+        self.last_received_s = wall_now_s()
+        self.stop_requested = 0
+        self.ready = False
+        self._warned_s = wall_now_s()
+        self._recorded_subs = {
+            topic: self.create_subscription(classes[topic], topic,
+                                            partial(self._on_message, topic), qos, raw=True)
+            for topic in s.topics}
+        self.pub_ready = self.create_publisher(String, RECORDER_READY_TOPIC, READY_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
-        wall_timer(self, s.split_duration_s, self._split)
-        wall_timer(self, s.discovery_period_s, self._discover)
+        self._match_timer = wall_timer(self, MATCH_CHECK_PERIOD_S, self._check_matched)
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
-        self._discover()
         self.get_logger().info(f"recording {', '.join(s.topics)} to {self.path}")
 
-    def _discover(self) -> None:
-        """Subscribe every wanted topic that has appeared on the graph."""
-        graph = dict(self.get_topic_names_and_types())
-        for topic in self.settings.topics:
-            if topic in self._recording or topic in self._unusable or topic not in graph:
-                continue
-            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
-            if not offered:  # only subscribers so far (our own /clock one, say): wait
-                continue
-            msgtype = graph[topic][0]
-            try:
-                cls = message_class(msgtype)
-                self.bag.add_connection(topic, msgtype, [offered_qos(p) for p in offered])
-            except (ValueError, BagError) as exc:
-                self._unusable[topic] = str(exc)
-                self.get_logger().error(f"cannot record {topic}: {exc}")
-                continue
-            self._recording[topic] = self.create_subscription(
-                cls, topic, partial(self._on_message, topic),
-                subscription_qos(offered, self.settings.queue_depth), raw=True)
-            self.get_logger().info(f"recording {topic} ({msgtype})")
+    def unmatched(self) -> list[str]:
+        """The recorded topics without a matched publisher yet."""
+        return [t for t, sub in self._recorded_subs.items() if sub.get_publisher_count() == 0]
+
+    def _check_matched(self) -> None:
+        missing = self.unmatched()
+        if not missing:
+            self.ready = True
+            self.pub_ready.publish(String(data=" ".join(self.settings.topics)))
+            self.get_logger().info(f"every topic has a publisher ({len(self.received)}); "
+                                   f"announced on {RECORDER_READY_TOPIC}")
+            self._match_timer.cancel()
+        elif wall_now_s() - self._warned_s >= MATCH_WARN_PERIOD_S:
+            self._warned_s = wall_now_s()
+            self.get_logger().warn(f"no (reliable) publisher yet for {', '.join(missing)}; a "
+                                   "waiting sim_bridge starts once every topic has one")
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        self.bag.write_cdr(topic, self.get_clock().now().nanoseconds, data)
-        self.counts[topic] += 1
-
-    def _split(self) -> None:
-        self.bag.split()
-        self.splits += 1
+        self.writer.put(topic, self.get_clock().now().nanoseconds, data)
+        self.received[topic] += 1
+        self.last_received_s = wall_now_s()
 
     def _publish_diagnostics(self) -> None:
-        missing = [t for t in self.settings.topics if t not in self._recording]
+        if self.writer.error is not None:   # a full disk, say: stop with the reason
+            raise BagError(f"{self.path}: the bag writer failed: {self.writer.error}")
+        missing = self.unmatched()
         level = DiagnosticStatus.WARN if missing else DiagnosticStatus.OK
-        message = f"waiting for or cannot record: {', '.join(missing)}" if missing else "ok"
-        values = dict(self.counts, bag=str(self.path), split_timer_ticks=self.splits,
-                      **{f"error {t}": e for t, e in self._unusable.items()})
+        message = f"no publisher yet: {', '.join(missing)}" if missing else "ok"
+        values = dict(self.received, bag=str(self.path), queued=self.writer.pending,
+                      splits=self.writer.timed_splits, ready=self.ready)
         self.pub_diag.publish(diagnostic_array(self, level, message, values))
 
     def destroy_node(self) -> None:
-        """Close the bag (last split and final metadata.yaml), then the node."""
-        self.bag.close()
-        # printed, not logged: after Ctrl-C the context that /rosout needs is already gone
-        print(f"bag_recorder: closed {self.path}: "
-              + ", ".join(f"{t} {n}" for t, n in self.counts.items()), file=sys.stderr)
+        """Write out the queue, close the last split and the final metadata.yaml, then the
+        node."""
+        if self.writer is not None:
+            # printed, not logged: after a stop the context /rosout needs may be gone
+            try:
+                self.writer.close(CLOSE_TIMEOUT_S)
+            except BagError as exc:
+                print(f"error: {exc}", file=sys.stderr, flush=True)
+            print(f"bag_recorder: closed {self.path}: "
+                  + ", ".join(f"{t} {self.writer.written[t]}" for t in self.received),
+                  file=sys.stderr, flush=True)
         super().destroy_node()
+
+
+def record(node: BagRecorder) -> None:
+    """Spin until SIGINT or SIGTERM, then keep taking what has arrived until the topics are
+    quiet (``drain_idle_s``, at most ``drain_timeout_s``); a second signal ends that early.
+    rclpy's own handlers are replaced, so the context stays up for the drain."""
+    def on_signal(signum, frame) -> None:
+        node.stop_requested += 1
+
+    rclpy.signals.uninstall_signal_handlers()
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not node.stop_requested and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        s = node.settings
+        stop_s = wall_now_s()
+        node.last_received_s = stop_s
+        while node.stop_requested < 2 and rclpy.ok() \
+                and wall_now_s() - node.last_received_s < s.drain_idle_s \
+                and wall_now_s() - stop_s < s.drain_timeout_s:
+            executor.spin_once(timeout_sec=0.02)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
 
 
 def main(args=None) -> int:
     """Entry point of the ``bag_recorder`` executable."""
-    return run_node(BagRecorder, args)
+    return run_node(BagRecorder, args, run=record, exit_codes={BagError: 1})
 
 
 if __name__ == "__main__":

@@ -6,6 +6,11 @@ for the Sphero, whose label comes from texture_labeler), /cmd_applied (TwistStam
 camera of the diff-drive and the Sphero stand-in (/camera/image_raw, /camera/camera_info),
 /robot/odom for platforms without a camera, and /diagnostics; subscribes /cmd_vel (Twist) or
 /cmd (TwistStamped). Lock-step or realtime as DESIGN.md describes; logic in sim/session.py.
+
+With ``wait_for_recorder`` (``adnode graph --record`` sets it) the bridge holds its first state
+until bag_recorder's /bag_recorder/ready (std_msgs/String) names the recorded topics and each of
+this bridge's publishers of those topics has matched every subscription the graph shows, so the
+bag holds every topic from its first message. At shutdown it prints what it published per topic.
 """
 
 from __future__ import annotations
@@ -18,7 +23,11 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import String
+
+from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
 
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
@@ -27,6 +36,12 @@ from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
 
 DIAGNOSTICS_PERIOD_S = 1.0
+#: How often a bridge waiting for the recorder checks the matches, and names what it waits for.
+RECORDER_CHECK_PERIOD_S = 0.05
+RECORDER_WARN_PERIOD_S = 5.0
+READY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class SimBridge(Node):
@@ -64,15 +79,62 @@ class SimBridge(Node):
         self._last_publish_s = wall_now_s()
         self._command: np.ndarray | None = None
         self._command_wall_s = -np.inf
-        self._publish_state(self.session.start())
-        if self.settings.mode == "lockstep":
-            wall_timer(self, self.settings.lockstep_wait_s, self._republish_if_waiting)
-        else:
-            wall_timer(self, self.spec.dt, self._realtime_tick)
+        self.sent = {pub.topic_name: 0 for pub in self._state_publishers()}
+        self.started = False
+        first = self.session.start()
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(
             f"{self.settings.robot} in {self.settings.mode} mode, command on "
             f"{self.spec.command_topic}, dt {self.spec.dt} s")
+        if self.settings.wait_for_recorder:
+            self._recorded: set[str] | None = None
+            self._waiting_since_s = self._warned_s = wall_now_s()
+            self.create_subscription(String, RECORDER_READY_TOPIC, self._on_recorder_ready,
+                                     READY_QOS)
+            self._recorder_timer = wall_timer(self, RECORDER_CHECK_PERIOD_S,
+                                              lambda: self._start_when_recorded(first))
+            self.get_logger().info(f"waiting for bag_recorder ({RECORDER_READY_TOPIC})")
+        else:
+            self._start(first)
+
+    # -- start ------------------------------------------------------------------------------
+    def _state_publishers(self) -> list:
+        return [p for p in (self.pub_clock, self.pub_truth, self.pub_env, self.pub_applied,
+                            self.pub_image, self.pub_info, self.pub_odom) if p is not None]
+
+    def _start(self, first: StepOutput) -> None:
+        """Publish the first state and start stepping."""
+        self.started = True
+        self._publish_state(first)
+        if self.settings.mode == "lockstep":
+            wall_timer(self, self.settings.lockstep_wait_s, self._republish_if_waiting)
+        else:
+            wall_timer(self, self.spec.dt, self._realtime_tick)
+
+    def _on_recorder_ready(self, msg: String) -> None:
+        self._recorded = set(msg.data.split())
+
+    def unmatched_recorded_topics(self) -> list[str] | None:
+        """This bridge's recorded topics whose publisher has not matched every subscription the
+        graph shows (None: no announcement from the recorder yet)."""
+        if self._recorded is None:
+            return None
+        return [p.topic_name for p in self._state_publishers()
+                if p.topic_name in self._recorded and p.get_subscription_count()
+                < max(1, len(self.get_subscriptions_info_by_topic(p.topic_name)))]
+
+    def _start_when_recorded(self, first: StepOutput) -> None:
+        missing = self.unmatched_recorded_topics()
+        if missing == []:
+            self._recorder_timer.cancel()
+            self.get_logger().info(f"recorder ready after "
+                                   f"{wall_now_s() - self._waiting_since_s:.1f} s; starting")
+            self._start(first)
+        elif wall_now_s() - self._warned_s >= RECORDER_WARN_PERIOD_S:
+            self._warned_s = wall_now_s()
+            what = f"its subscriptions of {', '.join(missing)} to match" if missing else \
+                f"its announcement on {RECORDER_READY_TOPIC}"
+            self.get_logger().warn(f"wait_for_recorder: still waiting for bag_recorder: {what}")
 
     # -- commands ---------------------------------------------------------------------------
     def _on_twist(self, msg: Twist) -> None:
@@ -86,6 +148,8 @@ class SimBridge(Node):
         self._on_command(conv.action_from_twist(self.spec, msg.twist))
 
     def _on_command(self, action: np.ndarray) -> None:
+        if not self.started:   # no state is out yet: nothing to answer
+            return
         if self.settings.mode == "lockstep":
             self._advance(action)
         else:
@@ -117,20 +181,25 @@ class SimBridge(Node):
             self.counts[key] += 1
             self.last_note = applied.note
             self.get_logger().warn(f"command at stamp {applied.stamp_ns} ns: {applied.note}")
-        self.pub_applied.publish(conv.twist_stamped(self.spec, applied.action, applied.stamp_ns))
+        self._send(self.pub_applied, conv.twist_stamped(self.spec, applied.action,
+                                                        applied.stamp_ns))
+
+    def _send(self, pub, msg) -> None:
+        pub.publish(msg)
+        self.sent[pub.topic_name] += 1
 
     def _publish_state(self, out: StepOutput, frames: bool = True) -> None:
-        self.pub_clock.publish(Clock(clock=conv.stamp_msg(out.stamp_ns)))
+        self._send(self.pub_clock, Clock(clock=conv.stamp_msg(out.stamp_ns)))
         if self.pub_env is not None:
-            self.pub_env.publish(conv.joint_state(self.spec.env_factor_labels, out.env_factors,
-                                                  out.stamp_ns))
+            self._send(self.pub_env, conv.joint_state(self.spec.env_factor_labels,
+                                                      out.env_factors, out.stamp_ns))
         if frames and self.pub_image is not None:
             for frame in out.frames:
-                self.pub_info.publish(conv.camera_info(self.camera_info, frame.stamp_ns))
-                self.pub_image.publish(conv.image_bgr8(frame.image, frame.stamp_ns))
-        self.pub_truth.publish(conv.odometry(self.spec, out.state, out.stamp_ns))
+                self._send(self.pub_info, conv.camera_info(self.camera_info, frame.stamp_ns))
+                self._send(self.pub_image, conv.image_bgr8(frame.image, frame.stamp_ns))
+        self._send(self.pub_truth, conv.odometry(self.spec, out.state, out.stamp_ns))
         if self.pub_odom is not None:
-            self.pub_odom.publish(conv.odometry(self.spec, out.state, out.stamp_ns))
+            self._send(self.pub_odom, conv.odometry(self.spec, out.state, out.stamp_ns))
         self._last_publish_s = wall_now_s()
 
     def _republish_if_waiting(self) -> None:
@@ -143,11 +212,18 @@ class SimBridge(Node):
     def _publish_diagnostics(self) -> None:
         cur = self.session.current
         level = DiagnosticStatus.WARN if self.counts["rejected"] else DiagnosticStatus.OK
-        values = dict(self.counts, mode=self.settings.mode, robot=self.settings.robot,
+        values = dict(self.counts, started=self.started, mode=self.settings.mode,
+                      robot=self.settings.robot,
                       episode=cur.episode if cur else -1,
                       episode_step=cur.episode_step if cur else -1,
                       sim_time_ns=cur.stamp_ns if cur else 0, last_note=self.last_note)
         self.pub_diag.publish(diagnostic_array(self, level, self.last_note or "ok", values))
+
+    def destroy_node(self) -> None:
+        """Print what was published per topic (printed: after Ctrl-C /rosout may be gone)."""
+        print("sim_bridge: sent " + ", ".join(f"{t} {n}" for t, n in self.sent.items()),
+              file=sys.stderr, flush=True)
+        super().destroy_node()
 
 
 def main(args=None) -> int:

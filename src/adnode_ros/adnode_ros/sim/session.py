@@ -53,6 +53,10 @@ class SimBridgeSettings:
                                        "then apply the safe command")
     lockstep_wait_s: float = setting(1.0, "lockstep: re-publish clock, frames and ground truth "
                                      "every this many wall seconds while waiting")
+    wait_for_recorder: bool = setting(False, "publish the first state only once bag_recorder has "
+                                      "announced that every recorded topic has a publisher "
+                                      "and this bridge's recorded topics have matched it (the "
+                                      "first message of every topic is then in the bag)")
     camera_enabled: bool = setting(True, "diff-drive and sphero: render and publish the overhead "
                                    "camera")
     camera_width: int = setting(640, "camera image width, px")
