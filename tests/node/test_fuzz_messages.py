@@ -157,6 +157,18 @@ def test_conversions_raise_only_value_errors(robot, odom, action, stamp_ns, img)
     state = conv.state_from_odometry(spec, odom)
     assert state.shape == (spec.nx,)   # may be non-finite: the nodes check (planner, latent)
     try:
+        checked = conv.checked_state_from_odometry(spec, odom)
+    except ValueError:   # NaN/Inf or an orientation that is not a unit quaternion
+        o = odom.pose.pose.orientation
+        quaternion = np.array([o.x, o.y, o.z, o.w])
+        assert not np.all(np.isfinite(state)) or not np.all(np.isfinite(quaternion)) \
+            or abs(np.linalg.norm(quaternion) - 1.0) > 1e-3 or not math.isfinite(
+                odom.pose.pose.position.z) or not np.all(np.isfinite(
+                    [odom.twist.twist.linear.z, odom.twist.twist.angular.x,
+                     odom.twist.twist.angular.y]))
+    else:
+        assert checked.shape == (spec.nx,) and np.all(np.isfinite(checked))
+    try:
         twist = conv.twist_from_action(spec, np.array(action))
     except ValueError:
         pass

@@ -114,3 +114,38 @@ def test_latent_round_trip() -> None:
 def test_bad_input_is_a_clear_value_error(call, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         call()
+
+
+@pytest.mark.parametrize("quaternion, match", [
+    ((0.0, 0.0, np.inf, 1.0), "NaN or Inf"),
+    ((np.nan, 0.0, 0.0, 1.0), "NaN or Inf"),
+    ((0.0, 0.0, 0.0, 0.0), "zero quaternion"),
+    ((0.0, 0.0, 0.0, 0.5), r"norm 0\.5 is outside 1 ± 0\.001"),
+    ((0.0, 0.0, 0.6 * 1.0015, 0.8 * 1.0015), "not a unit quaternion"),
+    ((0.0, 0.0, 0.0, 1.0011), "not a unit quaternion"),
+])
+def test_odometry_orientation_must_be_a_unit_quaternion(quaternion, match: str) -> None:
+    spec = get_robot("diffdrive")
+    with pytest.raises(m.QuaternionError, match=match):
+        m.odom_fields_to_state(spec, [0, 0, 0], quaternion, [0, 0, 0], [0, 0, 0])
+    msg = m.state_to_odometry(spec, [0.1, 0.2, 0.3, 0.0, 0.0, 0.0], 0)
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion
+    with pytest.raises(ValueError, match=match):
+        m.odometry_to_state(spec, msg)
+
+
+@pytest.mark.parametrize("scale", [1.0 - 9e-4, 1.0 + 9e-4])
+def test_a_quaternion_within_the_tolerance_is_accepted(scale: float) -> None:
+    spec = get_robot("diffdrive")
+    q = scale * np.array([0.0, 0.0, np.sin(0.4), np.cos(0.4)])
+    state = m.odom_fields_to_state(spec, [0.1, 0.2, 0.0], q, [0, 0, 0], [0, 0, 0])
+    assert state[2] == pytest.approx(0.8, abs=1e-12)
+
+
+def test_a_state_whose_orientation_is_not_unit_is_not_written() -> None:
+    quadrotor = get_robot("quadrotor")
+    state = STATES["quadrotor"].copy()
+    state[6:10] *= 1.01
+    with pytest.raises(ValueError, match="not a unit quaternion"):
+        m.state_to_odometry(quadrotor, state, 0)

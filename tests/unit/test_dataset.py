@@ -230,3 +230,23 @@ def test_validation_split_is_seeded_and_by_trajectory(tmp_path: Path) -> None:
     assert len(validation_ids(1, 0.5, 0)) == 0 and len(validation_ids(3, 0.01, 0)) == 1
     with pytest.raises(ValueError, match="val_fraction"):
         validation_ids(10, 1.0, 0)
+
+
+@pytest.mark.parametrize("quaternion, match", [
+    ((0.0, 0.0, float("inf"), 1.0), "NaN or Inf"),
+    ((0.0, float("nan"), 0.0, 1.0), "NaN or Inf"),
+    ((0.0, 0.0, 0.0, 0.0), "zero quaternion"),
+    ((0.0, 0.0, 0.0, 0.99), r"not a unit quaternion: norm 0\.99"),
+])
+def test_odometry_with_a_non_unit_quaternion_is_a_clear_bag_error(tmp_path: Path, quaternion,
+                                                                  match: str) -> None:
+    records, stamps = episodes_records([6])
+    topic, log_ns, bad = next(r for r in records if r[0] == m.GROUND_TRUTH_TOPIC
+                              and r[1] == stamps[0][3])
+    o = bad.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion
+    path = write(tmp_path / "quaternion", records)
+    with pytest.raises(BagError, match=f"{path}: bad message on /sim/ground_truth: "
+                                       f"odometry orientation .*{match}") as err:
+        read(path)
+    assert f"message 3 on the topic, header stamp {stamps[0][3]} ns" in str(err.value)

@@ -8,7 +8,9 @@ starts a new episode. Within an episode a trajectory is also cut where a step is
 reading) where a state has no env factors, so every (x_t, u_t, x_{t+1}) spans one control step.
 
 Per topic, a message whose header stamp equals the previous one is dropped (lock-step
-re-publishes) and a decreasing stamp is a :class:`BagError`. Stamps are header stamps (ns),
+re-publishes) and a decreasing stamp is a :class:`BagError`; so is a message that does not
+decode (NaN/Inf, wrong sizes or labels, odometry whose orientation is not a unit quaternion:
+norm outside 1 ± 1e-3). Stamps are header stamps (ns),
 not bag receive times, so arrival order across topics does not matter.
 """
 
@@ -109,10 +111,13 @@ def read_bag_trajectories(path: str | Path, robot: RobotSpec | str,
         with tqdm(total=total, desc=f"reading {path.name}", unit="msg",
                   disable=not progress) as bar:
             for topic, _, msg in bag.messages(list(decoders)):
+                stamp = header_stamp_ns(msg)
                 try:
-                    stamp, value = header_stamp_ns(msg), decoders[topic](msg)
-                except ValueError as err:
-                    raise BagError(f"{path}: bad message on {topic}: {err}") from None
+                    value = decoders[topic](msg)
+                except ValueError as err:   # NaN/Inf, sizes, labels, a non-unit quaternion
+                    raise BagError(f"{path}: bad message on {topic}: {err} (message "
+                                   f"{len(series[topic].stamps) + series[topic].dropped_repeats}"
+                                   f" on the topic, header stamp {stamp} ns)") from None
                 series[topic].add(path, stamp, value)
                 bar.update()
     env = series[env_topic].by_stamp() if has_env else {}

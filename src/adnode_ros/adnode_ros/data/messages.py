@@ -11,7 +11,8 @@ Two layers:
 Conventions (DESIGN.md, "Frames, messages and rates"): odometry is REP-105 (``frame_id`` ``odom``,
 ``child_frame_id`` ``base_link``, twist in ``base_link``), stamps are integer nanoseconds of sim
 (or wall) time, stamped vectors are JointState with ``name`` = labels and ``position`` = values.
-Every function raises ``ValueError`` on NaN/Inf, wrong sizes or wrong labels.
+Every function raises ``ValueError`` on NaN/Inf, wrong sizes or wrong labels, and on an odometry
+orientation that is not a unit quaternion (:class:`QuaternionError`, norm outside 1 ± 1e-3).
 """
 
 from __future__ import annotations
@@ -43,6 +44,11 @@ ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
 NS_PER_S = 1_000_000_000
 HISTORY_COMPLETE_LABEL = "history_complete"
+#: An odometry orientation whose norm is further than this from 1 is rejected (not a rotation).
+QUATERNION_NORM_TOLERANCE = 1e-3
+#: An accepted quaternion is renormalised only if its norm is further than this from 1 (closer,
+#: the yaw changes by < 1e-9 rad; so unit quaternions read bit for bit as before).
+RENORMALISE_ABOVE = 1e-9
 
 #: The six Twist components in the order [linear.x, .y, .z, angular.x, .y, .z]; a robot's
 #: ``spec.command_fields`` names which of them carry its action components.
@@ -114,22 +120,49 @@ def state_to_odom_fields(spec: RobotSpec, state: Any) -> OdomFields:
                               for v in spec.state_to_odom(s)))
     if not all(np.all(np.isfinite(v)) for v in dataclasses.astuple(fields)):
         raise ValueError(f"{spec.name} state {s.tolist()} gives non-finite odometry fields")
-    if not np.linalg.norm(fields.orientation) > 0.0:
-        raise ValueError(f"{spec.name} state {s.tolist()} has a zero orientation quaternion")
+    unit_quaternion(f"{spec.name} state {s.tolist()}: orientation", fields.orientation)
     return fields
+
+
+class QuaternionError(ValueError):
+    """An orientation that is not a unit quaternion (non-finite, zero, or a norm outside
+    1 ± ``QUATERNION_NORM_TOLERANCE``); the message says which and gives the values."""
+
+
+def unit_quaternion(name: str, values: Any) -> np.ndarray:
+    """``values`` [4] as a float64 quaternion, checked to be a unit one: QuaternionError if it
+    is not 4 long, not finite, zero, or its norm is outside 1 ± ``QUATERNION_NORM_TOLERANCE``
+    (the order of the components, xyzw or wxyz, does not matter here). An accepted one is
+    returned divided by its norm where that differs from 1 by more than ``RENORMALISE_ABOVE``."""
+    q = np.asarray(values, dtype=np.float64)
+    if q.shape != (4,):
+        raise QuaternionError(f"{name}: expected shape [4], got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise QuaternionError(f"{name} contains NaN or Inf: {q.tolist()}")
+    norm = float(np.linalg.norm(q))
+    if norm == 0.0:
+        raise QuaternionError(f"{name} is a zero quaternion")
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise QuaternionError(f"{name} {q.tolist()} is not a unit quaternion: norm {norm:.6g} "
+                              f"is outside 1 ± {QUATERNION_NORM_TOLERANCE:g}")
+    if abs(norm - 1.0) > RENORMALISE_ABOVE:
+        q = q / norm
+    return q
 
 
 def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linear: Any,
                          angular: Any) -> np.ndarray:
     """State [nx] from odometry fields (position [3], quaternion xyzw [4], twist in base_link
-    [3] + [3]); ValueError on NaN/Inf, wrong sizes or a zero quaternion."""
+    [3] + [3]); ValueError on NaN/Inf or wrong sizes, QuaternionError (a ValueError) on an
+    orientation that is not a unit quaternion (see :func:`unit_quaternion`)."""
+    q = unit_quaternion("odometry orientation (x, y, z, w)", orientation)
     p = _finite_vector("odometry position", position, 3)
-    q = _finite_vector("odometry orientation (x, y, z, w)", orientation, 4)
     lin = _finite_vector("odometry linear velocity", linear, 3)
     ang = _finite_vector("odometry angular velocity", angular, 3)
-    if not np.linalg.norm(q) > 0.0:
-        raise ValueError("odometry orientation is a zero quaternion")
-    return np.asarray(spec.odom_to_state(p, q, lin, ang), dtype=np.float64)
+    state = np.asarray(spec.odom_to_state(p, q, lin, ang), dtype=np.float64)
+    if not np.all(np.isfinite(state)):   # e.g. an overflow in the frame conversion
+        raise ValueError(f"odometry gives a non-finite {spec.name} state {state.tolist()}")
+    return state
 
 
 def _twist_slots(spec: RobotSpec) -> list[int]:

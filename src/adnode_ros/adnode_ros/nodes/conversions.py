@@ -9,6 +9,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
+from adnode_ros.data.messages import QuaternionError, odom_fields_to_state, unit_quaternion
 from adnode_ros.robots import RobotSpec
 
 NS_PER_S = 1_000_000_000
@@ -53,13 +54,41 @@ def odometry(spec: RobotSpec, state: np.ndarray, stamp: int) -> Odometry:
     return msg
 
 
-def state_from_odometry(spec: RobotSpec, msg: Odometry) -> np.ndarray:
-    """The state [nx] an Odometry message carries."""
+#: Why an odometry message was rejected, as counted in /diagnostics.
+REJECTED_QUATERNION = "rejected_odom_quaternion"
+REJECTED_NON_FINITE = "rejected_odom_non_finite"
+
+
+def _odom_fields(msg: Odometry) -> tuple[np.ndarray, ...]:
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     t = msg.twist.twist
-    return spec.odom_to_state(np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w]),
-                              np.array([t.linear.x, t.linear.y, t.linear.z]),
-                              np.array([t.angular.x, t.angular.y, t.angular.z]))
+    return (np.array([p.x, p.y, p.z]), np.array([o.x, o.y, o.z, o.w]),
+            np.array([t.linear.x, t.linear.y, t.linear.z]),
+            np.array([t.angular.x, t.angular.y, t.angular.z]))
+
+
+def state_from_odometry(spec: RobotSpec, msg: Odometry) -> np.ndarray:
+    """The state [nx] an Odometry message carries, unchecked (NaN/Inf pass through; for nodes
+    that only observe). Nodes that act on it use :func:`checked_state_from_odometry`."""
+    return spec.odom_to_state(*_odom_fields(msg))
+
+
+def checked_state_from_odometry(spec: RobotSpec, msg: Odometry) -> np.ndarray:
+    """The state [nx] of an Odometry message through the one field mapping of
+    data/messages.py: ValueError on NaN/Inf, QuaternionError (a ValueError) on an orientation
+    that is not a unit quaternion (norm outside 1 ± 1e-3)."""
+    return odom_fields_to_state(spec, *_odom_fields(msg))
+
+
+def rejection_reason(err: ValueError) -> str:
+    """The /diagnostics counter of an odometry message :func:`checked_state_from_odometry`
+    refused with ``err``."""
+    return REJECTED_QUATERNION if isinstance(err, QuaternionError) else REJECTED_NON_FINITE
+
+
+def check_pose_quaternion(o) -> np.ndarray:
+    """The xyzw [4] of a geometry_msgs/Quaternion, QuaternionError unless a unit one."""
+    return unit_quaternion("pose orientation (x, y, z, w)", [o.x, o.y, o.z, o.w])
 
 
 def action_from_twist(spec: RobotSpec, twist: Twist) -> np.ndarray:

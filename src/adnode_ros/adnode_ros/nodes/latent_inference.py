@@ -4,7 +4,9 @@ One sensor_msgs/JointState per odometry stamp, stamped with it: ``name`` = z0 �
 ``history_complete``; ``position`` = z̃ then 1.0 / 0.0 (DESIGN.md). z̃ comes from the adaptive
 module over the last M (state, applied action) pairs, from the encoder of /sim/env_factors
 (Phase 1 kinds) or from e₀ held (fixed NODE); logic in control/latent_loop.py. A repeated stamp
-re-publishes the stored latent; a stamp gap > 3·dt starts an episode.
+re-publishes the stored latent; a stamp gap > 3·dt starts an episode. Odometry with NaN/Inf or
+an orientation that is not a unit quaternion (norm outside 1 ± 1e-3) pairs with no action (its
+latent is still answered) and is counted in /diagnostics by reason (``rejected_odom_…``).
 
 Online learning form (b) (``online_learning.enabled``) runs in a background thread with one
 torch thread (training/online_worker.py); adapted weights are swapped in between latents and
@@ -116,7 +118,14 @@ class LatentInference(Node):
         if not self._valid(msg):
             return
         start = time.perf_counter()
-        state = conv.state_from_odometry(self.spec, msg)
+        try:
+            state = conv.checked_state_from_odometry(self.spec, msg)
+        except ValueError as exc:   # the core counts it non-finite; the reason is counted here
+            reason = conv.rejection_reason(exc)
+            self.core.counts[reason] = self.core.counts.get(reason, 0) + 1
+            self.get_logger().warn(f"odometry rejected: {exc}",
+                                   throttle_duration_sec=LOG_THROTTLE_S)
+            state = np.full(self.spec.nx, np.nan)   # the step stays one, without a state
         self._publish(self.core.add_odometry(conv.stamp_ns(msg.header.stamp), state,
                                              wall_now_s()))
         self.callback_s.append(time.perf_counter() - start)

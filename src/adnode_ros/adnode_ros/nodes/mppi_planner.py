@@ -16,7 +16,9 @@ stamp, matched with the latent of the same stamp (control/planner_loop.py):
   is older than ``odom_timeout_s`` it publishes the safe command.
 
 Warm-up actions while the latent says the history is incomplete; NaN/Inf odometry or latent,
-or odometry whose position jumped more than ``max_odom_jump_m`` within an episode -> the safe
+odometry whose orientation is not a unit quaternion (norm outside 1 ± 1e-3; counted by reason
+in /diagnostics: ``rejected_odom_non_finite``, ``rejected_odom_quaternion``), or odometry whose
+position jumped more than ``max_odom_jump_m`` within an episode -> the safe
 command for that message. A goal or path outside ±``goal_limit_m`` (or not finite) is rejected
 (counted in ``rejected_tasks``) and the current task kept. Also publishes /robot/planned_path (the optimal rollout,
 nav_msgs/Path in ``odom``) and /diagnostics with the processing time of every step. The task
@@ -148,9 +150,14 @@ class MPPIPlanner(Node):
             self.matcher.ignored += 1
             return
         self._odom_wall_s[stamp] = wall_now_s()
-        state = conv.state_from_odometry(self.spec, msg)
-        if not np.all(np.isfinite(state)):
-            self._answer(stamp, self.core.safe(stamp, f"non-finite odometry {state.tolist()}"))
+        try:
+            state = conv.checked_state_from_odometry(self.spec, msg)
+        except ValueError as exc:   # NaN/Inf or not a unit quaternion: counted by reason
+            reason = conv.rejection_reason(exc)
+            self.counts[reason] += 1
+            what = ("non-finite odometry" if reason == conv.REJECTED_NON_FINITE
+                    else "odometry orientation is not a unit quaternion")
+            self._answer(stamp, self.core.safe(stamp, f"{what}: {exc}"))
             return
         if not self.lockstep:
             age_s = (self.get_clock().now().nanoseconds - stamp) / conv.NS_PER_S

@@ -4,7 +4,8 @@ Finite differences over the tracked poses (perception/state_estimator.py): one o
 per control step, stamped with that frame's stamp, carrying the diff-drive state
 [x, y, θ, ẋ, ẏ, ω] (twist in base_link); on a repeated stamp (lock-step re-publish) the stored
 odometry of that stamp is published again. /diagnostics counts every event (published,
-republished, buffered, out of order, non-finite), the episodes and the velocity fallbacks.
+republished, buffered, out of order, non-finite, a pose orientation that is not a unit quaternion:
+``rejected_pose_quaternion``), the episodes and the velocity fallbacks.
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ from adnode_ros.robots.frames import quat_xyzw_to_yaw
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Counter key of a pose whose stamp is not a time (negative, nanosec >= 1e9): dropped.
 INVALID_STAMP = "invalid_stamp"
+#: Counter key of a pose whose orientation is not a unit quaternion (non-finite, zero or a norm
+#: outside 1 ± 1e-3): dropped like a lost pose.
+REJECTED_QUATERNION = "rejected_pose_quaternion"
 #: The state layout the estimator fills ([x, y, θ, ẋ, ẏ, ω]).
 ROBOT = "diffdrive"
 LOG_THROTTLE_S = 5.0
@@ -50,7 +54,7 @@ class StateEstimatorNode(Node):
         reject_unknown_parameters(self)
         self.spec = get_robot(ROBOT)
         self.estimator = StateEstimator(self.settings)
-        self.counts: Counter[str] = Counter({e: 0 for e in EVENTS})
+        self.counts: Counter[str] = Counter({e: 0 for e in (*EVENTS, REJECTED_QUATERNION)})
         #: Wall time of the latest pose callbacks (estimate and publish), s.
         self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
         self.pub_odom = self.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
@@ -69,10 +73,16 @@ class StateEstimatorNode(Node):
         if not conv.valid_stamp(msg.header.stamp):
             self.counts[INVALID_STAMP] += 1
             return
-        p, o = msg.pose.position, msg.pose.orientation
+        p = msg.pose.position
         stamp = conv.stamp_ns(msg.header.stamp)
-        estimate, event = self.estimator.add_pose(stamp, p.x, p.y,
-                                                  quat_xyzw_to_yaw((o.x, o.y, o.z, o.w)))
+        try:
+            q = conv.check_pose_quaternion(msg.pose.orientation)
+        except ValueError as exc:   # dropped like a lost pose
+            self.counts[REJECTED_QUATERNION] += 1
+            self.get_logger().warn(f"pose at {stamp} ns rejected: {exc}",
+                                   throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        estimate, event = self.estimator.add_pose(stamp, p.x, p.y, quat_xyzw_to_yaw(q))
         self.counts[event] += 1
         if event in (EVENT_OUT_OF_ORDER, EVENT_NON_FINITE):
             self.get_logger().warn(f"pose at {stamp} ns rejected: {event}",
@@ -82,7 +92,7 @@ class StateEstimatorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         rejected = self.counts[EVENT_OUT_OF_ORDER] + self.counts[EVENT_NON_FINITE] + \
-            self.counts[INVALID_STAMP]
+            self.counts[INVALID_STAMP] + self.counts[REJECTED_QUATERNION]
         level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
         values = dict(self.counts, episodes=self.estimator.episodes,
                       velocity_fallbacks=self.estimator.velocity_fallbacks,
