@@ -133,9 +133,9 @@ def test_the_sphero_graphs_drive_by_random_driver_or_by_the_planner(graph):
                        if k in {f.name for f in dataclasses.fields(MPPISettings)}})
 
 
-def test_only_the_sphero_graphs_have_a_driver_choice():
+def test_only_the_diffdrive_and_sphero_graphs_have_a_driver_choice():
     with pytest.raises(ValueError, match="no driver choice"):
-        graph_nodes("sim_diffdrive", driver="mppi")
+        graph_nodes("sim_quadrotor", driver="mppi")
     with pytest.raises(ValueError, match="unknown driver"):
         graph_nodes("sim_sphero", driver="joystick")
 
@@ -187,3 +187,45 @@ def test_node_params_files_are_read_after_the_graphs_own(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="NODE=FILE"):
         parse_node_params(["camera_blob_tracker"])
     assert parse_node_params(["a=x.yaml", "a=y.yaml"]) == {"a": ["x.yaml", "y.yaml"]}
+
+
+def test_the_diffdrive_graph_drives_by_the_planner_unless_told_random():
+    plan = {n.executable for n in graph_nodes("sim_diffdrive")}
+    assert plan == {n.executable for n in graph_nodes("sim_diffdrive", driver="mppi")}
+    assert {"latent_inference", "mppi_planner"} <= plan and "random_driver" not in plan
+    collect = graph_nodes("sim_diffdrive", record=True, driver="random")
+    names = [n.executable for n in collect]
+    assert "random_driver" in names and not set(names) & {"latent_inference", "mppi_planner"}
+    driver = next(n for n in collect if n.executable == "random_driver")
+    assert node_params(driver.params_files, "random_driver")["robot"] == "diffdrive"
+    # the recorder waits for a publisher of every topic: no latent without the latent node
+    recorder = [n for n in collect if n.executable == "bag_recorder"]
+    assert len(recorder) == 1
+    topics = recorder[0].params["topics"]
+    assert "/robot/latent" not in topics and "/cmd_vel" in topics
+    yaml_topics = node_params(recorder[0].params_files, "bag_recorder")["topics"]
+    assert set(topics) == set(yaml_topics) - {"/robot/latent"} | {"/cmd_vel"}
+    # with the planner: the params file's topics, the latent included
+    mppi = [n for n in graph_nodes("sim_diffdrive", record=True) if n.executable == "bag_recorder"]
+    assert len(mppi) == 1 and "topics" not in mppi[0].params
+    assert "/robot/latent" in yaml_topics
+
+
+def test_a_recording_graph_makes_the_bridge_wait_for_the_recorder(tmp_path, monkeypatch):
+    started = {}
+
+    class Recorder:
+        def __init__(self, node, params, log_dir, env, params_file):
+            started[node] = params
+            self.node = node
+
+    monkeypatch.setattr("adnode_ros.graph.NodeProcess", Recorder)
+    start_graph("sim_diffdrive", tmp_path, record=True, driver="random")
+    assert started["sim_bridge"]["wait_for_recorder"] is True
+    started.clear()
+    start_graph("sim_diffdrive", tmp_path)
+    assert "wait_for_recorder" not in started["sim_bridge"]
+    started.clear()
+    start_graph("sim_diffdrive", tmp_path, {"sim_bridge": {"wait_for_recorder": False}},
+                record=True)
+    assert started["sim_bridge"]["wait_for_recorder"] is False

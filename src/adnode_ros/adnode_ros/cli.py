@@ -74,7 +74,9 @@ def _cmd_graph(args: argparse.Namespace) -> int:
                 overrides.setdefault(node, {})["layout"] = args.layout
     log_dir = Path(args.log_dir or f"out/graph/{args.name}")
     return run_graph(args.name, log_dir, overrides, record=bool(args.record),
-                     driver=args.driver, params_files=parse_node_params(args.node_params))
+                     driver=args.driver, params_files=parse_node_params(args.node_params),
+                     respawn=args.respawn, respawn_delay_s=args.respawn_delay,
+                     exit_on_node_exit=args.exit_on_node_exit)
 
 
 def _cmd_collect_sphero(args: argparse.Namespace) -> int:
@@ -491,7 +493,8 @@ def build_parser() -> argparse.ArgumentParser:
         q.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("graph", help="start a node graph as processes (what ros2 launch "
-                       "<name>.launch.py does); Ctrl-C stops it")
+                       "<name>.launch.py does): a node that exits is reported and the others "
+                       "keep running; Ctrl-C stops it, the recorder last")
     p.add_argument("name", choices=["sim_diffdrive", "sim_quadrotor", "sphero", "sim_sphero"])
     p.add_argument("--model", help="checkpoint directory for latent_inference and mppi_planner "
                    "(default: their params files)")
@@ -500,8 +503,17 @@ def build_parser() -> argparse.ArgumentParser:
                    "texture_labeler and random_driver (bare_table, all_paper, layout1, layout2 "
                    "or a file: on hardware, your table's hand-labelled layout)")
     p.add_argument("--driver", choices=["random", "mppi"],
-                   help="Sphero graphs: who drives /cmd_vel, random_driver (data collection, "
-                   "the default) or latent_inference + mppi_planner")
+                   help="sim_diffdrive and the Sphero graphs: who drives /cmd_vel, "
+                   "random_driver (data collection; the Sphero graphs' default) or "
+                   "latent_inference + mppi_planner (sim_diffdrive's default)")
+    p.add_argument("--respawn", action="store_true",
+                   help="restart a node that exits, --respawn-delay s later (launch's "
+                   "respawn=True)")
+    p.add_argument("--respawn-delay", type=float, default=2.0, metavar="S",
+                   help="wall seconds before a respawn (default 2)")
+    p.add_argument("--exit-on-node-exit", action="store_true",
+                   help="stop the whole graph when one node exits (launch's on_exit "
+                   "Shutdown)")
     p.add_argument("--node-params", action="append", default=[], metavar="NODE=FILE",
                    help="a further params file for one node, read after the graph's own (e.g. "
                    "camera_blob_tracker=my_tracker.yaml from adnode calibrate, "

@@ -3,12 +3,18 @@ with which params files from ``config/`` and which parameter overrides.
 
 ``adnode graph <name>`` is what ``ros2 launch adnode_ros <name>.launch.py`` does on a full ROS 2
 install (the PyPI wheels have no launch system): every node runs as its own process in its own
-process group (launching.py); Ctrl-C sends SIGINT to every group and waits for clean exits.
-The launch files in ``launch/`` read :data:`GRAPHS`, so both start the same graph.
+process group (launching.py). As with launch, a node that exits is reported (name, exit code,
+the last lines of its log) and the others keep running; ``respawn`` restarts it after
+``respawn_delay_s`` (launch's ``respawn=True``), ``exit_on_node_exit`` stops the graph instead.
+Ctrl-C (or SIGTERM) stops the graph: SIGINT to every node but the recorder, and once they have
+exited, to the recorder, so the bag holds everything the others published. The launch files in
+``launch/`` read :data:`GRAPHS`, so both start the same graph.
 
-The Sphero graphs (``sphero`` on hardware, ``sim_sphero`` on the stand-in) have two drivers of
-``/cmd_vel``: ``random`` (data collection: random_driver) and ``mppi`` (latent_inference +
-mppi_planner over a trained model); ``driver`` picks one (default :data:`DEFAULT_DRIVER`).
+``sim_diffdrive`` and the Sphero graphs (``sphero`` on hardware, ``sim_sphero`` on the stand-in)
+have two drivers of ``/cmd_vel``: ``random`` (data collection: random_driver) and ``mppi``
+(latent_inference + mppi_planner over a trained model); ``driver`` picks one (default
+:data:`DEFAULT_DRIVERS`). When the graph records, its sim_bridge waits for the recorder
+(``wait_for_recorder``), so the first message of every topic is in the bag.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +36,15 @@ PACKAGE = "adnode_ros"
 SOURCE_CONFIG = Path(__file__).resolve().parents[1] / "config"
 #: Wall seconds a stopped node gets to exit after SIGINT before SIGKILL.
 STOP_TIMEOUT_S = 10.0
+#: ... and the recorder, which writes out its queue and closes the last split.
+RECORDER_STOP_TIMEOUT_S = 60.0
+#: The executable stopped last (so it records what the others sent until they exit).
+RECORDER = "bag_recorder"
+#: Wall seconds ``--respawn`` waits before restarting a node that exited (launch's
+#: respawn_delay).
+RESPAWN_DELAY_S = 2.0
+#: Lines of a node's log shown when it exits.
+LOG_TAIL_LINES = 5
 #: How often ``run_graph`` checks that every node is still running, s.
 WATCH_PERIOD_S = 0.5
 SIM_TIME = {"use_sim_time": True}
@@ -47,10 +62,23 @@ SIM_SPHERO_LAYOUT = "bare_table"
 SIM_SPHERO_EPISODE_STEPS = 100
 SIM_SPHERO_TOPICS = ["/clock", "/robot/odom", "/robot/pose", "/cmd_applied", "/cmd_vel",
                      "/sim/ground_truth", "/sim/env_factors", "/robot/latent"]
-#: Who drives /cmd_vel in a graph with a choice (the Sphero graphs): random_driver (data
-#: collection) or latent_inference + mppi_planner (a trained model).
+#: Who drives /cmd_vel in a graph with a choice (sim_diffdrive and the Sphero graphs):
+#: random_driver (data collection) or latent_inference + mppi_planner (a trained model).
 DRIVERS = ("random", "mppi")
-DEFAULT_DRIVER = "random"
+DEFAULT_DRIVERS = {"sim_diffdrive": "mppi", "sphero": "random", "sim_sphero": "random"}
+#: What the diff-drive graph records with the random driver: config/bag_recorder.yaml's topics
+#: with the driver's /cmd_vel in place of the latent node's /robot/latent (the recorder waits
+#: for a publisher of every topic it records).
+DIFFDRIVE_TOPICS = ["/clock", "/robot/odom", "/robot/pose", "/cmd_applied", "/sim/ground_truth",
+                    "/sim/env_factors", "/robot/latent", "/camera/image_raw",
+                    "/camera/camera_info"]
+
+
+def without_latent(topics: Sequence[str]) -> list[str]:
+    """``topics`` as the random driver's graph records them: no /robot/latent (no latent node
+    runs), /cmd_vel added."""
+    return [t for t in topics if t != "/robot/latent"] + \
+        ([] if "/cmd_vel" in topics else ["/cmd_vel"])
 #: The Sphero graphs' planner: the MPPI preset (Table 4's goal task) and the node's own file.
 SPHERO_PLANNER_FILES = ("mppi_sphero_goal.yaml", "mppi_planner_sphero.yaml")
 #: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
@@ -72,14 +100,23 @@ class GraphNode:
 
 
 GRAPHS: dict[str, tuple[GraphNode, ...]] = {
+    # Driver mppi (the default): the closed loop over models/diffdrive/adnode_p2. Driver
+    # random: random_driver's data-collection actions (nominal + noise, held, kept inside the
+    # arena), whose bag `adnode train diffdrive --state-topic /robot/odom` trains on.
     "sim_diffdrive": (
         GraphNode("sim_bridge", ("sim_bridge.yaml",)),
         GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",), SIM_TIME),
         GraphNode("state_estimator", ("state_estimator.yaml",), SIM_TIME),
-        GraphNode("latent_inference", ("latent_inference.yaml",), SIM_TIME),
+        GraphNode("random_driver", ("random_driver_diffdrive.yaml",), SIM_TIME,
+                  driver="random"),
+        GraphNode("latent_inference", ("latent_inference.yaml",), SIM_TIME, driver="mppi"),
         GraphNode("mppi_planner", ("mppi_diffdrive_goal.yaml", "mppi_planner_diffdrive.yaml"),
-                  SIM_TIME),
-        GraphNode("bag_recorder", ("bag_recorder.yaml",), SIM_TIME, recorder=True),
+                  SIM_TIME, driver="mppi"),
+        GraphNode("bag_recorder", ("bag_recorder.yaml",),
+                  {**SIM_TIME, "topics": without_latent(DIFFDRIVE_TOPICS)}, recorder=True,
+                  driver="random"),
+        GraphNode("bag_recorder", ("bag_recorder.yaml",), SIM_TIME, recorder=True,
+                  driver="mppi"),
     ),
     "sim_quadrotor": (
         GraphNode("sim_bridge", ("sim_bridge_quadrotor.yaml",)),
@@ -102,14 +139,15 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
         GraphNode("random_driver", ("random_driver.yaml",), driver="random"),
         GraphNode("latent_inference", ("latent_inference_sphero.yaml",), driver="mppi"),
         GraphNode("mppi_planner", SPHERO_PLANNER_FILES, {"mode": "realtime"}, driver="mppi"),
+        GraphNode("bag_recorder", ("bag_recorder_sphero.yaml",),
+                  {"topics": without_latent(SPHERO_TOPICS)}, recorder=True, driver="random"),
         GraphNode("bag_recorder", ("bag_recorder_sphero.yaml",), {"topics": SPHERO_TOPICS},
-                  recorder=True),
+                  recorder=True, driver="mppi"),
     ),
     # The Sphero stand-in in lock-step: the camera pipeline's /robot/odom drives random_driver
     # (driver random: data collection) or latent_inference + mppi_planner (driver mppi: what
     # `adnode eval sphero` runs); texture_labeler labels /robot/pose (the bridge publishes no
     # env factors for the sphero); a bag trains `adnode train sphero --state-topic /robot/odom`.
-    # The recorder subscribes as it discovers the topics (~1.5 s): the first steps may be lost.
     "sim_sphero": (
         GraphNode("sim_bridge", ("sim_bridge_sphero.yaml",),
                   {"layout": SIM_SPHERO_LAYOUT, "episode_steps": SIM_SPHERO_EPISODE_STEPS}),
@@ -124,7 +162,10 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
                   driver="mppi"),
         GraphNode("mppi_planner", SPHERO_PLANNER_FILES, SIM_TIME, driver="mppi"),
         GraphNode("bag_recorder", ("bag_recorder_sphero.yaml",),
-                  {**SIM_TIME, "topics": SIM_SPHERO_TOPICS}, recorder=True),
+                  {**SIM_TIME, "topics": without_latent(SIM_SPHERO_TOPICS)}, recorder=True,
+                  driver="random"),
+        GraphNode("bag_recorder", ("bag_recorder_sphero.yaml",),
+                  {**SIM_TIME, "topics": SIM_SPHERO_TOPICS}, recorder=True, driver="mppi"),
     ),
 }
 
@@ -160,21 +201,28 @@ def graph_env(env: Mapping[str, str] | None = None) -> dict[str, str]:
 
 
 def has_driver_choice(name: str) -> bool:
-    """Whether graph ``name`` has nodes that run with one driver only (the Sphero graphs)."""
+    """Whether graph ``name`` has nodes that run with one driver only (sim_diffdrive and the
+    Sphero graphs)."""
     return any(n.driver for n in GRAPHS.get(name, ()))
+
+
+def default_driver(name: str) -> str:
+    """The driver graph ``name`` runs without ``--driver`` ("" for a graph without a choice)."""
+    return DEFAULT_DRIVERS.get(name, "") if has_driver_choice(name) else ""
 
 
 def graph_nodes(name: str, record: bool = False, driver: str | None = None
                 ) -> tuple[GraphNode, ...]:
     """The nodes of graph ``name``: the recorder only with ``record``, driver-specific nodes
-    only for ``driver`` (:data:`DRIVERS`; None = :data:`DEFAULT_DRIVER`)."""
+    only for ``driver`` (:data:`DRIVERS`; None = the graph's :data:`DEFAULT_DRIVERS`)."""
     if name not in GRAPHS:
         raise ValueError(f"unknown graph {name!r}; choose one of {', '.join(GRAPHS)}")
     if driver is not None and driver not in DRIVERS:
         raise ValueError(f"unknown driver {driver!r}; choose one of {', '.join(DRIVERS)}")
     if driver is not None and not has_driver_choice(name):
-        raise ValueError(f"graph {name} has no driver choice (the Sphero graphs have)")
-    chosen = driver or DEFAULT_DRIVER
+        raise ValueError(f"graph {name} has no driver choice (sim_diffdrive and the Sphero "
+                         "graphs have)")
+    chosen = driver or default_driver(name)
     return tuple(n for n in GRAPHS[name] if (record or not n.recorder)
                  and n.driver in ("", chosen))
 
@@ -189,7 +237,9 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
     (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); ``params_files`` maps an executable to
     further params files read after the graph's own (yours: a calibrated tracker, your robot's
     driver settings); a key naming no node of the graph is an error, and so is a missing file;
-    ``driver`` as in :func:`graph_nodes`. Returns the processes in start order.
+    ``driver`` as in :func:`graph_nodes`. With ``record`` the sim_bridge waits for the recorder
+    (``wait_for_recorder``, unless an override says otherwise). Returns the processes in start
+    order.
     """
     nodes = graph_nodes(name, record, driver)
     unknown = (set(overrides) | set(params_files)) - {n.executable for n in nodes}
@@ -206,8 +256,11 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
         for node in nodes:
             files = [cfg / f for f in node.params_files]
             files += [Path(f) for f in params_files.get(node.executable, ())]
+            graph_params = {"wait_for_recorder": True} \
+                if record and node.executable == "sim_bridge" else {}
             started.append(NodeProcess(node.executable,
-                                       {**node.params, **overrides.get(node.executable, {})},
+                                       {**node.params, **graph_params,
+                                        **overrides.get(node.executable, {})},
                                        log_dir=log_dir, env=env, params_file=files))
     except BaseException:
         stop_graph(started)
@@ -215,16 +268,14 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
     return started
 
 
-def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S) -> dict[str, int]:
-    """SIGINT (Ctrl-C) to every node's process group once, then wait for all of them;
-    SIGKILL whatever still runs after ``timeout`` s. Returns each node's exit code.
-
-    One SIGINT only: a second one would interrupt a node's clean shutdown (saving a bag or
-    an adapted checkpoint)."""
+def _interrupt(processes: Sequence[NodeProcess]) -> None:
     for proc in processes:
         if proc.proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.proc.pid, signal.SIGINT)
+
+
+def _wait(processes: Sequence[NodeProcess], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     for proc in processes:
         try:
@@ -233,56 +284,138 @@ def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S) ->
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.proc.pid, signal.SIGKILL)
             proc.proc.wait()
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[list[int]]:
+    """While stopping: SIGINT / SIGTERM to this process are noted, not raised, so a second
+    Ctrl-C cannot cut the recorder's close short or orphan a node."""
+    got: list[int] = []
+    try:
+        old = {sig: signal.signal(sig, lambda signum, frame: got.append(signum))
+               for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:   # not the main thread: nothing to defer
+        yield got
+        return
+    try:
+        yield got
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S,
+               recorder_timeout: float = RECORDER_STOP_TIMEOUT_S) -> dict[str, int]:
+    """SIGINT (Ctrl-C) to every node's process group once and wait for them, the recorder last:
+    it gets its SIGINT once the others have exited, so it has everything they published. A
+    node still running ``timeout`` s after its SIGINT (the recorder: ``recorder_timeout``) is
+    SIGKILLed. Returns each node's exit code.
+
+    One SIGINT only: a second one would interrupt a node's clean shutdown (saving a bag or
+    an adapted checkpoint)."""
+    first = [p for p in processes if p.node != RECORDER]
+    last = [p for p in processes if p.node == RECORDER]
+    with _signals_deferred():
+        _interrupt(first)
+        _wait(first, timeout)
+        _interrupt(last)
+        _wait(last, recorder_timeout)
     return {proc.node: proc.proc.returncode for proc in processes}
+
+
+def describe_exit(name: str, proc: NodeProcess) -> str:
+    """The report of a node that exited: name, exit code (or signal), log path, last lines."""
+    code = proc.proc.returncode
+    how = f"was killed by {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
+    tail = "".join(f"\n    {line}" for line in proc.log_tail(LOG_TAIL_LINES))
+    return (f"graph {name}: {proc.node} (pid {proc.proc.pid}) {how}; log "
+            f"{proc.log_path}{':' if tail else ''}{tail}")
+
+
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
               record: bool = False, driver: str | None = None,
-              params_files: Mapping[str, Sequence[str | Path]] = {}) -> int:
-    """Start graph ``name`` and run it until Ctrl-C or until a node exits; then stop every
-    node. Returns 0 when every node exited cleanly."""
-    processes = start_graph(name, log_dir, overrides, record, driver=driver,
-                            params_files=params_files)
+              params_files: Mapping[str, Sequence[str | Path]] = {},
+              respawn: bool = False, respawn_delay_s: float = RESPAWN_DELAY_S,
+              exit_on_node_exit: bool = False, env: Mapping[str, str] | None = None) -> int:
+    """Start graph ``name`` and run it with launch semantics until Ctrl-C or SIGTERM: a node
+    that exits is reported and the others keep running; with ``respawn`` it is restarted
+    ``respawn_delay_s`` later; with ``exit_on_node_exit`` the graph stops instead. Stops the
+    recorder last. Returns 0 when no node exited on its own and every node stopped cleanly."""
+    if respawn and exit_on_node_exit:
+        raise ValueError("--respawn and --exit-on-node-exit exclude each other")
+    if not respawn_delay_s >= 0:
+        raise ValueError(f"--respawn-delay must be >= 0 s, got {respawn_delay_s}")
+    try:
+        processes = start_graph(name, log_dir, overrides, record, env=env, driver=driver,
+                                params_files=params_files)
+    except KeyboardInterrupt:   # start_graph has stopped what it had started
+        print(f"graph {name}: interrupted while starting; stopped", flush=True)
+        return 130
     print(f"graph {name}: started " + ", ".join(f"{p.node} (pid {p.proc.pid})"
                                                for p in processes)
-          + f"; logs in {log_dir}; Ctrl-C stops it")
-    failed = ""
+          + f"; logs in {log_dir}; Ctrl-C stops it", flush=True)
+    exited: list[str] = []
+    due: dict[int, float] = {}   # index in processes -> when to respawn it (monotonic s)
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        while not failed:
+        while True:
             time.sleep(WATCH_PERIOD_S)
-            failed = next((p.node for p in processes if p.proc.poll() is not None), "")
+            for i, proc in enumerate(processes):
+                if proc.proc.poll() is None or i in due:
+                    continue
+                exited.append(proc.node)
+                print(describe_exit(name, proc), flush=True)
+                if respawn:
+                    due[i] = time.monotonic() + respawn_delay_s
+                    print(f"graph {name}: respawning {proc.node} in {respawn_delay_s:g} s",
+                          flush=True)
+            for i, at in list(due.items()):
+                if time.monotonic() >= at:
+                    del due[i]
+                    processes[i] = processes[i].restart()
+                    print(f"graph {name}: respawned {processes[i].node} (pid "
+                          f"{processes[i].proc.pid}, restart {processes[i].restarts})",
+                          flush=True)
+            running = [p for p in processes if p.proc.poll() is None]
+            if exited and (exit_on_node_exit or not (running or due)):
+                why = "a node exited (--exit-on-node-exit)" if exit_on_node_exit else \
+                    "every node has exited"
+                print(f"graph {name}: stopping: {why}", flush=True)
+                break
     except KeyboardInterrupt:
-        pass
+        print(f"graph {name}: stopping (the recorder last)", flush=True)
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
     codes = stop_graph(processes)
-    if failed:
-        print(f"graph {name}: {failed} exited with {codes[failed]}; see "
-              f"{log_dir / (failed + '.log')}")
     for proc in processes:   # the one-line errors of every node that stopped with one
-        errors = [line for line in proc.log_path.read_text(errors="replace").splitlines()
-                  if line.startswith("error:")] if proc.log_path.is_file() else []
+        errors = [line for line in proc.log_tail(LOG_TAIL_LINES) if line.startswith("error:")]
         if errors:
             print(f"graph {name}: {proc.node}: {errors[-1]}")
-    print("graph " + name + ": stopped; exit codes " +
-          ", ".join(f"{n} {c}" for n, c in codes.items()))
-    return 0 if not failed and all(c == 0 for c in codes.values()) else 1
+    order = [p.node for p in processes if p.node != RECORDER] + \
+        [p.node for p in processes if p.node == RECORDER]
+    print(f"graph {name}: stopped " + ", ".join(f"{n} {codes[n]}" for n in order)
+          + " (exit codes, in stop order)", flush=True)
+    return 0 if not exited and all(c == 0 for c in codes.values()) else 1
 
 
 def launch_description(name: str):
     """The ``launch.LaunchDescription`` of graph ``name`` for ``ros2 launch`` (full ROS 2
     installs only: imports launch and launch_ros). Argument ``record:=true`` adds the
-    recorder, ``driver:=random|mppi`` picks the Sphero graphs' driver; the Fast DDS profile is
-    set as :func:`graph_env` sets it."""
+    recorder (and makes the sim_bridge wait for it), ``driver:=random|mppi`` picks the driver
+    where the graph has a choice; the Fast DDS profile is set as :func:`graph_env` sets it.
+    Respawn is launch's own (``respawn=True`` on a Node), so nodes are not respawned here."""
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
     from launch.conditions import IfCondition
-    from launch.substitutions import (
-        EnvironmentVariable,
-        EqualsSubstitution,
-        LaunchConfiguration,
-    )
+    from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PythonExpression
     from launch_ros.actions import Node
 
     cfg = config_dir()
+    record = LaunchConfiguration("record")
     actions = [
         DeclareLaunchArgument("record", default_value="false",
                               description="also run bag_recorder (bags/<date>)"),
@@ -290,19 +423,23 @@ def launch_description(name: str):
             FASTDDS_PROFILE_ENV, default_value=str(cfg / FASTDDS_PROFILE))),
     ]
     if has_driver_choice(name):
-        actions.append(DeclareLaunchArgument("driver", default_value=DEFAULT_DRIVER,
+        actions.append(DeclareLaunchArgument("driver", default_value=default_driver(name),
                                              choices=list(DRIVERS),
                                              description="who drives /cmd_vel: random_driver "
                                              "(data collection) or mppi (latent + planner)"))
     for node in GRAPHS[name]:
-        condition = None
+        tests = []
         if node.recorder:
-            condition = IfCondition(LaunchConfiguration("record"))
-        elif node.driver:
-            condition = IfCondition(EqualsSubstitution(LaunchConfiguration("driver"),
-                                                       node.driver))
+            tests += ["'", record, "'.lower() in ('true', '1')"]
+        if node.driver:
+            tests += [" and " if tests else "", "'", LaunchConfiguration("driver"),
+                      f"' == '{node.driver}'"]
+        condition = IfCondition(PythonExpression(tests)) if tests else None
+        params = dict(node.params)
+        if node.executable == "sim_bridge":
+            params["wait_for_recorder"] = record
         actions.append(Node(
             package=PACKAGE, executable=node.executable, name=node.executable, output="screen",
-            parameters=[str(cfg / f) for f in node.params_files] + [dict(node.params)],
+            parameters=[str(cfg / f) for f in node.params_files] + [params],
             condition=condition))
     return LaunchDescription(actions)

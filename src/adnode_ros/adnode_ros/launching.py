@@ -29,7 +29,11 @@ class NodeProcess:
 
     def __init__(self, node: str, params: dict | None = None, log_dir: Path | None = None,
                  env: dict[str, str] | None = None,
-                 params_file: Path | Sequence[Path] | None = None) -> None:
+                 params_file: Path | Sequence[Path] | None = None, append_log: bool = False
+                 ) -> None:
+        self._args = (node, params, log_dir, env, params_file)
+        #: How many times this node was started before this process (respawn).
+        self.restarts = 0
         cmd = [sys.executable, "-m", f"adnode_ros.nodes.{node}", "--ros-args"]
         files = [params_file] if isinstance(params_file, (str, Path)) else params_file or []
         for path in files:  # later files win, as with ros2 run
@@ -38,9 +42,29 @@ class NodeProcess:
             cmd += ["-p", f"{key}:={ros_value(value)}"]
         self.node = node
         self.log_path = (log_dir / f"{node}.log") if log_dir else None
-        out = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL  # noqa: SIM115
+        out = open(self.log_path, "a" if append_log else "w") \
+            if self.log_path else subprocess.DEVNULL  # noqa: SIM115
         self.proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
                                      env={**os.environ, **(env or {})}, start_new_session=True)
+        if self.log_path:
+            out.close()   # the child holds its own descriptor
+
+    def restart(self) -> NodeProcess:
+        """The same node started again (respawn), appending to the same log."""
+        if self.log_path:
+            with open(self.log_path, "a") as log:
+                log.write(f"--- respawned ({self.restarts + 1}) after exit code "
+                          f"{self.proc.returncode} ---\n")
+        new = NodeProcess(*self._args, append_log=True)
+        new.restarts = self.restarts + 1
+        return new
+
+    def log_tail(self, lines: int) -> list[str]:
+        """The last ``lines`` non-empty lines of the node's log (none without a log)."""
+        if not self.log_path or not self.log_path.is_file():
+            return []
+        text = self.log_path.read_text(errors="replace").splitlines()
+        return [line for line in text if line.strip()][-lines:]
 
     def wait(self, timeout: float | None = None) -> int:
         """Wait for the process to exit; its return code."""

@@ -1,5 +1,6 @@
-"""Random actions for data collection on the Sphero (and its stand-in), kept on the table by a
-boundary rule; the ``random_driver`` node's logic without ROS.
+"""Random actions for data collection on the Sphero (and its stand-in) or the simulated
+diff-drive, kept on the table (the arena) by a boundary rule; the ``random_driver`` node's logic
+without ROS.
 
 The paper collects its Sphero data "by commanding the robot with random actions from a randomly
 placed location on the pool table". Each control step the driver answers the state [x, y, cos θ,
@@ -19,7 +20,13 @@ sin θ, ẋ, ẏ] with an action [u_forward, u_turn]:
 
 The commanded heading is the sum of the u_turns sent since the episode started from the
 robot's heading at its first state (the robot at rest faces its commanded heading), exactly as
-the driver's ``SpheroCommandMapper`` integrates it. A stamp gap > 3·dt starts an episode (the
+the driver's ``SpheroCommandMapper`` integrates it.
+
+``robot: diffdrive`` (the ``--driver random`` of ``adnode graph sim_diffdrive``): the state is
+[x, y, θ, ẋ, ẏ, ω], the bounds are the diff-drive's (u_forward m/s, u_turn the PID's heading
+input), the table is the 2 m × 2 m arena (DESIGN.md) and ``layout`` is not read; u_turn is a
+turn-rate input, so the return action turns by u_turn = clip(heading error in rad) instead of
+a heading increment. A stamp gap > 3·dt starts an episode (the
 hold counter and the commanded heading restart); a repeated stamp is not answered again (the
 lock-step rule "each node answers each stamp at most once").
 """
@@ -32,17 +39,28 @@ from dataclasses import dataclass
 import numpy as np
 
 from adnode_ros.control.episodes import EpisodeTracker
+from adnode_ros.robots import get_robot
 from adnode_ros.robots.frames import wrap_angle
-from adnode_ros.robots.sphero import SPEC, Rectangle, read_layout
+from adnode_ros.robots.sphero import Rectangle, read_layout
 from adnode_ros.settings import setting
 
 MODES = ("uniform", "nominal_noise")
+ROBOTS = ("sphero", "diffdrive")
+#: The diff-drive arena (DESIGN.md, "Task geometry"): 2 m x 2 m centred on the origin.
+DIFFDRIVE_ARENA = Rectangle(-1.0, 1.0, -1.0, 1.0)
+
+
+def driver_table(robot: str, layout: str) -> Rectangle:
+    """The rectangle the driver keeps ``robot`` in: the Sphero layout's table, or the arena."""
+    return read_layout(layout).table if robot == "sphero" else DIFFDRIVE_ARENA
 
 
 @dataclass(frozen=True)
 class RandomDriverSettings:
     """Settings of ``random_driver`` (its ROS parameters)."""
 
+    robot: str = setting("sphero", "sphero (the BOLT or its stand-in) | diffdrive (the "
+                         "simulated diff-drive in its 2 m x 2 m arena; layout is not read)")
     mode: str = setting("uniform", "uniform: actions ~ U(bounds) | nominal_noise: nominal + "
                         "N(0, noise_sigma), clipped")
     nominal: tuple[float, ...] = setting((0.0, 0.0), "nominal action [u_forward, u_turn rad] "
@@ -65,11 +83,14 @@ class RandomDriverSettings:
                                        "this close to the centre direction, rad")
 
     def __post_init__(self) -> None:
+        if self.robot not in ROBOTS:
+            raise ValueError(f"robot must be one of {', '.join(ROBOTS)}, got {self.robot!r}")
+        spec = get_robot(self.robot)
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         for name in ("nominal", "noise_sigma"):
-            if len(getattr(self, name)) != SPEC.nu:
-                raise ValueError(f"{name} needs {SPEC.nu} values {SPEC.action_labels}, got "
+            if len(getattr(self, name)) != spec.nu:
+                raise ValueError(f"{name} needs {spec.nu} values {spec.action_labels}, got "
                                  f"{list(getattr(self, name))}")
         if any(s < 0 for s in self.noise_sigma):
             raise ValueError(f"noise_sigma must be >= 0, got {list(self.noise_sigma)}")
@@ -77,12 +98,13 @@ class RandomDriverSettings:
             raise ValueError(f"hold_steps must be >= 1, got {self.hold_steps}")
         if self.margin_m < 0 or self.lookahead_s < 0 or self.release_m < 0:
             raise ValueError("margin_m, lookahead_s and release_m must be >= 0")
-        if not 0.0 < self.return_speed <= SPEC.action_high[0]:
-            raise ValueError(f"return_speed must lie in (0, 1], got {self.return_speed}")
+        if not 0.0 < self.return_speed <= spec.action_high[0]:
+            raise ValueError(f"return_speed must lie in (0, {spec.action_high[0]:g}], got "
+                             f"{self.return_speed}")
         if not 0.0 < self.drive_heading_tol <= math.pi:
             raise ValueError(f"drive_heading_tol must lie in (0, π], got "
                              f"{self.drive_heading_tol}")
-        table = read_layout(self.layout).table
+        table = driver_table(self.robot, self.layout)
         half = min(table.size) / 2
         if self.margin_m + self.release_m >= half:
             raise ValueError(f"margin_m + release_m = {self.margin_m + self.release_m} m leaves "
@@ -107,17 +129,18 @@ class RandomDriver:
 
     def __init__(self, settings: RandomDriverSettings | None = None) -> None:
         self.settings = s = settings or RandomDriverSettings()
-        self.table = read_layout(s.layout).table
+        self.spec = get_robot(s.robot)
+        self.table = driver_table(s.robot, s.layout)
         self.inner = shrink(self.table, s.margin_m)
         self.release = shrink(self.table, s.margin_m + s.release_m)
         self.centre = np.array(self.table.centre)
         self.rng = np.random.default_rng(s.seed)
-        self.episodes = EpisodeTracker(SPEC.dt)
-        self.low, self.high = np.array(SPEC.action_low), np.array(SPEC.action_high)
+        self.episodes = EpisodeTracker(self.spec.dt)
+        self.low, self.high = np.array(self.spec.action_low), np.array(self.spec.action_high)
         self.commanded_yaw = 0.0
         self.returning = False
         self.return_steps = 0
-        self._held = np.zeros(SPEC.nu)
+        self._held = np.zeros(self.spec.nu)
         self._hold_left = 0
         self._last_stamp: int | None = None
 
@@ -126,12 +149,22 @@ class RandomDriver:
         s = self.settings
         if s.mode == "uniform":
             return self.rng.uniform(self.low, self.high)
-        noise = self.rng.normal(0.0, 1.0, SPEC.nu) * np.array(s.noise_sigma)
+        noise = self.rng.normal(0.0, 1.0, self.spec.nu) * np.array(s.noise_sigma)
         return np.clip(np.array(s.nominal) + noise, self.low, self.high)
+
+    def heading(self, state: np.ndarray) -> float:
+        """The robot's heading (rad) in its state."""
+        if self.settings.robot == "diffdrive":
+            return float(state[2])
+        return math.atan2(state[3], state[2])
+
+    def velocity(self, state: np.ndarray) -> np.ndarray:
+        """The robot's world-frame velocity [2] (m/s) in its state."""
+        return state[3:5] if self.settings.robot == "diffdrive" else state[4:6]
 
     def rule_active(self, state: np.ndarray) -> bool:
         """Whether the boundary rule drives this step (and updates its latch)."""
-        p, v = state[:2], state[4:6]
+        p, v = state[:2], self.velocity(state)
         ahead = p + self.settings.lookahead_s * v
         if self.returning:
             self.returning = not (self.release.contains(p) and self.inner.contains(ahead))
@@ -144,21 +177,23 @@ class RandomDriver:
         s = self.settings
         d = self.centre - state[:2]
         toward = math.atan2(d[1], d[0])
-        u_turn = float(np.clip(wrap_angle(toward - self.commanded_yaw), self.low[1],
-                               self.high[1]))
-        heading = math.atan2(state[3], state[2])
+        heading = self.heading(state)
+        # the Sphero turns its commanded heading by u_turn; the diff-drive's u_turn is a turn
+        # input (≈ rate), so it turns by the heading error itself
+        turn_from = heading if s.robot == "diffdrive" else self.commanded_yaw
+        u_turn = float(np.clip(wrap_angle(toward - turn_from), self.low[1], self.high[1]))
         facing = abs(float(wrap_angle(toward - heading))) < s.drive_heading_tol
         return np.array([s.return_speed if facing else 0.0, u_turn])
 
     def act(self, stamp_ns: int, state: np.ndarray) -> DriverStep | None:
-        """The action answering the state [6] stamped ``stamp_ns`` (ns), or None for a stamp
+        """The action answering the state [nx] stamped ``stamp_ns`` (ns), or None for a stamp
         already answered or older than the latest."""
         if self._last_stamp is not None and stamp_ns <= self._last_stamp:
             return None
         self._last_stamp = int(stamp_ns)
         state = np.asarray(state, dtype=float)
         if self.episodes.observe(int(stamp_ns)):
-            self.commanded_yaw = math.atan2(state[3], state[2])
+            self.commanded_yaw = self.heading(state)
             self._hold_left = 0
             self.returning = False
         if self.rule_active(state):

@@ -23,14 +23,12 @@ counts exactly what readers decode. A second signal cuts the taking short, never
 
 from __future__ import annotations
 
-import signal
 import sys
 from datetime import datetime
 from functools import partial
 from pathlib import Path
 
 import rclpy
-import rclpy.signals
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -59,6 +57,7 @@ from adnode_ros.nodes.common import (
     wall_now_s,
     wall_timer,
 )
+from adnode_ros.nodes.orderly_stop import StopFlag, spin_until_signal
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 
@@ -127,7 +126,6 @@ class BagRecorder(Node):
         self.writer = QueuedBagWriter(bag, split_every_s=s.split_duration_s)
         self.received = dict.fromkeys(s.topics, 0)
         self.last_received_s = wall_now_s()
-        self.stop_requested = 0
         self.ready = False
         self._warned_s = wall_now_s()
         self._recorded_subs = {
@@ -187,31 +185,19 @@ class BagRecorder(Node):
         super().destroy_node()
 
 
-def record(node: BagRecorder) -> None:
-    """Spin until SIGINT or SIGTERM, then keep taking what has arrived until the topics are
-    quiet (``drain_idle_s``, at most ``drain_timeout_s``); a second signal ends that early.
-    rclpy's own handlers are replaced, so the context stays up for the drain."""
-    def on_signal(signum, frame) -> None:
-        node.stop_requested += 1
+def drain(node: BagRecorder, executor: SingleThreadedExecutor, stop: StopFlag) -> None:
+    """After a stop signal: keep taking what has arrived until the topics are quiet
+    (``drain_idle_s``, at most ``drain_timeout_s``); a second signal ends that early."""
+    s = node.settings
+    stop_s = node.last_received_s = wall_now_s()
+    while stop.count < 2 and rclpy.ok() and wall_now_s() - node.last_received_s < s.drain_idle_s \
+            and wall_now_s() - stop_s < s.drain_timeout_s:
+        executor.spin_once(timeout_sec=0.02)
 
-    rclpy.signals.uninstall_signal_handlers()
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not node.stop_requested and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        s = node.settings
-        stop_s = wall_now_s()
-        node.last_received_s = stop_s
-        while node.stop_requested < 2 and rclpy.ok() \
-                and wall_now_s() - node.last_received_s < s.drain_idle_s \
-                and wall_now_s() - stop_s < s.drain_timeout_s:
-            executor.spin_once(timeout_sec=0.02)
-    finally:
-        executor.remove_node(node)
-        executor.shutdown()
+
+def record(node: BagRecorder) -> None:
+    """Spin until SIGINT or SIGTERM, then :func:`drain`."""
+    spin_until_signal(node, partial(drain, node))
 
 
 def main(args=None) -> int:

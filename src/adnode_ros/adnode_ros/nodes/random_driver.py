@@ -1,6 +1,7 @@
 """random_driver: /robot/odom (Odometry) -> /cmd_vel (Twist), random actions for data collection.
 
-Answers every new odometry stamp once with a random Sphero action (``linear.x`` = u_forward,
+Answers every new odometry stamp once with a random Sphero (``robot: sphero``) or diff-drive
+(``robot: diffdrive``, kept in the arena) action (``linear.x`` = u_forward,
 ``angular.z`` = u_turn), uniform in the bounds or nominal + noise, held a few steps, and replaced
 by a return-to-centre action whenever the robot comes near a table edge (logic in
 control/random_driver.py). Works in lock-step (one command per step; a re-published stamp is
@@ -35,14 +36,14 @@ class RandomDriverNode(Node):
         super().__init__("random_driver", **node_kwargs)
         self.settings = declare_settings(self, RandomDriverSettings)
         reject_unknown_parameters(self)
-        self.spec = get_robot("sphero")
+        self.spec = get_robot(self.settings.robot)
         self.driver = RandomDriver(self.settings)
         self.counts: Counter[str] = Counter({"steps": 0, "returning": 0, "repeated": 0})
         self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         self.create_subscription(Odometry, "/robot/odom", self._on_odom, LOCKSTEP_QOS)
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
-        self.get_logger().info(f"{self.settings.mode} actions held {self.settings.hold_steps} "
+        self.get_logger().info(f"{self.settings.robot}: {self.settings.mode} actions held {self.settings.hold_steps} "
                                f"steps on table {self.driver.table}")
 
     def _on_odom(self, msg: Odometry) -> None:

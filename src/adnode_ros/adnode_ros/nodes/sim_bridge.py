@@ -10,7 +10,8 @@ camera of the diff-drive and the Sphero stand-in (/camera/image_raw, /camera/cam
 With ``wait_for_recorder`` (``adnode graph --record`` sets it) the bridge holds its first state
 until bag_recorder's /bag_recorder/ready (std_msgs/String) names the recorded topics and each of
 this bridge's publishers of those topics has matched every subscription the graph shows, so the
-bag holds every topic from its first message. At shutdown it prints what it published per topic.
+bag holds every topic from its first message. Ctrl-C and SIGTERM let the running callback finish
+(nodes/orderly_stop.py); at shutdown the bridge prints what it published per topic.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
                                      wall_timer)
+from adnode_ros.nodes.orderly_stop import spin_until_signal
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
 
@@ -228,7 +230,7 @@ class SimBridge(Node):
 
 def main(args=None) -> int:
     """Entry point of the ``sim_bridge`` executable."""
-    return run_node(SimBridge, args)
+    return run_node(SimBridge, args, run=spin_until_signal)
 
 
 if __name__ == "__main__":
