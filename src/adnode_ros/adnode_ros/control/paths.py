@@ -8,7 +8,8 @@
 * :func:`waypoint_path`: a user's list of waypoints.
 * :func:`circle_path`: a circle of radius r about a centre, driven counter-clockwise from its
   top (centre + (0, r)) heading −x (the Sphero's Table 4 path).
-* :class:`LapProgress`: arc length advanced along a path since the start (wrap-around handled).
+* :class:`LapProgress`: arc length advanced along a path since the start, searched near the last
+  projection (self-crossing paths) with wrap-around on closed paths.
 * :class:`CircleReference` / :class:`HoverReference`: the quadrotor's time-indexed position
   reference, p_ref(t) = c + 0.5 m·(cos 2πt/5 s, sin 2πt/5 s, 0), or a fixed goal.
 """
@@ -73,21 +74,56 @@ class PolylinePath:
                       len(self._seg_len) - 1)
         return idx, (s - self.arc_length[idx]) / self._seg_len[idx]
 
+    def _project(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Projection of points ``flat`` [B, 2] onto every segment: (fraction along it
+        [B, S] in [0, 1], squared distance [B, S] (m²))."""
+        rel = flat[:, None, :] - self._starts[None]  # [B, S, 2]
+        t = np.clip(np.einsum("bsi,si->bs", rel, self._segments) / self._seg_len ** 2, 0.0, 1.0)
+        diff = rel - t[..., None] * self._segments[None]
+        return t, np.einsum("bsi,bsi->bs", diff, diff)
+
+    def _arc(self, best: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Arc length (m) of the points at fraction ``t`` [B] along segments ``best`` [B]."""
+        s = self.arc_length[best] + t * self._seg_len[best]
+        return np.mod(s, self.length) if self.closed else s
+
     def closest(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Closest path point to each of ``xy`` [..., 2]: (arc length [...] (m), distance
         [...] (m)); ties go to the smaller arc length."""
         q = np.asarray(xy, dtype=float)
         flat = q.reshape(-1, 2)
-        rel = flat[:, None, :] - self._starts[None]  # [B, S, 2]
-        t = np.clip(np.einsum("bsi,si->bs", rel, self._segments) / self._seg_len ** 2, 0.0, 1.0)
-        diff = rel - t[..., None] * self._segments[None]
-        dist2 = np.einsum("bsi,bsi->bs", diff, diff)
+        t, dist2 = self._project(flat)
         best = np.argmin(dist2, axis=1)
         rows = np.arange(len(flat))
-        s = self.arc_length[best] + t[rows, best] * self._seg_len[best]
-        if self.closed:
-            s = np.mod(s, self.length)
+        s = self._arc(best, t[rows, best])
         return s.reshape(q.shape[:-1]), np.sqrt(dist2[rows, best]).reshape(q.shape[:-1])
+
+    def segments_near(self, s_near: float, window_m: float) -> np.ndarray:
+        """Mask [S] of the segments with a point within ``window_m`` (m) of arc length of
+        ``s_near`` (m), along the path (around the joint on a closed path)."""
+        start, end = self.arc_length[:-1], self.arc_length[1:]
+        if not self.closed:
+            s = float(np.clip(s_near, 0.0, self.length))
+            return (start <= s + window_m) & (end >= s - window_m)
+        if 2.0 * window_m >= self.length:
+            return np.ones(len(start), dtype=bool)
+        offset = np.mod(start - float(s_near), self.length)   # segment start ahead of s_near
+        return (offset <= window_m) | (offset + self._seg_len >= self.length - window_m)
+
+    def closest_near(self, xy: np.ndarray, s_near: float, window_m: float
+                     ) -> tuple[float, float, float, float]:
+        """Closest point to ``xy`` [2] among the path points within ``window_m`` (m) of arc
+        length of ``s_near`` (m), and on the whole path: (arc length (m), distance (m)) of the
+        one, then of the other (ties: smaller arc length). Both are :meth:`closest`'s numbers
+        where its point lies in the window."""
+        flat = np.asarray(xy, dtype=float).reshape(1, 2)
+        t, dist2 = self._project(flat)
+        near = self.segments_near(s_near, window_m)
+        local = int(np.argmin(np.where(near, dist2[0], np.inf)))
+        best = int(np.argmin(dist2[0]))
+        s = self._arc(np.array([local, best]), t[0, [local, best]])
+        return (float(s[0]), float(np.sqrt(dist2[0, local])), float(s[1]),
+                float(np.sqrt(dist2[0, best])))
 
     def point_at(self, s: np.ndarray) -> np.ndarray:
         """Path points [..., 2] (m) at arc lengths ``s`` [...] (m)."""
@@ -159,8 +195,26 @@ def waypoint_path(waypoints: Sequence[Sequence[float]], closed: bool = False) ->
     return PolylinePath(waypoints, closed=closed)
 
 
+#: LapProgress searches the closest point within this arc length (m) of the last one: well
+#: above a control step's travel (≤ 0.04 m for the diff-drive at 1 m/s), well below the arc
+#: between the two branches at a crossing of the paths we use (a figure-eight's is L/2).
+LAP_SEARCH_M = 0.5
+#: ... unless the closest point of the whole path is nearer by more than this (m): the robot
+#: left the branch it was on (the closest-point progress of before takes over).
+LAP_REACQUIRE_M = 0.05
+
+
 class LapProgress:
-    """Arc length (m) advanced along ``path`` since ``start_xy`` [2], from closest points.
+    """Arc length (m) advanced along ``path`` since ``start_xy`` [2], following the path
+    locally.
+
+    The start is the closest path point; each update projects onto the path points within
+    ``search_m`` of arc length of the previous projection (:meth:`PolylinePath.closest_near`),
+    so a path that crosses itself is followed along the branch being driven instead of jumping
+    to the other one at the crossing; if the closest point of the whole path is nearer than
+    that local one by more than ``reacquire_m``, the projection moves there. Where the robot
+    stays near the path and the path's other parts are further than ``search_m`` of arc away
+    (the stadium, a circle), this is the global closest point, number for number.
 
     On a closed path each update's change is wrapped to [−L/2, L/2), so crossing s = 0 counts
     as progress and driving backwards as negative progress; a lap is complete once the progress
@@ -168,11 +222,19 @@ class LapProgress:
     end.
     """
 
-    def __init__(self, path: PolylinePath, start_xy: np.ndarray) -> None:
+    def __init__(self, path: PolylinePath, start_xy: np.ndarray,
+                 search_m: float = LAP_SEARCH_M, reacquire_m: float = LAP_REACQUIRE_M) -> None:
+        if not (search_m > 0.0 and reacquire_m >= 0.0):
+            raise ValueError(f"lap search window must be > 0 and re-acquire margin >= 0 m, "
+                             f"got {search_m} and {reacquire_m}")
         self.path = path
+        self.search_m = search_m
+        self.reacquire_m = reacquire_m
         self.start_s = float(path.closest(np.asarray(start_xy, dtype=float))[0])
         self._last_s = self.start_s
         self.progress = 0.0
+        #: Updates where the whole path's closest point took over from the local one.
+        self.reacquired = 0
 
     @property
     def target(self) -> float:
@@ -185,7 +247,11 @@ class LapProgress:
 
     def update(self, xy: np.ndarray) -> float:
         """Advance with the position ``xy`` [2] (m); returns the total progress (m)."""
-        s = float(self.path.closest(np.asarray(xy, dtype=float))[0])
+        xy = np.asarray(xy, dtype=float)
+        s, d_local, s_all, d_all = self.path.closest_near(xy, self._last_s, self.search_m)
+        if d_local > d_all + self.reacquire_m:
+            self.reacquired += 1
+            s = s_all
         delta = s - self._last_s
         if self.path.closed:
             length = self.path.length

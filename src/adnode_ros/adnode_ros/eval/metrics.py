@@ -10,7 +10,10 @@ hand-made trajectory, so the accounting is tested without a simulator.
   goal at any step ≤ the step limit.
 * :class:`PathMonitor` — path RMSE over one lap: RMS of the closest-point distance over the
   states from the start to the step where :class:`~adnode_ros.control.paths.LapProgress`
-  reaches the path length; an unfinished lap is a fail and enters as ``fail_rmse_m``.
+  reaches the path length (progress searched near the last projection, so a path that crosses
+  itself is followed along the branch being driven; on the stadium and the Sphero circle the
+  numbers are those of the whole-path closest point); an unfinished lap is a fail and enters
+  as ``fail_rmse_m``.
 * :class:`MSDMonitor` — mass-spring-damper: RMS of x − x_goal (mm) and ẋ (mm/s) from the first
   step with |x − x_goal| ≤ tol and |ẋ| ≤ vel_tol to the last step.
 * :class:`QuadrotorMonitor` — RMS position error to p_ref(t) over the last ``window_s``
