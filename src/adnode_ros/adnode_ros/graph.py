@@ -359,14 +359,16 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
                                                for p in processes)
           + f"; logs in {log_dir}; Ctrl-C stops it", flush=True)
     exited: list[str] = []
+    reported: set[int] = set()   # indices in processes of exits already reported
     due: dict[int, float] = {}   # index in processes -> when to respawn it (monotonic s)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         while True:
             time.sleep(WATCH_PERIOD_S)
             for i, proc in enumerate(processes):
-                if proc.proc.poll() is None or i in due:
+                if proc.proc.poll() is None or i in reported:
                     continue
+                reported.add(i)
                 exited.append(proc.node)
                 print(describe_exit(name, proc), flush=True)
                 if respawn:
@@ -376,6 +378,7 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
             for i, at in list(due.items()):
                 if time.monotonic() >= at:
                     del due[i]
+                    reported.discard(i)
                     processes[i] = processes[i].restart()
                     print(f"graph {name}: respawned {processes[i].node} (pid "
                           f"{processes[i].proc.pid}, restart {processes[i].restarts})",

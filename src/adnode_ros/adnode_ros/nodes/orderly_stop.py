@@ -1,6 +1,8 @@
 """An orderly stop for nodes whose shutdown must not cut a callback in half (bag_recorder,
-sim_bridge): SIGINT and SIGTERM only set a flag, the callback running then completes, and the
-node's ``main()`` returns through its usual clean exit (``destroy_node``, ``rclpy.try_shutdown``).
+sim_bridge, random_driver): SIGINT and SIGTERM only set a flag, the callback running then
+completes, and the node's ``main()`` returns through its usual clean exit (``destroy_node``,
+``rclpy.try_shutdown``); :func:`wait_for_acks` lets what it published last reach its reliable
+subscribers before the participant goes.
 
 rclpy's own handlers shut the context down and raise KeyboardInterrupt wherever the main thread
 is, e.g. between a ``publish`` and the count of what was published, or inside a bag write.
@@ -9,15 +11,20 @@ is, e.g. between a ``publish`` and the count of what was published, or inside a 
 from __future__ import annotations
 
 import signal
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 
 import rclpy
 import rclpy.signals
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 #: Executor wait between checks of the stop flag, wall s.
 SPIN_PERIOD_S = 0.1
+#: How long a stopping node waits for its subscribers to acknowledge what it published, wall s.
+ACK_TIMEOUT_S = 2.0
 
 
 class StopFlag:
@@ -50,3 +57,15 @@ def spin_until_signal(node: Node,
     finally:
         executor.remove_node(node)
         executor.shutdown()
+
+
+def wait_for_acks(publishers: Sequence[Publisher], timeout_s: float = ACK_TIMEOUT_S) -> bool:
+    """Wait (at most ``timeout_s`` in all) until every reliable subscriber has acknowledged
+    what ``publishers`` sent: a participant destroyed right after a publish drops the samples
+    still in flight. Whether all were acknowledged."""
+    deadline = time.monotonic() + timeout_s
+    acked = True
+    for pub in publishers:
+        left = max(0.0, deadline - time.monotonic())
+        acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+    return acked

@@ -7,7 +7,8 @@ by a return-to-centre action whenever the robot comes near a table edge (logic i
 control/random_driver.py). Works in lock-step (one command per step; a re-published stamp is
 not answered twice) and in realtime (one command per odometry message; with no odometry it
 sends nothing and the sphero_driver's command timeout stops the robot). /diagnostics counts the
-steps, the steps the boundary rule drove and the repeated stamps.
+steps, the steps the boundary rule drove and the repeated stamps; at shutdown it prints what it
+sent. Ctrl-C and SIGTERM let the running callback finish (nodes/orderly_stop.py).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.robots import get_robot
 
@@ -56,6 +58,13 @@ class RandomDriverNode(Node):
         self.counts["returning"] += int(step.returning)
         self.pub_cmd.publish(conv.twist_from_action(self.spec, step.action))
 
+    def destroy_node(self) -> None:
+        """Let the subscribers acknowledge the last commands, print what was sent, then go."""
+        wait_for_acks([self.pub_cmd])
+        print(f"random_driver: sent /cmd_vel {self.counts['steps']}", file=sys.stderr,
+              flush=True)
+        super().destroy_node()
+
     def _publish_diagnostics(self) -> None:
         values = dict(self.counts, episodes=self.driver.episodes.episodes,
                       returning_now=self.driver.returning, mode=self.settings.mode)
@@ -64,7 +73,7 @@ class RandomDriverNode(Node):
 
 def main(args=None) -> int:
     """Entry point of the ``random_driver`` executable."""
-    return run_node(RandomDriverNode, args)
+    return run_node(RandomDriverNode, args, run=spin_until_signal)
 
 
 if __name__ == "__main__":

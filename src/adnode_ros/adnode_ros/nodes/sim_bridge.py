@@ -33,7 +33,7 @@ from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
                                      wall_timer)
-from adnode_ros.nodes.orderly_stop import spin_until_signal
+from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
 
@@ -222,7 +222,11 @@ class SimBridge(Node):
         self.pub_diag.publish(diagnostic_array(self, level, self.last_note or "ok", values))
 
     def destroy_node(self) -> None:
-        """Print what was published per topic (printed: after Ctrl-C /rosout may be gone)."""
+        """Let the subscribers acknowledge what was published, then print it per topic
+        (printed: after Ctrl-C /rosout may be gone)."""
+        if not wait_for_acks(self._state_publishers()):
+            print("sim_bridge: not every subscriber acknowledged the last messages",
+                  file=sys.stderr, flush=True)
         print("sim_bridge: sent " + ", ".join(f"{t} {n}" for t, n in self.sent.items()),
               file=sys.stderr, flush=True)
         super().destroy_node()

@@ -1,0 +1,185 @@
+"""Ctrl-C of a recording graph loses nothing (issue 15): ``adnode graph sim_diffdrive --driver
+random --record BAG`` is stopped with SIGINT 20 times at random moments after it started
+stepping. Every run's bag is complete and consistent:
+
+* ``metadata.yaml``'s count per topic equals what rosbags' ``AnyReader`` and ``mcap_ros2``
+  (each split file read on its own) decode, and every ``.mcap`` in the folder is listed;
+* the graph stops the recorder last, so the bag holds exactly what sim_bridge and random_driver
+  report having published per topic (0 lost), and what the recorder reports having written;
+* the bridge waited for the recorder, so the first message of every topic is in the bag: the
+  bridge's topics from their first send, the tracker's and estimator's from the episode's first
+  frame (stamp 0).
+
+Every fourth run is realtime instead of lock-step.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import rclpy
+import rclpy.context
+import yaml
+from adnode_ros.data.messages import jazzy_typestore
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.executors import SingleThreadedExecutor
+from rosbags.highlevel import AnyReader
+
+#: The issue asks for 20; ADNODE_CTRL_C_RUNS may ask for more (a soak) or fewer (development).
+RUNS = int(os.environ.get("ADNODE_CTRL_C_RUNS", "20"))
+#: Random moment of the Ctrl-C: uniform in [0, MAX_DELAY_S] wall s after the bridge started
+#: stepping (runs 0 and 1 at once).
+MAX_DELAY_S = 2.5
+SEED = 15
+START_TIMEOUT_S = 120.0
+STOP_TIMEOUT_S = 90.0
+#: sim_bridge topics and their header-stamp field (None: Clock's own stamp).
+BRIDGE_TOPICS = ("/clock", "/sim/ground_truth", "/sim/env_factors", "/cmd_applied",
+                 "/camera/image_raw", "/camera/camera_info")
+STAMPED_BY_OTHERS = ("/robot/pose", "/robot/odom")
+BRIDGE = {"camera_width": 320, "camera_height": 240, "lockstep_wait_s": 0.25}
+#: How long a domain must show no other node before a run uses it, wall s.
+DOMAIN_PROBE_S = 1.0
+SENT = re.compile(r"^(?:sim_bridge|random_driver): sent (.*)$", re.MULTILINE)
+CLOSED = re.compile(r"^bag_recorder: closed \S+: (.*)$", re.MULTILINE)
+STOPPED = re.compile(r"^graph sim_diffdrive: stopped (.*) \(exit codes, in stop order\)$",
+                     re.MULTILINE)
+
+
+def counts_line(text: str) -> dict[str, int]:
+    """``/a 3, /b 4`` as {"/a": 3, "/b": 4}."""
+    return {t: int(n) for t, n in (item.rsplit(" ", 1) for item in text.split(", "))}
+
+
+def bag_counts(bag: Path) -> tuple[dict[str, int], Counter, Counter, dict[str, int]]:
+    """(metadata.yaml's counts, AnyReader's decoded counts, mcap_ros2's decoded counts, first
+    header stamp (ns) per topic)."""
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    listed = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in info["topics_with_message_count"]}
+    files = info["relative_file_paths"]
+    assert sorted(files) == sorted(p.name for p in bag.glob("*.mcap")), \
+        (files, sorted(p.name for p in bag.glob("*.mcap")))
+    assert sum(f["message_count"] for f in info["files"]) == info["message_count"] \
+        == sum(listed.values())
+    rosbags_counts: Counter = Counter()
+    first: dict[str, int] = {}
+    with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
+        for conn, _, data in reader.messages():
+            msg = reader.deserialize(data, conn.msgtype)
+            rosbags_counts[conn.topic] += 1
+            stamp = msg.clock if conn.topic == "/clock" else getattr(msg, "header", None)
+            stamp = getattr(stamp, "stamp", stamp)
+            if stamp is not None:
+                ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+                first[conn.topic] = min(first.get(conn.topic, ns), ns)
+    mcap_counts: Counter = Counter()
+    for name in files:
+        for m in read_ros2_messages(str(bag / name)):
+            assert m.ros_msg is not None
+            mcap_counts[m.channel.topic] += 1
+    return listed, rosbags_counts, mcap_counts, first
+
+
+def free_domain(rng: random.Random, low: int = 201, high: int = 232) -> int:
+    """A ROS domain in [low, high] where no other node is seen for a moment (other test runs on
+    a shared machine use these domains too: their messages would count as ours)."""
+    for _ in range(20):
+        domain = rng.randint(low, high)
+        context = rclpy.context.Context()
+        rclpy.init(context=context, domain_id=domain)
+        try:
+            node = rclpy.create_node("domain_probe", context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            end = time.monotonic() + DOMAIN_PROBE_S
+            while time.monotonic() < end and len(node.get_node_names()) <= 1:
+                executor.spin_once(timeout_sec=0.05)
+            busy = len(node.get_node_names()) > 1
+            executor.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        if not busy:
+            return domain
+    raise AssertionError(f"no free ROS domain in [{low}, {high}]")
+
+
+def wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.is_file() and needle in path.read_text(errors="replace"):
+            return
+        assert proc.poll() is None, f"the graph exited early: {proc.returncode}"
+        time.sleep(0.05)
+    raise AssertionError(f"no {needle!r} in {path} within {timeout} s")
+
+
+def test_ctrl_c_at_random_moments_loses_nothing(tmp_path):
+    rng = random.Random(SEED)
+    domains = random.Random(f"{os.getpid()}-ctrl_c")
+    files = {}
+    for mode in ("lockstep", "realtime"):
+        files[mode] = tmp_path / f"bridge_{mode}.yaml"
+        files[mode].write_text(yaml.safe_dump(
+            {"sim_bridge": {"ros__parameters": {**BRIDGE, "mode": mode}}}))
+    report = []
+    for run in range(RUNS):
+        mode = "realtime" if run % 4 == 3 else "lockstep"
+        delay = 0.0 if run < 2 else rng.uniform(0.0, MAX_DELAY_S)
+        bag, logs, out = tmp_path / f"bag{run}", tmp_path / f"logs{run}", tmp_path / f"out{run}"
+        env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(domains))}
+        with out.open("w") as stdout:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "adnode_ros.cli", "graph", "sim_diffdrive", "--driver",
+                 "random", "--record", str(bag), "--log-dir", str(logs), "--node-params",
+                 f"sim_bridge={files[mode]}"],
+                stdout=stdout, stderr=subprocess.STDOUT, env=env,
+                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        try:
+            wait_for_line(logs / "sim_bridge.log", "recorder ready", proc, START_TIMEOUT_S)
+            time.sleep(delay)
+            proc.send_signal(signal.SIGINT)   # Ctrl-C
+            rc = proc.wait(STOP_TIMEOUT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        text = out.read_text()
+        logs_text = {p.stem: p.read_text(errors="replace") for p in logs.glob("*.log")}
+        assert rc == 0, f"run {run}: exit {rc}\n{text}"
+        # the recorder stopped last, after every other node had exited cleanly
+        stopped = counts_line(STOPPED.search(text).group(1))
+        assert list(stopped)[-1] == "bag_recorder" and set(stopped.values()) == {0}, text
+        sent = counts_line(SENT.search(logs_text["sim_bridge"]).group(1)) \
+            | counts_line(SENT.search(logs_text["random_driver"]).group(1))
+        written = counts_line(CLOSED.search(logs_text["bag_recorder"]).group(1))
+        listed, by_rosbags, by_mcap, first = bag_counts(bag)
+        # what metadata.yaml counts is what both readers decode, and what the recorder wrote
+        assert listed == dict(by_rosbags) | {t: 0 for t in listed if t not in by_rosbags}
+        assert dict(by_rosbags) == dict(by_mcap)
+        assert listed == written
+        # 0 lost: the bag holds every message the bridge published
+        assert {t: listed[t] for t in sent} == sent, \
+            f"run {run} ({mode}, Ctrl-C {delay:.2f} s in): bag {listed}, sent {sent}"
+        assert sent["/clock"] >= 1
+        # the first message of every topic: the episode starts at stamp 0 (in lock-step the
+        # tracker and estimator answer the first frame, re-published until the loop runs)
+        for topic in BRIDGE_TOPICS + (STAMPED_BY_OTHERS if mode == "lockstep" else ()):
+            if listed.get(topic):
+                assert first[topic] == 0, (run, topic, first[topic])
+        report.append(f"{mode} {delay:.2f} s: {sent['/cmd_applied']} steps, "
+                      f"{sum(listed.values())} messages, {len(list(bag.glob('*.mcap')))} splits")
+    print("\n" + "\n".join(report))
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-s"]))
