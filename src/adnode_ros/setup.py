@@ -1,10 +1,41 @@
 """ament_python package adnode_ros: builds with colcon and installs with pip."""
 
+import os
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "adnode_ros"
+#: This package's folder and the checkout's root (this file is src/adnode_ros/setup.py; colcon
+#: reaches it through the ros2_ws/src link, hence resolve()).
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+#: What a checkpoint folder holds (dynamics/checkpoint.py); the loss plots stay behind.
+CHECKPOINT_FILES = ("model.pt", "config.json")
+
+
+def shipped_data() -> list[tuple[str, list[str]]]:
+    """The shipped checkpoints (models/<robot>/<kind>/) and sample bags (bags/*_sample/) as
+    data_files under share/adnode_ros/, so the installed params files' relative
+    ``models/<robot>/<kind>`` and ``bags/<name>`` resolve there (nodes/params.py) from any
+    directory. Nothing when the checkout has no models/ or bags/ (a bare package copy).
+    Sources are relative to this folder, as colcon requires (setup.py runs in it)."""
+    def rel(path: Path) -> str:
+        return os.path.relpath(path, HERE)
+
+    out = []
+    for config in sorted(REPO.glob("models/*/*/config.json")):
+        folder = config.parent
+        files = [rel(folder / f) for f in CHECKPOINT_FILES if (folder / f).is_file()]
+        if len(files) == len(CHECKPOINT_FILES):
+            out.append((f"share/{PACKAGE}/{folder.relative_to(REPO)}", files))
+    for metadata in sorted(REPO.glob("bags/*_sample/metadata.yaml")):
+        folder = metadata.parent
+        out.append((f"share/{PACKAGE}/{folder.relative_to(REPO)}",
+                    sorted(rel(f) for f in folder.iterdir() if f.is_file())))
+    return out
+
 
 #: One executable per node: `ros2 run adnode_ros <name>` finds it under lib/adnode_ros.
 NODES = {
@@ -34,6 +65,7 @@ setup(
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/sphero_layouts", glob("config/sphero_layouts/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+        *shipped_data(),
     ],
     install_requires=["setuptools"],
     # `adnode bench planner` compares against pytorch_mppi (a benchmark extra, not needed

@@ -1,5 +1,8 @@
 # latent_inference for the quadrotor graph: the AD-NODE Phase 2 model (history latent).
 # ros2 run adnode_ros latent_inference --ros-args --params-file <this file>
+# A relative model_path is looked up in the working directory, then in the package's
+# share/adnode_ros (colcon installs models/ there), then in the source checkout; set
+# models_dir to use your own checkpoints folder (models_dir/<robot>/<kind>).
 latent_inference:
   ros__parameters:
     model_path: models/quadrotor/adnode_p2

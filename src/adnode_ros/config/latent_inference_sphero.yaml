@@ -1,7 +1,9 @@
 # latent_inference for the Sphero graphs: the AD-NODE Phase 2 model trained on the sim stand-in
 # (models/sphero, see models/README.md; retrain from your robot's bags for hardware).
 # ros2 run adnode_ros latent_inference --ros-args --params-file <this file>
-# model_path is resolved against the working directory (run from the repository root).
+# A relative model_path is looked up in the working directory, then in the package's
+# share/adnode_ros (colcon installs models/ there), then in the source checkout; set
+# models_dir to use your own checkpoints folder (models_dir/<robot>/<kind>).
 latent_inference:
   ros__parameters:
     model_path: models/sphero/adnode_p2

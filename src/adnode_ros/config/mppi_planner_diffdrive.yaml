@@ -2,6 +2,9 @@
 # mppi_diffdrive_goal.yaml, or mppi_diffdrive_path.yaml with task: stadium).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file mppi_diffdrive_goal.yaml \
 #   --params-file <this file>
+# A relative model_path is looked up in the working directory, then in the package's
+# share/adnode_ros (colcon installs models/ there), then in the source checkout; set
+# models_dir to use your own checkpoints folder (models_dir/<robot>/<kind>).
 mppi_planner:
   ros__parameters:
     mode: lockstep

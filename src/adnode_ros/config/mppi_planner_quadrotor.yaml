@@ -1,4 +1,7 @@
 # mppi_planner node settings for the quadrotor graph (MPPI settings: mppi_quadrotor.yaml).
+# A relative model_path is looked up in the working directory, then in the package's
+# share/adnode_ros (colcon installs models/ there), then in the source checkout; set
+# models_dir to use your own checkpoints folder (models_dir/<robot>/<kind>).
 mppi_planner:
   ros__parameters:
     mode: lockstep

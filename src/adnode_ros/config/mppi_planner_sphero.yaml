@@ -3,6 +3,9 @@
 # the sim stand-in (sim_sphero); the hardware graph (sphero) overrides mode: realtime.
 # ros2 run adnode_ros mppi_planner --ros-args --params-file mppi_sphero_goal.yaml \
 #   --params-file <this file>
+# A relative model_path is looked up in the working directory, then in the package's
+# share/adnode_ros (colcon installs models/ there), then in the source checkout; set
+# models_dir to use your own checkpoints folder (models_dir/<robot>/<kind>).
 mppi_planner:
   ros__parameters:
     mode: lockstep

@@ -24,7 +24,11 @@ from adnode_ros.data.bag_io import BagError, BagReader
 from adnode_ros.data.record_replay import CLOCK_TOPIC, BagPlayerSettings, Playback
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import message_class, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.nodes.params import (
+    declare_settings,
+    find_shipped_path,
+    reject_unknown_parameters,
+)
 from adnode_ros.settings import SettingsError
 
 #: Longest single sleep while waiting for a message's time, s (keeps Ctrl-C responsive).
@@ -45,7 +49,9 @@ class BagPlayer(Node):
         s = self.settings
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=s.queue_depth,
                          reliability=ReliabilityPolicy.RELIABLE)
-        self.bag = BagReader(s.bag)
+        # a relative bag not under the working directory: the package's share (colcon installs
+        # the sample bags there) or the checkout; else as given, for the reader's error
+        self.bag = BagReader(find_shipped_path(s.bag, base_folder="bags") or s.bag)
         try:
             self.bag.open()
             topics = [t for t in (s.topics or self.bag.topics)

@@ -47,7 +47,13 @@ from adnode_ros.nodes.common import (
     wall_now_s,
     wall_timer,
 )
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.nodes.params import (
+    ModelLocation,
+    declare_settings,
+    origin,
+    reject_unknown_parameters,
+    resolve_shipped_path,
+)
 from adnode_ros.settings import SettingsError
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
 
@@ -70,14 +76,18 @@ class LatentInference(Node):
         self.settings = declare_settings(self, LatentNodeSettings)
         self.online_settings = declare_settings(self, OnlineLearningSettings,
                                                 prefix=ONLINE_PREFIX)
+        location = declare_settings(self, ModelLocation)
         reject_unknown_parameters(self)
         s = self.settings
         torch.set_num_threads(s.threads)
         if not s.model_path:
             raise SettingsError(f"node {self.get_name()}: parameter 'model_path' is empty; "
                                 "name a checkpoint directory (models/<robot>/<kind>)")
+        self.model_dir = resolve_shipped_path(
+            s.model_path, f"{origin(self, ['model_path', 'models_dir'])}node "
+            f"{self.get_name()}: model_path", location.models_dir)
         try:
-            self.model = load_model(s.model_path, robot=s.robot, device=s.device)
+            self.model = load_model(self.model_dir, robot=s.robot, device=s.device)
         except CheckpointError as exc:
             raise SettingsError(f"node {self.get_name()}: {exc}") from exc
         self.worker: OnlineWorker | None = None
@@ -103,7 +113,7 @@ class LatentInference(Node):
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(
             f"{self.model.kind} ({self.model.latent_source} latent, M = {self.model.history_len},"
-            f" nz = {self.model.nz}) from {s.model_path}; online learning "
+            f" nz = {self.model.nz}) from {self.model_dir}; online learning "
             f"{'on' if self.worker else 'off'}")
 
     # -- inputs -----------------------------------------------------------------------------
@@ -181,7 +191,8 @@ class LatentInference(Node):
                                                f"{bad} inputs rejected or unanswerable", values))
 
     def output_path(self) -> Path:
-        """Where the adapted checkpoint goes on shutdown."""
+        """Where the adapted checkpoint goes on shutdown (``output_path``, else model_path as
+        given + ``_online``, relative to the working directory)."""
         out = self.online_settings.output_path
         return Path(out) if out else Path(self.settings.model_path.rstrip("/") + "_online")
 
@@ -189,7 +200,7 @@ class LatentInference(Node):
         """Stop online learning and save the adapted model, then the node."""
         if self.worker is not None:
             start = time.monotonic()
-            original = read_config(self.settings.model_path).get("training", {})
+            original = read_config(self.model_dir).get("training", {})
             path = self.worker.stop(self.output_path(), training={"offline": original})
             # printed, not logged: after Ctrl-C the context that /rosout needs is already gone
             print(f"latent_inference: saved the adapted model to {path} ({self.worker.updates} "

@@ -62,7 +62,13 @@ from adnode_ros.nodes.common import (
     wall_now_s,
     wall_timer,
 )
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.nodes.params import (
+    ModelLocation,
+    declare_settings,
+    origin,
+    reject_unknown_parameters,
+    resolve_shipped_path,
+)
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import SettingsError
 
@@ -82,14 +88,18 @@ class MPPIPlanner(Node):
         super().__init__("mppi_planner", **node_kwargs)
         self.mppi_settings = declare_settings(self, MPPISettings)
         self.settings = declare_settings(self, PlannerNodeSettings)
+        location = declare_settings(self, ModelLocation)
         reject_unknown_parameters(self)
         s, ms = self.settings, self.mppi_settings
         torch.set_num_threads(s.threads)
         if not s.model_path:
             raise SettingsError(f"node {self.get_name()}: parameter 'model_path' is empty; "
                                 "name a checkpoint directory (models/<robot>/<kind>)")
+        self.model_dir = resolve_shipped_path(
+            s.model_path, f"{origin(self, ['model_path', 'models_dir'])}node "
+            f"{self.get_name()}: model_path", location.models_dir)
         try:
-            model = load_model(s.model_path, robot=ms.robot, device=ms.torch_device)
+            model = load_model(self.model_dir, robot=ms.robot, device=ms.torch_device)
             critic = make_critic(ms, s.task, s.goal_values())
         except (CheckpointError, ValueError) as exc:
             raise SettingsError(f"node {self.get_name()}: {exc}") from exc
@@ -129,7 +139,7 @@ class MPPIPlanner(Node):
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_summary)
         self.get_logger().info(
             f"{s.mode} planner for {ms.robot}, task {s.task}, model {self.model.kind} from "
-            f"{s.model_path}; N {ms.num_samples}, H {ms.horizon}, command on "
+            f"{self.model_dir}; N {ms.num_samples}, H {ms.horizon}, command on "
             f"{self.spec.command_topic}")
 
     # -- inputs -----------------------------------------------------------------------------
