@@ -53,10 +53,10 @@ PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 2
           "rate": 0.25}
 #: Goal runs of the slow test that are recorded and trained on.
 TRAIN_BAGS = 2
-#: Steps at a run's start the bag may lack (the recorder joins each topic once its publisher
-#: appears); every later step must be there with odometry, latent and applied command. A
-#: fresh-clone rehearsal saw the recorder join /robot/latent 19 steps (0.7 s wall) late.
-RECORDER_JOIN_STEPS = 30
+#: Steps at a run's start the bag may lack: none (the recorder subscribes at start-up and the
+#: bridge waits for it, issue 15); every step must be there with odometry, latent and applied
+#: command.
+RECORDER_JOIN_STEPS = 0
 #: The one-start regression guard's distance, m.
 NEAR_GOAL_M = 0.02
 #: Wall seconds the replay may take (the bag holds 6 s of sim time, played at a quarter speed).
@@ -94,8 +94,10 @@ def check_plumbing(run: GoalRun, bag: Path | None) -> None:
         stamps = {t: sorted({conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec
                              for _, _, m in reader.messages([t])})
                   for t in ("/robot/odom", "/robot/latent", "/cmd_applied")}
-    # the recorder joins each topic once its publisher appears, and the graph stops while the
-    # last messages fly: between those ends every step has all three, with equal stamps
+    # the bridge waited for the recorder: every topic from the episode's first step (stamp 0);
+    # the graph stops while the last messages fly: up to the last applied command every step
+    # has all three, with equal stamps
+    assert all(v[0] == 0 for v in stamps.values()), {t: v[0] for t, v in stamps.items()}
     lo = max(v[0] for v in stamps.values())
     hi = stamps["/cmd_applied"][-1]
     inside = {t: [s for s in v if lo <= s <= hi] for t, v in stamps.items()}

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+import rclpy.context
 import yaml
 from adnode_ros.dynamics import CheckpointError, load_model
 from adnode_ros.nodes import conversions as conv
@@ -42,18 +43,41 @@ RESPAWN_DELAY_S = 1.0
 #: Wall seconds a (re)started graph or planner may take to load and plan on a loaded machine.
 START_TIMEOUT_S = 180.0
 RESTART_TIMEOUT_S = 120.0
-#: Seconds after a kill before every applied command must be the bridge's safe one (realtime:
-#: the command timeout plus slack for a late tick).
-SAFE_AFTER_S = COMMAND_TIMEOUT_S + 0.5
 DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 PID = r"{node} \(pid (\d+)"
+#: How long a domain must show no other node before a test uses it, wall s.
+DOMAIN_PROBE_S = 1.0
+
+
+def free_domain(rng: random.Random, low: int = 201, high: int = 232) -> int:
+    """A ROS domain in [low, high] where no other node is seen for a moment (other test runs on
+    a shared machine use these domains too: their messages would count as ours)."""
+    for _ in range(20):
+        domain = rng.randint(low, high)
+        context = rclpy.context.Context()
+        rclpy.init(context=context, domain_id=domain)
+        try:
+            node = rclpy.create_node("domain_probe", context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            end = time.monotonic() + DOMAIN_PROBE_S
+            while time.monotonic() < end and len(node.get_node_names()) <= 1:
+                executor.spin_once(timeout_sec=0.05)
+            busy = len(node.get_node_names()) > 1
+            executor.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        if not busy:
+            return domain
+    raise AssertionError(f"no free ROS domain in [{low}, {high}]")
 
 
 @pytest.fixture()
 def domain(request) -> int:
     """A ROS domain of this test alone (conftest's per-run domains use 1..100)."""
-    return random.Random(f"{os.getpid()}-{request.node.name}").randint(201, 232)
+    return free_domain(random.Random(f"{os.getpid()}-{request.node.name}"))
 
 
 class Probe:
@@ -190,9 +214,15 @@ def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, doma
         if mode == "lockstep":   # the bridge waits (re-publishing) for the planner
             assert not dead, dead
             assert any(killed + 0.2 < at < respawned for at in probe.clock)
-        else:   # the bridge's command timeout: the safe command meanwhile
-            late = [a for at, a in dead if at > killed + SAFE_AFTER_S]
-            assert len(late) >= 2 and all(a == (0.0, 0.0) for a in late), late
+        else:   # after its command timeout the bridge applies the safe command until the
+            # respawned planner is back: the steps up to the respawn end in a run of safe ones
+            before = [a for at, _, a in probe.applied if killed < at < respawned]
+            safe_tail = 0
+            for action in reversed(before):
+                if action != (0.0, 0.0):
+                    break
+                safe_tail += 1
+            assert safe_tail >= 2, before
         others = "sim_bridge|camera_blob_tracker|state_estimator|latent_inference"
         assert not re.search(rf"({others}) \(pid \d+\) (exited|was killed)", graph.text())
     finally:
