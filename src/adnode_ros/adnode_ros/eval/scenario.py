@@ -343,6 +343,52 @@ def _read_field(r: _Reader) -> FieldSpec:
     return spec
 
 
+#: The keys each quadrotor wind takes in a scenario (README "Scenarios"): "number" (N, s or
+#: 1/s as the key says), "vector" ([x, y, z]), "integer", "number_or_null".
+WIND_KEYS: dict[str, dict[str, str]] = {
+    "constant": {"d_x": "number_or_null", "force": "vector"},
+    "sinusoidal": {"mean": "number", "amplitude": "number", "period": "positive",
+                   "hold_steps": "integer", "direction": "vector"},
+    "fan": {"noise": "number", "direction": "vector", "position": "vector"},
+    "piecewise": {"direction": "vector"},
+    "gust": {"force": "vector", "start_s": "number", "duration_s": "positive"},
+}
+#: Keys a wind must have.
+WIND_REQUIRED = {"gust": ("force", "start_s", "duration_s")}
+
+
+def _read_wind(w: _Reader) -> FieldSpec:
+    """``{name: ..., <options>}`` of a quadrotor wind: each key checked by its kind
+    (:data:`WIND_KEYS`), unknown ones refused; the options are kept as written (the online
+    experiment names its adaptation scenario after them)."""
+    name = w.choice("name", WIND_NAMES)
+    known = WIND_KEYS[name]
+    unknown = sorted(k for k in w.mapping if k != "name" and k not in known)
+    if unknown:
+        raise ScenarioError(f"{w.source}: unknown key(s) "
+                            f"{', '.join(repr(w.key(k)) for k in unknown)} for wind {name!r}; "
+                            f"it takes {', '.join(known)}")
+    for key in WIND_REQUIRED.get(name, ()):
+        w.raw(key, expected=f"the gust's {key}")
+    for key, kind in known.items():
+        if not w.has(key):
+            continue
+        if kind == "vector":
+            w.vector(key, 3)
+        elif kind == "integer":
+            w.integer(key, minimum=1)
+        elif kind == "positive":
+            w.number(key, positive=True)
+        elif kind == "number_or_null" and w.mapping[key] is None:
+            w.used.add(key)
+        else:
+            w.number(key)
+    options = {k: v for k, v in w.mapping.items() if k != "name"}
+    w.finish()
+    _try(w, "", f"options of wind {name!r}", lambda: make_wind(name, **options))
+    return FieldSpec(name, options)
+
+
 def _read_reference(r: _Reader, task: str) -> dict[str, Any]:
     """``path`` (diff-drive: stadium | waypoints) or ``circle`` (quadrotor) reference."""
     if task == "circle":
@@ -448,12 +494,7 @@ def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path("."
         else:
             values["fields"] = (_read_field(r.sub("field")),)
     elif robot == "quadrotor":
-        w = r.sub("wind", {"name": "constant"})
-        name = w.choice("name", WIND_NAMES)
-        options = {k: v for k, v in w.mapping.items() if k != "name"}
-        w.used.update(options)
-        values["wind"] = FieldSpec(name, options)
-        _try(w, "", f"options of wind {name!r}", lambda: make_wind(name, **options))
+        values["wind"] = _read_wind(r.sub("wind", {"name": "constant"}))
     else:
         m = r.sub("mass", {"value": 5.0})
         if m.has("regime"):
