@@ -1,6 +1,6 @@
 """Where the planner and the latent node find model_path (issue 15): an explicit models_dir
-stands for the models/ folder of the shipped params files; without it a relative path is
-found from any working directory (the checkout here, share/adnode_ros once installed:
+stands for the models/ folder of the shipped params files; without it a relative path (and the
+bag_player's sample bag) is found from any working directory (the checkout here, share/adnode_ros once installed:
 tests/system/test_colcon_build.py); a missing one names every place looked in."""
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ import pytest
 import rclpy
 import torch
 from adnode_ros.dynamics import create_model, save_model
+from adnode_ros.nodes.bag_player import BagPlayer
 from adnode_ros.nodes.latent_inference import LatentInference
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.nodes.params import SOURCE_ROOT, resolve_shipped_path
@@ -79,3 +80,16 @@ def test_a_missing_model_names_every_place_looked_in(ros, models_dir, tmp_path, 
         resolve_shipped_path("models/diffdrive/nope", "model_path")
     assert str(tmp_path / "models/diffdrive/nope") in str(err.value)
     assert str(SOURCE_ROOT / "models/diffdrive/nope") in str(err.value)
+
+
+def test_the_bag_player_finds_the_sample_bag_of_its_params_file_elsewhere(ros, tmp_path,
+                                                                          monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    player = BagPlayer(parameter_overrides=params(bag="bags/diffdrive_sample"))
+    try:
+        assert player.bag.path == SOURCE_ROOT / "bags" / "diffdrive_sample"
+    finally:
+        player.bag.close()
+        player.destroy_node()
+    with pytest.raises(SettingsError, match="bags/nope"):   # as given: the reader's error
+        BagPlayer(parameter_overrides=params(bag="bags/nope"))
