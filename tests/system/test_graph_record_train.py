@@ -72,8 +72,6 @@ def test_a_bag_recorded_by_the_random_driver_graph_trains(tmp_path):
          "--data", str(bag), "--state-topic", "/robot/odom", "--profile", "quick",
          "--out", str(tmp_path / "trained"), "--threads", "1"],
         check=False, capture_output=True, text=True, timeout=600)
-    # NOTE (issue 15): one trajectory needs validation from a held-out time segment
-    # (data/dataset.py, training/workflow.py: another part of the issue); until that lands
-    # this fails with "no trajectory is long enough ...".
+    # one trajectory: training validates on a held-out time segment (data/dataset.py)
     assert trained.returncode == 0, trained.stderr[-2000:]
     assert (tmp_path / "trained/adnode_p1/model.pt").is_file()

@@ -135,7 +135,7 @@ def evaluate_models(robot: str, model_dirs: list[Path], test_bags: list[str | Pa
     errors = {}
     for d in model_dirs:
         model = load_model(d, robot=robot)
-        errors[model.kind] = prediction_errors(model, windows, horizon)
+        errors[Path(d).name] = prediction_errors(model, windows, horizon)  # variants too
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "prediction_errors.md").write_text(
