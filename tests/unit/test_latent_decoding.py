@@ -112,3 +112,16 @@ def test_nearest_needs_a_stored_support(tmp_path):
     save_model(create_model("diffdrive", "cadm"), tmp_path / "cadm")
     with pytest.raises(CheckpointError, match="cadm has none"):
         save_with_decoding(tmp_path / "cadm", "nearest", tmp_path / "x")
+
+
+def test_the_kept_support_follows_a_change_of_g():
+    model = p2("nearest")
+    with torch.no_grad():
+        before = model.latent_support().clone()
+        assert model.latent_support() is model.latent_support()   # kept between calls
+        model.env_encoder[0].weight.add_(0.5)                      # g changes in place
+        after = model.latent_support()
+        assert not torch.equal(before, after)
+        assert torch.equal(after, model.encode_env(model.latent_anchors))
+    # with autograd it is computed afresh (a training step may change g)
+    assert model.latent_support().requires_grad

@@ -118,10 +118,22 @@ class DynamicsModel(nn.Module):
         return self.encode_env(given)
 
     def latent_support(self) -> torch.Tensor:
-        """g(anchors) [K, nz]: the Phase 1 latents of the training factors (K may be 0)."""
+        """g(anchors) [K, nz]: the Phase 1 latents of the training factors (K may be 0).
+        Without autograd it is computed once and kept until a tensor ``encode_env`` reads
+        changes (g's weights and the normalisation buffers: their in-place version counters and
+        storage, so an optimiser step, ``load_state_dict`` or ``.to()`` refreshes it)."""
         if self.latent_anchors.shape[0] == 0:
             return self.latent_anchors.new_zeros(0, self.nz)
-        return self.encode_env(self.latent_anchors)
+        if torch.is_grad_enabled():
+            return self.encode_env(self.latent_anchors)
+        g = getattr(self, "env_encoder", self)
+        key = tuple((t._version, t.data_ptr()) for t in (*g.parameters(), *self.norm.buffers(),
+                                                         self.latent_anchors))
+        cached = self.__dict__.get("_support_cache")
+        if cached is None or cached[0] != key:
+            cached = (key, self.encode_env(self.latent_anchors))
+            self.__dict__["_support_cache"] = cached
+        return cached[1]
 
     def decode_latent(self, z: torch.Tensor) -> torch.Tensor:
         """``raw``: z unchanged; ``nearest``: each row replaced by the nearest (Euclidean)
@@ -129,8 +141,8 @@ class DynamicsModel(nn.Module):
         if self.config.latent_decoding == "raw":
             return z
         support = self.latent_support()
-        index = torch.cdist(z.to(support.dtype), support).argmin(dim=-1)
-        return support[index].to(z.dtype)
+        distance = (z.to(support.dtype)[:, None, :] - support[None]).square().sum(dim=-1)
+        return support[distance.argmin(dim=-1)].to(z.dtype)
 
     def step(self, state: torch.Tensor, action: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """One control step: state [B, nx], action [B, nu], z [B, nz] -> next state [B, nx]."""
