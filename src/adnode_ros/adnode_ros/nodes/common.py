@@ -15,6 +15,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import check_params_files, use_command_line
 from adnode_ros.settings import SettingsError
 
@@ -23,6 +24,8 @@ LOCKSTEP_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                           reliability=ReliabilityPolicy.RELIABLE)
 
 STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
+#: How long an exiting node waits for its last messages to be acknowledged, wall s.
+EXIT_ACK_TIMEOUT_S = 1.0
 
 
 def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
@@ -54,8 +57,11 @@ def rcl_problem(exc: Exception) -> str:
 def run_node(factory: Callable[[], Node], args=None,
              run: Callable[[Node], None] | None = None,
              exit_codes: dict[type[Exception], int] | None = None) -> int:
-    """The ros2/examples ``main()`` idiom: ``run(node)`` (default ``rclpy.spin``) until it
-    returns, Ctrl-C or external shutdown, exit 0; a settings error (an unreadable params file
+    """The ros2/examples ``main()`` idiom: ``run(node)`` (default
+    :func:`~adnode_ros.nodes.orderly_stop.spin_until_signal`: SIGINT / SIGTERM end the spin
+    between two callbacks, never inside one) until it returns, Ctrl-C or external shutdown,
+    then what the node published last is given time to be acknowledged
+    (:func:`~adnode_ros.nodes.orderly_stop.wait_for_acks`), exit 0; a settings error (an unreadable params file
     included) prints one line naming the problem and exits 2, an exception of a type in
     ``exit_codes`` one line and its code."""
     use_command_line(args)
@@ -72,7 +78,9 @@ def run_node(factory: Callable[[], Node], args=None,
     codes = tuple((exit_codes or {}).items())
     try:
         node = factory()
-        (run or rclpy.spin)(node)
+        (run or spin_until_signal)(node)
+        if rclpy.ok():
+            wait_for_acks(list(node.publishers), EXIT_ACK_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except _rclpy.RCLError:
