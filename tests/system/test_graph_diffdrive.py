@@ -178,11 +178,10 @@ def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
         f"replay gave {len(probe.poses)} poses, the run {len(recorded_poses)}"
     err = max(math.dist(recorded_poses[s], probe.poses[s]) for s in common)
     assert err <= POSE_TOLERANCE_M, err
-    # every recorded odometry stamp is replayed; the recorder may miss the run's last
-    # message(s) as the graph shuts down (one CI rehearsal: the final 4.80 s stamp), never more
+    # the replay gives exactly the recorded odometry stamps: the graph stops the recorder last
+    # and every node waits for its last messages to be acknowledged (nothing lost at shutdown)
     replayed = sorted(set(probe.odom))
-    assert replayed[:len(recorded_odom)] == recorded_odom
-    assert len(replayed) - len(recorded_odom) <= 1, replayed[len(recorded_odom):]
+    assert replayed == recorded_odom, (len(replayed), len(recorded_odom))
 
 
 @pytest.fixture(scope="module")
