@@ -26,13 +26,11 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-import rclpy
-import rclpy.context
 import yaml
 from adnode_ros.data.messages import jazzy_typestore
 from mcap_ros2.reader import read_ros2_messages
-from rclpy.executors import SingleThreadedExecutor
 from rosbags.highlevel import AnyReader
+from ros_domains import free_domain
 
 #: The issue asks for 20; ADNODE_CTRL_C_RUNS may ask for more (a soak) or fewer (development).
 RUNS = int(os.environ.get("ADNODE_CTRL_C_RUNS", "20"))
@@ -47,8 +45,6 @@ BRIDGE_TOPICS = ("/clock", "/sim/ground_truth", "/sim/env_factors", "/cmd_applie
                  "/camera/image_raw", "/camera/camera_info")
 STAMPED_BY_OTHERS = ("/robot/pose", "/robot/odom")
 BRIDGE = {"camera_width": 320, "camera_height": 240, "lockstep_wait_s": 0.25}
-#: How long a domain must show no other node before a run uses it, wall s.
-DOMAIN_PROBE_S = 1.0
 SENT = re.compile(r"^(?:sim_bridge|random_driver): sent (.*)$", re.MULTILINE)
 CLOSED = re.compile(r"^bag_recorder: closed \S+: (.*)$", re.MULTILINE)
 STOPPED = re.compile(r"^graph sim_diffdrive: stopped (.*) \(exit codes, in stop order\)$",
@@ -88,30 +84,6 @@ def bag_counts(bag: Path) -> tuple[dict[str, int], Counter, Counter, dict[str, i
             assert m.ros_msg is not None
             mcap_counts[m.channel.topic] += 1
     return listed, rosbags_counts, mcap_counts, first
-
-
-def free_domain(rng: random.Random, low: int = 201, high: int = 232) -> int:
-    """A ROS domain in [low, high] where no other node is seen for a moment (other test runs on
-    a shared machine use these domains too: their messages would count as ours)."""
-    for _ in range(20):
-        domain = rng.randint(low, high)
-        context = rclpy.context.Context()
-        rclpy.init(context=context, domain_id=domain)
-        try:
-            node = rclpy.create_node("domain_probe", context=context)
-            executor = SingleThreadedExecutor(context=context)
-            executor.add_node(node)
-            end = time.monotonic() + DOMAIN_PROBE_S
-            while time.monotonic() < end and len(node.get_node_names()) <= 1:
-                executor.spin_once(timeout_sec=0.05)
-            busy = len(node.get_node_names()) > 1
-            executor.shutdown()
-            node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=context)
-        if not busy:
-            return domain
-    raise AssertionError(f"no free ROS domain in [{low}, {high}]")
 
 
 def wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: float) -> None:
