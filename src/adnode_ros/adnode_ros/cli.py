@@ -58,12 +58,15 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
     if args.layout and args.name not in ("sim_sphero", "sphero"):
         raise ValueError("--layout applies to the Sphero graphs (sim_sphero, sphero)")
-    nodes = {n.executable for n in graph_nodes(args.name, bool(args.record), args.driver)}
+    if args.layout and args.part == "planner":
+        raise ValueError("--layout applies to the robot part (bridge, labeler, driver)")
+    nodes = {n.executable for n in graph_nodes(args.name, bool(args.record), args.driver,
+                                               args.part)}
     overrides: dict[str, dict] = {}
     if args.model:
         if not nodes & {"latent_inference", "mppi_planner"}:
             raise ValueError(f"--model needs the planner: graph {args.name} with --driver "
-                             "mppi")
+                             "mppi" + (", --part planner" if args.part else ""))
         overrides = {"latent_inference": {"model_path": args.model},
                      "mppi_planner": {"model_path": args.model}}
     if args.record:
@@ -72,11 +75,12 @@ def _cmd_graph(args: argparse.Namespace) -> int:
         for node in ("sim_bridge", "texture_labeler", "random_driver"):
             if node in nodes:
                 overrides.setdefault(node, {})["layout"] = args.layout
-    log_dir = Path(args.log_dir or f"out/graph/{args.name}")
+    log_dir = Path(args.log_dir or f"out/graph/{args.name}"
+                   + (f"_{args.part}" if args.part else ""))
     return run_graph(args.name, log_dir, overrides, record=bool(args.record),
                      driver=args.driver, params_files=parse_node_params(args.node_params),
                      respawn=args.respawn, respawn_delay_s=args.respawn_delay,
-                     exit_on_node_exit=args.exit_on_node_exit)
+                     exit_on_node_exit=args.exit_on_node_exit, part=args.part)
 
 
 def _cmd_collect_sphero(args: argparse.Namespace) -> int:
@@ -506,6 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sim_diffdrive and the Sphero graphs: who drives /cmd_vel, "
                    "random_driver (data collection; the Sphero graphs' default) or "
                    "latent_inference + mppi_planner (sim_diffdrive's default)")
+    p.add_argument("--part", choices=["robot", "planner"],
+                   help="one part of the graph split over two hosts (README \"Running the "
+                   "graph on two machines\"): robot = bridge or drivers, camera pipeline, "
+                   "recorder; planner = latent_inference + mppi_planner (default: the whole "
+                   "graph)")
     p.add_argument("--respawn", action="store_true",
                    help="restart a node that exits, --respawn-delay s later (launch's "
                    "respawn=True)")
@@ -518,7 +527,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a further params file for one node, read after the graph's own (e.g. "
                    "camera_blob_tracker=my_tracker.yaml from adnode calibrate, "
                    "sphero_driver=my_sphero.yaml); repeat for more")
-    p.add_argument("--log-dir", help="node logs (default out/graph/<name>)")
+    p.add_argument("--log-dir", help="node logs (default out/graph/<name>, with --part "
+                   "out/graph/<name>_<part>)")
     p.set_defaults(func=_cmd_graph)
 
     p = sub.add_parser("calibrate", help="camera pose from >= 4 known table points "

@@ -15,6 +15,12 @@ have two drivers of ``/cmd_vel``: ``random`` (data collection: random_driver) an
 (latent_inference + mppi_planner over a trained model); ``driver`` picks one (default
 :data:`DEFAULT_DRIVERS`). When the graph records, its sim_bridge waits for the recorder
 (``wait_for_recorder``), so the first message of every topic is in the bag.
+
+A graph with a planner splits into two parts (:data:`PARTS`) for two hosts: ``robot`` (the
+simulator or the robot's drivers, the camera pipeline, the recorder) and ``planner``
+(latent_inference and mppi_planner). Each part is started on its own host; DDS joins them
+(README "Running the graph on two machines"). The planner part subscribes to no camera topic,
+so the frames stay on the robot's host; what crosses is :data:`CROSSING_TOPICS`.
 """
 
 from __future__ import annotations
@@ -84,6 +90,17 @@ SPHERO_PLANNER_FILES = ("mppi_sphero_goal.yaml", "mppi_planner_sphero.yaml")
 #: Fast DDS profile with a shared-memory segment that holds camera frames (see the file).
 FASTDDS_PROFILE = "fastdds_graph.xml"
 FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+#: Fast DDS profile without shared memory, UDPv4 on 127.0.0.1 only: the two parts on one host
+#: talking as they would between hosts (tests and ``adnode bench graph``; see the file).
+FASTDDS_UDP_LOOPBACK_PROFILE = "fastdds_udp_loopback.xml"
+#: The parts of a split graph: ``robot`` runs on the computer next to the robot, ``planner``
+#: on the workstation. The planner part is these executables; the robot part is the rest.
+PARTS = ("robot", "planner")
+PLANNER_PART = ("latent_inference", "mppi_planner")
+#: What crosses between the hosts of a split graph (diff-drive / Sphero: the camera topics
+#: stay on the robot's host; nothing of the planner part subscribes to them).
+CROSSING_TOPICS = ("/clock", "/robot/odom", "/cmd_applied", "/sim/env_factors",
+                   "/robot/latent", "/cmd_vel", "/cmd", "/robot/planned_path", "/diagnostics")
 
 
 @dataclass(frozen=True)
@@ -211,10 +228,31 @@ def default_driver(name: str) -> str:
     return DEFAULT_DRIVERS.get(name, "") if has_driver_choice(name) else ""
 
 
-def graph_nodes(name: str, record: bool = False, driver: str | None = None
-                ) -> tuple[GraphNode, ...]:
+def node_part(executable: str) -> str:
+    """The part (:data:`PARTS`) an executable runs in when the graph is split."""
+    return "planner" if executable in PLANNER_PART else "robot"
+
+
+def graph_nodes(name: str, record: bool = False, driver: str | None = None,
+                part: str | None = None) -> tuple[GraphNode, ...]:
     """The nodes of graph ``name``: the recorder only with ``record``, driver-specific nodes
-    only for ``driver`` (:data:`DRIVERS`; None = the graph's :data:`DEFAULT_DRIVERS`)."""
+    only for ``driver`` (:data:`DRIVERS`; None = the graph's :data:`DEFAULT_DRIVERS`), only
+    those of ``part`` (:data:`PARTS`; None = the whole graph). ValueError for an unknown
+    part, a part of a graph (with that driver) that has no planner to split off, and the
+    recorder asked of the planner part."""
+    if part is not None:
+        if part not in PARTS:
+            raise ValueError(f"unknown part {part!r}; choose one of {', '.join(PARTS)}")
+        whole = graph_nodes(name, record, driver)
+        if not any(node_part(n.executable) == "planner" for n in whole):
+            chosen = driver or default_driver(name)
+            raise ValueError(f"graph {name}{f' with driver {chosen}' if chosen else ''} has "
+                             "no parts: nothing of it runs on a planner host (a graph splits "
+                             "when it runs latent_inference + mppi_planner: --driver mppi)")
+        if record and part == "planner":
+            raise ValueError("--record: the recorder runs in the robot part (it records the "
+                             "camera topics, which stay on the robot's host)")
+        return tuple(n for n in whole if node_part(n.executable) == part)
     if name not in GRAPHS:
         raise ValueError(f"unknown graph {name!r}; choose one of {', '.join(GRAPHS)}")
     if driver is not None and driver not in DRIVERS:
@@ -230,8 +268,10 @@ def graph_nodes(name: str, record: bool = False, driver: str | None = None
 def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]] = {},
                 record: bool = False, env: Mapping[str, str] | None = None,
                 driver: str | None = None,
-                params_files: Mapping[str, Sequence[str | Path]] = {}) -> list[NodeProcess]:
-    """Start every node of graph ``name`` as a process, logs in ``log_dir/<node>.log``.
+                params_files: Mapping[str, Sequence[str | Path]] = {},
+                part: str | None = None) -> list[NodeProcess]:
+    """Start every node of graph ``name`` (of its ``part`` only, :func:`graph_nodes`) as a
+    process, logs in ``log_dir/<node>.log``.
 
     ``overrides`` maps an executable to ``-p`` parameters that win over its params files
     (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); ``params_files`` maps an executable to
@@ -241,10 +281,11 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
     (``wait_for_recorder``, unless an override says otherwise). Returns the processes in start
     order.
     """
-    nodes = graph_nodes(name, record, driver)
+    nodes = graph_nodes(name, record, driver, part)
     unknown = (set(overrides) | set(params_files)) - {n.executable for n in nodes}
     if unknown:
-        raise ValueError(f"graph {name} has no node(s) {', '.join(sorted(unknown))}")
+        where = f"graph {name}" + (f" part {part}" if part else "")
+        raise ValueError(f"{where} has no node(s) {', '.join(sorted(unknown))}")
     missing = [str(f) for files in params_files.values() for f in files if not Path(f).is_file()]
     if missing:
         raise ValueError(f"params file(s) not found: {', '.join(missing)}")
@@ -340,21 +381,24 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
               record: bool = False, driver: str | None = None,
               params_files: Mapping[str, Sequence[str | Path]] = {},
               respawn: bool = False, respawn_delay_s: float = RESPAWN_DELAY_S,
-              exit_on_node_exit: bool = False, env: Mapping[str, str] | None = None) -> int:
-    """Start graph ``name`` and run it with launch semantics until Ctrl-C or SIGTERM: a node
-    that exits is reported and the others keep running; with ``respawn`` it is restarted
-    ``respawn_delay_s`` later; with ``exit_on_node_exit`` the graph stops instead. Stops the
-    recorder last. Returns 0 when no node exited on its own and every node stopped cleanly."""
+              exit_on_node_exit: bool = False, env: Mapping[str, str] | None = None,
+              part: str | None = None) -> int:
+    """Start graph ``name`` (or its ``part``, :func:`graph_nodes`) and run it with launch
+    semantics until Ctrl-C or SIGTERM: a node that exits is reported and the others keep
+    running; with ``respawn`` it is restarted ``respawn_delay_s`` later; with
+    ``exit_on_node_exit`` the graph stops instead. Stops the recorder last. Returns 0 when no node exited on its own and every node stopped cleanly."""
     if respawn and exit_on_node_exit:
         raise ValueError("--respawn and --exit-on-node-exit exclude each other")
     if not respawn_delay_s >= 0:
         raise ValueError(f"--respawn-delay must be >= 0 s, got {respawn_delay_s}")
     try:
         processes = start_graph(name, log_dir, overrides, record, env=env, driver=driver,
-                                params_files=params_files)
+                                params_files=params_files, part=part)
     except KeyboardInterrupt:   # start_graph has stopped what it had started
         print(f"graph {name}: interrupted while starting; stopped", flush=True)
         return 130
+    if part:
+        name = f"{name} ({part} part)"
     print(f"graph {name}: started " + ", ".join(f"{p.node} (pid {p.proc.pid})"
                                                for p in processes)
           + f"; logs in {log_dir}; Ctrl-C stops it", flush=True)
@@ -409,7 +453,9 @@ def launch_description(name: str):
     """The ``launch.LaunchDescription`` of graph ``name`` for ``ros2 launch`` (full ROS 2
     installs only: imports launch and launch_ros). Argument ``record:=true`` adds the
     recorder (and makes the sim_bridge wait for it), ``driver:=random|mppi`` picks the driver
-    where the graph has a choice; the Fast DDS profile is set as :func:`graph_env` sets it.
+    where the graph has a choice, ``part:=robot|planner`` starts one part of the split graph
+    (default ``all``; with a driver that runs no planner, ``planner`` starts nothing); the
+    Fast DDS profile is set as :func:`graph_env` sets it.
     Respawn is launch's own (``respawn=True`` on a Node), so nodes are not respawned here."""
     from launch import LaunchDescription
     from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
@@ -430,14 +476,18 @@ def launch_description(name: str):
                                              choices=list(DRIVERS),
                                              description="who drives /cmd_vel: random_driver "
                                              "(data collection) or mppi (latent + planner)"))
+    actions.append(DeclareLaunchArgument("part", default_value="all",
+                                         choices=["all", *PARTS],
+                                         description="the whole graph, or one part of it on "
+                                         "its host: robot (drivers, camera pipeline, recorder) "
+                                         "or planner (latent_inference + mppi_planner)"))
     for node in GRAPHS[name]:
-        tests = []
+        tests = ["'", LaunchConfiguration("part"), f"' in ('all', '{node_part(node.executable)}')"]
         if node.recorder:
-            tests += ["'", record, "'.lower() in ('true', '1')"]
+            tests += [" and '", record, "'.lower() in ('true', '1')"]
         if node.driver:
-            tests += [" and " if tests else "", "'", LaunchConfiguration("driver"),
-                      f"' == '{node.driver}'"]
-        condition = IfCondition(PythonExpression(tests)) if tests else None
+            tests += [" and '", LaunchConfiguration("driver"), f"' == '{node.driver}'"]
+        condition = IfCondition(PythonExpression(tests))
         params = dict(node.params)
         if node.executable == "sim_bridge":
             params["wait_for_recorder"] = record

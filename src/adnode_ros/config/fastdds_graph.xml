@@ -8,6 +8,13 @@
   its small messages (/cmd_applied) then miss their first send and wait for the reliable
   writer's heartbeat, arriving up to 3 s late (measured: median 45 ms after the next step's
   odometry, 2.9 s worst). With a 32 MiB segment every message goes out at once.
+
+  Two hosts (adnode graph <graph>, part robot on one, part planner on the other): use this
+  file on both. The builtin transports stay on, so nodes on the same host talk through shared
+  memory and nodes on different hosts through UDPv4 (Fast DDS picks per peer; measured between
+  two network namespaces: the messages crossed the veth link). Discovery: same ROS_DOMAIN_ID,
+  ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, and ROS_STATIC_PEERS=<the other host> where multicast
+  does not pass (config/graph_two_hosts.env).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
