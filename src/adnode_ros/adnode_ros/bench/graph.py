@@ -16,6 +16,14 @@ For each profile (diff-drive: 50 fps camera, 25 Hz control, planner in lock-step
    stamped s over every control step that got a path (p50 / p99 / max), how many control
    steps did, each node's processing time (from its diagnostics) and its CPU share (its
    process's CPU time over the playing time, from /proc).
+
+With ``--split`` every profile also runs as the graph split over two hosts
+(``adnode graph --part``) does, on this one host: the robot part's nodes (tracker, estimator,
+and the probe's bag_player standing in for the camera) on the graph's profile (shared memory
+among them), latent_inference and mppi_planner on config/fastdds_udp_loopback.xml (no shared
+memory: everything between the parts goes through UDP, as between hosts, over loopback). The
+table gives the split rows beside the single-host ones and the ratio split / single of the
+median and p99 latency, measured in the same run.
 """
 
 from __future__ import annotations
@@ -39,7 +47,14 @@ from adnode_ros.data.messages import (
     jazzy_typestore,
     stamp_to_sec_nanosec,
 )
-from adnode_ros.graph import GRAPHS, config_dir, graph_env
+from adnode_ros.graph import (
+    FASTDDS_PROFILE_ENV,
+    FASTDDS_UDP_LOOPBACK_PROFILE,
+    GRAPHS,
+    config_dir,
+    graph_env,
+    node_part,
+)
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
@@ -203,20 +218,40 @@ def cpu_seconds(pid: int) -> float:
         return float("nan")
 
 
+def split_env() -> dict[str, str]:
+    """The planner part's environment in a split run on one host: UDPv4 on loopback, no shared
+    memory (SUBNET: with LOCALHOST rmw_fastrtps would add shared memory; see the profile)."""
+    return {**graph_env(), FASTDDS_PROFILE_ENV: str(config_dir() / FASTDDS_UDP_LOOPBACK_PROFILE),
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+
+
+def shm_segments(pid: int) -> int:
+    """How many Fast DDS shared-memory segments process ``pid`` maps (-1: unreadable)."""
+    try:
+        maps = Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return -1
+    return sum("/dev/shm/fastrtps_" in line for line in maps.splitlines())
+
+
 def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
-                overrides: dict[str, dict], timeout_s: float) -> dict:
-    """Run the pipeline and the probe over ``bag``; the probe's record plus CPU shares."""
-    log_dir = work / f"logs_{profile.name}"
+                overrides: dict[str, dict], timeout_s: float, split: bool = False) -> dict:
+    """Run the pipeline and the probe over ``bag``; the probe's record plus CPU shares. With
+    ``split`` the planner part's nodes talk to the rest over UDP only (module docstring)."""
+    tag = profile.name + ("_split" if split else "")
+    log_dir = work / f"logs_{tag}"
     log_dir.mkdir(parents=True, exist_ok=True)
-    output = work / f"probe_{profile.name}.json"
+    output = work / f"probe_{tag}.json"
     marker = Path(str(output) + ".playing")
     for path in (output, marker):
         path.unlink(missing_ok=True)
     env = graph_env()
+    planner_env = split_env() if split else env
     procs: list[NodeProcess] = []
     try:
         for name, (files, params) in node_params(profile, overrides).items():
-            procs.append(NodeProcess(name, params, log_dir=log_dir, env=env,
+            procs.append(NodeProcess(name, params, log_dir=log_dir,
+                                     env=planner_env if node_part(name) == "planner" else env,
                                      params_file=files))
         probe = NodeProcess(PROBE, {"bag": str(bag), "output": str(output), "rate": rate},
                             log_dir=log_dir, env=env)
@@ -231,6 +266,7 @@ def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
             time.sleep(0.05)
         end_cpu = {p.node: cpu_seconds(p.proc.pid) for p in procs}
         wall = time.monotonic() - start_wall
+        shm = {p.node: shm_segments(p.proc.pid) for p in procs}
         if probe.proc.returncode != 0 or not output.exists():
             raise RuntimeError(f"{PROBE} exited with {probe.proc.returncode}; see "
                                f"{log_dir / (PROBE + '.log')}")
@@ -239,6 +275,8 @@ def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
             p.stop()
     record = json.loads(output.read_text())
     record["cpu_share"] = {n: (end_cpu[n] - start_cpu[n]) / wall for n in start_cpu}
+    record["shm_segments"] = shm   # Fast DDS shared-memory segments each node maps
+    output.write_text(json.dumps(record))
     record["cpu_share"][PROBE + " (bag_player)"] = record["probe_cpu_s"] / record["probe_wall_s"]
     return record
 
@@ -301,26 +339,44 @@ def node_timing(record: dict) -> dict[str, str]:
     return out
 
 
-def report(results: list[tuple[Profile, dict]], header: str) -> str:
+def split_ratios(results: list[tuple[Profile, bool, dict]]) -> list[list[str]]:
+    """Per profile run both ways: split / single of the p50 and p99 latency."""
+    lat = {(p.name, split): latencies_ms(p, rec)[0] for p, split, rec in results}
+    rows = []
+    for (name, split), split_lat in lat.items():
+        single = lat.get((name, False))
+        if split and single is not None and len(single) and len(split_lat):
+            rows.append([name, *(f"{f(split_lat) / f(single):.2f}" for f in (median, p99))])
+    return rows
+
+
+def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
     rows, node_rows, hop_rows = [], [], []
-    for profile, rec in results:
+    for profile, split, rec in results:
         lat, control = latencies_ms(profile, rec)
+        name = f"{profile.name} split" if split else profile.name
         plan = [float(v["compute_ms"]) for v in rec["diagnostics"].get("mppi_planner", [])
                 if "compute_ms" in v and v.get("source") == "plan"]
         step_ms = median(plan) if plan else float("nan")
         bound = BUDGET_MS + step_ms
         verdict = "—" if not len(lat) else ("met" if p99(lat) <= bound else "MISSED")
-        rows.append([profile.name, f"{profile.fps:g}", f"{1 / profile.control_dt_s:g}",
+        rows.append([name, f"{profile.fps:g}", f"{1 / profile.control_dt_s:g}",
                      f"{len(lat)} / {control}",
                      *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99, np.max)),
                      f"{step_ms:.2f}", f"{bound:.1f}", verdict])
         hops = hop_latencies_ms(rec)
-        hop_rows.append([profile.name, *(f"{hops.get(t, float('nan')):.1f}"
+        hop_rows.append([name, *(f"{hops.get(t, float('nan')):.1f}"
                                          for t in ("/robot/pose", "/robot/odom", "/robot/latent",
                                                    "/robot/planned_path"))])
         timing = node_timing(rec)
         for node, share in rec["cpu_share"].items():
-            node_rows.append([profile.name, node, timing.get(node, "—"), f"{100 * share:.0f}%"])
+            node_rows.append([name, node, timing.get(node, "—"), f"{100 * share:.0f}%"])
+    ratios = split_ratios(results)
+    split_lines = ["", "The graph split over two hosts (``--split``: latent_inference and "
+                   "mppi_planner over UDP on loopback, no shared memory; the camera pipeline "
+                   "on shared memory) against the single-host graph, same run:", "",
+                   table(["profile", "split / single p50", "split / single p99"], ratios)] \
+        if ratios else []
     return "\n".join([
         header, "",
         "Frame → /robot/planned_path (bag_player publishes the frame stamped s → the bench "
@@ -333,7 +389,7 @@ def report(results: list[tuple[Profile, dict]], header: str) -> str:
                "/robot/latent (latent)", "/robot/planned_path (planner)"], hop_rows), "",
         "Per node (processing time from its /diagnostics; CPU share = CPU time / playing time, "
         "100% = one core):", "",
-        table(["profile", "node", "processing", "CPU share"], node_rows)])
+        table(["profile", "node", "processing", "CPU share"], node_rows), *split_lines])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -356,11 +412,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {name}: rendering {args.steps} control steps of frames into {bag} …",
                   flush=True)
             render_bag(profile, bag, args.steps, args.seed)
-        print(f"  {name}: running the graph …", flush=True)
-        results.append((profile, run_profile(profile, bag, work, args.rate, overrides,
-                                             args.timeout)))
+        for split in (False, True) if args.split else (False,):
+            print(f"  {name}: running the graph{' split (UDP between the parts)' if split else ''}"
+                  " …", flush=True)
+            results.append((profile, split, run_profile(profile, bag, work, args.rate,
+                                                        overrides, args.timeout, split)))
     header = (f"adnode bench graph: {machine_line()} (this process; latent_inference and "
               f"mppi_planner: {args.threads or 'their files'} torch thread(s)); {args.steps} "
-              f"control steps per profile, bag_player rate {args.rate:g}")
+              f"control steps per profile, bag_player rate {args.rate:g}"
+              + ("; each profile on one host, then split" if args.split else ""))
     print(report(results, header))
     return 0

@@ -62,6 +62,10 @@ def add_graph_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, default=900.0,
                    help="give up on a profile after this many wall seconds")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split", action="store_true",
+                   help="also run each profile as the graph split over two hosts (adnode "
+                   "graph --part) on this one: latent_inference + mppi_planner over UDP on "
+                   "loopback, no shared memory; reports split / single")
 
 
 #: (sub-command, help, options, module with run(args))
