@@ -14,6 +14,16 @@ if ! ldconfig -p 2>/dev/null | grep -q "libEGL.so.1"; then
     echo "warning: libEGL not found; install libegl1 + libegl-mesa0 for camera rendering" >&2
   fi
 fi
+# `ip` (iproute2): the split-graph test's network namespaces (tests/system/test_graph_split.py,
+# root only; it skips without).
+if ! command -v ip >/dev/null; then
+  if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2 >/dev/null
+  else
+    echo "note: no ip command (iproute2); the network-namespace graph test will skip" >&2
+  fi
+fi
 
 PYTHON=${PYTHON:-python3.11}
 command -v "$PYTHON" >/dev/null || PYTHON=python3

@@ -1,4 +1,4 @@
-"""ros2 launch adnode_ros sim_diffdrive.launch.py [record:=true]
+"""ros2 launch adnode_ros sim_diffdrive.launch.py [record:=true] [part:=robot|planner]
 
 The same nodes, params files and parameter overrides as ``adnode graph sim_diffdrive``
 (adnode_ros/graph.py, GRAPHS["sim_diffdrive"]); needs a full ROS 2 install (launch, launch_ros).

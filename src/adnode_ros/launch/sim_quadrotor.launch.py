@@ -1,4 +1,4 @@
-"""ros2 launch adnode_ros sim_quadrotor.launch.py [record:=true]
+"""ros2 launch adnode_ros sim_quadrotor.launch.py [record:=true] [part:=robot|planner]
 
 The same nodes, params files and parameter overrides as ``adnode graph sim_quadrotor``
 (adnode_ros/graph.py, GRAPHS["sim_quadrotor"]); needs a full ROS 2 install (launch, launch_ros).

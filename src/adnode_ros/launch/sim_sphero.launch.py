@@ -1,4 +1,4 @@
-"""ros2 launch adnode_ros sim_sphero.launch.py [record:=true]
+"""ros2 launch adnode_ros sim_sphero.launch.py [record:=true] [part:=robot|planner]
 
 The same nodes, params files and parameter overrides as ``adnode graph sim_sphero``
 (adnode_ros/graph.py, GRAPHS["sim_sphero"]): the Sphero stand-in collecting random-action data

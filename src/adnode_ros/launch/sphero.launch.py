@@ -1,4 +1,4 @@
-"""ros2 launch adnode_ros sphero.launch.py [record:=true]
+"""ros2 launch adnode_ros sphero.launch.py [record:=true] [part:=robot|planner]
 
 The same nodes, params files and parameter overrides as ``adnode graph sphero``
 (adnode_ros/graph.py, GRAPHS["sphero"]); needs a full ROS 2 install (launch, launch_ros), a
