@@ -263,10 +263,6 @@ class Namespaces:
 def namespaces() -> Iterator[Namespaces]:
     """Two network namespaces (loopback up in each) joined by a veth pair, removed afterwards
     whatever happens (deleting a namespace deletes its end of the pair)."""
-    if os.geteuid() != 0:
-        pytest.skip("network namespaces need root (ip netns add); CI runs as root")
-    if shutil.which("ip") is None:
-        pytest.skip("no `ip` command (iproute2; scripts/setup.sh installs it as root)")
     tag = f"{os.getpid() % 100000}"
     ns = Namespaces(f"adn{tag}r", f"adn{tag}p", f"adr{tag}", f"adp{tag}")
     try:
@@ -304,6 +300,10 @@ def veth_bytes(netns: str, dev: str) -> tuple[int, int]:
     return stats[0]["stats64"]["rx"]["bytes"], stats[0]["stats64"]["tx"]["bytes"]
 
 
+@pytest.mark.skipif(os.geteuid() != 0,
+                    reason="network namespaces need root (ip netns add); CI runs as root")
+@pytest.mark.skipif(shutil.which("ip") is None,
+                    reason="no `ip` command (iproute2; scripts/setup.sh installs it as root)")
 def test_split_graph_in_two_network_namespaces_equals_the_single_host_graph(
         single_host, namespaces, tmp_path):
     ns = namespaces
