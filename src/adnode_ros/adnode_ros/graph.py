@@ -386,7 +386,8 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
     """Start graph ``name`` (or its ``part``, :func:`graph_nodes`) and run it with launch
     semantics until Ctrl-C or SIGTERM: a node that exits is reported and the others keep
     running; with ``respawn`` it is restarted ``respawn_delay_s`` later; with
-    ``exit_on_node_exit`` the graph stops instead. Stops the recorder last. Returns 0 when no node exited on its own and every node stopped cleanly."""
+    ``exit_on_node_exit`` the graph stops instead. Stops the recorder last. Returns 0 when no
+    node exited on its own and every node stopped cleanly."""
     if respawn and exit_on_node_exit:
         raise ValueError("--respawn and --exit-on-node-exit exclude each other")
     if not respawn_delay_s >= 0:
