@@ -103,12 +103,14 @@ class LatentInference(Node):
         #: Wall time of the latest odometry callbacks (latent computed and published), s.
         self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
         self.swaps = 0
-        self.pub_latent = self.create_publisher(JointState, "/robot/latent", LOCKSTEP_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        # subscriptions before publishers: whoever waits for our publisher (the recorder's
+        # ready, the bridge) then finds our subscriptions announced too, so no step-0 pair
         self.create_subscription(Odometry, "/robot/odom", self._on_odom, LOCKSTEP_QOS)
         self.create_subscription(TwistStamped, "/cmd_applied", self._on_applied, LOCKSTEP_QOS)
         if self.model.uses_env:
             self.create_subscription(JointState, "/sim/env_factors", self._on_env, LOCKSTEP_QOS)
+        self.pub_latent = self.create_publisher(JointState, "/robot/latent", LOCKSTEP_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
         wall_timer(self, POLL_PERIOD_S, lambda: self._publish(self.core.poll(wall_now_s())))
         wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(

@@ -121,16 +121,17 @@ class MPPIPlanner(Node):
         self._stale = False
         self._latent_seen = False
         qos = LOCKSTEP_QOS
+        # subscriptions before publishers (as latent_inference: announced before we are seen)
+        self.create_subscription(Odometry, "/robot/odom", self._on_odom, qos)
+        self.create_subscription(JointState, "/robot/latent", self._on_latent, qos)
+        self.create_subscription(PoseStamped, "/goal_pose", self._on_goal, qos)
+        self.create_subscription(Path, "/plan", self._on_plan, qos)
         if self.spec.command_topic == "/cmd_vel":
             self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", qos)
         else:
             self.pub_cmd = self.create_publisher(TwistStamped, self.spec.command_topic, qos)
         self.pub_path = self.create_publisher(Path, "/robot/planned_path", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        self.create_subscription(Odometry, "/robot/odom", self._on_odom, qos)
-        self.create_subscription(JointState, "/robot/latent", self._on_latent, qos)
-        self.create_subscription(PoseStamped, "/goal_pose", self._on_goal, qos)
-        self.create_subscription(Path, "/plan", self._on_plan, qos)
         if self.lockstep:
             self.create_subscription(Clock, "/clock", self._on_clock, qos)
             wall_timer(self, s.lockstep_wait_s / WATCHDOG_CHECKS_PER_WAIT, self._watchdog)
