@@ -58,12 +58,19 @@ def test_phase2_is_within_1_3x_of_phase1_after_a_texture_switch(switching_rmse):
 
 
 def test_phase2_latent_explains_the_phase1_latent(constant_windows):
+    """h's own output z̃ (before the decoding) explains z = g(e) (R² ≥ 0.8), and the shipped
+    nearest decoding names the true texture on ≥ 90 % of the constant-texture windows
+    (measured 0.858 and 92.0 %)."""
     p2 = model("adnode_p2")
+    history = torch.as_tensor(constant_windows.history)
     with torch.no_grad():
         z_true = p2.encode_env(torch.as_tensor(constant_windows.env[:, 0])).numpy()
-        z_hat = latent_for_windows(p2, constant_windows).numpy()
+        z_hat = p2.encode_history(history).numpy()
+        z_decoded = latent_for_windows(p2, constant_windows).numpy()
     r2 = 1.0 - np.sum((z_hat - z_true) ** 2) / np.sum((z_true - z_true.mean(0)) ** 2)
     assert r2 >= 0.8, r2
+    named = np.mean(np.all(np.isclose(z_decoded, z_true, atol=1e-5), axis=1))
+    assert named >= 0.9, named
 
 
 def test_shipped_history_models_decode_onto_the_training_latents():
