@@ -125,3 +125,21 @@ def test_the_kept_support_follows_a_change_of_g():
         assert torch.equal(after, model.encode_env(model.latent_anchors))
     # with autograd it is computed afresh (a training step may change g)
     assert model.latent_support().requires_grad
+
+
+def test_adnode_eval_decoding_compares_both_decodings(tmp_path, capsys):
+    from pathlib import Path
+
+    from adnode_ros.cli import main
+
+    repo = Path(__file__).resolve().parents[2]
+    torch.manual_seed(0)
+    save_model(create_model("diffdrive", "adnode_p1"), tmp_path / "adnode_p1")
+    save_model(p2("nearest"), tmp_path / "adnode_p2")
+    out = tmp_path / "decoding.md"
+    assert main(["eval", "decoding", str(tmp_path / "adnode_p2"), "--data",
+                 str(repo / "bags" / "diffdrive_sample"), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert f"| {tmp_path / 'adnode_p2'} | raw |" in text
+    assert f"| {tmp_path / 'adnode_p2'} | nearest |" in text
+    assert "(true latent; split 0)" in text

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from adnode_ros.data.dataset import read_trajectories, split_trajectories
+from adnode_ros.data.dataset import read_trajectories, split_for_training
 from adnode_ros.data.windows import make_windows
 from adnode_ros.dynamics import derive_model, load_model, read_config
 from adnode_ros.dynamics.config import DECODINGS
@@ -38,7 +38,8 @@ def compare_decodings(checkpoints: Sequence[Path], bags: Sequence[str | Path],
         config = read_config(path)
         split_seed = int(config["training"].get("split_seed", config["training"].get("seed", 0)))
         if split_seed not in val_by_seed:
-            _, val = split_trajectories(trajectories, val_fraction, split_seed)
+            _, val, _ = split_for_training(trajectories, val_fraction, split_seed,
+                                           spec.history_len, HORIZON)   # as training splits
             val_by_seed[split_seed] = make_windows(val, spec.history_len, HORIZON)
         val = val_by_seed[split_seed]
         model = load_model(path, robot="diffdrive")
