@@ -16,9 +16,9 @@ start, held for the whole episode) or ``history`` (encode_history of the last M 
 step) — and applies the checkpoint's latent decoding (``config.latent_decoding``: ``raw`` or
 ``nearest``, the nearest point of the latent support g(anchors); :meth:`decode_latent`).
 ``encode_history`` stays the raw, differentiable h for training. ``uses_env`` /
-``uses_history`` say which inputs ``latent`` needs. adnode_p2 and mlp_p2 keep their Phase 1 encoder g,
-so ``encode_env`` works on them too (the teacher of online learning form (a)); a kind without
-an encoder raises :class:`MissingEncoderError` naming the kind.
+``uses_history`` say which inputs ``latent`` needs. adnode_p2 and mlp_p2 keep their Phase 1
+encoder g, so ``encode_env`` works on them too (the teacher of online learning form (a)); a
+kind without an encoder raises :class:`MissingEncoderError` naming the kind.
 """
 
 from __future__ import annotations
