@@ -703,9 +703,8 @@ def _without_missing_variants(spec: TableSpec, models_root: str | Path) -> Table
     under ``models_root`` (e.g. a user's own retrained kinds), each named in the notes."""
     missing = []
     for model in dict.fromkeys(c.model for c in spec.cells if c.model in VARIANT_LABELS):
-        robot = "diffdrive"
-        try:
-            resolve_checkpoint(models_root, robot, model)
+        try:   # the variants are diff-drive rows
+            resolve_checkpoint(models_root, "diffdrive", model)
         except FileNotFoundError:
             missing.append(model)
     if not missing:
