@@ -45,6 +45,8 @@ STEP_LIMIT = 150
 TOLERANCE_M = 0.01
 POSE_TOLERANCE_M = 1e-6
 REPLAYED = ["/camera/image_raw", "/camera/camera_info", "/clock"]
+#: Frames that may be between the tracker and the estimator when Ctrl-C reaches both at once.
+IN_FLIGHT_FRAMES = 2
 DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 #: Quarter speed: the tracker's keep-last-10 queue must not overflow on a loaded 2-core
@@ -140,13 +142,15 @@ class ReplayProbe:
 
 def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
     """Replay only the camera and /clock through a fresh tracker and estimator: the poses
-    match the recorded ones by stamp and the odometry has the recorded stamps."""
+    match the recorded ones by stamp and the odometry has every recorded stamp."""
     with BagReader(bag) as reader:
         recorded_poses = {conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec:
                           (m.pose.position.x, m.pose.position.y)
                           for _, _, m in reader.messages(["/robot/pose"])}
         recorded_odom = sorted({conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec
                                 for _, _, m in reader.messages(["/robot/odom"])})
+        recorded_images = {conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec
+                           for _, _, m in reader.messages(["/camera/image_raw"])}
     env = graph_env({"ROS_DOMAIN_ID": domain})
     os.environ.update(env)   # the probe's participant too (before rclpy.init)
     rclpy.init()
@@ -178,10 +182,16 @@ def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
         f"replay gave {len(probe.poses)} poses, the run {len(recorded_poses)}"
     err = max(math.dist(recorded_poses[s], probe.poses[s]) for s in common)
     assert err <= POSE_TOLERANCE_M, err
-    # the replay gives exactly the recorded odometry stamps: the graph stops the recorder last
-    # and every node waits for its last messages to be acknowledged (nothing lost at shutdown)
+    # the replay gives every recorded odometry stamp (the graph stops the recorder last and every
+    # node waits for its last messages to be acknowledged: nothing published is lost). Ctrl-C
+    # reaches the tracker and the estimator together, so the last recorded frames may have been
+    # in flight between them: the replay may add odometry for those frames only, after the last
+    # recorded odometry, at most one per stage of the camera pipeline
     replayed = sorted(set(probe.odom))
-    assert replayed == recorded_odom, (len(replayed), len(recorded_odom))
+    assert replayed[:len(recorded_odom)] == recorded_odom, (len(replayed), len(recorded_odom))
+    extra = replayed[len(recorded_odom):]
+    assert len(extra) <= IN_FLIGHT_FRAMES and set(extra) <= recorded_images, \
+        (extra, recorded_odom[-1:])
 
 
 @pytest.fixture(scope="module")
