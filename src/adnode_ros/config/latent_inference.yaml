@@ -13,11 +13,13 @@ latent_inference:
     stored_latents: 32
     online_learning:
       enabled: false
-      period_steps: 25
-      buffer_size: 10000
-      lr: 0.001
+      # low / high (one value per factor) unset: the training factors' range widened by one
+      # span on each side; prior unset: the checkpoint's adapted estimate, else the middle
+      prior_std: 1.0
+      process_std: 0.05
+      residual_std: 0.5
+      max_step: 0.25
+      guard_window: 10
+      guard_horizon: 5
       explore_prob: 0.1
-      batch_size: 128
-      steps_per_update: 20
-      seed: 0
       output_path: ""

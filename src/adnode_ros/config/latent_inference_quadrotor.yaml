@@ -13,3 +13,7 @@ latent_inference:
     stored_latents: 32
     online_learning:
       enabled: false
+      # form (b)'s range: training drew d_x in [-1, 1] N with d_y = d_z = 0 (g knows only d_x)
+      low: [-5.0, 0.0, 0.0]
+      high: [5.0, 0.0, 0.0]
+      prior: [0.0, 0.0, 0.0]

@@ -22,8 +22,9 @@ waits for the first latent. A stamp gap > 3·dt starts an episode: history, e₀
 pairs are cleared.
 
 Online learning form (b): every contiguous (M pairs, x_k, u_k, x_{k+1}) is handed to
-``on_sample`` (the background updater); :meth:`LatentCore.load_adaptive` swaps adapted
-weights in between two latents.
+``on_sample`` (the background estimator of the factors); :meth:`LatentCore.use_latent` sets the
+z̃ = g(ê) it offers, which every later latent is (the history then only sets
+``history_complete``).
 """
 
 from __future__ import annotations
@@ -123,6 +124,8 @@ class LatentCore:
         #: The newest stamp whose latent could not be computed (no env factors yet).
         self._failed_ns: int | None = None
         self._sampled_ns: int | None = None
+        #: Online form (b)'s latent g(ê), once set (:meth:`use_latent`).
+        self._estimated: np.ndarray | None = None
 
     # -- inputs ---------------------------------------------------------------------------
     def add_odometry(self, stamp_ns: int, state: np.ndarray, now_s: float) -> list[Latent]:
@@ -184,11 +187,12 @@ class LatentCore:
             return self._flush()
         return []
 
-    def load_adaptive(self, weights: dict[str, torch.Tensor]) -> None:
-        """Copy adapted adaptive-module weights (name -> tensor) into the model."""
-        with torch.no_grad():
-            for name, value in weights.items():
-                self.model.get_parameter(name).copy_(value)
+    def use_latent(self, z: np.ndarray) -> None:
+        """From now on every latent is ``z`` [nz] (online form (b)'s g(ê))."""
+        z = np.asarray(z, dtype=float)
+        if z.shape != (self.model.nz,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"latent must be {self.model.nz} finite values, got {z.tolist()}")
+        self._estimated = z
 
     # -- internals --------------------------------------------------------------------------
     def _retry(self, now_s: float) -> list[Latent]:
@@ -276,6 +280,8 @@ class LatentCore:
         complete = self._pairs_in_episode >= self.m and len(before) == self.m
         source = self.model.latent_source
         dev = self.model.device
+        if self._estimated is not None:
+            return Latent(stamp_ns, self._estimated.copy(), complete)
         with torch.no_grad():
             if source == "history":
                 if not complete:

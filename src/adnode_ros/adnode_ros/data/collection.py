@@ -322,3 +322,33 @@ def _write_state(bag: BagWriter, spec: RobotSpec, sim: Simulator, state: np.ndar
     """Write the ground-truth odometry and the env factors of ``state`` at ``stamp_ns``."""
     bag.write(GROUND_TRUTH_TOPIC, stamp_ns, state_to_odometry(spec, state, stamp_ns))
     bag.write(ENV_TOPIC, stamp_ns, env_to_joint_state(spec, sim.env_factors(), stamp_ns))
+
+
+def training_policy_windows(robot: str, n_trajectories: int, history_len: int,
+                            seed) -> tuple[np.ndarray, np.ndarray]:
+    """Windows of ``n_trajectories`` runs of ``robot``'s training collection policy, simulated
+    without a bag: (histories [n, M, nx+nu] — the M (state, applied action) pairs before step
+    k, oldest first, as the closed loop's history holds them — and the factors e_k [n, ne] at
+    step k), one per step k ≥ M of every run. Deterministic for ``seed`` (any
+    ``numpy.random.default_rng`` seed)."""
+    if n_trajectories < 1 or history_len < 1:
+        raise ValueError(f"n_trajectories and history_len must be >= 1, got {n_trajectories} "
+                         f"and {history_len}")
+    spec = get_robot(robot)
+    plan_of = POLICIES[robot][False].make(spec)
+    rng = np.random.default_rng(seed)
+    histories, envs = [], []
+    for index in range(n_trajectories):
+        plan = plan_of(index, rng)
+        state = plan.sim.reset(plan.reset_seed, plan.initial_state)
+        pairs = []
+        for command in plan.actions:
+            applied = spec.clip_action(command)
+            if len(pairs) >= history_len:
+                histories.append(np.stack(pairs[-history_len:]))
+                envs.append(plan.sim.env_factors())
+            pairs.append(np.concatenate([state, applied]))
+            state = plan.sim.step(applied)
+    if not histories:
+        raise ValueError(f"{robot} policy runs are shorter than the history ({history_len})")
+    return np.array(histories), np.array(envs, dtype=float)

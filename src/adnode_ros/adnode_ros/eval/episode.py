@@ -10,9 +10,10 @@ history is cleared and the warm-up actions are re-seeded by s. Per control step 
 2. else z is computed once by ``model.latent`` (by its ``latent_source``, decoded as the
    checkpoint says) — ``history``: the last M (state, action) pairs; ``env``:
    ``sim.env_factors()`` (privileged, simulation only); ``env0``: the factors at the episode
-   start, held (the fixed NODE) — and the action is ``MPPI.plan(state, z, t)``;
+   start, held (the fixed NODE); with an ``estimator`` (online form (b)) z = g(ê) — and the
+   action is ``MPPI.plan(state, z, t)``;
 3. the action is applied, the pair pushed to the history and the new ground-truth state fed to
-   the task monitor, which may end the episode (goal reached, lap finished); otherwise it ends
+   the estimator (if any) and the task monitor, which may end the episode (goal reached, lap finished); otherwise it ends
    at the step limit (warm-up steps count toward it).
 
 A plain :class:`~adnode_ros.control.mppi.MotionModel` (an analytic or oracle model with no
@@ -40,6 +41,7 @@ from adnode_ros.control.mppi import (
     QuadrotorCritic,
 )
 from adnode_ros.dynamics import DynamicsModel
+from adnode_ros.dynamics.env_estimator import EnvEstimator
 from adnode_ros.eval.metrics import (
     GoalMonitor,
     Monitor,
@@ -107,11 +109,16 @@ class EpisodeRunner:
         settings: the planner settings; default the scenario's params file.
         step_limit: override of ``scenario.step_limit`` (e.g. ``--quick``).
         sim: a simulator to reuse; default one built for the scenario.
+        estimator: online form (b)'s per-step estimate of the factors on ``model`` (restarted
+            from its prior each episode, fed every transition, its g(ê) the planner's latent).
     """
 
     def __init__(self, scenario: Scenario, model: DynamicsModel | MotionModel,
                  settings: MPPISettings | None = None, step_limit: int | None = None,
-                 sim: Simulator | None = None) -> None:
+                 sim: Simulator | None = None, estimator: EnvEstimator | None = None) -> None:
+        if estimator is not None and estimator.model is not model:
+            raise ValueError("the estimator must run on the episode's model")
+        self.estimator = estimator
         self.scenario = scenario
         self.settings = settings or scenario.settings
         self.step_limit = step_limit or scenario.step_limit
@@ -183,6 +190,8 @@ class EpisodeRunner:
         """z [1, nz] for this step, or None for a plain motion model."""
         if self.model is None:
             return None
+        if self.estimator is not None:
+            return self.estimator.latent().to(self.dtype)
         source = self.model.latent_source
         if source == "env0":
             return z0
@@ -205,6 +214,8 @@ class EpisodeRunner:
         self.planner.reset(seed)
         self.history.clear()
         self.warmup.reset(seed)
+        if self.estimator is not None:
+            self.estimator.start_episode()
         monitor = self._monitor()
         monitor.update(0, state)
         z0 = self._env_latent(self.sim.env_factors()) \
@@ -226,6 +237,8 @@ class EpisodeRunner:
                 env = self.sim.env_factors()
             self.history.push(state, action)
             previous, state = state, self.sim.step(action)
+            if self.estimator is not None:
+                self.estimator.observe(previous, action, state)
             if hook is not None:
                 with torch.enable_grad():
                     hook.observe(k, before, previous, np.asarray(action, dtype=float), state, env)

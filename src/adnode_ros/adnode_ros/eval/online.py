@@ -15,13 +15,21 @@ action (nominal + N(0, σ_MPPI), clipped: DESIGN.md's exploration action) instea
 one, and every transition with a complete history goes to the updater:
 
 - form (a), :class:`~adnode_ros.training.online.LatentRegressionUpdater` (Algorithm 1): (the M
-  pairs before step k, e_k), regressing h(history) onto g(e_k); needs the privileged e_k;
-- form (b), :class:`~adnode_ros.training.online.PredictionErrorUpdater`: (history, x_k, u_k,
-  x_{k+1}), the one-step prediction error through the frozen state net; no privileged data.
+  pairs before step k, e_k), regressing h(history) onto g(e_k); needs the privileged e_k. Each
+  mini-batch is joined by as many replayed windows of the training distribution
+  (``prior_trajectories`` runs of the robot's collection policy, factors in the training range,
+  simulated afresh per online seed), so h keeps answering the factors it was trained on instead
+  of collapsing onto the adaptation's one wind;
+- form (b), :class:`~adnode_ros.dynamics.env_estimator.EnvEstimator`: no privileged data; a
+  Kalman-filter estimate ê of the factors from every observed transition through the frozen g
+  and state net, z̃ = g(ê) (on g's image), with a bounded step and a guard on held-back recent
+  transitions. Each adaptation episode starts from the estimate the previous one ended with; the
+  adapted checkpoint keeps that estimate as the prior, and the estimator keeps running (from the
+  prior, restarted each episode) in every held-out episode — the per-step part of the form.
 
-An update (``steps_per_update`` Adam steps on replayed mini-batches) runs inside the control
-loop whenever ``period_steps`` samples have arrived since the last one, so an adaptation is
-deterministic. The adapted model is saved as a checkpoint with the protocol and its adaptation
+A form (a) update (``steps_per_update`` Adam steps on replayed mini-batches) runs inside the
+control loop whenever ``period_steps`` samples have arrived since the last one, so an adaptation
+is deterministic. The adapted model is saved as a checkpoint with the protocol and its adaptation
 log, and a resumed table reuses it instead of adapting again.
 """
 
@@ -39,21 +47,26 @@ import torch
 
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.dynamics import CheckpointError, DynamicsModel, load_model, save_model
+from adnode_ros.data.collection import training_policy_windows
 from adnode_ros.dynamics.checkpoint import read_config
+from adnode_ros.dynamics.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import CUBE_EDGE, LEVEL_AT_REST, Scenario
 from adnode_ros.robots.spec import get_robot
-from adnode_ros.training.online import (
-    LatentRegressionUpdater,
-    OnlineSettings,
-    PredictionErrorUpdater,
-)
+from adnode_ros.training.online import LatentRegressionUpdater, OnlineSettings
 
 #: The model adapted online and the two forms.
 BASE_KIND = "adnode_p2"
 FORMS = ("a", "b")
 #: Second word of the exploration generator's seed (the warm-up and start streams differ).
 EXPLORE_STREAM = 0xE8F1
+#: Second word of the seed of form (a)'s replayed training-distribution runs.
+PRIOR_STREAM = 0x9A1C
+#: Form (b)'s range on the quadrotor: training drew d_x ~ U[-1, 1] N with d_y = d_z = 0, so g
+#: only knows d_x; ê's d_x may go to ±5 N (5× the training range, beyond the 3.5 N of the online
+#: experiment), d_y and d_z are held at 0.
+QUADROTOR_ESTIMATOR = EnvEstimatorSettings(low=(-5.0, 0.0, 0.0), high=(5.0, 0.0, 0.0),
+                                           prior=(0.0, 0.0, 0.0))
 
 
 def online_kind(form: str) -> str:
@@ -82,7 +95,10 @@ class OnlineProtocol:
             the origin.
         seed_base: adaptation episode seeds are seed_base + g·episodes + i.
         step_limit: control steps per adaptation episode (None: the scenario's).
-        updater: replay buffer, mini-batch, learning rate and update period (both forms).
+        updater: form (a)'s replay buffer, mini-batch, learning rate and update period.
+        prior_trajectories: form (a)'s replayed runs of the training distribution per online
+            seed (0: none, Algorithm 1 as written).
+        estimator: form (b)'s range, noise levels, step bound and guard.
     """
 
     episodes: int = 10
@@ -92,10 +108,14 @@ class OnlineProtocol:
     seed_base: int = 1_000_000
     step_limit: int | None = None
     updater: OnlineSettings = field(default_factory=OnlineSettings)
+    prior_trajectories: int = 40
+    estimator: EnvEstimatorSettings = QUADROTOR_ESTIMATOR
 
     def __post_init__(self) -> None:
         if self.episodes < 1 or self.group_size < 1:
             raise ValueError("episodes and group_size must be >= 1")
+        if self.prior_trajectories < 0:
+            raise ValueError("prior_trajectories must be >= 0")
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError(f"explore_prob must be in [0, 1], got {self.explore_prob}")
 
@@ -119,21 +139,24 @@ class OnlineProtocol:
 
 #: ``--quick``: two short adaptation episodes and updates on tiny mini-batches (a smoke test).
 QUICK_PROTOCOL = OnlineProtocol(episodes=2, updater=OnlineSettings(
-    batch_size=4, period_steps=4, steps_per_update=2))
+    batch_size=4, period_steps=4, steps_per_update=2), prior_trajectories=2)
 
 
 def adaptation_scenario(scenario: Scenario, protocol: OnlineProtocol,
                         step_limit: int | None = None) -> Scenario:
-    """The hover-from-random-starts scenario of the adaptation episodes in ``scenario``'s wind
-    (named after the wind, so the goal and circle cells of one wind share it)."""
+    """The hover-from-random-starts scenario of the adaptation episodes in ``scenario``'s
+    ``adaptation_wind`` (default its wind), named after that wind, so every cell of one
+    adaptation wind shares it."""
     if scenario.robot != "quadrotor" or scenario.wind is None:
         raise ValueError(f"{scenario.source}: online adaptation runs on quadrotor scenarios "
                          f"with a wind, not {scenario.robot!r}")
     half = protocol.start_edge_m / 2.0
     rest = tuple(LEVEL_AT_REST)
-    options = "".join(f"_{k}{v}" for k, v in sorted(scenario.wind.options.items()))
+    wind = scenario.adaptation_wind or scenario.wind
+    options = "".join(f"_{k}{v}" for k, v in sorted(wind.options.items()))
     return replace(
-        scenario, name=f"adapt_{scenario.wind.name}{options}", task="hover", goal=(0.0,) * 3,
+        scenario, name=f"adapt_{wind.name}{options}", wind=wind, adaptation_wind=None,
+        task="hover", goal=(0.0,) * 3,
         reference={}, starts="uniform",
         start_options={"low": (-half,) * 3 + rest, "high": (half,) * 3 + rest},
         seeds=(protocol.seed_base,),
@@ -143,9 +166,10 @@ def adaptation_scenario(scenario: Scenario, protocol: OnlineProtocol,
 
 class OnlineLearningHook:
     """The :class:`~adnode_ros.eval.episode.EpisodeHook` of an adaptation episode: exploration
-    actions and the updater (module docstring)."""
+    actions, and form (a)'s updater fed every transition (form (b)'s estimator is fed by the
+    runner itself, in adaptation and held-out episodes alike)."""
 
-    def __init__(self, updater: LatentRegressionUpdater | PredictionErrorUpdater, form: str,
+    def __init__(self, updater: LatentRegressionUpdater | None, form: str,
                  settings: MPPISettings, explore_prob: float) -> None:
         self.updater = updater
         self.form = form
@@ -175,32 +199,41 @@ class OnlineLearningHook:
                 action: np.ndarray, next_state: np.ndarray, env: np.ndarray) -> None:
         if history is None:
             return
-        if self.form == "a":
-            self.updater.add(history, env)
-        else:
-            self.updater.add(history, state, action, next_state)
         self.samples += 1
+        if self.updater is None:
+            return
+        self.updater.add(history, env)
         if self.updater.due():
             self.losses.append(self.updater.update())
 
 
 @dataclass(frozen=True)
 class Adaptation:
-    """An adapted (frozen) model, the log of its adaptation episodes and the updater (its
-    replay buffer holds every sample of the adaptation)."""
+    """An adapted (frozen) model, the log of its adaptation episodes, and what adapted it:
+    form (a)'s updater (its replay buffer holds every sample of the adaptation) or form (b)'s
+    estimator (its prior is the adapted estimate)."""
 
     model: DynamicsModel
     log: dict[str, Any]
-    updater: LatentRegressionUpdater | PredictionErrorUpdater
+    updater: LatentRegressionUpdater | None = None
+    estimator: EnvEstimator | None = None
 
 
-def make_updater(model: DynamicsModel, form: str, settings: OnlineSettings, seed: int):
-    """The form's updater on ``model`` (adaptive module only), replay sampling seeded."""
-    if form == "a":
-        return LatentRegressionUpdater(model, settings, seed=seed)
-    if form == "b":
-        return PredictionErrorUpdater(model, settings, seed=seed)
-    raise ValueError(f"online form must be one of {', '.join(FORMS)}, got {form!r}")
+def prior_windows(model: DynamicsModel, trajectories: int,
+                  online_seed: int) -> dict[str, np.ndarray] | None:
+    """Form (a)'s replayed training-distribution windows (history, e) of ``online_seed``, or
+    None without ``trajectories``."""
+    if trajectories == 0:
+        return None
+    history, env = training_policy_windows(model.robot, trajectories, model.history_len,
+                                           seed=[online_seed, PRIOR_STREAM])
+    return {"history": history, "env": env}
+
+
+def make_updater(model: DynamicsModel, settings: OnlineSettings, seed: int,
+                 prior: dict[str, np.ndarray] | None = None) -> LatentRegressionUpdater:
+    """Form (a)'s updater on ``model`` (adaptive module only), replay sampling seeded."""
+    return LatentRegressionUpdater(model, settings, seed=seed, prior=prior)
 
 
 def adapt(base: DynamicsModel, scenario: Scenario, form: str, online_seed: int,
@@ -210,32 +243,48 @@ def adapt(base: DynamicsModel, scenario: Scenario, form: str, online_seed: int,
     docstring) and return the frozen copy with its log (``base`` is not modified). Torch's
     global generator (the CNN's dropout during updates) is seeded with ``online_seed`` inside
     and restored after, so an adaptation is reproducible."""
+    if form not in FORMS:
+        raise ValueError(f"online form must be one of {', '.join(FORMS)}, got {form!r}")
     model = copy.deepcopy(base)
     model.eval()
-    updater = make_updater(model, form, protocol.updater, online_seed)
+    updater = estimator = None
+    if form == "a":
+        updater = make_updater(model, protocol.updater, online_seed,
+                               prior_windows(model, protocol.prior_trajectories, online_seed))
+    else:
+        estimator = EnvEstimator(model, protocol.estimator)
     hook = OnlineLearningHook(updater, form, settings, protocol.explore_prob)
     adapt_sc = adaptation_scenario(scenario, protocol, step_limit)
-    runner = EpisodeRunner(adapt_sc, model, settings=settings, step_limit=adapt_sc.step_limit)
+    runner = EpisodeRunner(adapt_sc, model, settings=settings, step_limit=adapt_sc.step_limit,
+                           estimator=estimator)
     episodes = []
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(online_seed)
         for seed in protocol.episode_seeds(online_seed):
             hook.reset(seed)
-            updates = updater.updates
+            updates = updater.updates if updater is not None else estimator.updates
             result = runner.run(seed, hook=hook)
-            episodes.append({"seed": seed, "rmse_m": result.metrics["rmse_m"],
-                             "updates": updater.updates - updates,
-                             "wall_s": round(result.wall_s, 2)})
+            done = updater.updates if updater is not None else estimator.updates
+            episode = {"seed": seed, "rmse_m": result.metrics["rmse_m"],
+                       "updates": done - updates, "wall_s": round(result.wall_s, 2)}
+            if estimator is not None:
+                estimator.adopt()   # the next episode starts where this one ended
+                episode["estimate"] = [round(float(v), 4) for v in estimator.estimate]
+            episodes.append(episode)
     for p in model.parameters():
         p.requires_grad_(False)
     model.eval()
     log = {"form": form, "online_seed": online_seed, "scenario": adapt_sc.name,
-           "wind": {"name": scenario.wind.name, **scenario.wind.options},
+           "wind": {"name": adapt_sc.wind.name, **adapt_sc.wind.options},
            "step_limit": adapt_sc.step_limit, "num_samples": settings.num_samples,
            "protocol": protocol.as_dict(), "protocol_digest": protocol.digest(),
-           "samples": hook.samples, "explored": hook.explored, "updates": updater.updates,
+           "samples": hook.samples, "explored": hook.explored,
+           "updates": updater.updates if updater is not None else estimator.updates,
            "losses": [round(v, 6) for v in hook.losses], "episodes": episodes}
-    return Adaptation(model, log, updater)
+    if estimator is not None:
+        log["rejected"] = estimator.rejected
+        log["estimator"] = estimator.state()
+    return Adaptation(model, log, updater, estimator)
 
 
 class AdaptedModels:
@@ -266,8 +315,9 @@ class AdaptedModels:
         return all(info.get(k) == v for k, v in expected.items())
 
     def get(self, scenario: Scenario, kind: str, online_seed: int, settings: MPPISettings,
-            step_limit: int | None = None) -> DynamicsModel:
-        """The frozen model of (scenario's wind, form, online seed): loaded or adapted now."""
+            step_limit: int | None = None) -> tuple[DynamicsModel, EnvEstimator | None]:
+        """The frozen model of (scenario's wind, form, online seed), loaded or adapted now,
+        with form (b)'s estimator on it (None for form (a))."""
         form = ONLINE_KINDS[kind]
         path = self.path(scenario, kind, online_seed, step_limit)
         if path in self._cache:
@@ -280,16 +330,19 @@ class AdaptedModels:
         if reuse:
             model = load_model(path, robot=scenario.robot)
             model.eval()
+            info = read_config(path)["training"]["online_learning"]
+            estimator = EnvEstimator.from_state(model, info["estimator"]) if form == "b" \
+                else None
         else:
             result = adapt(self.base, scenario, form, online_seed, self.protocol, settings,
                            step_limit)
-            model = result.model
+            model, estimator = result.model, result.estimator
             log = {**result.log, "base_digest": self.base_digest}
             save_model(model, path, training={"online_learning": log})
             self._append_log(log)
             self._made.add(path)
-        self._cache[path] = model
-        return model
+        self._cache[path] = (model, estimator)
+        return model, estimator
 
     def _append_log(self, log: dict[str, Any]) -> None:
         out = self.raw_dir / "adaptation.jsonl"

@@ -113,6 +113,7 @@ class Scenario:
     reference: dict[str, Any] = field(default_factory=dict)
     fields: tuple[FieldSpec, ...] = ()
     wind: FieldSpec | None = None
+    adaptation_wind: FieldSpec | None = None   # online rows adapt in it (default: ``wind``)
     mass: dict[str, Any] = field(default_factory=dict)
     tolerance_m: float = GOAL_TOLERANCE_M
     velocity_tolerance_m_s: float = MSD_VELOCITY_TOLERANCE_M_S
@@ -352,9 +353,10 @@ WIND_KEYS: dict[str, dict[str, str]] = {
     "fan": {"noise": "number", "direction": "vector", "position": "vector"},
     "piecewise": {"direction": "vector"},
     "gust": {"force": "vector", "start_s": "number", "duration_s": "positive"},
+    "step": {"before": "vector", "after": "vector", "at_s": "number"},
 }
 #: Keys a wind must have.
-WIND_REQUIRED = {"gust": ("force", "start_s", "duration_s")}
+WIND_REQUIRED = {"gust": ("force", "start_s", "duration_s"), "step": ("before", "after", "at_s")}
 
 
 def _read_wind(w: _Reader) -> FieldSpec:
@@ -495,6 +497,8 @@ def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path("."
             values["fields"] = (_read_field(r.sub("field")),)
     elif robot == "quadrotor":
         values["wind"] = _read_wind(r.sub("wind", {"name": "constant"}))
+        if r.has("adaptation_wind"):
+            values["adaptation_wind"] = _read_wind(r.sub("adaptation_wind"))
     else:
         m = r.sub("mass", {"value": 5.0})
         if m.has("regime"):

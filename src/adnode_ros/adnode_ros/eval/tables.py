@@ -206,7 +206,14 @@ ONLINE_NOTE = (f"AD-NODE (P2) + online (a) / (b): adapt-then-freeze in each wind
                f"{_PROTOCOL.explore_prob}, an update of {_PROTOCOL.updater.steps_per_update} "
                f"Adam steps every {_PROTOCOL.updater.period_steps} samples) with online "
                f"learning on — form (a) Algorithm 1, h(history) regressed onto g(e_k) "
-               f"(privileged e_k); form (b) the one-step prediction error, no privileged data — "
+               f"(privileged e_k), each mini-batch joined by as many replayed windows of "
+               f"{_PROTOCOL.prior_trajectories} training-distribution runs; form (b) no "
+               f"privileged data: a Kalman-filter estimate ê of the factors through the frozen g "
+               f"and state net, z = g(ê), d_x in [{_PROTOCOL.estimator.low[0]:g}, "
+               f"{_PROTOCOL.estimator.high[0]:g}] N, step ≤ {_PROTOCOL.estimator.max_step:g} N, "
+               f"kept only if it lowers the {_PROTOCOL.estimator.guard_horizon}-step error on the "
+               f"{_PROTOCOL.estimator.guard_window} transitions before; it keeps running in the "
+               f"held-out episodes from the adapted estimate — "
                f"then frozen and evaluated on the held-out seeds s with s // "
                f"{_PROTOCOL.group_size} = g (eval/online.py; --quick: "
                f"{QUICK_PROTOCOL.episodes} short adaptation episodes).")
@@ -257,16 +264,25 @@ TABLES: dict[str, TableSpec] = {
     "online": TableSpec(
         "online", "Online dynamics learning: quadrotor hover in a constant wind d_x = 3.5 N, "
         "AD-NODE (Phase 2) adapted vs not adapted; RMSE (m)",
-        tuple(Cell(row, "Hover RMSE (m), d_x = 3.5 N", "online_hover_constant.yaml", model,
-                   "rmse_m", ("online_learning", "position_rmse_m", paper))
+        tuple(Cell(row, column, scenario, model, "rmse_m",
+                   ("online_learning", "position_rmse_m", paper) if constant else ())
               for row, model, paper in (
                   ("AD-NODE (Phase 2), not adapted", BASE_KIND, "offline"),
                   (ONLINE_LABELS["adnode_p2_online_a"], "adnode_p2_online_a", "online"),
-                  (ONLINE_LABELS["adnode_p2_online_b"], "adnode_p2_online_b", "online"))),
+                  (ONLINE_LABELS["adnode_p2_online_b"], "adnode_p2_online_b", "online"))
+              for column, scenario, constant in (
+                  ("Hover RMSE (m), d_x = 3.5 N", "online_hover_constant.yaml", True),
+                  ("After a step 3.5 → 0 N", "online_switch_to_0.yaml", False),
+                  ("After a step 3.5 → −2 N", "online_switch_to_minus2.yaml", False))),
         (ONLINE_NOTE.replace("in each wind field", "in the 3.5 N wind").replace(
             f"{_PROTOCOL.group_size} = g", f"{_PROTOCOL.group_size} = g, g = 0 … 4 (5 seeds)"),
          ("The paper reports one online row (its form unstated; 'online') and 'offline' for "
-          "the model before adaptation; its online number is printed beside both forms.")),
+          "the model before adaptation; its online number is printed beside both forms."),
+         ("Switching columns (not in the paper): the models adapted in the constant 3.5 N wind "
+          "(the same adapted checkpoints as the first column) fly held-out hover episodes whose "
+          "wind steps from 3.5 N to 0 N or to −2 N at t = 2 s, with no further weight update "
+          "(form (b)'s per-step estimator keeps running, as in every experiment); the RMSE is "
+          "over the last second, after the step; 16 runs (online seeds 0, 1).")),
         relative_to=BASE_KIND),
 }
 
@@ -464,15 +480,17 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
         if rkey not in runners:
             settings = quick_settings(job.scenario.settings, job.num_samples)
             model, sim = models[(job.scenario.robot, job.model)][0], None
+            estimator = None
             if job.model == ORACLE_KIND:
                 sim = make_simulator("quadrotor", wind=job.scenario.wind_field(), wind_x=0.0)
                 model = QuadrotorOracle(sim, settings.torch_dtype, settings.torch_device,
                                         compile=not options.quick)
             elif job.model in ONLINE_KINDS:
-                model = adapted[job.scenario.robot].get(job.scenario, job.model, online_seed,
-                                                        settings, job.step_limit)
+                model, estimator = adapted[job.scenario.robot].get(
+                    job.scenario, job.model, online_seed, settings, job.step_limit)
             runners[rkey] = EpisodeRunner(job.scenario, model, settings=settings,
-                                          step_limit=job.step_limit, sim=sim)
+                                          step_limit=job.step_limit, sim=sim,
+                                          estimator=estimator)
         return runners[rkey]
 
     with tqdm(total=len(todo), desc=table, unit="episode", disable=not options.progress) as bar:

@@ -8,9 +8,11 @@ re-publishes the stored latent; a stamp gap > 3·dt starts an episode. Odometry 
 an orientation that is not a unit quaternion (norm outside 1 ± 1e-3) pairs with no action (its
 latent is still answered) and is counted in /diagnostics by reason (``rejected_odom_…``).
 
-Online learning form (b) (``online_learning.enabled``) runs in a background thread with one
-torch thread (training/online_worker.py); adapted weights are swapped in between latents and
-the adapted model is saved as a checkpoint on shutdown.
+Online learning form (b) (``online_learning.enabled``, no privileged topic) estimates the
+environment factors ê from the observed transitions through the frozen encoder g and state net
+in a background thread with one torch thread (training/online_worker.py); z̃ = g(ê) (on g's
+image) is published from the first step, each kept update's from the next latent on, and the
+adapted estimate is saved with the checkpoint on shutdown (the next run starts from it).
 """
 
 from __future__ import annotations
@@ -92,12 +94,16 @@ class LatentInference(Node):
             raise SettingsError(f"node {self.get_name()}: {exc}") from exc
         self.worker: OnlineWorker | None = None
         if self.online_settings.enabled:
+            adapted = read_config(self.model_dir).get("training", {}) \
+                .get("online_learning", {}).get("estimator")
             try:
-                self.worker = OnlineWorker(self.model, self.online_settings)
+                self.worker = OnlineWorker(self.model, self.online_settings, adapted)
             except (MissingEncoderError, ValueError) as exc:
                 raise SettingsError(f"node {self.get_name()}: online learning: {exc}") from exc
         self.core = LatentCore(self.model, s.pair_wait_s, s.stored_latents,
                                on_sample=self._on_sample if self.worker else None)
+        if self.worker is not None:
+            self.core.use_latent(self.worker.take_latent())   # g(prior) from the first step
         self.spec = self.model.spec
         self.labels = latent_labels(self.model.nz)
         #: Wall time of the latest odometry callbacks (latent computed and published), s.
@@ -162,14 +168,14 @@ class LatentInference(Node):
         self._publish(self.core.add_env(conv.stamp_ns(msg.header.stamp), env, wall_now_s()))
 
     def _on_sample(self, sample: OnlineSample) -> None:
-        self.worker.submit(sample.history, sample.state, sample.action, sample.next_state)
+        self.worker.submit(sample.state, sample.action, sample.next_state)
 
     # -- outputs ----------------------------------------------------------------------------
     def _publish(self, latents: list[Latent]) -> None:
         if self.worker is not None:
-            weights = self.worker.take_weights()
-            if weights is not None:
-                self.core.load_adaptive(weights)
+            latent = self.worker.take_latent()
+            if latent is not None:
+                self.core.use_latent(latent)
                 self.swaps += 1
         for latent in latents:
             values = np.append(latent.z, 1.0 if latent.history_complete else 0.0)
@@ -185,8 +191,8 @@ class LatentInference(Node):
                           odom_callback_max_ms=f"{1e3 * np.max(self.callback_s):.2f}")
         if self.worker is not None:
             values.update(online_samples=self.worker.samples, online_updates=self.worker.updates,
-                          online_weight_swaps=self.swaps,
-                          online_last_loss=self.worker.losses[-1] if self.worker.losses else "",
+                          online_latent_swaps=self.swaps,
+                          online_estimate=" ".join(f"{v:.4g}" for v in self.worker.estimate),
                           online_error=self.worker.error)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         self.pub_diag.publish(diagnostic_array(self, level, "ok" if not bad else
@@ -206,7 +212,8 @@ class LatentInference(Node):
             path = self.worker.stop(self.output_path(), training={"offline": original})
             # printed, not logged: after Ctrl-C the context that /rosout needs is already gone
             print(f"latent_inference: saved the adapted model to {path} ({self.worker.updates} "
-                  f"updates, {self.worker.samples} samples, {time.monotonic() - start:.1f} s)",
+                  f"updates, {self.worker.samples} samples, estimate "
+                  f"{self.worker.estimate.round(4).tolist()}, {time.monotonic() - start:.1f} s)",
                   file=sys.stderr)
             self.worker = None
         super().destroy_node()

@@ -50,7 +50,7 @@ PIECEWISE_BOUNDARY_X = 0.0  # m
 PIECEWISE_LOW = 0.0  # N, for x < boundary
 PIECEWISE_HIGH = 2.0  # N, for x >= boundary
 
-WIND_NAMES = ("constant", "sinusoidal", "fan", "piecewise", "gust")
+WIND_NAMES = ("constant", "sinusoidal", "fan", "piecewise", "gust", "step")
 #: A gust is on at the control steps whose start time lies in [start_s, start_s + duration_s),
 #: compared to within this (s), so start_s = k·dt starts it at step k despite rounding.
 GUST_TIME_TOLERANCE_S = 1e-9
@@ -278,9 +278,27 @@ class GustWind(WindField):
         return zero + self.vector if self.active(step) else zero
 
 
+class StepWind(WindField):
+    """A step in time: d = ``before`` [3] (N) at the control steps k with k·dt < ``at_s`` and
+    ``after`` [3] from then on; the same everywhere (the online switching experiment)."""
+
+    def __init__(self, before, after, at_s: float, dt: float = DT) -> None:
+        self.before = wind_vector("step wind before", before)
+        self.after = wind_vector("step wind after", after)
+        if isinstance(at_s, bool) or not isinstance(at_s, (int, float)) or \
+                not np.isfinite(at_s) or at_s < 0:
+            raise ValueError(f"step wind at_s must be a finite number of seconds >= 0, got "
+                             f"{at_s!r}")
+        self.at_s, self.dt = float(at_s), dt
+
+    def force(self, p: np.ndarray, t: float, step: int) -> np.ndarray:
+        after = step * self.dt >= self.at_s - GUST_TIME_TOLERANCE_S
+        return np.zeros_like(np.asarray(p, dtype=float)) + (self.after if after else self.before)
+
+
 def make_wind(name: str, **options) -> WindField:
     """Build a wind field by name (``constant``, ``sinusoidal``, ``fan``, ``piecewise``,
-    ``gust``); ``options`` go to its constructor (e.g. ``d_x=3.5`` or ``force=[0, 1, 0]`` for
+    ``gust``, ``step``); ``options`` go to its constructor (e.g. ``d_x=3.5`` or ``force=[0, 1, 0]`` for
     ``constant``); a fan with ``direction`` / ``position`` and a piecewise field with
     ``direction`` are the Directed… subclasses."""
     if name == "fan" and ({"direction", "position"} & set(options)):
@@ -288,7 +306,7 @@ def make_wind(name: str, **options) -> WindField:
     if name == "piecewise" and "direction" in options:
         return DirectedPiecewiseWind(**options)
     classes = {"constant": ConstantWind, "sinusoidal": SinusoidalWind, "fan": FanWind,
-               "piecewise": PiecewiseWind, "gust": GustWind}
+               "piecewise": PiecewiseWind, "gust": GustWind, "step": StepWind}
     if name not in classes:
         raise ValueError(f"unknown wind field {name!r}; choose one of {', '.join(WIND_NAMES)}")
     return classes[name](**options)

@@ -9,7 +9,6 @@
 from adnode_ros.training.online import (
     LatentRegressionUpdater,
     OnlineSettings,
-    PredictionErrorUpdater,
     ReplayBuffer,
 )
 from adnode_ros.training.plots import plot_losses
@@ -20,7 +19,6 @@ __all__ = [
     "PROFILES",
     "LatentRegressionUpdater",
     "OnlineSettings",
-    "PredictionErrorUpdater",
     "ReplayBuffer",
     "TrainSettings",
     "plot_losses",

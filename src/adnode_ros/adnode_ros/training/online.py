@@ -1,14 +1,14 @@
-"""Online dynamics learning, both forms the paper describes, over experience replay.
+"""Online dynamics learning over experience replay: form (a) of the paper.
 
 (a) :class:`LatentRegressionUpdater` — Algorithm 1 (Appendix "Online Dynamics Learning"): a
     replay buffer of (history, e_k) pairs; an update moves the adaptive module φ so that
     h(history) regresses to z_k = g(e_k), g frozen. Needs privileged e_k (simulation).
-(b) :class:`PredictionErrorUpdater` — Section 4.3: a replay buffer of observed
-    (history, x_k, u_k … u_{k+h−1}, x_{k+1} … x_{k+h}); an update moves the adaptive module
-    (and, if ``update_state_net``, the state net) to reduce the h-step prediction error
-    through the model. Needs no privileged information, so it also runs on a real robot.
+(b) Section 4.3, no privileged information, lives in :mod:`adnode_ros.dynamics.env_estimator`
+    (an estimate ê of the factors through the frozen g and state net, z̃ = g(ê)): updating
+    h's weights on the prediction error let its latents leave g's image, where the state net
+    was never trained, and the quadrotor flew off.
 
-Both: ``add(...)`` each control step, ``due()`` says an update is due (buffer ready and
+Form (a): ``add(...)`` each control step, ``due()`` says an update is due (buffer ready and
 ``period_steps`` samples added since the last one), ``update()`` runs ``steps_per_update``
 Adam steps on random mini-batches and returns their mean loss. Exploration — a random action
 with probability ``explore_prob`` instead of the planner's — is the caller's.
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from adnode_ros.dynamics.base import DynamicsModel
-from adnode_ros.training.losses import latent_mse, normalized_state_mse
+from adnode_ros.training.losses import latent_mse
 
 
 @dataclass(frozen=True)
@@ -36,8 +36,6 @@ class OnlineSettings:
         period_steps: control steps (samples added) between updates.
         steps_per_update: gradient steps per update.
         explore_prob: probability that the caller applies a random action.
-        update_state_net: form (b) also trains the state net / transition network.
-        horizon: form (b) prediction steps per sample (1 = one-step error).
     """
 
     buffer_size: int = 10_000
@@ -46,8 +44,6 @@ class OnlineSettings:
     period_steps: int = 25
     steps_per_update: int = 20
     explore_prob: float = 0.1
-    update_state_net: bool = False
-    horizon: int = 1
 
 
 class ReplayBuffer:
@@ -173,56 +169,34 @@ class _OnlineUpdater:
 
 
 class LatentRegressionUpdater(_OnlineUpdater):
-    """Form (a), Algorithm 1: regress h(history) to g(e_k) with g (and the state net) frozen."""
+    """Form (a), Algorithm 1: regress h(history) to g(e_k) with g (and the state net) frozen.
+    With ``prior`` (windows {"history": [n, M, nx+nu], "env": [n, ne]} of the training
+    distribution), each step's loss adds the same regression on as many prior windows drawn
+    from it, so h keeps the factors it was trained on (the adapted module is not a constant)."""
 
     def __init__(self, model: DynamicsModel, settings: OnlineSettings = OnlineSettings(),
-                 seed: int = 0) -> None:
+                 seed: int = 0, prior: dict[str, np.ndarray] | None = None) -> None:
         spec = model.spec
         model.encode_env(torch.zeros(1, spec.ne, device=model.device))  # has g, or says so
         shapes = {"history": (model.history_len, spec.nx + spec.nu), "env": (spec.ne,)}
         super().__init__(model, settings, shapes, list(model.adaptive_parameters()), seed)
+        self.prior: ReplayBuffer | None = None
+        if prior is not None:
+            self.prior = ReplayBuffer(len(prior["env"]), shapes, model.device)
+            self.prior.add(history=prior["history"], env=prior["env"])
 
     def add(self, history: torch.Tensor | np.ndarray, env: torch.Tensor | np.ndarray) -> None:
         """One pair (history [M, nx+nu], e_k [ne]) or a batch ([n, M, nx+nu], [n, ne])."""
         self._add(history=history, env=env)
 
-    def _loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    def _regression(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         with torch.no_grad():
             target = self.model.encode_env(batch["env"])
         return latent_mse(self.model.encode_history(batch["history"]), target)
 
-
-class PredictionErrorUpdater(_OnlineUpdater):
-    """Form (b), Section 4.3: reduce the ``settings.horizon``-step prediction error of
-    rollout(x_k, u_k…, h(history)) against the observed x_{k+1}…, through the model's
-    transition network (frozen unless ``settings.update_state_net``)."""
-
-    def __init__(self, model: DynamicsModel, settings: OnlineSettings = OnlineSettings(),
-                 seed: int = 0) -> None:
-        spec = model.spec
-        model.encode_history(torch.zeros(1, model.history_len, spec.nx + spec.nu,
-                                         device=model.device))  # has h, or says so
-        h = settings.horizon
-        shapes = {"history": (model.history_len, spec.nx + spec.nu), "state": (spec.nx,),
-                  "actions": (h, spec.nu), "future": (h, spec.nx)}
-        params = list(model.adaptive_parameters())
-        if settings.update_state_net:
-            params += list(model.transition_parameters())
-        super().__init__(model, settings, shapes, params, seed)
-
-    def add(self, history: torch.Tensor | np.ndarray, state: torch.Tensor | np.ndarray,
-            actions: torch.Tensor | np.ndarray, future: torch.Tensor | np.ndarray) -> None:
-        """One observation (history [M, nx+nu], x_k [nx], u_k… [h, nu], x_{k+1}… [h, nx]) or a
-        batch of them (leading [n]). With horizon 1, ``actions`` [nu] and ``future`` [nx]
-        are accepted too."""
-        history = torch.as_tensor(history, dtype=torch.float32)
-        actions = torch.as_tensor(actions, dtype=torch.float32)
-        future = torch.as_tensor(future, dtype=torch.float32)
-        if self.settings.horizon == 1 and actions.dim() == history.dim() - 1:
-            actions, future = actions.unsqueeze(-2), future.unsqueeze(-2)
-        self._add(history=history, state=state, actions=actions, future=future)
-
     def _loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        z = self.model.encode_history(batch["history"])
-        predicted = self.model.rollout(batch["state"], batch["actions"], z)
-        return normalized_state_mse(self.model, predicted, batch["future"])
+        loss = self._regression(batch)
+        if self.prior is not None and self.model.training:   # updates, not evaluate()
+            prior = self.prior.sample(len(batch["env"]), self.generator)
+            loss = 0.5 * (loss + self._regression(prior))
+        return loss

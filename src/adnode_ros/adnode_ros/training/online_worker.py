@@ -1,11 +1,12 @@
 """Online learning form (b) in a background thread, for a node that must keep answering.
 
-The worker trains a private copy of the model with :class:`PredictionErrorUpdater` (the
-adaptive module only, one torch thread) on the samples the node submits; after each update it
-offers the adapted adaptive-module weights, which the node copies into its inference model
-between two latents (:meth:`OnlineWorker.take_weights`). Node thread and worker share only a
-queue and one lock-protected dict, so a latent is never computed from half-updated weights and
-never waits for an update.
+The worker runs :class:`~adnode_ros.dynamics.env_estimator.EnvEstimator` (the estimate ê of
+the environment factors through the frozen g and state net, one torch thread) on a private copy
+of the model, fed the transitions the node submits (no privileged topic); after each kept update
+it offers z̃ = g(ê), which the node publishes from then on (:meth:`OnlineWorker.take_latent`).
+Node thread and worker share only a queue and one lock-protected slot, so a latent never waits
+for an update. The estimate carries across the node's episodes (the robot stays where it is);
+on shutdown the adapted checkpoint keeps it as the prior of the next run.
 """
 
 from __future__ import annotations
@@ -21,89 +22,118 @@ import torch
 
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.checkpoint import save_model
+from adnode_ros.dynamics.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.settings import setting
-from adnode_ros.training.online import OnlineSettings, PredictionErrorUpdater
 
 #: How long the worker blocks on an empty queue before checking for stop, s.
 POLL_S = 0.1
+#: Without a stated range, each factor may go this many training spans beyond the training
+#: factors (the checkpoint's latent anchors) on either side.
+RANGE_EXTENSION = 1.0
 
 
 @dataclass(frozen=True)
 class OnlineLearningSettings:
     """``online_learning.*`` parameters of the latent node (form (b), no privileged data)."""
 
-    enabled: bool = setting(False, "adapt the adaptive module online from prediction errors")
-    period_steps: int = setting(25, "control steps (samples) between two updates")
-    buffer_size: int = setting(10_000, "replay buffer capacity, samples")
-    lr: float = setting(1e-3, "Adam learning rate")
+    enabled: bool = setting(False, "adapt the factor estimate ê online from prediction errors "
+                            "(z̃ = g(ê))")
+    low: tuple[float, ...] = setting((), "lower bound of each factor (empty: the training "
+                                     "factors' range widened by one span on each side)")
+    high: tuple[float, ...] = setting((), "upper bound of each factor (low == high: held)")
+    prior: tuple[float, ...] = setting((), "ê at start (empty: the checkpoint's adapted "
+                                       "estimate, else the middle of the range)")
+    prior_std: float = setting(1.0, "standard deviation of the prior, factor units")
+    process_std: float = setting(0.05, "random-walk standard deviation of ê per step")
+    residual_std: float = setting(0.5, "one-step residual standard deviation (training "
+                                  "state-change spreads)")
+    max_step: float = setting(0.25, "largest change of a factor per update")
+    guard_window: int = setting(10, "held-back recent transitions an update must not predict "
+                                "worse")
+    guard_horizon: int = setting(5, "prediction steps of the guard's error")
     explore_prob: float = setting(0.1, "exploration probability; the planner applies it "
                                   "(its explore_prob parameter), recorded in the checkpoint")
-    batch_size: int = setting(128, "samples per gradient step (updates start once the buffer "
-                              "holds this many)")
-    steps_per_update: int = setting(20, "gradient steps per update")
-    seed: int = setting(0, "seed of the replay sampling")
     output_path: str = setting("", "checkpoint directory the adapted model is saved to on "
                                "shutdown; empty = <model_path>_online")
 
     def __post_init__(self) -> None:
-        if min(self.period_steps, self.buffer_size, self.batch_size,
-               self.steps_per_update) < 1:
-            raise ValueError("period_steps, buffer_size, batch_size and steps_per_update must "
-                             "be >= 1")
-        if not self.lr > 0.0 or not 0.0 <= self.explore_prob <= 1.0:
-            raise ValueError("lr must be > 0 and explore_prob in [0, 1]")
+        if not 0.0 <= self.explore_prob <= 1.0:
+            raise ValueError("explore_prob must be in [0, 1]")
 
-    def updater_settings(self) -> OnlineSettings:
-        """The :class:`OnlineSettings` of the updater (form (b), horizon 1)."""
-        return OnlineSettings(buffer_size=self.buffer_size, batch_size=self.batch_size,
-                              lr=self.lr, period_steps=self.period_steps,
-                              steps_per_update=self.steps_per_update,
-                              explore_prob=self.explore_prob)
+    def estimator_settings(self, model: DynamicsModel) -> EnvEstimatorSettings:
+        """The estimator's settings on ``model``: the range as given, or the training factors'
+        (the checkpoint's latent anchors) widened by :data:`RANGE_EXTENSION` spans."""
+        low, high = self.low, self.high
+        if not low and not high:
+            anchors = model.latent_anchors.detach().cpu().double().numpy()
+            if anchors.shape[0] == 0:
+                raise ValueError(f"the {model.robot} checkpoint records no training factors "
+                                 "(latent anchors): set online_learning.low and "
+                                 "online_learning.high")
+            lo, hi = anchors.min(axis=0), anchors.max(axis=0)
+            span = hi - lo
+            low = tuple(float(v) for v in lo - RANGE_EXTENSION * span)
+            high = tuple(float(v) for v in hi + RANGE_EXTENSION * span)
+        return EnvEstimatorSettings(
+            low=tuple(low), high=tuple(high), prior=tuple(self.prior), prior_std=self.prior_std,
+            process_std=self.process_std, residual_std=self.residual_std,
+            max_step=self.max_step, guard_window=self.guard_window,
+            guard_horizon=self.guard_horizon)
 
 
 class OnlineWorker:
-    """Background form-(b) updates of a copy of ``model`` (module docstring).
+    """Background form-(b) estimation on a copy of ``model`` (module docstring).
 
     Args:
         model: the node's inference model (not modified by the worker).
         settings: the online-learning settings.
+        adapted: an adapted checkpoint's estimator state (its prior is where ê starts unless
+            ``settings.prior`` says otherwise).
     """
 
-    def __init__(self, model: DynamicsModel, settings: OnlineLearningSettings) -> None:
+    def __init__(self, model: DynamicsModel, settings: OnlineLearningSettings,
+                 adapted: dict | None = None) -> None:
         self.settings = settings
         self.model = copy.deepcopy(model)
-        self.updater = PredictionErrorUpdater(self.model, settings.updater_settings(),
-                                              seed=settings.seed)
-        ids = {id(p) for p in self.model.adaptive_parameters()}
-        self._names = [n for n, p in self.model.named_parameters() if id(p) in ids]
+        est = settings.estimator_settings(self.model)
+        prior = None
+        if adapted is not None and not settings.prior:
+            prior = (np.asarray(adapted["prior_mean"], float),
+                     np.asarray(adapted["prior_cov"], float))
+        self.estimator = EnvEstimator(self.model, est, prior)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._lock = threading.Lock()
-        self._offer: dict[str, torch.Tensor] | None = None
+        self._offer: np.ndarray | None = self._latent()
         self._stop = threading.Event()
-        #: Samples submitted by the node, and added to the replay buffer so far.
+        #: Samples submitted by the node, and observed so far.
         self.submitted = 0
         self.samples = 0
-        self.losses: list[float] = []
         self.error: str = ""
         self._thread = threading.Thread(target=self._run, name="online_learning", daemon=True)
         self._thread.start()
 
-    def submit(self, history: np.ndarray, state: np.ndarray, action: np.ndarray,
-               next_state: np.ndarray) -> None:
-        """Queue one observation: history [M, nx+nu], x_k [nx], u_k [nu], x_{k+1} [nx]."""
+    def submit(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray) -> None:
+        """Queue one transition: x_k [nx], u_k [nu], x_{k+1} [nx]."""
         self.submitted += 1
-        self._queue.put((history, state, action, next_state))
+        self._queue.put((state, action, next_state))
 
-    def take_weights(self) -> dict[str, torch.Tensor] | None:
-        """The adaptive-module weights of the newest update not yet taken (name -> tensor)."""
+    def take_latent(self) -> np.ndarray | None:
+        """z̃ = g(ê) [nz] of the newest estimate not yet taken."""
         with self._lock:
             offer, self._offer = self._offer, None
         return offer
 
     @property
     def updates(self) -> int:
-        """Updates done so far."""
-        return self.updater.updates
+        """Kept updates so far."""
+        return self.estimator.updates
+
+    @property
+    def estimate(self) -> np.ndarray:
+        return self.estimator.estimate
+
+    def _latent(self) -> np.ndarray:
+        return self.estimator.latent()[0].detach().cpu().double().numpy()
 
     def _run(self) -> None:
         torch.set_num_threads(1)
@@ -113,42 +143,38 @@ class OnlineWorker:
             except queue.Empty:
                 continue
             try:
-                self._add(item)
-                # drain what queued up during the last update, but only that much: a producer
-                # faster than this loop must not keep it from ever reaching an update
-                for _ in range(self._queue.qsize()):
-                    self._add(self._queue.get_nowait())
-            except queue.Empty:
-                pass
-            except ValueError as exc:   # a malformed sample: report, keep learning
+                kept = self.estimator.observe(*item)
+            except ValueError as exc:   # a malformed sample: report, keep estimating
                 self.error = str(exc)
                 continue
-            if self.updater.due():
-                try:
-                    self.losses.append(self.updater.update())
-                except RuntimeError as exc:   # reported in the node's diagnostics
-                    self.error = f"update failed: {exc}"
-                    continue
-                weights = {n: self.model.get_parameter(n).detach().clone()
-                           for n in self._names}
+            self.samples += 1
+            if kept:
+                latent = self._latent()
                 with self._lock:
-                    self._offer = weights
-
-    def _add(self, item: tuple[np.ndarray, ...]) -> None:
-        history, state, action, next_state = item
-        self.updater.add(history, state, action, next_state)
-        self.samples += 1
+                    self._offer = latent
 
     def stop(self, save_to: str | Path | None = None, training: dict | None = None) -> Path | None:
-        """Stop the thread; with ``save_to``, save the adapted model there (a checkpoint
-        directory) and return its path."""
+        """Stop the thread (the queued transitions are observed first); with ``save_to``, save
+        the model with the adapted estimate as its prior there and return its path."""
         self._stop.set()
         self._thread.join()
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            try:
+                self.estimator.observe(*item)
+                self.samples += 1
+            except ValueError as exc:
+                self.error = str(exc)
         if save_to is None:
             return None
+        self.estimator.adopt()
         info = {"online_learning": {"form": "b", "samples": self.samples,
-                                    "updates": self.updates, "losses": self.losses,
-                                    "settings": {k: getattr(self.settings, k) for k in
-                                                 self.settings.__dataclass_fields__}},
+                                    "updates": self.updates,
+                                    "rejected": self.estimator.rejected,
+                                    "explore_prob": self.settings.explore_prob,
+                                    "estimator": self.estimator.state()},
                 **(training or {})}
         return save_model(self.model, save_to, training=info)
