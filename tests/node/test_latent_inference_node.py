@@ -1,16 +1,29 @@
 """In-process rclpy tests of latent_inference with real messages: the history flag after M
 pairs and z̃ = encode_history of exactly those pairs, repeated stamps, episode gaps, and online
-learning form (b) changing the adaptive module while every odometry message gets its latent."""
+learning form (b): every odometry message gets its latent while the factor estimate adapts, and
+on a recorded quadrotor bag without /sim/env_factors the estimate moves to the bag's wind with
+every latent on g's image."""
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
 import torch
-from adnode_ros.data.messages import joint_fields_to_latent
+from adnode_ros.data.bag_io import BagReader
+from adnode_ros.data.collection import QuadrotorPolicy, collect
+from adnode_ros.data.messages import (
+    CMD_APPLIED_TOPIC,
+    ENV_TOPIC,
+    GROUND_TRUTH_TOPIC,
+    joint_fields_to_latent,
+    odometry_to_state,
+    twist_to_action,
+)
+from adnode_ros.dynamics.checkpoint import read_config
 from adnode_ros.dynamics import create_model, load_model, save_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS
@@ -25,10 +38,16 @@ from sensor_msgs.msg import JointState
 
 SPEC = get_robot("diffdrive")
 STEP_NS = 40_000_000
-#: Online learning small enough to update within a few steps of the test.
-ONLINE = {"online_learning.enabled": True, "online_learning.batch_size": 8,
-          "online_learning.period_steps": 4, "online_learning.steps_per_update": 3,
-          "online_learning.lr": 1e-2}
+#: Online learning on the untrained diff-drive checkpoint (which records no training factors,
+#: so the range is given): the two sliding frictions estimated, the other factors held.
+ONLINE = {"online_learning.enabled": True,
+          "online_learning.low": [0.2, 0.0, 0.0, 0.2, 0.0, 0.0],
+          "online_learning.high": [2.0, 0.0, 0.0, 2.0, 0.0, 0.0]}
+QUADROTOR_MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "adnode_p2"
+#: The bag's wind (inside the training range |d_x| <= 1 N) and form (b)'s range on it.
+BAG_WIND_X = 0.9
+QUADROTOR_ONLINE = {"online_learning.enabled": True, "online_learning.low": [-5.0, 0.0, 0.0],
+                    "online_learning.high": [5.0, 0.0, 0.0]}
 
 
 @pytest.fixture(scope="module")
@@ -149,27 +168,99 @@ def test_a_lost_applied_command_delays_the_latent_by_at_most_pair_wait(make_grap
 def test_online_learning_adapts_while_answering_every_odometry(make_graph, tmp_path):
     out = tmp_path / "adapted"
     node, probe, ex = make_graph(**ONLINE, **{"online_learning.output_path": str(out)})
-    before = {n: p.detach().clone() for n, p in node.model.adaptive_module.named_parameters()}
-    state_net = {n: p.detach().clone() for n, p in node.model.state_net.named_parameters()}
+    weights = {n: p.detach().clone() for n, p in node.model.named_parameters()}
+    first = node.worker.estimate
     sent = []
     k = 0
     deadline = time.monotonic() + 120.0  # generous: 2 shared cores in CI
-    while (node.swaps < 2 or k < 30) and time.monotonic() < deadline:
+    while (node.worker.samples < 20 or k < 30) and time.monotonic() < deadline:
         sent.append(k * STEP_NS)
         step(probe, ex, k * STEP_NS, k)
         k += 1
-    assert node.worker.updates >= 2 and node.swaps >= 2, \
-        (node.worker.updates, node.swaps, node.worker.samples, node.worker.error)
+    assert node.worker.samples >= 20 and not node.worker.error, \
+        (node.worker.samples, node.worker.submitted, node.worker.error)
     # one latent per odometry message, in order, none missing or doubled
     assert probe.stamps() == sent
-    after = dict(node.model.adaptive_module.named_parameters())
-    assert any(not torch.equal(before[n], after[n]) for n in before)
-    # a sample (M pairs, x_j, u_j, x_j+1) for every pair j >= M whose next state came
+    # a transition (x_j, u_j, x_j+1) for every pair j >= M whose next state came
     assert node.worker.submitted == k - 1 - node.model.history_len
-    # shutdown saves the adapted module as a checkpoint that loads
-    node.destroy_node()
-    saved = load_model(out, robot="diffdrive")
-    assert any(not torch.equal(before[n], p) for n, p in
-               saved.adaptive_module.named_parameters())
-    # form (b) here adapts the adaptive module only: the state net is the offline one
-    assert all(torch.equal(state_net[n], p) for n, p in saved.state_net.named_parameters())
+    # form (b) moves the estimate only: no weight of the model changes
+    assert all(torch.equal(weights[n], p) for n, p in node.model.named_parameters())
+    assert np.all(node.worker.estimate[[1, 2, 4, 5]] == 0.0)   # the held factors
+    worker = node.worker
+    node.destroy_node()   # saves the adapted estimate as the checkpoint's prior
+    saved = read_config(out)["training"]["online_learning"]
+    assert saved["form"] == "b" and saved["samples"] == worker.submitted
+    np.testing.assert_allclose(saved["estimator"]["prior_mean"], worker.estimate)
+    assert saved["updates"] == 0 or not np.array_equal(worker.estimate, first)
+    load_model(out, robot="diffdrive")
+
+
+def quadrotor_bag(path: Path) -> Path:
+    """Three random-action runs in a constant BAG_WIND_X wind, written as a rosbag2 bag."""
+    policy = QuadrotorPolicy(wind_x_range=(BAG_WIND_X, BAG_WIND_X)).make(get_robot("quadrotor"))
+    return collect("quadrotor", path, 3, seed=0, policy=policy, progress=False)
+
+
+def test_online_learning_adapts_from_a_bag_without_privileged_topics(tmp_path):
+    """The bag's ground truth is replayed as /robot/odom with its /cmd_applied; its
+    /sim/env_factors is not sent and the node does not subscribe to it. The estimate moves from
+    the prior 0 N towards the bag's 0.9 N, every latent lies on g's image (near g of a fine grid
+    of d_x, where h's latents do not), and the saved checkpoint starts the next node there."""
+    spec = get_robot("quadrotor")
+    bag = quadrotor_bag(tmp_path / "bag")
+    with BagReader(bag) as reader:
+        assert ENV_TOPIC in reader.topics   # recorded, deliberately not replayed
+        odom = [(t, odometry_to_state(spec, m)) for _, t, m in reader.messages([GROUND_TRUTH_TOPIC])]
+        applied = {t: twist_to_action(spec, m.twist)
+                   for _, t, m in reader.messages([CMD_APPLIED_TOPIC])}
+    out = tmp_path / "adapted"
+    rclpy.init()
+    try:
+        overrides = [Parameter(k, value=v) for k, v in {
+            "model_path": str(QUADROTOR_MODEL), "robot": "quadrotor",
+            "online_learning.output_path": str(out), **QUADROTOR_ONLINE}.items()]
+        node = LatentInference(parameter_overrides=overrides)
+        probe = Probe(rclpy.create_node("latent_probe"))
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        ex.add_node(probe.node)
+        assert spin_until(ex, lambda: probe.pub_odom.get_subscription_count() > 0
+                          and probe.pub_applied.get_subscription_count() > 0)
+        assert not node.get_subscriptions_info_by_topic(ENV_TOPIC)
+        for stamp, state in odom:
+            n = len(probe.latents)
+            probe.pub_odom.publish(conv.odometry(spec, state, stamp))
+            assert spin_until(ex, lambda: len(probe.latents) > n), f"no latent for {stamp}"
+            if stamp in applied:
+                probe.pub_applied.publish(conv.twist_stamped(spec, applied[stamp], stamp))
+        assert spin_until(ex, lambda: node.worker.samples == node.worker.submitted,
+                          timeout=60.0), (node.worker.samples, node.worker.submitted)
+        estimate = node.worker.estimate
+        assert node.worker.submitted >= 100 and not node.worker.error
+        assert estimate[0] > 0.5 * BAG_WIND_X, estimate
+        latents = np.array([joint_fields_to_latent(m.name, m.position)[0]
+                            for m in probe.latents])
+        with torch.no_grad():
+            grid = torch.linspace(-5.0, 5.0, 20001, dtype=torch.float32)
+            image = node.model.encode_env(torch.stack([grid, 0 * grid, 0 * grid], dim=1))
+            exact = "donot_use_mm_for_euclid_dist"   # the matmul form loses ~1e-3 here
+            distance = torch.cdist(torch.as_tensor(latents, dtype=torch.float32), image,
+                                   compute_mode=exact)
+            nearest = distance.min(dim=1).values
+            history = torch.as_tensor(np.stack([np.concatenate([s, applied[t]])
+                                                for t, s in odom[:10]]), dtype=torch.float32)
+            h = node.model.encode_history(history[None])
+            h_distance = torch.cdist(h, image, compute_mode=exact).min()
+        assert float(nearest.max()) < 1e-3 < float(h_distance), (nearest.max(), h_distance)
+        node.destroy_node()
+        ex.shutdown()
+        probe.node.destroy_node()
+        saved = read_config(out)["training"]["online_learning"]["estimator"]
+        assert saved["prior_mean"][0] == pytest.approx(float(estimate[0]), abs=0.3)
+        again = LatentInference(parameter_overrides=[
+            Parameter("model_path", value=str(out)), Parameter("robot", value="quadrotor"),
+            *[Parameter(k, value=v) for k, v in QUADROTOR_ONLINE.items()]])
+        assert again.worker.estimate[0] == pytest.approx(saved["prior_mean"][0])
+        again.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -1,6 +1,8 @@
 """Online learning in closed loop (adapt-then-freeze): the episode hook leaves episodes
 unchanged when it does nothing and sees the transitions the simulator produced, exploration,
-the protocol's seeds, and an adaptation that moves only the adaptive module and lowers its loss."""
+the protocol's seeds, form (a)'s adaptation moving only the adaptive module and lowering its
+loss, form (b)'s moving only the factor estimate (kept with the checkpoint, running on in
+held-out episodes), and the switching scenarios adapting in the constant wind."""
 
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ from adnode_ros.eval.online import (
     OnlineProtocol,
     adapt,
     adaptation_scenario,
+    AdaptedModels,
     make_updater,
     online_kind,
 )
@@ -86,8 +89,7 @@ def test_a_passive_hook_leaves_the_episode_unchanged_and_sees_its_transitions(ba
 
 def test_exploration_draws_are_seeded_bounded_and_follow_the_probability(base):
     settings = online_scenario().settings
-    updater = make_updater(base, "b", OnlineSettings(), seed=0)
-    always = OnlineLearningHook(updater, "b", settings, explore_prob=1.0)
+    always = OnlineLearningHook(None, "b", settings, explore_prob=1.0)
     always.reset(4)
     first = [always.explore(k) for k in range(200)]
     always.reset(4)
@@ -96,9 +98,9 @@ def test_exploration_draws_are_seeded_bounded_and_follow_the_probability(base):
     low, high = (np.array(b) for b in settings.bounds)
     assert all(np.all((a >= low) & (a <= high)) for a in first)
     assert np.std(np.array(first)[:, 1]) == pytest.approx(settings.noise_sigma[1], rel=0.2)
-    never = OnlineLearningHook(updater, "b", settings, explore_prob=0.0)
+    never = OnlineLearningHook(None, "b", settings, explore_prob=0.0)
     assert all(never.explore(k) is None for k in range(50))
-    some = OnlineLearningHook(updater, "b", settings, explore_prob=0.1)
+    some = OnlineLearningHook(None, "b", settings, explore_prob=0.1)
     some.reset(0)
     share = np.mean([some.explore(k) is not None for k in range(2000)])
     assert share == pytest.approx(0.1, abs=0.03)
@@ -120,22 +122,25 @@ def test_protocol_seeds_and_the_adaptation_scenario():
     hover = load_scenario(scenario_dir() / "table3_hover_fan.yaml")
     assert adaptation_scenario(circle, protocol).name == adaptation_scenario(hover,
                                                                              protocol).name
+    for name in ("online_switch_to_0", "online_switch_to_minus2"):   # adapt in 3.5 N
+        switch = load_scenario(scenario_dir() / f"{name}.yaml")
+        assert replace(adaptation_scenario(switch, protocol), source=sc.source,
+                       description=adapt_sc.description) == adapt_sc
     assert online_kind("a") == "adnode_p2_online_a"
     with pytest.raises(ValueError, match="online form"):
         online_kind("c")
 
 
-@pytest.mark.parametrize("form", ["a", "b"])
-def test_adaptation_is_reproducible_moves_only_the_adaptive_module_and_lowers_its_loss(base,
-                                                                                      form):
+def test_form_a_adaptation_is_reproducible_moves_only_the_adaptive_module_and_lowers_its_loss(
+        base):
     sc = online_scenario()
     settings = quick_settings(sc.settings, FEW_SAMPLES)
     protocol = replace(QUICK_PROTOCOL, episodes=2, step_limit=60, updater=OnlineSettings(
         batch_size=16, period_steps=10, steps_per_update=25, lr=3e-3))
-    result = adapt(base, sc, form, 0, protocol, settings)
+    result = adapt(base, sc, "a", 0, protocol, settings)
     log, model = result.log, result.model
     assert log["updates"] >= 8 and log["samples"] == 2 * (60 - base.history_len)
-    assert len(log["episodes"]) == 2 and log["form"] == form
+    assert len(log["episodes"]) == 2 and log["form"] == "a"
     adaptive = {id(p) for p in model.adaptive_parameters()}
     changed = {n for (n, p), q in zip(model.named_parameters(), base.parameters(), strict=True)
                if not torch.equal(p, q)}
@@ -143,10 +148,38 @@ def test_adaptation_is_reproducible_moves_only_the_adaptive_module_and_lowers_it
     assert not any(p.requires_grad for p in model.parameters())
     # the loss of the form on every sample of the adaptation: adapted vs the base model
     samples = {k: v[:len(result.updater.buffer)] for k, v in result.updater.buffer._data.items()}
-    before = make_updater(copy.deepcopy(base), form, protocol.updater, 0).evaluate(**samples)
+    before = make_updater(copy.deepcopy(base), protocol.updater, 0).evaluate(**samples)
     after = result.updater.evaluate(**samples)
     assert after < 0.8 * before
-    again = adapt(base, sc, form, 0, protocol, settings)
+    again = adapt(base, sc, "a", 0, protocol, settings)
     assert again.log["losses"] == log["losses"]
     for p, q in zip(model.parameters(), again.model.parameters(), strict=True):
         assert torch.equal(p, q)
+
+
+def test_form_b_adapts_the_estimate_only_keeps_it_and_estimates_on_in_held_out_episodes(
+        base, tmp_path):
+    sc = online_scenario()
+    settings = quick_settings(sc.settings, FEW_SAMPLES)
+    protocol = replace(QUICK_PROTOCOL, episodes=2, step_limit=60)
+    result = adapt(base, sc, "b", 0, protocol, settings)
+    for p, q in zip(result.model.parameters(), base.parameters(), strict=True):
+        assert torch.equal(p, q)   # no weight moves: only ê
+    estimates = [e["estimate"][0] for e in result.log["episodes"]]
+    assert estimates[-1] > 1.0, estimates   # towards the 3.5 N wind from the prior 0 N
+    assert result.log["estimator"]["prior_mean"][0] == pytest.approx(estimates[-1], abs=1e-4)
+    # the table's adapted models: saved once, reloaded with the same prior, and the estimator
+    # runs in every held-out episode from that prior
+    made = AdaptedModels(tmp_path, base, "digest", protocol, resume=True)
+    model, estimator = made.get(sc, online_kind("b"), 0, settings)
+    reloaded = AdaptedModels(tmp_path, base, "digest", protocol, resume=True)
+    _, again = reloaded.get(sc, online_kind("b"), 0, settings)
+    np.testing.assert_allclose(again.prior[0], estimator.prior[0], rtol=0, atol=1e-12)
+    runner = EpisodeRunner(sc, model, settings=settings, step_limit=30, estimator=estimator)
+    runner.run(0)
+    moved = estimator.estimate
+    runner.run(0)
+    np.testing.assert_array_equal(estimator.estimate, moved)   # each episode from the prior
+    assert estimator.updates > 0
+    _, form_a = made.get(sc, online_kind("a"), 0, settings)
+    assert form_a is None

@@ -1,6 +1,6 @@
-"""Online learning, both forms: (a) Algorithm 1 regresses a perturbed adaptive module back
-to g(e); (b) prediction-error updates (no privileged information) cut the one-step error on
-held-out data from a mass outside the training range."""
+"""Online learning form (a): Algorithm 1 regresses a perturbed adaptive module back to g(e), and
+with replayed training-distribution windows it keeps answering the training factors while it
+learns a new one (form (b), the factor estimator, is tests/unit/test_env_estimator.py)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ from adnode_ros.dynamics import MissingEncoderError
 from adnode_ros.training import (
     LatentRegressionUpdater,
     OnlineSettings,
-    PredictionErrorUpdater,
     ReplayBuffer,
     train_model,
 )
@@ -67,34 +66,30 @@ def test_a_latent_regression_repairs_a_perturbed_adaptive_module(adnode_p2):
             torch.testing.assert_close(v, state_net[k], rtol=0, atol=0)
 
 
-@pytest.mark.parametrize("update_state_net", [False, True])
-def test_b_prediction_error_updates_adapt_to_an_unseen_mass(adnode_p2, update_state_net):
-    model = fresh_copy(adnode_p2)
-    seen, held_out = msd_windows([12.0] * 12, 31), msd_windows([12.0] * 6, 32)
-    settings = replace(SETTINGS, update_state_net=update_state_net)
-    updater = PredictionErrorUpdater(model, settings, seed=0)
-    rows = {"history": held_out.history, "state": held_out.state,
-            "actions": held_out.actions[:, :1], "future": held_out.future[:, :1]}
-    before = updater.evaluate(**rows)
-    updater.add(seen.history, seen.state, seen.actions[:, 0], seen.future[:, 0])  # a batch
-    assert updater.ready() and len(updater.buffer) == len(seen)
-    losses = [updater.update() for _ in range(4)]
-    after = updater.evaluate(**rows)
-    assert after < 0.7 * before, (before, after, losses)
-
-
-def test_b_multi_step_horizon(adnode_p2):
-    model = fresh_copy(adnode_p2)
-    seen, held_out = msd_windows([12.0] * 12, 41), msd_windows([12.0] * 6, 42)
-    updater = PredictionErrorUpdater(model, replace(SETTINGS, horizon=3), seed=0)
-    rows = {"history": held_out.history, "state": held_out.state,
-            "actions": held_out.actions[:, :3], "future": held_out.future[:, :3]}
-    before = updater.evaluate(**rows)
-    for k in range(len(seen)):
-        updater.add(seen.history[k], seen.state[k], seen.actions[k, :3], seen.future[k, :3])
-    for _ in range(3):
-        updater.update()
-    assert updater.evaluate(**rows) < before
+def test_a_with_replayed_training_windows_keeps_answering_the_training_masses(adnode_p2):
+    """Adapting on one mass outside the training range only: without replay h answers every
+    history with that mass's latent; with the training windows replayed its error on training
+    masses stays far lower, and it still learns the new mass."""
+    rng = np.random.default_rng(60)
+    new = msd_windows([12.0] * 12, 61)
+    training, held_out = msd_windows(rng.uniform(2, 8, 20), 62), msd_windows(rng.uniform(2, 8, 6),
+                                                                            63)
+    errors = {}
+    for name, prior in (("plain", None),
+                        ("replay", {"history": training.history, "env": training.env[:, 0]})):
+        model = fresh_copy(adnode_p2)
+        torch.manual_seed(0)
+        updater = LatentRegressionUpdater(model, replace(SETTINGS, steps_per_update=60), seed=0,
+                                          prior=prior)
+        updater.add(new.history, new.env[:, 0])
+        for _ in range(6):
+            updater.update()
+        errors[name] = (updater.evaluate(history=held_out.history, env=held_out.env[:, 0]),
+                        updater.evaluate(history=new.history, env=new.env[:, 0]))
+    untouched = LatentRegressionUpdater(fresh_copy(adnode_p2), SETTINGS)
+    new_before = untouched.evaluate(history=new.history, env=new.env[:, 0])
+    assert errors["replay"][0] < 0.5 * errors["plain"][0], errors
+    assert errors["replay"][1] < 0.5 * new_before, (errors, new_before)
 
 
 def test_due_follows_the_period_and_the_buffer_is_a_ring():
@@ -128,11 +123,10 @@ def test_ready_due_and_update_errors(adnode_p2):
 def test_models_without_the_needed_encoder_say_so(adnode_p2):
     from adnode_ros.dynamics import create_model
 
-    with pytest.raises(MissingEncoderError, match="adnode_p1"):
-        PredictionErrorUpdater(create_model("msd", "adnode_p1"))
+    with pytest.raises(ValueError, match="'adnode_p1' has no adaptive module"):
+        LatentRegressionUpdater(create_model("msd", "adnode_p1"))
     with pytest.raises(MissingEncoderError, match="cadm"):
         LatentRegressionUpdater(create_model("msd", "cadm"))
-    PredictionErrorUpdater(create_model("msd", "cadm"))  # form (b) works for any history model
 
 
 def test_a_batch_larger_than_the_buffer_keeps_the_newest_rows():
