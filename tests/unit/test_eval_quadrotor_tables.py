@@ -13,7 +13,7 @@ import pytest
 import torch
 import yaml
 from adnode_ros.cli import main
-from adnode_ros.dynamics import KINDS, load_model
+from adnode_ros.dynamics import KINDS, load_model, read_config
 from adnode_ros.eval import online, tables
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
@@ -70,15 +70,29 @@ def test_quadrotor_tables_follow_the_task_geometry(table, columns):
 
 def test_online_experiment_definition():
     spec = TABLES["online"]
-    assert [c.model for c in spec.cells] == ["adnode_p2", "adnode_p2_online_a",
-                                             "adnode_p2_online_b"]
-    sc = load_scenario(scenario_dir() / spec.cells[0].scenario)
+    constant = [c for c in spec.cells if c.scenario == "online_hover_constant.yaml"]
+    assert [c.model for c in constant] == ["adnode_p2", "adnode_p2_online_a",
+                                           "adnode_p2_online_b"]
+    sc = load_scenario(scenario_dir() / constant[0].scenario)
     assert sc.wind.name == "constant" and sc.wind.options == {"d_x": 3.5}
     assert sc.seeds == tuple(range(40)) and sc.task == "hover"
     assert {online.OnlineProtocol().online_seed(s) for s in sc.seeds} == set(range(5))
     if PAPER is not None:
-        assert [paper_value(PAPER, c.paper) for c in spec.cells] == [
+        assert [paper_value(PAPER, c.paper) for c in constant] == [
             "0.1649 ± 0.0221", "0.0646 ± 0.0153", "0.0646 ± 0.0153"]
+    # the switching columns: the same three rows, adapted in the constant 3.5 N wind, then the
+    # wind steps at t = 2 s; not in the paper
+    switching = [c for c in spec.cells if c not in constant]
+    assert sorted({c.scenario for c in switching}) == ["online_switch_to_0.yaml",
+                                                      "online_switch_to_minus2.yaml"]
+    assert {c.model for c in switching} == {c.model for c in constant}
+    assert all(not c.paper for c in switching)
+    for name, after in (("online_switch_to_0.yaml", 0.0), ("online_switch_to_minus2.yaml", -2.0)):
+        sw = load_scenario(scenario_dir() / name)
+        field = sw.wind_field()
+        p = np.zeros(3)
+        assert field.force(p, 0.0, 99)[0] == 3.5 and field.force(p, 0.0, 100)[0] == after
+        assert sw.adaptation_wind == sc.wind and sw.seeds == tuple(range(16))
 
 
 def test_table6_quick_with_the_oracle_through_the_cli(tmp_path, capsys):
@@ -115,7 +129,11 @@ def test_table3_quick_online_rows_adapt_per_wind_and_form(tmp_path):
         assert model.kind == "adnode_p2"
         moved = [n for (n, p), q in zip(model.named_parameters(), base.parameters(),
                                         strict=True) if not torch.equal(p, q)]
-        assert moved and all(n.startswith("adaptive_module.") for n in moved), moved
+        if path.name.startswith("adnode_p2_online_a"):   # form (a): the adaptive module
+            assert moved and all(n.startswith("adaptive_module.") for n in moved), moved
+        else:   # form (b): no weight, the factor estimate kept with the checkpoint
+            info = read_config(path)["training"]["online_learning"]
+            assert not moved and len(info["estimator"]["prior_mean"]) == 3
     for form in "ab":
         rows = records(raw / f"adnode_p2_online_{form}.jsonl")
         assert {r["online_seed"] for r in rows} == {0} and len(rows) == 4
@@ -145,26 +163,31 @@ def test_online_quick_resumes_after_an_interruption_without_rerunning(tmp_path, 
 
     monkeypatch.setattr(EpisodeRunner, "run", counting_run)
     monkeypatch.setattr(online, "adapt", counting_adapt)
-    stop_after = [4]
+    # the three rows' episodes in order: per row the constant wind, then the two switching
+    # columns, each with seeds 0, 1, 2 (online seed 0)
+    stop_after = [10]   # adnode_p2's 9, then form (a)'s first (after its adaptation)
     with pytest.raises(KeyboardInterrupt):
         main(cli)
     raw = out / "raw" / "online"
-    assert len(records(raw / "adnode_p2.jsonl")) == 3
+    assert len(records(raw / "adnode_p2.jsonl")) == 9
     assert len(records(raw / "adnode_p2_online_a.jsonl")) == 1
     assert adaptations == [("a", 0)]
     stop_after = [-1]
     assert main([*cli, "--resume"]) == 0
-    assert ran[4:] == [("adnode_p2", 1), ("adnode_p2", 2), ("adnode_p2", 0), ("adnode_p2", 1),
-                       ("adnode_p2", 2)]  # online a seeds 1, 2 and online b seeds 0, 1, 2
-    assert adaptations == [("a", 0), ("b", 0)]  # form a's checkpoint was reused
+    assert ran[10:] == [("adnode_p2", s) for s in (1, 2)] + [("adnode_p2", s) for s in
+                                                             (0, 1, 2)] * 5
+    # form (a)'s checkpoint was reused, by its switching columns too (adapted in 3.5 N)
+    assert adaptations == [("a", 0), ("b", 0)]
     for model in ("adnode_p2", "adnode_p2_online_a", "adnode_p2_online_b"):
-        assert sorted(r["seed"] for r in records(raw / f"{model}.jsonl")) == [0, 1, 2]
+        assert sorted(r["seed"] for r in records(raw / f"{model}.jsonl")) == [0, 0, 0, 1, 1, 1,
+                                                                             2, 2, 2]
     assert main([*cli, "--resume"]) == 0
-    assert len(ran) == 9 and len(adaptations) == 2  # nothing left to run
+    assert len(ran) == 27 and len(adaptations) == 2  # nothing left to run
     text = (out / "online.md").read_text()
     assert "0.1649 ± 0.0221" in text and "0.0646 ± 0.0153" in text
     assert "Change of the mean relative to AD-NODE (Phase 2):" in text
     assert "- AD-NODE (P2) + online (a), Hover RMSE (m), d_x = 3.5 N: " in text
+    assert "After a step 3.5 → −2 N" in text
     assert main([*cli[:4], "9", *cli[5:], "--resume"]) == 0  # seed 8 needs online seed 1
     assert adaptations[2:] == [("a", 1), ("b", 1)]
-    assert len(ran) == 9 + 3 * 6
+    assert len(ran) == 27 + 3 * 3 * 6

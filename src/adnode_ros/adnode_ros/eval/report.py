@@ -22,8 +22,12 @@ differences P2 − other by seed, 95 % bootstrap interval):
   path tracking, the mean error below the fixed NODE's;
 * quadrotor (the quadrotor evaluation issue), over the six RMSE cells of Tables 3 and 6: the
   mean below the fixed NODE's in ≥ 5 of 6 and below MLP P1, MLP P2, CaDM and meta-learning in
-  all 6; the oracle at least as good as every learned row in each cell; the online-learning
-  experiment cutting the hover RMSE by ≥ 30 % with at least one of the two forms.
+  all 6; the oracle at least as good as every learned row in each cell;
+* online learning (the online form (b) issue): in the 3.5 N wind form (b) cuts the hover RMSE
+  by ≥ 30 % (interval excluding 0, no run > 0.05 m worse than its unadapted twin) and form (a)
+  by ≥ 30 %; after the wind steps to 0 N and to −2 N both forms' adapted − unadapted intervals
+  are not entirely above 0; in every RMSE cell of Tables 3 and 6, (b) − AD-NODE (Phase 2) is
+  not entirely above 0 (:func:`online_checks`).
 
 A criterion is decided once every cell it reads has its runs, or earlier when a complete cell
 has already lost it; otherwise it is listed as undecided.
@@ -73,6 +77,8 @@ DIFFERENCES_FILE = "differences.md"
 QUADROTOR_TABLES = ("table3", "table6")
 QUAD_BEATS_FIXED = 5
 ONLINE_CUT = 0.30
+#: No form-(b) run may end more than this much worse than its unadapted twin (m).
+ONLINE_WORST_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -323,29 +329,80 @@ def quadrotor_checks(cells: dict[str, dict[tuple[str, str], CellValues]]) -> lis
                                                                  " (runs missing)"))
         checks.append(Check("quadrotor RMSE: the oracle at least as good as every learned row "
                             "in each cell", _verdict(complete, lost, good), "; ".join(parts)))
+    checks += online_checks(cells)
+    return checks
+
+
+def _diff_text(d, digits: int = 4) -> str:
+    return "no paired runs" if d is None else \
+        f"{d.mean:+.{digits}f} [{d.low:+.{digits}f}, {d.high:+.{digits}f}] (n {d.n})"
+
+
+def online_checks(cells: dict[str, dict[tuple[str, str], CellValues]]) -> list[Check]:
+    """The online-learning criteria (issue 17), adapted − unadapted paired by seed:
+
+    * the constant 3.5 N wind: form (b) cuts the hover RMSE by ≥ 30 % with the interval of
+      unadapted − (b) excluding 0 and no run more than 0.05 m worse than its unadapted twin;
+      form (a) cuts it by ≥ 30 %;
+    * each switching column (3.5 N → 0 N, → −2 N after adapting in 3.5 N), each form: the
+      interval of adapted − unadapted not entirely above 0;
+    * every RMSE cell of Tables 3 and 6: the interval of (b) − AD-NODE (Phase 2) not entirely
+      above 0."""
+    checks: list[Check] = []
     online = cells.get("online")
     if online is not None:
-        col = _columns(TABLES["online"], "rmse_m")[0]
-        base = online[(col, BASE_KIND)]
-        parts, cuts, complete = [], [], base.complete
+        constant, *switching = _columns(TABLES["online"], "rmse_m")
+        base = online[(constant, BASE_KIND)]
         for form in FORMS:
-            adapted = online[(col, online_kind(form))]
-            complete &= adapted.complete
+            adapted = online[(constant, online_kind(form))]
+            complete = base.complete and adapted.complete
             paired = sorted(set(base.values) & set(adapted.values))
             if not paired:
-                parts.append(f"form ({form}): no paired runs")
+                checks.append(Check(f"online form ({form}) cuts the hover RMSE by ≥ "
+                                    f"{100 * ONLINE_CUT:.0f} %", None, "no paired runs"))
                 continue
             before = summarize([base.values[s] for s in paired]).mean
             after = summarize([adapted.values[s] for s in paired]).mean
             cut = 1.0 - after / before
-            cuts.append(cut)
-            parts.append(f"form ({form}): {before:.4f} → {after:.4f} m, cut {100 * cut:.0f} % "
-                         f"(n {len(paired)}" + ("" if adapted.complete else
-                                                f" of {adapted.expected}") + ")")
-        met = bool(cuts) and max(cuts) >= ONLINE_CUT
-        checks.append(Check(f"online learning cuts the hover RMSE by ≥ {100 * ONLINE_CUT:.0f} % "
-                            "with at least one form", _verdict(complete, False, met),
-                            "; ".join(parts)))
+            diff = paired_bootstrap(base.values, adapted.values)
+            worst = max(adapted.values[s] - base.values[s] for s in paired)
+            detail = (f"{before:.4f} → {after:.4f} m, cut {100 * cut:.1f} %, unadapted − "
+                      f"adapted {_diff_text(diff)}, worst run {worst:+.4f} m vs its twin"
+                      + ("" if complete else f" (n {len(paired)} of {adapted.expected})"))
+            if form == "b":
+                met = cut >= ONLINE_CUT and diff.low > 0 and worst <= ONLINE_WORST_M
+                criterion = (f"online form (b) cuts the hover RMSE in 3.5 N by ≥ "
+                             f"{100 * ONLINE_CUT:.0f} % (interval excluding 0), no run > "
+                             f"{ONLINE_WORST_M} m worse than its unadapted twin")
+            else:
+                met = cut >= ONLINE_CUT
+                criterion = f"online form (a) cuts the hover RMSE in 3.5 N by ≥ " \
+                            f"{100 * ONLINE_CUT:.0f} %"
+            checks.append(Check(criterion, _verdict(complete, False, met), detail))
+        for column in switching:
+            base = online[(column, BASE_KIND)]
+            parts, complete, met = [], base.complete, True
+            for form in FORMS:
+                adapted = online[(column, online_kind(form))]
+                complete &= adapted.complete
+                diff = paired_bootstrap(adapted.values, base.values)
+                met &= diff is not None and diff.low <= 0
+                parts.append(f"form ({form}) − unadapted {_diff_text(diff)}")
+            checks.append(Check(f"switching ({column}): adapted − unadapted not entirely above 0 "
+                                "for both forms", _verdict(complete, False, met),
+                                "; ".join(parts)))
+    tables = [t for t in QUADROTOR_TABLES if t in cells]
+    if tables:
+        parts, complete, met = [], len(tables) == len(QUADROTOR_TABLES), True
+        for t in tables:
+            for c in _columns(TABLES[t], "rmse_m"):
+                b, ref = cells[t][(c, online_kind("b"))], cells[t][(c, REFERENCE_MODEL)]
+                complete &= b.complete and ref.complete
+                diff = paired_bootstrap(b.values, ref.values)
+                met &= diff is not None and diff.low <= 0
+                parts.append(f"{t} {c}: {_diff_text(diff)}")
+        checks.append(Check("Tables 3 and 6: online (b) − AD-NODE (Phase 2) not entirely above 0 "
+                            "in any cell", _verdict(complete, False, met), "; ".join(parts)))
     return checks
 
 
