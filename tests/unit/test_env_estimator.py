@@ -113,6 +113,10 @@ def test_one_update_moves_at_most_max_step_and_the_guard_refuses_a_worse_one(mod
     assert not est.observe(x1, u, bad)
     assert est.rejected == rejected + 1
     np.testing.assert_array_equal(est.estimate, settled)
+    # a transition that does not continue the last one (another run): nothing held back to
+    # judge it by, so the (bounded) update is kept and the guard starts afresh from it
+    x, u, x1 = transitions(0.8, 1, 9)[0]
+    assert est.observe(x, u, x1) and len(est._recent) == 1
 
 
 def test_adapted_state_round_trips_and_a_new_episode_starts_from_the_prior(model):

@@ -15,6 +15,8 @@ factors as the coefficients. Each observed transition (x_k, u_k, x_{k+1}):
 4. guard: the candidate ê + Δ is kept only if its ``guard_horizon``-step prediction error on the
    ``guard_window`` transitions before the newest one (held back: the update did not use them)
    is not larger than the current ê's; otherwise ê and P stay (P keeps its prediction step).
+   The guard reads only contiguous transitions: one whose x_k is not the last x_{k+1} starts
+   afresh.
 
 Factors whose range is a point (``low == high``: the factors training never varied, whose
 effect g never learnt) are held at that value. :meth:`EnvEstimator.start_episode` restarts from
@@ -165,6 +167,9 @@ class EnvEstimator:
             raise ValueError(f"estimator transition must be finite {spec.nx} + {spec.nu} + "
                              f"{spec.nx} values")
         s = self.settings
+        if self._last_state is not None and not np.array_equal(x, self._last_state):
+            self._recent.clear()   # not the continuation of the last one: a new run for the guard
+            self._last_state = None
         self.cov = self.cov + np.eye(self.free.size) * s.process_std ** 2
         # one batched step: ê and ê ± a small difference along each free factor
         step = DIFFERENCE_STEP * self._spread
@@ -204,10 +209,10 @@ class EnvEstimator:
         states = [p[0] for p in pairs] + [self._last_state]
         actions = [p[1] for p in pairs]
         h = min(s.guard_horizon, len(actions))
-        starts = range(max(0, len(actions) - h - s.guard_window + 1), len(actions) - h + 1)
-        starts = list(starts)
-        if not starts:
+        if h == 0:
             return True
+        starts = list(range(max(0, len(actions) - h - s.guard_window + 1),
+                            len(actions) - h + 1))
         x0 = np.stack([states[i] for i in starts])                                # [W, nx]
         us = np.stack([np.stack(actions[i:i + h]) for i in starts])              # [W, h, nu]
         target = np.stack([np.stack(states[i + 1:i + 1 + h]) for i in starts])   # [W, h, nx]
