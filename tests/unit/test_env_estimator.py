@@ -14,7 +14,7 @@ import pytest
 import torch
 from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.dynamics import load_model
-from adnode_ros.dynamics.env_estimator import EnvEstimator, EnvEstimatorSettings
+from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.sim import make_simulator
 
 MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "adnode_p2"

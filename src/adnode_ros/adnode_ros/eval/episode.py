@@ -41,7 +41,6 @@ from adnode_ros.control.mppi import (
     QuadrotorCritic,
 )
 from adnode_ros.dynamics import DynamicsModel
-from adnode_ros.dynamics.env_estimator import EnvEstimator
 from adnode_ros.eval.metrics import (
     GoalMonitor,
     Monitor,
@@ -52,6 +51,7 @@ from adnode_ros.eval.metrics import (
 from adnode_ros.eval.scenario import Scenario
 from adnode_ros.robots.spec import get_robot
 from adnode_ros.sim.base import Simulator, make_simulator
+from adnode_ros.training.env_estimator import EnvEstimator
 
 #: Name recorded for a plain motion model without a ``kind``.
 ANALYTIC_MODEL = "analytic"

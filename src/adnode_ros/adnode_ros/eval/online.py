@@ -20,7 +20,7 @@ one, and every transition with a complete history goes to the updater:
   (``prior_trajectories`` runs of the robot's collection policy, factors in the training range,
   simulated afresh per online seed), so h keeps answering the factors it was trained on instead
   of collapsing onto the adaptation's one wind;
-- form (b), :class:`~adnode_ros.dynamics.env_estimator.EnvEstimator`: no privileged data; a
+- form (b), :class:`~adnode_ros.training.env_estimator.EnvEstimator`: no privileged data; a
   Kalman-filter estimate ê of the factors from every observed transition through the frozen g
   and state net, z̃ = g(ê) (on g's image), with a bounded step and a guard on held-back recent
   transitions. Each adaptation episode starts from the estimate the previous one ended with; the
@@ -49,7 +49,7 @@ from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.dynamics import CheckpointError, DynamicsModel, load_model, save_model
 from adnode_ros.data.collection import training_policy_windows
 from adnode_ros.dynamics.checkpoint import read_config
-from adnode_ros.dynamics.env_estimator import EnvEstimator, EnvEstimatorSettings
+from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import CUBE_EDGE, LEVEL_AT_REST, Scenario
 from adnode_ros.robots.spec import get_robot
