@@ -46,13 +46,13 @@ import numpy as np
 import torch
 
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.dynamics import CheckpointError, DynamicsModel, load_model, save_model
 from adnode_ros.data.collection import training_policy_windows
+from adnode_ros.dynamics import CheckpointError, DynamicsModel, load_model, save_model
 from adnode_ros.dynamics.checkpoint import read_config
-from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import CUBE_EDGE, LEVEL_AT_REST, Scenario
 from adnode_ros.robots.spec import get_robot
+from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.training.online import LatentRegressionUpdater, OnlineSettings
 
 #: The model adapted online and the two forms.

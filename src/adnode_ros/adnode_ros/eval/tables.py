@@ -211,7 +211,7 @@ ONLINE_NOTE = (f"AD-NODE (P2) + online (a) / (b): adapt-then-freeze in each wind
                f"privileged data: a Kalman-filter estimate ê of the factors through the frozen g "
                f"and state net, z = g(ê), d_x in [{_PROTOCOL.estimator.low[0]:g}, "
                f"{_PROTOCOL.estimator.high[0]:g}] N, step ≤ {_PROTOCOL.estimator.max_step:g} N, "
-               f"kept only if it lowers the {_PROTOCOL.estimator.guard_horizon}-step error on the "
+               f"kept only if it does not raise the {_PROTOCOL.estimator.guard_horizon}-step error on the "
                f"{_PROTOCOL.estimator.guard_window} transitions before; it keeps running in the "
                f"held-out episodes from the adapted estimate — "
                f"then frozen and evaluated on the held-out seeds s with s // "

@@ -22,8 +22,8 @@ import torch
 
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.checkpoint import save_model
-from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.settings import setting
+from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 
 #: How long the worker blocks on an empty queue before checking for stop, s.
 POLL_S = 0.1
