@@ -210,7 +210,8 @@ def test_online_learning_adapts_from_a_bag_without_privileged_topics(tmp_path):
     bag = quadrotor_bag(tmp_path / "bag")
     with BagReader(bag) as reader:
         assert ENV_TOPIC in reader.topics   # recorded, deliberately not replayed
-        odom = [(t, odometry_to_state(spec, m)) for _, t, m in reader.messages([GROUND_TRUTH_TOPIC])]
+        odom = [(t, odometry_to_state(spec, m))
+                for _, t, m in reader.messages([GROUND_TRUTH_TOPIC])]
         applied = {t: twist_to_action(spec, m.twist)
                    for _, t, m in reader.messages([CMD_APPLIED_TOPIC])}
     out = tmp_path / "adapted"

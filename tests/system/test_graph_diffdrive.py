@@ -182,8 +182,9 @@ def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
         f"replay gave {len(probe.poses)} poses, the run {len(recorded_poses)}"
     err = max(math.dist(recorded_poses[s], probe.poses[s]) for s in common)
     assert err <= POSE_TOLERANCE_M, err
-    # the replay gives every recorded odometry stamp (the graph stops the recorder last and every
-    # node waits for its last messages to be acknowledged: nothing published is lost). Ctrl-C
+    # the replay gives every recorded odometry stamp (the graph stops the recorder last and
+    # every node waits for its last messages to be acknowledged: nothing published is lost).
+    # Ctrl-C
     # reaches the tracker and the estimator together, so the last recorded frames may have been
     # in flight between them: the replay may add odometry for those frames only, after the last
     # recorded odometry, at most one per stage of the camera pipeline

@@ -13,8 +13,8 @@ history is cleared and the warm-up actions are re-seeded by s. Per control step 
    start, held (the fixed NODE); with an ``estimator`` (online form (b)) z = g(ê) — and the
    action is ``MPPI.plan(state, z, t)``;
 3. the action is applied, the pair pushed to the history and the new ground-truth state fed to
-   the estimator (if any) and the task monitor, which may end the episode (goal reached, lap finished); otherwise it ends
-   at the step limit (warm-up steps count toward it).
+   the estimator (if any) and the task monitor, which may end the episode (goal reached, lap
+   finished); otherwise it ends at the step limit (warm-up steps count toward it).
 
 A plain :class:`~adnode_ros.control.mppi.MotionModel` (an analytic or oracle model with no
 latent) can stand in for a learned model: it gets z = None and the same warm-up.

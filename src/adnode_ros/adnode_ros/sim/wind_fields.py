@@ -13,7 +13,9 @@ Every field has ``reset(seed)``, ``force(p, t, step) -> d`` and ``advance(dt)``:
 Beyond the paper's x-axis fields (scenario YAML ``wind:``, README "Scenarios"): ``constant``
 takes a vector ``force`` [3] (N); ``sinusoidal`` and ``piecewise`` a ``direction`` [3] their
 force acts along; ``fan`` a ``direction`` [3] it blows along and a ``position`` [3] (m); and
-``gust`` is a step in time, ``force`` [3] (N) from ``start_s`` for ``duration_s``, zero outside.
+``gust`` is a step in time, ``force`` [3] (N) from ``start_s`` for ``duration_s``, zero outside;
+``step`` blows ``before`` [3] (N) until ``at_s`` and ``after`` [3] from then on (the online
+switching experiment).
 A direction is any non-zero vector, normalised. Without these keys every field computes what it
 did before, number for number. The fan and the piecewise field with a direction or position are
 subclasses (:class:`DirectedFanWind`, :class:`DirectedPiecewiseWind`), so code that specialises
@@ -306,7 +308,8 @@ def make_wind(name: str, **options) -> WindField:
     if name == "piecewise" and "direction" in options:
         return DirectedPiecewiseWind(**options)
     classes = {"constant": ConstantWind, "sinusoidal": SinusoidalWind, "fan": FanWind,
-               "piecewise": PiecewiseWind, "gust": GustWind, "step": StepWind}
+               "piecewise": PiecewiseWind, "gust": GustWind,
+               "step": StepWind}
     if name not in classes:
         raise ValueError(f"unknown wind field {name!r}; choose one of {', '.join(WIND_NAMES)}")
     return classes[name](**options)
