@@ -22,7 +22,7 @@ from adnode_ros.data.dataset import read_trajectories
 from adnode_ros.data.sphero_collection import SpheroCollectSettings, collect_sphero
 from adnode_ros.data.windows import WindowSet, make_windows
 from adnode_ros.dynamics import load_model
-from adnode_ros.eval.prediction import predict_windows
+from adnode_ros.training.prediction import predict_windows
 from adnode_ros.robots.sphero import DT
 
 REPO = Path(__file__).resolve().parents[2]

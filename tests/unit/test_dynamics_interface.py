@@ -13,7 +13,7 @@ import yaml
 from adnode_ros.data.windows import WindowSet
 from adnode_ros.dynamics import KINDS, DynamicsModel, MissingEncoderError, create_model
 from adnode_ros.dynamics.config import default_config
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 
 ROBOTS = ("diffdrive", "quadrotor", "msd")
 RESULTS_YAML = Path(__file__).resolve().parents[2].parent / "shared" / "paper" / "results.yaml"

@@ -3,7 +3,7 @@
 Held-out data (eval/switching.py): trajectories that switch texture N ↔ S once, at step 15,
 under one random action held per trajectory. Windows start at step ≥ 20 and hold z for all 20
 steps: Phase 1 uses g(e at the window start), Phase 2 its decoded latent of the M pairs before
-the window, the fixed NODE g(e at trajectory step 0) (eval.prediction.latent_for_windows).
+the window, the fixed NODE g(e at trajectory step 0) (training.prediction.latent_for_windows).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 import torch
 
 from adnode_ros.dynamics import load_model
-from adnode_ros.eval.prediction import latent_for_windows, prediction_errors
+from adnode_ros.training.prediction import latent_for_windows, prediction_errors
 from adnode_ros.eval.switching import constant_windows as make_constant_windows
 from adnode_ros.eval.switching import switching_windows as make_switching_windows
 

@@ -11,7 +11,7 @@ import torch
 from adnode_ros.dynamics import create_model
 from adnode_ros.dynamics.config import KINDS
 from adnode_ros.dynamics.features import StateLayout
-from adnode_ros.eval.prediction import step_errors
+from adnode_ros.training.prediction import step_errors
 from adnode_ros.hardware.sphero_commands import SpheroCommandMapper
 from adnode_ros.robots import ROBOT_NAMES, get_robot
 from adnode_ros.robots.sphero import (

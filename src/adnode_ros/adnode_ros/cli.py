@@ -162,7 +162,7 @@ def _cmd_eval_decoding(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval_model(args: argparse.Namespace) -> int:
-    from adnode_ros.eval.prediction import errors_table, evaluate_models
+    from adnode_ros.training.prediction import errors_table, evaluate_models
     from adnode_ros.training.workflow import set_threads
 
     set_threads(args.threads)

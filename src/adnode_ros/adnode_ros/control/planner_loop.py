@@ -43,7 +43,7 @@ from adnode_ros.control.paths import (
     stadium_path,
     waypoint_path,
 )
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 from adnode_ros.settings import setting
 
 #: Task name -> the robots it runs on (``sphero_circle``: the Sphero's Table 4 circle,

@@ -32,7 +32,8 @@ from adnode_ros.data.windows import WindowSet
 from adnode_ros.dynamics.config import LATENT_SOURCE, ModelConfig
 from adnode_ros.dynamics.features import StateLayout
 from adnode_ros.dynamics.normalization import Normalization
-from adnode_ros.robots.spec import RobotSpec, get_robot
+from adnode_ros.robots.registry import get_robot
+from adnode_ros.robots.spec import RobotSpec
 
 
 class MissingEncoderError(NotImplementedError):

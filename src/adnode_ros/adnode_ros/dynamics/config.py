@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 
 KINDS = ("mlp_p1", "mlp_p2", "cadm", "meta", "fixed_node", "adnode_p1", "adnode_p2")
 NODE_KINDS = ("fixed_node", "adnode_p1", "adnode_p2")

@@ -1,1 +1,2 @@
-"""Evaluation: multi-step prediction error, closed-loop tasks, the paper's tables, plots."""
+"""Evaluation: closed-loop tasks, the paper's tables, statistics, the report, plots (the
+multi-step prediction error is training/prediction.py)."""

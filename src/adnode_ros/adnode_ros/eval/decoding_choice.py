@@ -16,7 +16,7 @@ from adnode_ros.data.dataset import read_trajectories, split_for_training
 from adnode_ros.data.windows import make_windows
 from adnode_ros.dynamics import derive_model, load_model, read_config
 from adnode_ros.dynamics.config import DECODINGS
-from adnode_ros.eval.prediction import prediction_errors
+from adnode_ros.training.prediction import prediction_errors
 from adnode_ros.eval.switching import HORIZON, switching_windows
 from adnode_ros.robots import get_robot
 

@@ -49,7 +49,7 @@ from adnode_ros.eval.metrics import (
     QuadrotorMonitor,
 )
 from adnode_ros.eval.scenario import Scenario
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 from adnode_ros.sim.base import Simulator, make_simulator
 from adnode_ros.training.env_estimator import EnvEstimator
 

@@ -51,7 +51,7 @@ from adnode_ros.dynamics import CheckpointError, DynamicsModel, load_model, save
 from adnode_ros.dynamics.checkpoint import read_config
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import CUBE_EDGE, LEVEL_AT_REST, Scenario
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 from adnode_ros.training.online import LatentRegressionUpdater, OnlineSettings
 

@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from adnode_ros.eval.scenario import Scenario
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 
 PLOT_HALF = 1.15  # m, diff-drive plot extent (arena half-size + camera margin)
 FIELD_RESOLUTION = 120  # px per side of the field raster

@@ -49,7 +49,7 @@ from adnode_ros.control.paths import (
     waypoint_path,
 )
 from adnode_ros.eval.fields import Region, RegionField
-from adnode_ros.robots.spec import ROBOT_NAMES, get_robot
+from adnode_ros.robots.registry import ROBOT_NAMES, get_robot
 from adnode_ros.settings import SettingsError, from_ros_params_file
 from adnode_ros.sim.friction_fields import FIELD_NAMES, FrictionField, make_field
 from adnode_ros.sim.wind_fields import WIND_NAMES, WindField, make_wind

@@ -4,7 +4,7 @@ Trajectories of 50 pairs under one random action held per trajectory, on uniform
 switches texture N ↔ S once at step 15 (``switching_windows``) or never
 (``constant_windows``). Windows start at step ≥ 20 (switching; the history has left the
 switch behind or spans it) or ≥ M (constant) and hold z for all 20 steps, as
-eval.prediction does: Phase 1 uses g(e at the window start), Phase 2 its decoded latent of the
+training.prediction does: Phase 1 uses g(e at the window start), Phase 2 its decoded latent of the
 M pairs before the window, the fixed NODE g(e at trajectory step 0).
 """
 

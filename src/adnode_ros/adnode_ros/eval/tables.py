@@ -51,7 +51,7 @@ from adnode_ros.eval.plots import plot_episodes
 from adnode_ros.eval.scenario import Scenario, load_scenario, scenario_dir
 from adnode_ros.eval.stats import paired_bootstrap, summarize
 from adnode_ros.robots.quadrotor import QuadrotorParams
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 from adnode_ros.sim.base import make_simulator
 from adnode_ros.sim.quadrotor_torch import ORACLE_KIND, QuadrotorOracle
 

@@ -4,6 +4,7 @@
 ``sphero``.
 """
 
-from adnode_ros.robots.spec import RobotSpec, get_robot, ROBOT_NAMES
+from adnode_ros.robots.registry import ROBOT_NAMES, get_robot
+from adnode_ros.robots.spec import RobotSpec
 
 __all__ = ["RobotSpec", "get_robot", "ROBOT_NAMES"]

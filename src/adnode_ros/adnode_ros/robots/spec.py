@@ -83,21 +83,3 @@ class RobotSpec:
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{self.name}: action contains NaN or Inf: {a.tolist()}")
         return np.clip(a, self.action_low, self.action_high)
-
-
-ROBOT_NAMES = ("diffdrive", "quadrotor", "msd", "sphero")
-
-
-def get_robot(name: str) -> RobotSpec:
-    """Return the spec of a platform by name; ValueError naming the choices otherwise."""
-    if name == "diffdrive":
-        from adnode_ros.robots.diffdrive import SPEC
-    elif name == "quadrotor":
-        from adnode_ros.robots.quadrotor import SPEC
-    elif name == "msd":
-        from adnode_ros.robots.msd import SPEC
-    elif name == "sphero":
-        from adnode_ros.robots.sphero import SPEC
-    else:
-        raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOT_NAMES)}")
-    return SPEC

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from adnode_ros.dynamics.config import DECODINGS, KINDS, SOLVERS
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 
 PROFILES = ("full", "quick")
 #: Prediction horizon H of each robot (Phase 1 curriculum end, baselines' fixed horizon).

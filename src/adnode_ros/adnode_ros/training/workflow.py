@@ -61,7 +61,7 @@ def train_kinds(robot: str, kinds: list[str], bags: list[str | Path], out_dir: s
     ``seed`` seeds the networks and batches, ``split_seed`` (default ``seed``) the validation
     split; ``latent_decoding`` (default the settings') goes into adnode_p2 / mlp_p2
     checkpoints."""
-    from adnode_ros.eval.prediction import prediction_errors
+    from adnode_ros.training.prediction import prediction_errors
 
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:

@@ -29,7 +29,7 @@ import torch
 
 from adnode_ros.control.mppi.settings import MPPISettings
 from adnode_ros.control.paths import PolylinePath
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 
 # diff-drive state indices
 DD_XY = slice(0, 2)

@@ -24,7 +24,7 @@ from adnode_ros.control.mppi.critics import Critic
 from adnode_ros.control.mppi.motion_model import MotionModel
 from adnode_ros.control.mppi.noise import GaussianNoise
 from adnode_ros.control.mppi.settings import MPPISettings
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 
 
 class NoiseSource(Protocol):

@@ -71,7 +71,7 @@ from typing import Any
 
 import torch
 
-from adnode_ros.robots.spec import get_robot
+from adnode_ros.robots.registry import get_robot
 from adnode_ros.settings import setting
 
 #: The Sphero presets' bound on u_turn (rad per control step; the robot's bound is π/4).

@@ -1,8 +1,9 @@
 """Multi-step prediction error of learned dynamics (the paper's prediction-error figure).
 
 For every window the latent (``model.latent``, decoded as the checkpoint says) is held over
-the whole horizon, chosen by the model's ``latent_source``: ``env`` → g(e at the window start), ``env0`` → g(e at the trajectory's first
-step) (the fixed NODE), ``history`` → h(the M pairs before the window). Errors are RMSE over
+the whole horizon, chosen by the model's ``latent_source``: ``env`` → g(e at the window
+start), ``env0`` → g(e at the trajectory's first step) (the fixed NODE), ``history`` → h(the M
+pairs before the window). Errors are RMSE over
 windows at each prediction step 1..H: position (m), velocity (m/s) and heading (rad; wrapped
 difference for the diff-drive, the angle between the (cos θ, sin θ) vectors for the
 Sphero, 2·arccos|q_e^w| with q_e = q_gt ⊗ q̂⁻¹ for the quadrotor).
