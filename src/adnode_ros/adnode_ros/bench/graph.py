@@ -58,6 +58,7 @@ from adnode_ros.graph import (
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
+from adnode_ros.stamps import NS_PER_S
 
 IMAGE_TOPIC, INFO_TOPIC = "/camera/image_raw", "/camera/camera_info"
 IMAGE, CAMERA_INFO = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
@@ -66,7 +67,6 @@ PIPELINE = ("camera_blob_tracker", "state_estimator", "latent_inference", "mppi_
 PROBE = "graph_bench_probe"
 #: Frame → command budget of issue 8 on top of the planner step, ms.
 BUDGET_MS = 20.0
-NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True)

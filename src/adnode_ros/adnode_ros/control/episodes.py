@@ -3,9 +3,7 @@ consumer treats a stamp gap > 3·dt as the start of a new episode."""
 
 from __future__ import annotations
 
-#: A stamp gap longer than this many control periods starts an episode (DESIGN.md).
-EPISODE_GAP_STEPS = 3
-NS_PER_S = 1_000_000_000
+from adnode_ros.stamps import EPISODE_GAP_STEPS, NS_PER_S
 
 
 class EpisodeTracker:

@@ -51,11 +51,10 @@ from adnode_ros.data.messages import (
 from adnode_ros.robots import RobotSpec, get_robot
 from adnode_ros.robots.msd import TRAIN_MASS_RANGE
 from adnode_ros.sim.base import Simulator, make_simulator
+from adnode_ros.stamps import EPISODE_GAP_S
 
 #: State-action pairs per trajectory (paper).
 STEPS_PER_TRAJECTORY = 50
-#: Sim time between one trajectory's last state and the next one's first (DESIGN.md).
-EPISODE_GAP_S = 1.0
 #: Seed-sequence stream keys, so the test set differs from the training set at equal seeds.
 TRAIN_STREAM, TEST_STREAM = 0, 1
 

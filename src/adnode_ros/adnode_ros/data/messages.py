@@ -28,6 +28,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from adnode_ros.robots import RobotSpec
+from adnode_ros.stamps import NS_PER_S
 
 ODOMETRY = "nav_msgs/msg/Odometry"
 TWIST = "geometry_msgs/msg/Twist"
@@ -42,7 +43,6 @@ LATENT_TOPIC = "/robot/latent"
 
 ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
-NS_PER_S = 1_000_000_000
 HISTORY_COMPLETE_LABEL = "history_complete"
 #: An odometry orientation whose norm is further than this from 1 is rejected (not a rotation).
 QUATERNION_NORM_TOLERANCE = 1e-3

@@ -66,9 +66,8 @@ from adnode_ros.robots.sphero import (
     state_from_pose_velocity,
 )
 from adnode_ros.settings import setting
+from adnode_ros.stamps import EPISODE_GAP_S
 
-#: Sim time between one episode's last state and the next one's first (DESIGN.md), s.
-EPISODE_GAP_S = 1.0
 #: Seed streams, so a test set differs from the training set at equal seeds.
 TRAIN_STREAM, TEST_STREAM = 0, 1
 #: The random actions' noise [u_forward, u_turn rad] around the nominal zero (module docstring).

@@ -11,8 +11,8 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from adnode_ros.data.messages import QuaternionError, odom_fields_to_state, unit_quaternion
 from adnode_ros.robots import RobotSpec
+from adnode_ros.stamps import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 #: The latest stamp builtin_interfaces/Time holds (sec is an int32), ns.
 MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
 

@@ -31,10 +31,8 @@ import numpy as np
 from adnode_ros.robots.diffdrive import DT
 from adnode_ros.robots.frames import wrap_angle
 from adnode_ros.settings import setting
+from adnode_ros.stamps import EPISODE_GAP_STEPS, NS_PER_S
 
-NS_PER_S = 1_000_000_000
-#: A stamp gap longer than this many control periods starts an episode (DESIGN.md).
-EPISODE_GAP_STEPS = 3
 #: The velocity looks this many frames back ("the position two frames earlier").
 VELOCITY_SPAN_FRAMES = 2
 STATE_DIM = 6

@@ -20,8 +20,8 @@ import numpy as np
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 from adnode_ros.sim.base import Simulator, make_simulator
+from adnode_ros.stamps import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 #: Platforms whose simulator renders the overhead camera.
 CAMERA_ROBOTS = ("diffdrive", "sphero")
 
