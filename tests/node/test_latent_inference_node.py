@@ -14,7 +14,7 @@ import pytest
 import rclpy
 import torch
 from adnode_ros.data.bag_io import BagReader
-from adnode_ros.data.collection import QuadrotorPolicy, collect
+from adnode_ros.collect.simulated import QuadrotorPolicy, collect
 from adnode_ros.data.messages import (
     CMD_APPLIED_TOPIC,
     ENV_TOPIC,

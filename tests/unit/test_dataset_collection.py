@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from adnode_ros.data import collection
+from adnode_ros.collect import simulated as collection
 from adnode_ros.data import messages as m
 from adnode_ros.data.bag_io import BagReader
-from adnode_ros.data.collection import (
+from adnode_ros.collect.simulated import (
     STEPS_PER_TRAJECTORY,
     DiffDrivePolicy,
     collect,
@@ -173,7 +173,7 @@ def test_diffdrive_action_hold_redraws_every_n_steps():
     """action_hold 0 keeps one action per trajectory (the paper); N re-draws it every N."""
     from dataclasses import replace
 
-    from adnode_ros.data.collection import POLICIES
+    from adnode_ros.collect.simulated import POLICIES
     from adnode_ros.robots import get_robot
 
     spec = get_robot("diffdrive")

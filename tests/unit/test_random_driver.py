@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
-from adnode_ros.data.sphero_collection import COLLECT_NOISE_SIGMA
+from adnode_ros.collect.sphero import COLLECT_NOISE_SIGMA
 from adnode_ros.perception.texture_labeler import TextureLabeler, TextureLabelerSettings
 from adnode_ros.robots.sphero import DT, state_from_pose_velocity
 from adnode_ros.settings import SettingsError, from_mapping

@@ -84,7 +84,7 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_collect_sphero(args: argparse.Namespace) -> int:
-    from adnode_ros.data.sphero_collection import SpheroCollectSettings, collect_sphero
+    from adnode_ros.collect.sphero import SpheroCollectSettings, collect_sphero
 
     width, height = args.camera_size
     settings = SpheroCollectSettings(
@@ -101,7 +101,7 @@ def _cmd_collect_sphero(args: argparse.Namespace) -> int:
 def _cmd_collect(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from adnode_ros.data.collection import POLICIES, collect
+    from adnode_ros.collect.simulated import POLICIES, collect
     from adnode_ros.robots import get_robot
 
     if args.robot == "sphero":

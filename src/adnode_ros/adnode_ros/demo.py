@@ -12,14 +12,13 @@ demo prints the outcome and the per-step timings, and writes the bag and a traje
 from __future__ import annotations
 
 import math
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from adnode_ros.graph import WATCH_PERIOD_S, graph_env, start_graph, stop_graph
+from adnode_ros.graph import graph_env, start_graph, stop_graph, wait_for_monitor
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 
@@ -120,25 +119,6 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
                    planner_compute_ms=run["planner_compute_ms"],
                    planner_odom_to_cmd_ms=run["planner_odom_to_cmd_ms"], exit_codes=codes,
                    wall_s=time.monotonic() - began)
-
-
-def wait_for_monitor(monitor: NodeProcess, graph: list[NodeProcess], deadline: float,
-                     what: str = "the goal run") -> int:
-    """The monitor's exit code once it has decided ``what``; RuntimeError when a graph node
-    exits first (its log's last line named) or at ``deadline`` (monotonic s)."""
-    while time.monotonic() < deadline:
-        try:
-            return monitor.wait(WATCH_PERIOD_S)
-        except subprocess.TimeoutExpired:
-            pass
-        dead = next((p for p in graph if p.proc.poll() is not None), None)
-        if dead is not None:
-            tail = dead.log_path.read_text(errors="replace").strip().splitlines()[-1:] \
-                if dead.log_path and dead.log_path.exists() else []
-            raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode} during the run: "
-                               f"{' '.join(tail)} (log {dead.log_path})")
-    raise RuntimeError(f"{what} was not decided in time; logs in "
-                       f"{monitor.log_path.parent if monitor.log_path else '?'}")
 
 
 def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed: int = 0,

@@ -373,6 +373,25 @@ def describe_exit(name: str, proc: NodeProcess) -> str:
             f"{proc.log_path}{':' if tail else ''}{tail}")
 
 
+def wait_for_monitor(monitor: NodeProcess, graph: list[NodeProcess], deadline: float,
+                     what: str = "the goal run") -> int:
+    """The monitor's exit code once it has decided ``what``; RuntimeError when a graph node
+    exits first (its log's last line named) or at ``deadline`` (monotonic s)."""
+    while time.monotonic() < deadline:
+        try:
+            return monitor.wait(WATCH_PERIOD_S)
+        except subprocess.TimeoutExpired:
+            pass
+        dead = next((p for p in graph if p.proc.poll() is not None), None)
+        if dead is not None:
+            tail = dead.log_path.read_text(errors="replace").strip().splitlines()[-1:] \
+                if dead.log_path and dead.log_path.exists() else []
+            raise RuntimeError(f"{dead.node} exited with {dead.proc.returncode} during the run: "
+                               f"{' '.join(tail)} (log {dead.log_path})")
+    raise RuntimeError(f"{what} was not decided in time; logs in "
+                       f"{monitor.log_path.parent if monitor.log_path else '?'}")
+
+
 def _raise_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 

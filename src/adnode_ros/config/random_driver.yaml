@@ -4,7 +4,7 @@
 # ros2 run adnode_ros random_driver --ros-args --params-file <this file>
 random_driver:
   ros__parameters:
-    mode: nominal_noise        # as `adnode collect sphero` (data/sphero_collection.py: u_turn
+    mode: nominal_noise        # as `adnode collect sphero` (collect/sphero.py: u_turn
     nominal: [0.0, 0.0]        # within what the heading can follow; uniform draws up to pi/4
     noise_sigma: [0.5, 0.15]   # per step let the commanded heading run away)
     hold_steps: 5

@@ -56,7 +56,6 @@ from adnode_ros.control.paths import (
     LapProgress,
     sphero_circle_path,
 )
-from adnode_ros.demo import wait_for_monitor
 from adnode_ros.eval.stats import summarize
 from adnode_ros.eval.tables import (
     MODEL_LABELS,
@@ -370,7 +369,7 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
                       options: Table4Options, log_dir: Path) -> EpisodeRun:
     """Run one episode through the graph (module docstring) and return what the monitor
     recorded. Raises RuntimeError when a node fails or the episode does not end in time."""
-    from adnode_ros.graph import graph_env, start_graph, stop_graph
+    from adnode_ros.graph import graph_env, start_graph, stop_graph, wait_for_monitor
     from adnode_ros.launching import NodeProcess
 
     log_dir.mkdir(parents=True, exist_ok=True)

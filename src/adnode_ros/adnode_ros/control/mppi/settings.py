@@ -31,7 +31,7 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
     λ 100 drifted 0.85 m off; with σ_yaw = 0.1: λ 0.05 → 0.071 m (one vertex tumbled),
     0.1 → 0.053, **0.3 → 0.023**, 1 → 0.050, 3 → 0.107, 10 → 0.42 m (circle at λ 0.3: 0.022).
   - the learned models, trained on body rates within ±1.3 rad/s, u_f within ±2 N and tilts
-    mostly below 30° (data/collection.py), were asked for 3–5 rad/s and flipped (AD-NODE P1 and
+    mostly below 30° (collect/simulated.py), were asked for 3–5 rad/s and flipped (AD-NODE P1 and
     P2 tens of metres off from vertex 3). Bounds ``action_low`` / ``action_high`` = u_f ±2 N,
     ω_roll, ω_pitch ±2 rad/s, ω_yaw ±0.5 rad/s keep the samples in the data's range (±1 rad/s
     was too tight: vertex 3 oscillated away with AD-NODE P1); ``w_quaternion`` = 5 (a 10 cm
@@ -53,7 +53,7 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
   path, σ = (0.1, 0.05) instead of (0.5, 0.3). u_turn moves the *commanded* heading, which the
   robot follows at up to about 0.4 rad per step (the stand-in); beyond that the commanded
   heading runs ahead, a lag the state does not carry, and the models, trained on data whose
-  u_turn mostly stays below that (data/sphero_collection.py), extrapolate. Chosen on the
+  u_turn mostly stays below that (collect/sphero.py), extrapolate. Chosen on the
   stand-in with both models alike (in-process loop, ground-truth state, 4 goal starts and 3
   path starts per layout, fixed NODE and AD-NODE P2 pooled, models trained on stand-in data
   of the shipped policy; nothing chosen per model): goal mean min distance 6 mm with the bound

@@ -1,0 +1,87 @@
+"""The package's floors (../shared/DESIGN.md, "Layout"): no module imports from a floor above
+its own, control/ and training/ (one floor) never import each other, and there is no import
+circle between modules. Walks every import statement of the package, lazy ones included."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "adnode_ros"
+#: DESIGN.md's floors from the top down (a room is a folder or a top-level module).
+FLOORS = (("nodes", "cli"), ("demo",), ("bench",), ("eval",), ("graph", "launching"),
+          ("collect",), ("loops",), ("control", "training"), ("dynamics",), ("data",),
+          ("perception",), ("sim",), ("hardware",), ("robots",), ("stamps", "settings"))
+FLOOR = {room: i for i, rooms in enumerate(FLOORS) for room in rooms}
+#: Rooms on one floor that must not import each other.
+APART = {frozenset(("control", "training"))}
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def imports() -> dict[str, set[str]]:
+    """{module: the adnode_ros modules it imports}."""
+    modules = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+    out: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
+                    and node.module.split(".")[0] == "adnode_ros":
+                for alias in node.names:   # ``from pkg import module`` names a module
+                    sub = f"{node.module}.{alias.name}"
+                    found.add(sub if sub in modules else node.module)
+            elif isinstance(node, ast.Import):
+                found |= {a.name for a in node.names if a.name.split(".")[0] == "adnode_ros"}
+        out[name] = {m for m in found if m in modules and m != name}
+    return out
+
+
+def room(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else None
+
+
+def test_every_room_is_on_a_floor():
+    rooms = {room(m) for m in imports()} - {None}
+    assert rooms <= set(FLOOR), sorted(rooms - set(FLOOR))
+
+
+def test_no_module_imports_from_a_floor_above_its_own():
+    wrong = []
+    for module, targets in imports().items():
+        here = room(module)
+        for target in targets:
+            there = room(target)
+            if here is None or there is None or here == there:
+                continue
+            if FLOOR[there] < FLOOR[here] or frozenset((here, there)) in APART:
+                wrong.append(f"{module} -> {target}")
+    assert not wrong, wrong
+
+
+def test_no_import_circle():
+    edges = imports()
+    state: dict[str, int] = {}
+    circles = []
+
+    def visit(node: str, stack: list[str]) -> None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(edges[node]):
+            if state.get(nxt) == 1:
+                circles.append(stack[stack.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, stack)
+        stack.pop()
+        state[node] = 2
+
+    for module in sorted(edges):
+        if module not in state:
+            visit(module, [])
+    assert not circles, circles[:5]
