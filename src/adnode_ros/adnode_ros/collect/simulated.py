@@ -48,6 +48,7 @@ from adnode_ros.data.messages import (
     env_to_joint_state,
     state_to_odometry,
 )
+from adnode_ros.data.windows import Trajectory, WindowSet, make_windows
 from adnode_ros.robots import RobotSpec, get_robot
 from adnode_ros.robots.msd import TRAIN_MASS_RANGE
 from adnode_ros.sim.base import Simulator, make_simulator
@@ -324,30 +325,26 @@ def _write_state(bag: BagWriter, spec: RobotSpec, sim: Simulator, state: np.ndar
 
 
 def training_policy_windows(robot: str, n_trajectories: int, history_len: int,
-                            seed) -> tuple[np.ndarray, np.ndarray]:
-    """Windows of ``n_trajectories`` runs of ``robot``'s training collection policy, simulated
-    without a bag: (histories [n, M, nx+nu] — the M (state, applied action) pairs before step
-    k, oldest first, as the closed loop's history holds them — and the factors e_k [n, ne] at
-    step k), one per step k ≥ M of every run. Deterministic for ``seed`` (any
+                            seed) -> WindowSet:
+    """One-step windows (:func:`~adnode_ros.data.windows.make_windows`, horizon 1) of
+    ``n_trajectories`` runs of ``robot``'s training collection policy, simulated without a bag
+    (stamps are the control steps). Deterministic for ``seed`` (any
     ``numpy.random.default_rng`` seed)."""
-    if n_trajectories < 1 or history_len < 1:
-        raise ValueError(f"n_trajectories and history_len must be >= 1, got {n_trajectories} "
-                         f"and {history_len}")
+    if n_trajectories < 1:
+        raise ValueError(f"n_trajectories must be >= 1, got {n_trajectories}")
     spec = get_robot(robot)
     plan_of = POLICIES[robot][False].make(spec)
     rng = np.random.default_rng(seed)
-    histories, envs = [], []
+    step_ns = round(spec.dt * NS_PER_S)
+    trajectories = []
     for index in range(n_trajectories):
         plan = plan_of(index, rng)
-        state = plan.sim.reset(plan.reset_seed, plan.initial_state)
-        pairs = []
+        states = [plan.sim.reset(plan.reset_seed, plan.initial_state)]
+        envs, applied = [plan.sim.env_factors()], []
         for command in plan.actions:
-            applied = spec.clip_action(command)
-            if len(pairs) >= history_len:
-                histories.append(np.stack(pairs[-history_len:]))
-                envs.append(plan.sim.env_factors())
-            pairs.append(np.concatenate([state, applied]))
-            state = plan.sim.step(applied)
-    if not histories:
-        raise ValueError(f"{robot} policy runs are shorter than the history ({history_len})")
-    return np.array(histories), np.array(envs, dtype=float)
+            applied.append(spec.clip_action(command))
+            states.append(plan.sim.step(applied[-1]))
+            envs.append(plan.sim.env_factors())
+        trajectories.append(Trajectory(np.array(states), np.array(applied), np.array(envs),
+                                       np.arange(len(states)) * step_ns))
+    return make_windows(trajectories, history_len, 1)

@@ -225,9 +225,9 @@ def prior_windows(model: DynamicsModel, trajectories: int,
     None without ``trajectories``."""
     if trajectories == 0:
         return None
-    history, env = training_policy_windows(model.robot, trajectories, model.history_len,
-                                           seed=[online_seed, PRIOR_STREAM])
-    return {"history": history, "env": env}
+    windows = training_policy_windows(model.robot, trajectories, model.history_len,
+                                      seed=[online_seed, PRIOR_STREAM])
+    return {"history": windows.history, "env": windows.env[:, 0]}
 
 
 def make_updater(model: DynamicsModel, settings: OnlineSettings, seed: int,
