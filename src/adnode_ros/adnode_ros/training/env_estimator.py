@@ -27,7 +27,7 @@ adaptation keeps and saves with the adapted checkpoint (:meth:`state`).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -38,6 +38,9 @@ from adnode_ros.settings import setting
 
 #: Half-width of the central differences, in units of each factor's training spread (env_std).
 DIFFERENCE_STEP = 0.05
+#: Without a stated range, each factor may go this many training spans beyond the training
+#: factors (the checkpoint's latent anchors) on either side.
+RANGE_EXTENSION = 1.0
 
 
 @dataclass(frozen=True)
@@ -45,10 +48,11 @@ class EnvEstimatorSettings:
     """Settings of :class:`EnvEstimator` (module docstring); the paper gives none, these are
     ours. Factor values are in the robot's env-factor units (quadrotor: N)."""
 
-    low: tuple[float, ...] = setting((), "lower bound of each estimated factor")
+    low: tuple[float, ...] = setting((), "lower bound of each factor (empty: the training "
+                                     "factors' range widened by one span on each side)")
     high: tuple[float, ...] = setting((), "upper bound of each factor (low == high: held)")
-    prior: tuple[float, ...] = setting((), "ê at the first episode start (empty: the middle "
-                                       "of [low, high])")
+    prior: tuple[float, ...] = setting((), "ê at start (empty: an adapted checkpoint's "
+                                       "estimate, else the middle of the range)")
     prior_std: float = setting(1.0, "standard deviation of the prior, factor units")
     process_std: float = setting(0.05, "random-walk standard deviation per control step")
     residual_std: float = setting(0.5, "one-step residual standard deviation, in units of "
@@ -58,6 +62,14 @@ class EnvEstimatorSettings:
     guard_horizon: int = setting(5, "prediction steps of the guard's error")
 
     def __post_init__(self) -> None:
+        for name in ("prior_std", "process_std", "residual_std", "max_step"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"estimator {name} must be > 0, got {value}")
+        if self.guard_window < 0 or self.guard_horizon < 1:
+            raise ValueError("estimator guard_window must be >= 0 and guard_horizon >= 1")
+        if not self.low and not self.high:
+            return   # the range comes from the model (:meth:`resolved`)
         low, high = np.asarray(self.low, float), np.asarray(self.high, float)
         if low.shape != high.shape or low.size == 0:
             raise ValueError(f"estimator low and high need one value per factor, got "
@@ -72,15 +84,28 @@ class EnvEstimatorSettings:
                            or np.any(np.asarray(self.prior) > high)):
             raise ValueError(f"estimator prior {list(self.prior)} must have {low.size} values "
                              f"inside the range")
-        for name in ("prior_std", "process_std", "residual_std", "max_step"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"estimator {name} must be > 0, got {value}")
-        if self.guard_window < 0 or self.guard_horizon < 1:
-            raise ValueError("estimator guard_window must be >= 0 and guard_horizon >= 1")
+
+    def resolved(self, model: DynamicsModel) -> EnvEstimatorSettings:
+        """These settings (only this class's fields) with the range stated: as given, or the
+        training factors' (``model``'s latent anchors) widened by :data:`RANGE_EXTENSION`
+        spans on each side."""
+        own = EnvEstimatorSettings.from_dict(self.as_dict()) if self.low or self.high else None
+        if own is not None:
+            return own
+        anchors = model.latent_anchors.detach().cpu().double().numpy()
+        if anchors.shape[0] == 0:
+            raise ValueError(f"the {model.robot} checkpoint records no training factors "
+                             "(latent anchors): state the estimator's low and high")
+        lo, hi = anchors.min(axis=0), anchors.max(axis=0)
+        span = hi - lo
+        return EnvEstimatorSettings.from_dict({
+            **self.as_dict(), "low": (lo - RANGE_EXTENSION * span).tolist(),
+            "high": (hi + RANGE_EXTENSION * span).tolist()})
 
     def as_dict(self) -> dict[str, Any]:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """This class's fields (a subclass's extra ones left out), tuples as lists."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+                for f in fields(EnvEstimatorSettings)}
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> EnvEstimatorSettings:
@@ -92,13 +117,15 @@ class EnvEstimator:
 
     Args:
         model: a model with an environment encoder g (``encode_env``); not modified.
-        settings: range, noise levels, step bound and guard.
+        settings: range (none: from the model, :meth:`EnvEstimatorSettings.resolved`), noise
+            levels, step bound and guard.
         prior: (ê₀ [ne], P₀ [nf, nf] over the free factors); default from ``settings``.
     """
 
     def __init__(self, model: DynamicsModel, settings: EnvEstimatorSettings,
                  prior: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         ne = model.spec.ne
+        settings = settings.resolved(model)
         if len(settings.low) != ne:
             raise ValueError(f"estimator range has {len(settings.low)} factors, the "
                              f"{model.robot} model {ne}")

@@ -27,58 +27,24 @@ from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
 
 #: How long the worker blocks on an empty queue before checking for stop, s.
 POLL_S = 0.1
-#: Without a stated range, each factor may go this many training spans beyond the training
-#: factors (the checkpoint's latent anchors) on either side.
-RANGE_EXTENSION = 1.0
 
 
 @dataclass(frozen=True)
-class OnlineLearningSettings:
-    """``online_learning.*`` parameters of the latent node (form (b), no privileged data)."""
+class OnlineLearningSettings(EnvEstimatorSettings):
+    """``online_learning.*`` parameters of the latent node (form (b), no privileged data): the
+    estimator's settings and these."""
 
     enabled: bool = setting(False, "adapt the factor estimate ê online from prediction errors "
                             "(z̃ = g(ê))")
-    low: tuple[float, ...] = setting((), "lower bound of each factor (empty: the training "
-                                     "factors' range widened by one span on each side)")
-    high: tuple[float, ...] = setting((), "upper bound of each factor (low == high: held)")
-    prior: tuple[float, ...] = setting((), "ê at start (empty: the checkpoint's adapted "
-                                       "estimate, else the middle of the range)")
-    prior_std: float = setting(1.0, "standard deviation of the prior, factor units")
-    process_std: float = setting(0.05, "random-walk standard deviation of ê per step")
-    residual_std: float = setting(0.5, "one-step residual standard deviation (training "
-                                  "state-change spreads)")
-    max_step: float = setting(0.25, "largest change of a factor per update")
-    guard_window: int = setting(10, "held-back recent transitions an update must not predict "
-                                "worse")
-    guard_horizon: int = setting(5, "prediction steps of the guard's error")
     explore_prob: float = setting(0.1, "exploration probability; the planner applies it "
                                   "(its explore_prob parameter), recorded in the checkpoint")
     output_path: str = setting("", "checkpoint directory the adapted model is saved to on "
                                "shutdown; empty = <model_path>_online")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError("explore_prob must be in [0, 1]")
-
-    def estimator_settings(self, model: DynamicsModel) -> EnvEstimatorSettings:
-        """The estimator's settings on ``model``: the range as given, or the training factors'
-        (the checkpoint's latent anchors) widened by :data:`RANGE_EXTENSION` spans."""
-        low, high = self.low, self.high
-        if not low and not high:
-            anchors = model.latent_anchors.detach().cpu().double().numpy()
-            if anchors.shape[0] == 0:
-                raise ValueError(f"the {model.robot} checkpoint records no training factors "
-                                 "(latent anchors): set online_learning.low and "
-                                 "online_learning.high")
-            lo, hi = anchors.min(axis=0), anchors.max(axis=0)
-            span = hi - lo
-            low = tuple(float(v) for v in lo - RANGE_EXTENSION * span)
-            high = tuple(float(v) for v in hi + RANGE_EXTENSION * span)
-        return EnvEstimatorSettings(
-            low=tuple(low), high=tuple(high), prior=tuple(self.prior), prior_std=self.prior_std,
-            process_std=self.process_std, residual_std=self.residual_std,
-            max_step=self.max_step, guard_window=self.guard_window,
-            guard_horizon=self.guard_horizon)
 
 
 class OnlineWorker:
@@ -95,12 +61,11 @@ class OnlineWorker:
                  adapted: dict | None = None) -> None:
         self.settings = settings
         self.model = copy.deepcopy(model)
-        est = settings.estimator_settings(self.model)
         prior = None
         if adapted is not None and not settings.prior:
             prior = (np.asarray(adapted["prior_mean"], float),
                      np.asarray(adapted["prior_cov"], float))
-        self.estimator = EnvEstimator(self.model, est, prior)
+        self.estimator = EnvEstimator(self.model, settings, prior)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._lock = threading.Lock()
         self._offer: np.ndarray | None = self._latent()
