@@ -134,20 +134,55 @@ def test_quadrotor_checks_decide_on_complete_cells_only() -> None:
     assert fixed.met is None and "(runs missing)" in fixed.detail
 
 
-def test_online_check_pairs_the_held_out_runs() -> None:
-    from adnode_ros.eval.report import CellValues, quadrotor_checks
+def _online_cells(base: float, a: float, b: float, n: int = 40, switch: dict | None = None):
+    """cells["online"] with every seed of each row at one value per column (``switch``:
+    {row: value} of both switching columns, default the constant column's)."""
+    from adnode_ros.eval.report import CellValues
 
-    col = TABLES["online"].cells[0].column
-    cells = _quadrotor_cells({}) | {"online": {
-        (col, "adnode_p2"): CellValues({s: 0.2 for s in range(40)}, 40, 0),
-        (col, "adnode_p2_online_a"): CellValues({s: 0.15 for s in range(40)}, 40, 0),
-        (col, "adnode_p2_online_b"): CellValues({s: 0.12 for s in range(40)}, 40, 0)}}
-    online = next(c for c in quadrotor_checks(cells) if c.criterion.startswith("online"))
-    assert online.met is True and "cut 25 %" in online.detail and "cut 40 %" in online.detail
-    cells["online"][(col, "adnode_p2_online_b")] = CellValues({s: 0.15 for s in range(40)}, 40,
-                                                              0)
-    online = next(c for c in quadrotor_checks(cells) if c.criterion.startswith("online"))
-    assert online.met is False
-    cells["online"][(col, "adnode_p2_online_b")] = CellValues({s: 0.1 for s in range(5)}, 40, 0)
-    online = next(c for c in quadrotor_checks(cells) if c.criterion.startswith("online"))
-    assert online.met is None and "(n 5 of 40)" in online.detail
+    values = {"adnode_p2": base, "adnode_p2_online_a": a, "adnode_p2_online_b": b}
+    out = {}
+    for cell in TABLES["online"].cells:
+        constant = cell.scenario == "online_hover_constant.yaml"
+        runs = n if constant else 16
+        v = values[cell.model] if constant or switch is None else switch[cell.model]
+        out[(cell.column, cell.model)] = CellValues({s: v for s in range(runs)}, 16 if not
+                                                    constant else 40, 0)
+    return out
+
+
+def test_online_checks_pair_the_held_out_runs() -> None:
+    """Form (b) must cut the hover RMSE by ≥ 30 % (interval excluding 0, no run > 0.05 m worse
+    than its twin), form (a) by ≥ 30 %; both must not be worse after the wind steps; and form
+    (b) must not be worse than Phase 2 in any cell of Tables 3 and 6."""
+    from adnode_ros.eval.report import CellValues, online_checks
+
+    def checks(cells):
+        return {c.criterion.split(" cuts")[0].split(":")[0]: c
+                for c in online_checks(cells)}
+
+    cells = _quadrotor_cells({"adnode_p2": 0.05, "adnode_p2_online_b": 0.05}) | {
+        "online": _online_cells(0.2, 0.13, 0.12)}
+    got = checks(cells)
+    assert got["online form (b)"].met is True and "cut 40.0 %" in got["online form (b)"].detail
+    assert got["online form (a)"].met is True and "cut 35.0 %" in got["online form (a)"].detail
+    assert [c.met for k, c in got.items() if k.startswith("switching")] == [True, True]
+    assert got["Tables 3 and 6"].met is True
+    # form (a) cuts only 25 %; form (b) is worse than Phase 2 in the tables
+    cells = _quadrotor_cells({"adnode_p2": 0.05, "adnode_p2_online_b": 0.06}) | {
+        "online": _online_cells(0.2, 0.15, 0.12)}
+    got = checks(cells)
+    assert got["online form (a)"].met is False and got["online form (b)"].met is True
+    assert got["Tables 3 and 6"].met is False
+    # one form-(b) run 0.06 m worse than its twin fails (b) despite the mean cut
+    cells["online"][(TABLES["online"].cells[0].column, "adnode_p2_online_b")] = CellValues(
+        {s: 0.26 if s == 0 else 0.1 for s in range(40)}, 40, 0)
+    assert checks(cells)["online form (b)"].met is False
+    # the adapted models worse than the unadapted one after the wind steps
+    cells["online"] = _online_cells(0.2, 0.13, 0.12, switch={
+        "adnode_p2": 0.1, "adnode_p2_online_a": 0.3, "adnode_p2_online_b": 0.1})
+    got = checks(cells)
+    assert [c.met for k, c in got.items() if k.startswith("switching")] == [False, False]
+    # runs missing: undecided
+    cells["online"] = _online_cells(0.2, 0.13, 0.12, n=5)
+    got = checks(cells)
+    assert got["online form (b)"].met is None and "(n 5 of 40)" in got["online form (b)"].detail
