@@ -61,8 +61,23 @@ COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
 SplitClock = Literal["stamp", "wall"]
 
 
+#: Characters of a library's own error text kept in a BagError (a schema parse error quotes the
+#: whole message definition).
+FOREIGN_ERROR_CHARS = 300
+
+
 class BagError(ValueError):
-    """A bag cannot be written or read; the message names the path and the problem."""
+    """A bag cannot be written or read; the message names the path and the problem, on one
+    line (whitespace from quoted library errors collapsed)."""
+
+    def __init__(self, message: object) -> None:
+        super().__init__(" ".join(str(message).split()))
+
+
+def _brief(err: BaseException) -> str:
+    """A library error's text on one line, at most :data:`FOREIGN_ERROR_CHARS` characters."""
+    text = " ".join(str(err).split())
+    return text if len(text) <= FOREIGN_ERROR_CHARS else text[:FOREIGN_ERROR_CHARS] + " …"
 
 
 @dataclass
@@ -587,7 +602,7 @@ class BagReader:
                 msg = self.reader.deserialize(data, msgtype)
             except _READ_ERRORS as err:
                 raise BagError(f"{self.path}: cannot decode a {msgtype} message on {topic} "
-                               f"at {stamp_ns} ns: {err}") from None
+                               f"at {stamp_ns} ns: {_brief(err)}") from None
             yield topic, stamp_ns, msg
 
     # -- checks --------------------------------------------------------------------------------
@@ -625,8 +640,8 @@ class BagReader:
                 storage.open()
             except _READ_ERRORS as file_err:
                 if "profile" in str(file_err).lower():
-                    return f"{name} is not a ROS 2 MCAP ({file_err})"
-                return (f"{name} is truncated or corrupt ({file_err}); `adnode bag reindex` "
-                        "may recover it")
+                    return f"{name} is not a ROS 2 MCAP ({_brief(file_err)})"
+                return (f"{name} is truncated or corrupt ({_brief(file_err)}); "
+                        "`adnode bag reindex` may recover it")
             storage.close()
-        return f"{type(err).__name__}: {err}"
+        return f"{type(err).__name__}: {_brief(err)}"
