@@ -21,7 +21,7 @@ re-published (lock-step), so a late first label cannot stall a lock-step graph w
 waits for the first latent. A stamp gap > 3·dt starts an episode: history, e₀ and pending
 pairs are cleared.
 
-Online learning form (b): every contiguous (M pairs, x_k, u_k, x_{k+1}) is handed to
+Online learning form (b): every (x_k, u_k, x_{k+1}) after M contiguous pairs is handed to
 ``on_sample`` (the background estimator of the factors); :meth:`LatentCore.use_latent` sets the
 z̃ = g(ê) it offers, which every later latent is (the history then only sets
 ``history_complete``).
@@ -82,9 +82,8 @@ class Latent:
 
 @dataclass(frozen=True)
 class OnlineSample:
-    """One form-(b) observation: history [M, nx+nu], x_k [nx], u_k [nu], x_{k+1} [nx]."""
+    """One form-(b) observation: x_k [nx], u_k [nu], x_{k+1} [nx]."""
 
-    history: np.ndarray
     state: np.ndarray
     action: np.ndarray
     next_state: np.ndarray
@@ -227,7 +226,7 @@ class LatentCore:
         self._sample(stamp_ns + self.episodes.step_ns)
 
     def _sample(self, next_stamp_ns: int) -> None:
-        """Hand (M pairs, x_k, u_k, x_{k+1}) to ``on_sample`` once the pairs are contiguous."""
+        """Hand (x_k, u_k, x_{k+1}) to ``on_sample`` once the M + 1 pairs to k are contiguous."""
         if self.on_sample is None or len(self._pairs) < self.m + 1 \
                 or next_stamp_ns not in self._states:
             return
@@ -239,9 +238,8 @@ class LatentCore:
         if self._sampled_ns is not None and stamps[-1] <= self._sampled_ns:
             return
         self._sampled_ns = stamps[-1]
-        history = np.stack([np.concatenate([s, a]) for _, s, a in list(self._pairs)[:-1]])
         _, state, action = self._pairs[-1]
-        self.on_sample(OnlineSample(history, state, action, self._states[next_stamp_ns]))
+        self.on_sample(OnlineSample(state, action, self._states[next_stamp_ns]))
 
     def _inputs_ready(self, stamp_ns: int) -> bool:
         prev = self._prev_stamp
