@@ -316,8 +316,21 @@ def _interrupt(processes: Sequence[NodeProcess]) -> None:
                 os.killpg(proc.proc.pid, signal.SIGINT)
 
 
-def _wait(processes: Sequence[NodeProcess], timeout: float) -> None:
+def _wait(processes: Sequence[NodeProcess], timeout: float,
+          sigterm_after: float | None = None) -> None:
+    """Wait for ``processes``, SIGKILL what runs ``timeout`` s on; with ``sigterm_after``,
+    first SIGTERM what runs that long (launch's escalation: a node still starting when its
+    SIGINT came, before it set up its handlers, stops cleanly on the SIGTERM)."""
     deadline = time.monotonic() + timeout
+    if sigterm_after is not None:
+        early = time.monotonic() + sigterm_after
+        for proc in processes:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.proc.wait(max(0.0, early - time.monotonic()))
+        for proc in processes:
+            if proc.proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.proc.pid, signal.SIGTERM)
     for proc in processes:
         try:
             proc.proc.wait(max(0.0, deadline - time.monotonic()))
@@ -350,15 +363,15 @@ def stop_graph(processes: list[NodeProcess], timeout: float = STOP_TIMEOUT_S,
     """SIGINT (Ctrl-C) to every node's process group once and wait for them, the recorder last:
     it gets its SIGINT once the others have exited, so it has everything they published. A
     node still running ``timeout`` s after its SIGINT (the recorder: ``recorder_timeout``) is
-    SIGKILLed. Returns each node's exit code.
+    SIGKILLed; the others get a SIGTERM half-way (a node still starting up when its SIGINT came
+    may not have caught it). Returns each node's exit code.
 
-    One SIGINT only: a second one would interrupt a node's clean shutdown (saving a bag or
-    an adapted checkpoint)."""
+    The recorder gets one SIGINT only: a second signal cuts its draining short."""
     first = [p for p in processes if p.node != RECORDER]
     last = [p for p in processes if p.node == RECORDER]
     with _signals_deferred():
         _interrupt(first)
-        _wait(first, timeout)
+        _wait(first, timeout, sigterm_after=timeout / 2)
         _interrupt(last)
         _wait(last, recorder_timeout)
     return {proc.node: proc.proc.returncode for proc in processes}
