@@ -43,6 +43,8 @@ STEP_NS = 40_000_000
 ONLINE = {"online_learning.enabled": True,
           "online_learning.low": [0.2, 0.0, 0.0, 0.2, 0.0, 0.0],
           "online_learning.high": [2.0, 0.0, 0.0, 2.0, 0.0, 0.0]}
+#: Odometry steps of the diff-drive online test (samples: all but the first M + 1).
+ONLINE_STEPS = 40
 QUADROTOR_MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "adnode_p2"
 #: The bag's wind (inside the training range |d_x| <= 1 N) and form (b)'s range on it.
 BAG_WIND_X = 0.9
@@ -171,12 +173,12 @@ def test_online_learning_adapts_while_answering_every_odometry(make_graph, tmp_p
     weights = {n: p.detach().clone() for n, p in node.model.named_parameters()}
     first = node.worker.estimate
     sent = []
-    k = 0
-    deadline = time.monotonic() + 120.0  # generous: 2 shared cores in CI
-    while (node.worker.samples < 20 or k < 30) and time.monotonic() < deadline:
+    for k in range(ONLINE_STEPS):   # the worker runs behind; every step still gets its latent
         sent.append(k * STEP_NS)
         step(probe, ex, k * STEP_NS, k)
-        k += 1
+    k = ONLINE_STEPS
+    assert spin_until(ex, lambda: node.worker.samples == node.worker.submitted,
+                      timeout=120.0)   # generous: 2 shared cores in CI
     assert node.worker.samples >= 20 and not node.worker.error, \
         (node.worker.samples, node.worker.submitted, node.worker.error)
     # one latent per odometry message, in order, none missing or doubled
