@@ -3,7 +3,7 @@ of the planner, then of the latent node, each restarted a few seconds later. The
 keep running throughout; while the planner is dead the bridge waits (lock-step: no step is
 applied twice or skipped), while the latent node is dead the planner's watchdog answers each
 step with the safe command, and after each restart the loop plans again. Every step is applied
-exactly once, 40 ms apart. Recovery times (wall s) are printed (README, "Reliability")."""
+exactly once, 40 ms apart. Recovery times (wall s) are printed (docs/reliability.md)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 import rclpy
 from adnode_ros.dynamics import CheckpointError, load_model
-from adnode_ros.graph import GRAPHS, config_dir, graph_env, start_graph, stop_graph
+from adnode_ros.graph import (FASTDDS_PROFILE_ENV, FASTDDS_UDP_LOOPBACK_PROFILE, GRAPHS,
+                              config_dir, graph_env, start_graph, stop_graph)
 from adnode_ros.launching import NodeProcess
 from adnode_ros.nodes import conversions as conv
 from diagnostic_msgs.msg import DiagnosticArray
@@ -102,7 +103,12 @@ def test_killing_and_restarting_the_planner_and_the_latent_node(tmp_path, domain
         load_model(MODEL, robot="diffdrive")
     except CheckpointError as exc:
         pytest.skip(f"the shipped checkpoint does not load with this code: {exc}")
-    env = graph_env({"ROS_DOMAIN_ID": domain})
+    # UDP on loopback, no shared memory: a kill -9'd Fast DDS participant leaves its shared-
+    # memory segments and port locks behind (eProsima/Fast-DDS#1144, #5469); in one CI run a
+    # node started after such a kill then hung in its teardown. The faults tested here are the
+    # nodes', over the transport a split graph uses between hosts.
+    env = graph_env({"ROS_DOMAIN_ID": domain, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+                     FASTDDS_PROFILE_ENV: str(config_dir() / FASTDDS_UDP_LOOPBACK_PROFILE)})
     os.environ.update(env)   # the probe's participant too (before rclpy.init)
     rclpy.init()
     probe = Probe()
@@ -141,7 +147,8 @@ def test_killing_and_restarting_the_planner_and_the_latent_node(tmp_path, domain
         codes = stop_graph(list(by_name.values()))
         probe.node.destroy_node()
         rclpy.try_shutdown()
-    assert all(code == 0 for code in codes.values()), codes
+    assert all(code == 0 for code in codes.values()), (codes, {
+        name: by_name[name].log_tail(30) for name, code in codes.items() if code != 0})
     stamps = [s for _, s, _ in probe.applied]
     # every step applied exactly once and none skipped, through both faults
     assert np.all(np.diff(stamps) == STEP_NS), np.unique(np.diff(stamps))

@@ -53,7 +53,10 @@ STOP_TIMEOUT_S = 90.0
 NODE_PARAMS = {
     "sim_bridge": {"field": "radial", "seed": SEED, "initial_state": [*START, 0.0, 0.0, 0.0],
                    "episode_steps": STEPS, "episodes": 1, "lockstep_wait_s": LOCKSTEP_WAIT_S,
-                   "camera_width": CAMERA[0], "camera_height": CAMERA[1]},
+                   "camera_width": CAMERA[0], "camera_height": CAMERA[1],
+                   # the monitor decides the run from every step's ground truth: the bridge
+                   # waits until it has matched it (discovery over UDP can take seconds)
+                   "wait_for_subscribers": ["latent_inference", "goal_monitor"]},
     "latent_inference": {"model_path": MODEL},
     "mppi_planner": {"model_path": MODEL, "warmup_seed": SEED, "task": "goal",
                      "goal": list(GOAL), "lockstep_wait_s": LOCKSTEP_WAIT_S},

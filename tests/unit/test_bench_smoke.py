@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from adnode_ros import cli
-from adnode_ros.bench.planner import StepCost, make_critic
+from adnode_ros.bench.planner import StepCost, case_critic
 from adnode_ros.control.mppi import MPPISettings
 
 TINY = ["--steps", "2", "--warmup", "1", "--samples", "8", "--horizon", "3", "--threads", "1",
@@ -39,7 +39,7 @@ def test_step_cost_sums_to_the_critic_without_its_k0_term(case):
     """pytorch_mppi's running cost is the critic's per-step term k = t + 1."""
     preset = {"goal": "diffdrive_goal", "path": "diffdrive_path", "quadrotor": "quadrotor"}
     settings = MPPISettings.preset(preset[case], horizon=4, num_samples=5)
-    critic = make_critic(settings, case)
+    critic = case_critic(settings, case)
     nx = 10 if case == "quadrotor" else 6
     nu = 4 if case == "quadrotor" else 2
     g = torch.Generator().manual_seed(0)

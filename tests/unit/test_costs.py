@@ -21,7 +21,7 @@ from adnode_ros.control.paths import (
     sphero_circle_path,
     waypoint_path,
 )
-from adnode_ros.control.planner_loop import make_critic
+from adnode_ros.control.tasks import make_critic
 
 PI = math.pi
 F64 = torch.float64

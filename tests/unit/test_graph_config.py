@@ -15,11 +15,14 @@ from adnode_ros.control.latent_loop import LatentNodeSettings
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.planner_loop import PlannerNodeSettings
 from adnode_ros.graph import (
+    BRIDGE_WAITS,
     FASTDDS_PROFILE_ENV,
     GRAPHS,
+    WAIT_FOR_LATENT,
     config_dir,
     graph_env,
     graph_nodes,
+    has_driver_choice,
     parse_node_params,
     start_graph,
 )
@@ -229,3 +232,18 @@ def test_a_recording_graph_makes_the_bridge_wait_for_the_recorder(tmp_path, monk
     start_graph("sim_diffdrive", tmp_path, {"sim_bridge": {"wait_for_recorder": False}},
                 record=True)
     assert started["sim_bridge"]["wait_for_recorder"] is False
+
+
+def test_the_bridge_of_a_planning_graph_waits_for_the_latent_node():
+    """Driver mppi: the bridge's first state waits for latent_inference's subscriptions (its
+    history needs step 0's pair); the demo and Table 4 add the goal_monitor to the same list."""
+    waits = node_params((WAIT_FOR_LATENT,), "sim_bridge")["wait_for_subscribers"]
+    assert tuple(waits) == BRIDGE_WAITS == ("latent_inference",)
+    for graph in ("sim_diffdrive", "sim_quadrotor", "sim_sphero"):
+        bridge = next(n for n in graph_nodes(graph, driver="mppi" if has_driver_choice(graph)
+                                             else None) if n.executable == "sim_bridge")
+        assert WAIT_FOR_LATENT in bridge.params_files, graph
+        if has_driver_choice(graph):
+            collect = next(n for n in graph_nodes(graph, driver="random")
+                           if n.executable == "sim_bridge")
+            assert WAIT_FOR_LATENT not in collect.params_files, graph

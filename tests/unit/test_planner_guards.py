@@ -12,8 +12,8 @@ from adnode_ros.control.planner_loop import (
     PlannerCore,
     PlannerNodeSettings,
     check_goal,
-    make_critic,
 )
+from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import create_model
 from adnode_ros.robots import get_robot
 

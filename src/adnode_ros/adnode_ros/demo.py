@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from adnode_ros.graph import graph_env, start_graph, stop_graph, wait_for_monitor
+from adnode_ros.control.tasks import goal_distance
+from adnode_ros.graph import (BRIDGE_WAITS, graph_env, start_graph, stop_graph,
+                              wait_for_monitor)
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 
@@ -87,7 +89,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
         "sim_bridge": {"field": field, "seed": seed,
                        "initial_state": [float(v) for v in start] + [0.0, 0.0, 0.0],
                        "episode_steps": steps, "episodes": 1, "lockstep_wait_s": LOCKSTEP_WAIT_S,
-                       **(bridge or {})},
+                       "wait_for_subscribers": [*BRIDGE_WAITS, "goal_monitor"], **(bridge or {})},
         "latent_inference": {"model_path": model},
         "mppi_planner": {"model_path": model, "warmup_seed": seed, "task": "goal",
                          "goal": list(GOAL), "lockstep_wait_s": LOCKSTEP_WAIT_S},
@@ -113,7 +115,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
                            f"{out_dir}")
     run = np.load(record)
     states = run["states_0"]
-    closest = float(np.min(np.hypot(states[:, 0] - GOAL[0], states[:, 1] - GOAL[1])))
+    closest = float(np.min(goal_distance(states, GOAL)))
     return GoalRun(states=states, stamps_ns=run["stamps_ns_0"],
                    reached_step=int(run["reached_step"][0]), closest_m=closest,
                    planner_compute_ms=run["planner_compute_ms"],

@@ -116,12 +116,20 @@ class GraphNode:
     driver: str = ""
 
 
+#: The bridge of a graph with a latent node holds its first state until that node's
+#: subscriptions (/cmd_applied, /sim/env_factors) are matched: a lock-step step is published
+#: once, and the latent history would lack step 0's pair (across hosts, discovery takes seconds).
+#: A params file, so that yours (read after it) can name more nodes.
+WAIT_FOR_LATENT = "sim_bridge_wait_for_latent.yaml"
+BRIDGE_WAITS = ("latent_inference",)
+
 GRAPHS: dict[str, tuple[GraphNode, ...]] = {
     # Driver mppi (the default): the closed loop over models/diffdrive/adnode_p2. Driver
     # random: random_driver's data-collection actions (nominal + noise, held, kept inside the
     # arena), whose bag `adnode train diffdrive --state-topic /robot/odom` trains on.
     "sim_diffdrive": (
-        GraphNode("sim_bridge", ("sim_bridge.yaml",)),
+        GraphNode("sim_bridge", ("sim_bridge.yaml",), driver="random"),
+        GraphNode("sim_bridge", ("sim_bridge.yaml", WAIT_FOR_LATENT), driver="mppi"),
         GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",), SIM_TIME),
         GraphNode("state_estimator", ("state_estimator.yaml",), SIM_TIME),
         GraphNode("random_driver", ("random_driver_diffdrive.yaml",), SIM_TIME,
@@ -136,7 +144,7 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
                   driver="mppi"),
     ),
     "sim_quadrotor": (
-        GraphNode("sim_bridge", ("sim_bridge_quadrotor.yaml",)),
+        GraphNode("sim_bridge", ("sim_bridge_quadrotor.yaml", WAIT_FOR_LATENT)),
         GraphNode("latent_inference", ("latent_inference_quadrotor.yaml",), SIM_TIME),
         GraphNode("mppi_planner", ("mppi_quadrotor.yaml", "mppi_planner_quadrotor.yaml"),
                   SIM_TIME),
@@ -167,7 +175,11 @@ GRAPHS: dict[str, tuple[GraphNode, ...]] = {
     # env factors for the sphero); a bag trains `adnode train sphero --state-topic /robot/odom`.
     "sim_sphero": (
         GraphNode("sim_bridge", ("sim_bridge_sphero.yaml",),
-                  {"layout": SIM_SPHERO_LAYOUT, "episode_steps": SIM_SPHERO_EPISODE_STEPS}),
+                  {"layout": SIM_SPHERO_LAYOUT, "episode_steps": SIM_SPHERO_EPISODE_STEPS},
+                  driver="random"),
+        GraphNode("sim_bridge", ("sim_bridge_sphero.yaml", WAIT_FOR_LATENT),
+                  {"layout": SIM_SPHERO_LAYOUT, "episode_steps": SIM_SPHERO_EPISODE_STEPS},
+                  driver="mppi"),
         GraphNode("camera_blob_tracker", ("camera_blob_tracker.yaml",), SIM_TIME),
         GraphNode("state_estimator", ("state_estimator.yaml",),
                   {**SIM_TIME, "fps": SPHERO_FPS, "control_dt_s": SPHERO_DT_S}),

@@ -36,15 +36,8 @@ import torch
 
 from adnode_ros.bench.common import Timer, machine_line, median, p99, set_threads, table
 from adnode_ros.control.history import HistoryBuffer
-from adnode_ros.control.mppi import (
-    MPPI,
-    DynamicsMotionModel,
-    GoalCritic,
-    MPPISettings,
-    PathCritic,
-    QuadrotorCritic,
-)
-from adnode_ros.control.paths import CircleReference, stadium_path
+from adnode_ros.control.mppi import MPPI, DynamicsMotionModel, MPPISettings
+from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.checkpoint import load_model
 
@@ -95,13 +88,14 @@ def pytorch_mppi_module():
     return pytorch_mppi, f"pytorch_mppi {found}"
 
 
-def make_critic(settings: MPPISettings, case: str):
-    """The case's cost: J1 to the origin, J2 on the stadium, J3 on the circle."""
-    if case == "goal":
-        return GoalCritic.from_settings(settings, (0.0, 0.0))
-    if case == "path":
-        return PathCritic.from_settings(settings, stadium_path())
-    return QuadrotorCritic.from_settings(settings, CircleReference())
+#: Benchmark case -> the task whose cost it plans: J1 to the origin, J2 on the stadium, J3 on
+#: the circle.
+CASE_TASKS = {"goal": "goal", "path": "stadium", "quadrotor": "circle"}
+
+
+def case_critic(settings: MPPISettings, case: str):
+    """The case's cost (:data:`CASE_TASKS`)."""
+    return make_critic(settings, CASE_TASKS[case])
 
 
 class StepCost:
@@ -141,7 +135,7 @@ class Case:
         self.device = dev
         self.model: DynamicsModel = load_model(models / robot / "adnode_p2", robot, dev)
         self.spec = self.model.spec
-        self.critic = make_critic(self.settings, name)
+        self.critic = case_critic(self.settings, name)
         self.motion = DynamicsMotionModel(self.model)
         self.planner = MPPI(self.settings, self.motion, self.critic)
         self.history = HistoryBuffer(self.spec.nx, self.spec.nu, self.model.history_len)

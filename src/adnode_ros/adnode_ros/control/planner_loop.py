@@ -2,8 +2,7 @@
 matching of odometry with latents (DESIGN.md, "Lock-step" and "Realtime").
 
 * :class:`PlannerNodeSettings`: what the ``mppi_planner`` node adds to :class:`MPPISettings`.
-* :func:`make_critic`: the cost of a task (goal, stadium, path, sphero_circle, hover, circle,
-  msd_goal).
+* the tasks and their costs: control/tasks.py.
 * :class:`PlannerCore`: one command per control step from (stamp, state, z, history complete):
   warm-up actions while the history is incomplete, MPPI otherwise, the safe action on NaN/Inf
   inputs and on a position jump no robot can make within an episode (a tracker glitch, a
@@ -25,35 +24,12 @@ import torch
 
 from adnode_ros.control.episodes import EpisodeTracker
 from adnode_ros.control.history import WarmupActions
-from adnode_ros.control.mppi import (
-    MPPI,
-    Critic,
-    DynamicsMotionModel,
-    GoalCritic,
-    MPPISettings,
-    MSDCritic,
-    PathCritic,
-    QuadrotorCritic,
-)
+from adnode_ros.control.mppi import MPPI, Critic, DynamicsMotionModel, MPPISettings
 from adnode_ros.control.mppi.motion_model import StepModel
-from adnode_ros.control.paths import (
-    CircleReference,
-    HoverReference,
-    sphero_circle_path,
-    stadium_path,
-    waypoint_path,
-)
+from adnode_ros.control.tasks import GOAL_SIZES, TASK_ROBOTS
 from adnode_ros.robots.registry import get_robot
 from adnode_ros.settings import setting
 
-#: Task name -> the robots it runs on (``sphero_circle``: the Sphero's Table 4 circle,
-#: control/paths.sphero_circle_path).
-TASK_ROBOTS = {"goal": ("diffdrive", "sphero"), "stadium": ("diffdrive",),
-               "path": ("diffdrive", "sphero"), "sphero_circle": ("sphero",),
-               "hover": ("quadrotor",), "circle": ("quadrotor",), "msd_goal": ("msd",)}
-#: Task name -> number of goal values it reads (0: the task has no goal).
-GOAL_SIZES = {"goal": 2, "stadium": 0, "path": 0, "sphero_circle": 0, "hover": 3, "circle": 0,
-              "msd_goal": 1}
 MODES = ("lockstep", "realtime")
 #: Second word of the exploration generator's seed (the warm-up stream has its own).
 EXPLORE_STREAM = 0xE8F1
@@ -131,40 +107,6 @@ def check_goal(points: Sequence[float] | np.ndarray, limit_m: float, what: str) 
                          f"(|coordinate| <= goal_limit_m = {limit_m} m)")
 
 
-def make_critic(settings: MPPISettings, task: str, goal: Sequence[float] = (),
-                waypoints: np.ndarray | None = None) -> Critic:
-    """The cost of ``task`` with the weights of ``settings``.
-
-    Args:
-        task: a key of :data:`TASK_ROBOTS`; it must run on ``settings.robot``.
-        goal: goal [x, y] (goal), [x, y, z] (hover) or [x] (msd_goal), m.
-        waypoints: path vertices [P, 2] (m) for ``path``; closed when the last equals the first.
-    """
-    if settings.robot not in TASK_ROBOTS.get(task, ()):
-        raise ValueError(f"task {task!r} does not run on {settings.robot} (tasks: "
-                         + ", ".join(t for t, r in TASK_ROBOTS.items() if settings.robot in r)
-                         + ")")
-    goal = tuple(goal) or (0.0,) * GOAL_SIZES[task]
-    if task == "goal":
-        return GoalCritic.from_settings(settings, goal)
-    if task == "stadium":
-        return PathCritic.from_settings(settings, stadium_path())
-    if task == "sphero_circle":
-        return PathCritic.from_settings(settings, sphero_circle_path())
-    if task == "path":
-        if waypoints is None:
-            raise ValueError("task path needs waypoints (a /plan message)")
-        pts = np.asarray(waypoints, dtype=float)
-        closed = len(pts) > 2 and np.allclose(pts[0], pts[-1])
-        return PathCritic.from_settings(settings, waypoint_path(pts[:-1] if closed else pts,
-                                                                closed=closed))
-    if task == "hover":
-        return QuadrotorCritic.from_settings(settings, HoverReference(goal))
-    if task == "circle":
-        return QuadrotorCritic.from_settings(settings, CircleReference())
-    return MSDCritic.from_settings(settings, float(goal[0]))
-
-
 @dataclass(frozen=True)
 class Command:
     """One step's command.
@@ -227,7 +169,7 @@ class PlannerCore:
     Args:
         settings: the MPPI settings (robot, horizon, σ, bounds, seed, device, dtype, weights).
         model: anything with ``step(state [B, nx], action [B, nu], z [B, nz])``.
-        critic: the task's cost (:func:`make_critic`).
+        critic: the task's cost (control/tasks.make_critic).
         warmup_seed: seed of episode 0's warm-up actions (episode e: warmup_seed + e).
         explore_prob: probability of an exploration action instead of the planned one.
         max_odom_jump_m: :class:`JumpGuard`'s limit, m (0: no check).

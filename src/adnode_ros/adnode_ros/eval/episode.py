@@ -30,16 +30,8 @@ import numpy as np
 import torch
 
 from adnode_ros.control.history import HistoryBuffer, WarmupActions
-from adnode_ros.control.mppi import (
-    MPPI,
-    DynamicsMotionModel,
-    GoalCritic,
-    MotionModel,
-    MPPISettings,
-    MSDCritic,
-    PathCritic,
-    QuadrotorCritic,
-)
+from adnode_ros.control.mppi import MPPI, DynamicsMotionModel, MotionModel, MPPISettings
+from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval.metrics import (
     GoalMonitor,
@@ -150,14 +142,10 @@ class EpisodeRunner:
 
     # -- construction ---------------------------------------------------------------------
     def _critic(self):
-        sc, s = self.scenario, self.settings
-        if sc.task == "goal":
-            return GoalCritic.from_settings(s, sc.goal)
-        if sc.task == "path":
-            return PathCritic.from_settings(s, sc.path())
-        if sc.task == "msd_goal":
-            return MSDCritic.from_settings(s, sc.goal[0])
-        return QuadrotorCritic.from_settings(s, sc.position_reference())
+        sc = self.scenario
+        return make_critic(self.settings, sc.task, sc.goal,
+                           path=sc.path() if sc.task == "path" else None,
+                           reference=sc.position_reference() if sc.robot == "quadrotor" else None)
 
     def _build_sim(self) -> Simulator:
         sc = self.scenario

@@ -28,6 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from adnode_ros.control.paths import LapProgress, PolylinePath
+from adnode_ros.control.tasks import goal_distance, goal_reached
 
 MM_PER_M = 1000.0
 
@@ -56,10 +57,10 @@ class GoalMonitor:
         self.final_distance = np.inf
 
     def update(self, step: int, state: np.ndarray) -> bool:
-        dist = float(np.hypot(*(state[:2] - self.goal)))
+        dist = goal_distance(state, self.goal)
         self.min_distance = min(self.min_distance, dist)
         self.final_distance = dist
-        if dist <= self.tolerance_m and not self.success:
+        if goal_reached(dist, self.tolerance_m) and not self.success:
             self.success, self.steps_to_goal = True, step
         return self.success
 

@@ -16,10 +16,11 @@ from adnode_ros.data.windows import Trajectory, WindowSet
 from adnode_ros.robots.diffdrive import DT
 from adnode_ros.sim.diffdrive import DiffDriveSim
 from adnode_ros.sim.friction_fields import make_field
+from adnode_ros.stamps import NS_PER_S
 
 SWITCH_STEP, FIRST_WINDOW, HORIZON, HISTORY, LENGTH = 15, 20, 20, 5, 50  # 50 pairs, as collected
 N_TRAJ = 24
-STEP_NS = int(round(DT * 1e9))
+STEP_NS = int(round(DT * NS_PER_S))
 
 
 def held_out_trajectory(seed: int, t_before: float, t_after: float) -> Trajectory:

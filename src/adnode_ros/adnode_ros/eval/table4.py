@@ -56,6 +56,7 @@ from adnode_ros.control.paths import (
     LapProgress,
     sphero_circle_path,
 )
+from adnode_ros.control.tasks import goal_distance
 from adnode_ros.eval.stats import summarize
 from adnode_ros.eval.tables import (
     MODEL_LABELS,
@@ -186,7 +187,7 @@ def start_pose(task: str, seed: int, layout: TextureLayout | None = None,
 
 def goal_metrics(states: np.ndarray, goal: Sequence[float] = GOAL) -> dict[str, Any]:
     """Goal reaching from states [T, 6]: min and final distance to ``goal`` (mm)."""
-    d = np.hypot(states[:, 0] - goal[0], states[:, 1] - goal[1])
+    d = goal_distance(states, goal)
     return {"min_distance_mm": 1e3 * float(np.min(d)), "final_distance_mm": 1e3 * float(d[-1]),
             "min_distance_step": int(np.argmin(d))}
 
@@ -335,12 +336,14 @@ def graph_overrides(episode: Episode, model_dir: Path, settings: MPPISettings, s
         if options.toy_name:
             overrides["sphero_driver"] = {"toy_name": options.toy_name}
         return overrides
+    from adnode_ros.graph import BRIDGE_WAITS
     width, height = options.camera_size
     overrides["sim_bridge"] = {
         "layout": episode.layout, "random_start": False, "seed": episode.seed,
         "initial_state": [x, y, math.cos(th), math.sin(th), 0.0, 0.0],
         "episode_steps": steps, "episodes": 1, "lockstep_wait_s": LOCKSTEP_WAIT_S,
-        "camera_width": width, "camera_height": height}
+        "camera_width": width, "camera_height": height,
+        "wait_for_subscribers": [*BRIDGE_WAITS, "goal_monitor"]}   # it sees the first state
     planner["lockstep_wait_s"] = LOCKSTEP_WAIT_S
     return overrides
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from adnode_ros.hardware.sphero_link import BackOff, LedPatch
 from adnode_ros.settings import setting
+from adnode_ros.stamps import NS_PER_S
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,7 @@ class CommandWatchdog:
     """Says once when the newest command is older than ``timeout_s`` (clock in ns)."""
 
     def __init__(self, timeout_s: float) -> None:
-        self.timeout_ns = round(timeout_s * 1e9)
+        self.timeout_ns = round(timeout_s * NS_PER_S)
         self.last_ns: int | None = None
         self.expirations = 0
 

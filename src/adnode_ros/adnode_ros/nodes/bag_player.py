@@ -30,6 +30,7 @@ from adnode_ros.nodes.params import (
     reject_unknown_parameters,
 )
 from adnode_ros.settings import SettingsError
+from adnode_ros.stamps import NS_PER_S
 
 #: Longest single sleep while waiting for a message's time, s (keeps Ctrl-C responsive).
 SLEEP_SLICE_S = 0.05
@@ -98,7 +99,7 @@ class BagPlayer(Node):
         start_wall = time.monotonic()
         clock_ns = -1
         for msg in self.playback.messages():
-            self._sleep_until(start_wall + (msg.log_time_ns - first_log_ns) / 1e9 / s.rate)
+            self._sleep_until(start_wall + (msg.log_time_ns - first_log_ns) / NS_PER_S / s.rate)
             if not rclpy.ok():
                 return
             if self.pub_clock is not None and msg.log_time_ns > clock_ns:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import re
 import sys
@@ -18,6 +19,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import check_params_files, use_command_line
 from adnode_ros.settings import SettingsError
+from adnode_ros.stamps import NS_PER_S
 
 #: Lock-step topics: reliable, keep-last 10 (DESIGN.md, "Lock-step").
 LOCKSTEP_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
@@ -26,6 +28,9 @@ LOCKSTEP_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
 STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
 #: How long an exiting node waits for its last messages to be acknowledged, wall s.
 EXIT_ACK_TIMEOUT_S = 1.0
+#: A node still exiting this long after its stop began prints every thread's Python stack to
+#: its log (before graph.stop_graph's SIGTERM at 5 s): where a teardown hangs is then on record.
+STUCK_EXIT_DUMP_S = 3.0
 
 
 def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
@@ -35,7 +40,7 @@ def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
 
 def wall_now_s() -> float:
     """Steady wall-clock time in seconds."""
-    return STEADY_CLOCK.now().nanoseconds * 1e-9
+    return STEADY_CLOCK.now().nanoseconds / NS_PER_S
 
 
 def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> DiagnosticArray:
@@ -97,6 +102,7 @@ def run_node(factory: Callable[[], Node], args=None,
         print(f"error: {exc}", file=sys.stderr)
         return code
     finally:
+        faulthandler.dump_traceback_later(STUCK_EXIT_DUMP_S)   # dies with the process
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -25,6 +25,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from adnode_ros.control.episodes import EpisodeTracker
+from adnode_ros.control.tasks import goal_distance, goal_reached
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
@@ -101,8 +102,7 @@ class GoalMonitor(Node):
         if episode < self.decided:
             return   # decided already; keep recording until the next episode starts
         step = self.episodes.steps(stamp)
-        distance = float(np.linalg.norm(state[:len(self.goal)] - self.goal))
-        if self.settings.tolerance_m > 0.0 and distance <= self.settings.tolerance_m:
+        if goal_reached(goal_distance(state, self.goal), self.settings.tolerance_m):
             self.reached[episode] = step
             self._decide(episode, f"reached the goal at step {step}")
         elif step >= self.settings.max_steps:
@@ -110,8 +110,7 @@ class GoalMonitor(Node):
                          f"{1e3 * self._closest(episode):.1f} mm")
 
     def _closest(self, episode: int) -> float:
-        pos = np.array(self.states[episode])[:, :len(self.goal)]
-        return float(np.min(np.linalg.norm(pos - self.goal, axis=1)))
+        return float(np.min(goal_distance(np.array(self.states[episode]), self.goal)))
 
     def _decide(self, episode: int, why: str) -> None:
         self.decided = episode + 1

@@ -50,8 +50,8 @@ from adnode_ros.control.planner_loop import (
     ReadyStep,
     StepMatcher,
     check_goal,
-    make_critic,
 )
+from adnode_ros.control.tasks import make_critic
 from adnode_ros.data.messages import joint_fields_to_latent
 from adnode_ros.dynamics import CheckpointError, load_model
 from adnode_ros.nodes import conversions as conv

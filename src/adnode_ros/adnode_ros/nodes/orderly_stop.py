@@ -21,6 +21,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
+from adnode_ros.stamps import NS_PER_S
+
 #: Executor wait between checks of the stop flag, wall s.
 SPIN_PERIOD_S = 0.1
 #: How long a stopping node waits for its subscribers to acknowledge what it published, wall s.
@@ -67,5 +69,5 @@ def wait_for_acks(publishers: Sequence[Publisher], timeout_s: float = ACK_TIMEOU
     acked = True
     for pub in publishers:
         left = max(0.0, deadline - time.monotonic())
-        acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and acked
+        acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS_PER_S))) and acked
     return acked

@@ -10,8 +10,12 @@ camera of the diff-drive and the Sphero stand-in (/camera/image_raw, /camera/cam
 With ``wait_for_recorder`` (``adnode graph --record`` sets it) the bridge holds its first state
 until bag_recorder's /bag_recorder/ready (std_msgs/String) names the recorded topics and each of
 this bridge's publishers of those topics has matched every subscription the graph shows, so the
-bag holds every topic from its first message. Ctrl-C and SIGTERM let the running callback finish
-(nodes/orderly_stop.py); at shutdown the bridge prints what it published per topic.
+bag holds every topic from its first message. With ``wait_for_subscribers`` it also holds it
+until each named node (the latent node, whose history needs step 0's pair; a goal_monitor
+deciding the run) has a subscription of one of this bridge's topics and every such subscription
+is matched: a lock-step step is published once, and over a network discovery can take seconds.
+Ctrl-C and SIGTERM let the running callback finish (nodes/orderly_stop.py); at shutdown the
+bridge prints what it published per topic.
 """
 
 from __future__ import annotations
@@ -88,14 +92,18 @@ class SimBridge(Node):
         self.get_logger().info(
             f"{self.settings.robot} in {self.settings.mode} mode, command on "
             f"{self.spec.command_topic}, dt {self.spec.dt} s")
-        if self.settings.wait_for_recorder:
-            self._recorded: set[str] | None = None
+        self._recorded: set[str] | None = None
+        if self.settings.wait_for_recorder or self.settings.wait_for_subscribers:
             self._waiting_since_s = self._warned_s = wall_now_s()
-            self.create_subscription(String, RECORDER_READY_TOPIC, self._on_recorder_ready,
-                                     READY_QOS)
+            if self.settings.wait_for_recorder:
+                self.create_subscription(String, RECORDER_READY_TOPIC, self._on_recorder_ready,
+                                         READY_QOS)
             self._recorder_timer = wall_timer(self, RECORDER_CHECK_PERIOD_S,
-                                              lambda: self._start_when_recorded(first))
-            self.get_logger().info(f"waiting for bag_recorder ({RECORDER_READY_TOPIC})")
+                                              lambda: self._start_when_ready(first))
+            waits = ([f"bag_recorder ({RECORDER_READY_TOPIC})"]
+                     if self.settings.wait_for_recorder else []) + \
+                list(self.settings.wait_for_subscribers)
+            self.get_logger().info(f"waiting for {', '.join(waits)}")
         else:
             self._start(first)
 
@@ -125,18 +133,37 @@ class SimBridge(Node):
                 if p.topic_name in self._recorded and p.get_subscription_count()
                 < max(1, len(self.get_subscriptions_info_by_topic(p.topic_name)))]
 
-    def _start_when_recorded(self, first: StepOutput) -> None:
-        missing = self.unmatched_recorded_topics()
-        if missing == []:
+    def unmatched_subscribers(self) -> list[str]:
+        """The ``wait_for_subscribers`` nodes not yet seen subscribing to one of this bridge's
+        topics, or whose subscriptions this bridge's publisher has not all matched."""
+        waiting = []
+        for name in self.settings.wait_for_subscribers:
+            topics = [p for p in self._state_publishers()
+                      if any(i.node_name == name
+                             for i in self.get_subscriptions_info_by_topic(p.topic_name))]
+            if not topics or any(p.get_subscription_count()
+                                 < len(self.get_subscriptions_info_by_topic(p.topic_name))
+                                 for p in topics):
+                waiting.append(name)
+        return waiting
+
+    def _start_when_ready(self, first: StepOutput) -> None:
+        missing = self.unmatched_recorded_topics() if self.settings.wait_for_recorder else []
+        nodes = self.unmatched_subscribers()
+        if missing == [] and not nodes:
             self._recorder_timer.cancel()
-            self.get_logger().info(f"recorder ready after "
+            ready = (["recorder"] if self.settings.wait_for_recorder else []) + \
+                list(self.settings.wait_for_subscribers)
+            self.get_logger().info(f"{' and '.join(ready)} ready after "
                                    f"{wall_now_s() - self._waiting_since_s:.1f} s; starting")
             self._start(first)
         elif wall_now_s() - self._warned_s >= RECORDER_WARN_PERIOD_S:
             self._warned_s = wall_now_s()
-            what = f"its subscriptions of {', '.join(missing)} to match" if missing else \
-                f"its announcement on {RECORDER_READY_TOPIC}"
-            self.get_logger().warn(f"wait_for_recorder: still waiting for bag_recorder: {what}")
+            what = [f"bag_recorder's announcement on {RECORDER_READY_TOPIC}"] \
+                if missing is None else \
+                [f"its subscriptions of {', '.join(missing)} to match"] if missing else []
+            what += [f"{name} to subscribe and match" for name in nodes]
+            self.get_logger().warn(f"still waiting for {'; '.join(what)}")
 
     # -- commands ---------------------------------------------------------------------------
     def _on_twist(self, msg: Twist) -> None:

@@ -57,6 +57,11 @@ class SimBridgeSettings:
                                       "announced that every recorded topic has a publisher "
                                       "and this bridge's recorded topics have matched it (the "
                                       "first message of every topic is then in the bag)")
+    wait_for_subscribers: tuple[str, ...] = setting((), "node names (e.g. goal_monitor): "
+                                                    "publish the first state only once each "
+                                                    "named node's subscriptions of this "
+                                                    "bridge's topics are matched (a node "
+                                                    "discovered late misses no step)")
     camera_enabled: bool = setting(True, "diff-drive and sphero: render and publish the overhead "
                                    "camera")
     camera_width: int = setting(640, "camera image width, px")
