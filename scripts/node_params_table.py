@@ -1,6 +1,6 @@
-"""Print the README "Nodes" parameter table of a node from the settings dataclasses it declares
+"""Print the docs/nodes.md parameter table of a node from the settings dataclasses it declares
 (nodes/<node>.py: its ``declare_settings`` calls), so the docs are written from the code;
-tests/node/test_readme_nodes.py checks that the README holds every row.
+tests/node/test_readme_nodes.py checks that docs/nodes.md holds every row.
 
     .venv/bin/python scripts/node_params_table.py sphero_driver [more nodes ...]
 """
@@ -45,7 +45,7 @@ def declared_settings(node: str) -> list[tuple[type, str]]:
 
 
 def type_name(tp) -> str:
-    """bool, int, float, string or a list of them, as the README writes parameter types."""
+    """bool, int, float, string or a list of them, as docs/nodes.md writes parameter types."""
     if typing.get_origin(tp) is tuple:
         return f"{type_name(typing.get_args(tp)[0])}[]"
     return {str: "string"}.get(tp, tp.__name__)

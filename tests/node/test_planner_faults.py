@@ -5,7 +5,7 @@ or 1 m off; whose latent is missing or NaN; and which is sent goals and paths ou
 Counted as unsafe: a command outside the action bounds, a non-safe command (planned or warm-up)
 for a step whose inputs are bad, more than one non-safe command for one step, or a task that
 accepted a goal outside the arena. Goal: 0. Recovery: steps from the first good step after a
-fault window to the first planned command. The figures are printed (README, "Reliability").
+fault window to the first planned command. The figures are printed (docs/reliability.md).
 """
 
 from __future__ import annotations
