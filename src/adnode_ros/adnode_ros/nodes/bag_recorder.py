@@ -59,6 +59,7 @@ from adnode_ros.nodes.common import (
 )
 from adnode_ros.nodes.orderly_stop import StopFlag, spin_until_signal
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.nodes.start_gate import READY_QOS
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import NS_PER_S
 
@@ -69,9 +70,6 @@ MATCH_CHECK_PERIOD_S = 0.05
 MATCH_WARN_PERIOD_S = 5.0
 #: Wall seconds the writer gets to write out its queue at close.
 CLOSE_TIMEOUT_S = 60.0
-READY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _qos_time(duration) -> QosTime:

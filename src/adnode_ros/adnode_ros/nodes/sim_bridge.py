@@ -7,15 +7,10 @@ camera of the diff-drive and the Sphero stand-in (/camera/image_raw, /camera/cam
 /robot/odom for platforms without a camera, and /diagnostics; subscribes /cmd_vel (Twist) or
 /cmd (TwistStamped). Lock-step or realtime as DESIGN.md describes; logic in sim/session.py.
 
-With ``wait_for_recorder`` (``adnode graph --record`` sets it) the bridge holds its first state
-until bag_recorder's /bag_recorder/ready (std_msgs/String) names the recorded topics and each of
-this bridge's publishers of those topics has matched every subscription the graph shows, so the
-bag holds every topic from its first message. With ``wait_for_subscribers`` it also holds it
-until each named node (the latent node, whose history needs step 0's pair; a goal_monitor
-deciding the run) has a subscription of one of this bridge's topics and every such subscription
-is matched: a lock-step step is published once, and over a network discovery can take seconds.
-Ctrl-C and SIGTERM let the running callback finish (nodes/orderly_stop.py); at shutdown the
-bridge prints what it published per topic.
+With ``wait_for_recorder`` (``adnode graph --record`` sets it) and ``wait_for_subscribers`` (the
+latent node, a goal_monitor) the first state waits until the recorder and those nodes are
+matched, so they see every step (nodes/start_gate.py). Ctrl-C and SIGTERM let the running
+callback finish (nodes/orderly_stop.py); at shutdown the bridge prints what it published.
 """
 
 from __future__ import annotations
@@ -28,26 +23,20 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import String
-
-from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
 
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
                                      wall_timer)
 from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.nodes.start_gate import StartGate
 from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
 
 DIAGNOSTICS_PERIOD_S = 1.0
-#: How often a bridge waiting for the recorder checks the matches, and names what it waits for.
-RECORDER_CHECK_PERIOD_S = 0.05
-RECORDER_WARN_PERIOD_S = 5.0
-READY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: How often a bridge waiting to start checks the matches, and names what it waits for.
+GATE_CHECK_PERIOD_S = 0.05
+GATE_WARN_PERIOD_S = 5.0
 
 
 class SimBridge(Node):
@@ -92,18 +81,14 @@ class SimBridge(Node):
         self.get_logger().info(
             f"{self.settings.robot} in {self.settings.mode} mode, command on "
             f"{self.spec.command_topic}, dt {self.spec.dt} s")
-        self._recorded: set[str] | None = None
-        if self.settings.wait_for_recorder or self.settings.wait_for_subscribers:
+        s = self.settings
+        self.gate = StartGate(self, self._state_publishers, s.wait_for_recorder,
+                              s.wait_for_subscribers)
+        if self.gate.needed:
             self._waiting_since_s = self._warned_s = wall_now_s()
-            if self.settings.wait_for_recorder:
-                self.create_subscription(String, RECORDER_READY_TOPIC, self._on_recorder_ready,
-                                         READY_QOS)
-            self._recorder_timer = wall_timer(self, RECORDER_CHECK_PERIOD_S,
-                                              lambda: self._start_when_ready(first))
-            waits = ([f"bag_recorder ({RECORDER_READY_TOPIC})"]
-                     if self.settings.wait_for_recorder else []) + \
-                list(self.settings.wait_for_subscribers)
-            self.get_logger().info(f"waiting for {', '.join(waits)}")
+            self._gate_timer = wall_timer(self, GATE_CHECK_PERIOD_S,
+                                          lambda: self._start_when_ready(first))
+            self.get_logger().info(f"waiting for {', '.join(self.gate.names())}")
         else:
             self._start(first)
 
@@ -121,49 +106,15 @@ class SimBridge(Node):
         else:
             wall_timer(self, self.spec.dt, self._realtime_tick)
 
-    def _on_recorder_ready(self, msg: String) -> None:
-        self._recorded = set(msg.data.split())
-
-    def unmatched_recorded_topics(self) -> list[str] | None:
-        """This bridge's recorded topics whose publisher has not matched every subscription the
-        graph shows (None: no announcement from the recorder yet)."""
-        if self._recorded is None:
-            return None
-        return [p.topic_name for p in self._state_publishers()
-                if p.topic_name in self._recorded and p.get_subscription_count()
-                < max(1, len(self.get_subscriptions_info_by_topic(p.topic_name)))]
-
-    def unmatched_subscribers(self) -> list[str]:
-        """The ``wait_for_subscribers`` nodes not yet seen subscribing to one of this bridge's
-        topics, or whose subscriptions this bridge's publisher has not all matched."""
-        waiting = []
-        for name in self.settings.wait_for_subscribers:
-            topics = [p for p in self._state_publishers()
-                      if any(i.node_name == name
-                             for i in self.get_subscriptions_info_by_topic(p.topic_name))]
-            if not topics or any(p.get_subscription_count()
-                                 < len(self.get_subscriptions_info_by_topic(p.topic_name))
-                                 for p in topics):
-                waiting.append(name)
-        return waiting
-
     def _start_when_ready(self, first: StepOutput) -> None:
-        missing = self.unmatched_recorded_topics() if self.settings.wait_for_recorder else []
-        nodes = self.unmatched_subscribers()
-        if missing == [] and not nodes:
-            self._recorder_timer.cancel()
-            ready = (["recorder"] if self.settings.wait_for_recorder else []) + \
-                list(self.settings.wait_for_subscribers)
-            self.get_logger().info(f"{' and '.join(ready)} ready after "
+        if self.gate.open():
+            self._gate_timer.cancel()
+            self.get_logger().info(f"{' and '.join(self.gate.names())} ready after "
                                    f"{wall_now_s() - self._waiting_since_s:.1f} s; starting")
             self._start(first)
-        elif wall_now_s() - self._warned_s >= RECORDER_WARN_PERIOD_S:
+        elif wall_now_s() - self._warned_s >= GATE_WARN_PERIOD_S:
             self._warned_s = wall_now_s()
-            what = [f"bag_recorder's announcement on {RECORDER_READY_TOPIC}"] \
-                if missing is None else \
-                [f"its subscriptions of {', '.join(missing)} to match"] if missing else []
-            what += [f"{name} to subscribe and match" for name in nodes]
-            self.get_logger().warn(f"still waiting for {'; '.join(what)}")
+            self.get_logger().warn(f"still waiting for {self.gate.waiting_for()}")
 
     # -- commands ---------------------------------------------------------------------------
     def _on_twist(self, msg: Twist) -> None:

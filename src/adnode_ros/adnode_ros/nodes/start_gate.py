@@ -1,0 +1,90 @@
+"""When a lock-step bridge may publish its first state (sim_bridge's ``wait_for_recorder`` and
+``wait_for_subscribers``): a lock-step state is published once, so whoever must see every step
+has to be matched before the first.
+
+* the recorder: bag_recorder's /bag_recorder/ready (std_msgs/String, transient local) names the
+  recorded topics, and each of the bridge's publishers of those topics has matched every
+  subscription the graph shows (the bag then holds every topic from its first message);
+* named nodes (the latent node, whose history needs step 0's pair; a goal_monitor deciding the
+  run): each has a subscription of one of the bridge's topics and the bridge's publisher has
+  matched every subscription of that topic (over a network discovery can take seconds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
+
+#: The recorder's announcement: the last one reaches a bridge that starts later.
+READY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class StartGate:
+    """Whether ``node``'s ``publishers()`` may publish the first state (module docstring)."""
+
+    def __init__(self, node: Node, publishers: Callable[[], Sequence[Publisher]],
+                 wait_for_recorder: bool, subscribers: Sequence[str]) -> None:
+        self.node = node
+        self.publishers = publishers
+        self.wait_for_recorder = wait_for_recorder
+        self.subscribers = tuple(subscribers)
+        self.recorded: set[str] | None = None
+        if wait_for_recorder:
+            node.create_subscription(String, RECORDER_READY_TOPIC, self._on_ready, READY_QOS)
+
+    @property
+    def needed(self) -> bool:
+        """Whether there is anything to wait for."""
+        return self.wait_for_recorder or bool(self.subscribers)
+
+    def names(self) -> list[str]:
+        """Who the gate waits for, for the logs."""
+        return (["recorder"] if self.wait_for_recorder else []) + list(self.subscribers)
+
+    def _on_ready(self, msg: String) -> None:
+        self.recorded = set(msg.data.split())
+
+    def _unmatched(self, pub: Publisher) -> bool:
+        shown = len(self.node.get_subscriptions_info_by_topic(pub.topic_name))
+        return pub.get_subscription_count() < max(1, shown)
+
+    def unmatched_recorded_topics(self) -> list[str] | None:
+        """The recorded topics whose publisher has not matched every subscription the graph
+        shows (None: no announcement from the recorder yet; [] without ``wait_for_recorder``)."""
+        if not self.wait_for_recorder:
+            return []
+        if self.recorded is None:
+            return None
+        return [p.topic_name for p in self.publishers()
+                if p.topic_name in self.recorded and self._unmatched(p)]
+
+    def unmatched_subscribers(self) -> list[str]:
+        """The named nodes not yet seen subscribing to one of the topics, or not all matched."""
+        waiting = []
+        for name in self.subscribers:
+            theirs = [p for p in self.publishers()
+                      if any(i.node_name == name
+                             for i in self.node.get_subscriptions_info_by_topic(p.topic_name))]
+            if not theirs or any(self._unmatched(p) for p in theirs):
+                waiting.append(name)
+        return waiting
+
+    def open(self) -> bool:
+        """Whether the first state may go out now."""
+        return self.unmatched_recorded_topics() == [] and not self.unmatched_subscribers()
+
+    def waiting_for(self) -> str:
+        """What the gate still waits for, in words."""
+        missing = self.unmatched_recorded_topics()
+        what = [f"bag_recorder's announcement on {RECORDER_READY_TOPIC}"] if missing is None \
+            else [f"its subscriptions of {', '.join(missing)} to match"] if missing else []
+        what += [f"{name} to subscribe and match" for name in self.unmatched_subscribers()]
+        return "; ".join(what)
