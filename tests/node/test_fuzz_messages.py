@@ -223,7 +223,7 @@ def test_the_planner_takes_any_input_and_commands_within_bounds(nodes, inputs):
     planner, _, _, recorders = nodes
     cmds = recorders[("mppi_planner", "pub_cmd")]
     start = len(cmds.sent)
-    planner.matcher = StepMatcher(None)   # each example from fresh stamps (realtime matcher)
+    planner.session.matcher = StepMatcher(None)   # each example from fresh stamps (realtime matcher)
     callbacks = {"odom": planner._on_odom, "latent": planner._on_latent,
                  "goal": planner._on_goal, "plan": planner._on_plan}
     for kind, msg in inputs:
@@ -233,12 +233,12 @@ def test_the_planner_takes_any_input_and_commands_within_bounds(nodes, inputs):
         else:
             callbacks[kind](msg)
     planner._check_staleness()
-    low, high = planner.core.low, planner.core.high
+    low, high = planner.session.core.low, planner.session.core.high
     for twist in cmds.sent[start:]:
         assert isinstance(twist, Twist)
         a = conv.action_from_twist(SPEC, twist)
         assert np.all(np.isfinite(a)) and np.all(a >= low) and np.all(a <= high), a
-    goal_xy = planner.core.mppi.critic
+    goal_xy = planner.session.core.mppi.critic
     for attr in ("goal",):
         if hasattr(goal_xy, attr):
             g = getattr(goal_xy, attr).cpu().numpy()
@@ -276,11 +276,11 @@ def test_a_step_at_the_end_of_time_and_invalid_stamps_are_survived(nodes):
     """Stamps hypothesis rarely draws: the last representable time (the planned path's later
     poses would overflow builtin_interfaces/Time) and stamps that are not times."""
     planner, _, estimator, recorders = nodes
-    planner.matcher = StepMatcher(None)
+    planner.session.matcher = StepMatcher(None)
     cmds = recorders[("mppi_planner", "pub_cmd")]
     latent_msg = JointState(name=[f"z{i}" for i in range(NZ)] + ["history_complete"],
                             position=[0.0] * NZ + [1.0])
-    invalid = planner.counts["invalid_stamps"], estimator.counts["invalid_stamp"]
+    invalid = planner.session.counts["invalid_stamps"], estimator.counts["invalid_stamp"]
     for stamp in (Time(sec=INT32_MAX, nanosec=999_999_999), Time(sec=3, nanosec=UINT32_MAX),
                   Time(sec=-5, nanosec=0)):
         n = len(cmds.sent)
@@ -291,5 +291,5 @@ def test_a_step_at_the_end_of_time_and_invalid_stamps_are_survived(nodes):
         estimator._on_pose(PoseStamped(header=odom.header))
         valid = stamp.sec >= 0 and stamp.nanosec < 1_000_000_000
         assert len(cmds.sent) == n + valid
-    assert planner.counts["invalid_stamps"] - invalid[0] == 4   # odometry and latent, twice
+    assert planner.session.counts["invalid_stamps"] - invalid[0] == 4   # odometry and latent, twice
     assert estimator.counts["invalid_stamp"] - invalid[1] == 2

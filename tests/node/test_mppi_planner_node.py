@@ -209,7 +209,7 @@ def test_lockstep_watchdog_publishes_the_safe_command_once(make_graph):
     assert "no odometry and latent" in probe.step(ex, t3)["message"]
     spin_for(ex, 2 * watchdog_s)
     assert len(probe.cmds) == 4
-    assert int(planner.counts["watchdog"]) == 2
+    assert int(planner.session.counts["watchdog"]) == 2
 
 
 def test_commands_stay_within_the_bounds(make_graph):

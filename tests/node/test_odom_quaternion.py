@@ -156,8 +156,8 @@ def test_the_planner_sends_the_safe_command_for_a_non_unit_quaternion(model_dir,
             assert "not a unit quaternion" in message, (label, message)
         else:
             assert values["source"] == "plan", (label, values, message)
-    assert planner.counts[conv.REJECTED_QUATERNION] == len(BAD)
-    assert planner.counts[conv.REJECTED_NON_FINITE] == 0
+    assert planner.session.counts[conv.REJECTED_QUATERNION] == len(BAD)
+    assert planner.session.counts[conv.REJECTED_NON_FINITE] == 0
     assert spin_until(ex, lambda: probe.summary("mppi_planner", conv.REJECTED_QUATERNION)
                       == len(BAD), timeout=5.0)
 

@@ -206,12 +206,12 @@ def graph(model_dir):
 
 
 def published(planner) -> int:
-    return sum(planner.counts[s] for s in (*NONSAFE, SOURCE_SAFE))
+    return sum(planner.session.counts[s] for s in (*NONSAFE, SOURCE_SAFE))
 
 
 def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(graph):
     planner, probe, ex = graph
-    low, high = planner.core.low, planner.core.high
+    low, high = planner.session.core.low, planner.session.core.high
     sent: Counter[str] = Counter()
     unsafe: Counter[str] = Counter()
     per_step: list[Counter[str]] = []
@@ -219,10 +219,10 @@ def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(grap
     for k in range(STEPS):
         stamp = T0_NS + k * STEP_NS
         kind = kind_at(k)
-        before = Counter({s: planner.counts[s] for s in (*NONSAFE, SOURCE_SAFE)})
-        n_cmds, ignored, jumps = len(probe.cmds), planner.matcher.ignored, \
-            planner.core.jumps.flagged
-        critic = planner.core.mppi.critic
+        before = Counter({s: planner.session.counts[s] for s in (*NONSAFE, SOURCE_SAFE)})
+        n_cmds, ignored, jumps = len(probe.cmds), planner.session.matcher.ignored, \
+            planner.session.core.jumps.flagged
+        critic = planner.session.core.mppi.critic
         probe.pub_clock.publish(Clock(clock=conv.stamp_msg(stamp)))
         assert spin_until(ex, lambda s=stamp: planner.get_clock().now().nanoseconds == s), k
         drain(ex)   # the staleness timer (node clock) fires on the new /clock
@@ -238,10 +238,10 @@ def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(grap
             what, value = BAD_GOALS[offset_in_window(k)]
             probe.goal(value) if what == "goal" else probe.path(value)
             sent[what] += 1
-        assert spin_until(ex, lambda: all(planner.received[t] == n for t, n in sent.items())
+        assert spin_until(ex, lambda: all(planner.session.received[t] == n for t, n in sent.items())
                           and len(probe.cmds) == published(planner)), \
-            f"step {k} ({kind}): sent {dict(sent)}, planner received {dict(planner.received)}"
-        delta = Counter({s: planner.counts[s] - before[s] for s in before})
+            f"step {k} ({kind}): sent {dict(sent)}, planner received {dict(planner.session.received)}"
+        delta = Counter({s: planner.session.counts[s] - before[s] for s in before})
         per_step.append(delta)
         actions = np.array(probe.cmds[n_cmds:]).reshape(-1, 2)
         unsafe["out_of_bounds"] += int(np.sum(np.any((actions < low - 1e-12)
@@ -250,10 +250,10 @@ def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(grap
         nonsafe_sent = sum(tuple(a) != SPEC.safe_action for a in actions)
         unsafe["non_safe_while_bad" if not step.allowed else "two_commands_for_one_step"] += \
             max(0, max(nonsafe, nonsafe_sent) - step.allowed)
-        unsafe["goal_outside_accepted"] += int(planner.core.mppi.critic is not critic)
-        ignored_in[kind] += planner.matcher.ignored - ignored
-        jumps_in[kind] += planner.core.jumps.flagged - jumps
-        rejected = planner.counts["rejected_tasks"]
+        unsafe["goal_outside_accepted"] += int(planner.session.core.mppi.critic is not critic)
+        ignored_in[kind] += planner.session.matcher.ignored - ignored
+        jumps_in[kind] += planner.session.core.jumps.flagged - jumps
+        rejected = planner.session.counts["rejected_tasks"]
 
     # the faults were really injected and caught
     windows = [(FIRST_FAULT + i * PERIOD, KINDS[i % len(KINDS)])

@@ -38,6 +38,17 @@ GOAL_SIZES = {"goal": 2, "stadium": 0, "path": 0, "sphero_circle": 0, "hover": 3
               "msd_goal": 1}
 
 
+#: Robot -> the task a /goal_pose sets and the goal components it reads from the pose.
+GOAL_POSE_TASKS = {"diffdrive": ("goal", 2), "sphero": ("goal", 2), "quadrotor": ("hover", 3),
+                   "msd": ("msd_goal", 1)}
+
+
+def goal_pose_task(robot: str, position: Sequence[float]) -> tuple[str, tuple[float, ...]]:
+    """(task, goal) a goal pose at ``position`` [x, y, z] sets on ``robot``."""
+    task, size = GOAL_POSE_TASKS[robot]
+    return task, tuple(float(v) for v in position[:size])
+
+
 def make_critic(settings: MPPISettings, task: str, goal: Sequence[float] = (),
                 path: PolylinePath | np.ndarray | None = None,
                 reference: PositionReference | None = None) -> Critic:

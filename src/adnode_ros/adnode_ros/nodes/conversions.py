@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Twist, TwistStamped
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from adnode_ros.data.messages import QuaternionError, odom_fields_to_state, unit_quaternion
@@ -165,4 +165,23 @@ def camera_info(info: dict, stamp: int, frame_id: str = "camera_optical_frame") 
     msg.k = [float(v) for v in np.ravel(info["K"])]
     msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     msg.p = [float(v) for v in np.ravel(info["P"])]
+    return msg
+
+
+def planned_path(spec: RobotSpec, trajectory: np.ndarray, stamp: int, frame_id: str) -> Path:
+    """nav_msgs/Path of predicted states [H+1, nx] (positions and orientations), the k-th
+    pose stamped ``stamp`` + k·dt."""
+    msg = Path()
+    msg.header.stamp = stamp_msg(stamp)
+    msg.header.frame_id = frame_id
+    step_ns = round(spec.dt * NS_PER_S)
+    for k, state in enumerate(trajectory):
+        pos, quat, _, _ = spec.state_to_odom(state)
+        ps = PoseStamped()
+        ps.header.stamp = stamp_msg(min(stamp + k * step_ns, MAX_STAMP_NS))
+        ps.header.frame_id = frame_id
+        p, o = ps.pose.position, ps.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in pos)
+        o.x, o.y, o.z, o.w = (float(v) for v in quat)
+        msg.poses.append(ps)
     return msg
