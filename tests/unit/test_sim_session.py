@@ -38,6 +38,8 @@ def test_nan_command_becomes_the_safe_action_and_clipping_is_reported():
     assert a.action.tolist() == [20.0] and "clipped" in a.note
     a, _ = s.advance(np.array([1.0, 2.0]))
     assert a.action.tolist() == [0.0] and "rejected" in a.note
+    assert (s.counts["steps"], s.counts["rejected"], s.counts["clipped"]) == (3, 2, 1)
+    assert s.diagnostics()["last_note"] == a.note
 
 
 def test_camera_frames_are_stamped_on_the_frame_grid():
@@ -53,3 +55,16 @@ def test_camera_frames_are_stamped_on_the_frame_grid():
 def test_camera_rate_must_divide_the_control_step():
     with pytest.raises(ValueError, match="whole number of frames"):
         SimBridgeSettings(robot="diffdrive", camera_fps=30.0)
+
+
+def test_realtime_holds_a_command_for_its_timeout_then_applies_the_safe_action_once_counted():
+    s = SimSession(SimBridgeSettings(robot="msd", mode="realtime", command_timeout_s=0.5))
+    safe = np.array(s.spec.safe_action, dtype=float)
+    assert np.array_equal(s.realtime_command(0), safe)           # no command yet: safe, uncounted
+    s.hold(np.array([1.5]), 0)
+    assert np.array_equal(s.realtime_command(int(0.5 * NS_PER_S)), [1.5])   # at the timeout
+    assert np.array_equal(s.realtime_command(int(0.6 * NS_PER_S)), safe)    # past it
+    assert np.array_equal(s.realtime_command(int(0.7 * NS_PER_S)), safe)
+    assert s.watchdog.expirations == 1 and s.diagnostics()["safe_timeouts"] == 1
+    s.hold(np.array([-0.5]), int(0.8 * NS_PER_S))
+    assert np.array_equal(s.realtime_command(int(0.9 * NS_PER_S)), [-0.5])

@@ -8,11 +8,7 @@ import time
 
 import pytest
 from adnode_ros.hardware.sphero_commands import U_TURN_MAX, SpheroCommandMapper
-from adnode_ros.hardware.sphero_driver_core import (
-    CommandWatchdog,
-    OdomStamps,
-    SpheroDriverSettings,
-)
+from adnode_ros.hardware.sphero_driver_core import OdomStamps, SpheroDriverSettings
 from adnode_ros.hardware.sphero_link import (
     BackOff,
     LinkState,
@@ -21,6 +17,7 @@ from adnode_ros.hardware.sphero_link import (
     find_bolt,
 )
 from adnode_ros.settings import SettingsError, from_mapping
+from adnode_ros.stamps import CommandWatchdog
 from fake_sphero import FakeBolt
 from spherov2.commands.drive import DriveFlags
 

@@ -1,9 +1,9 @@
-"""The ``sphero_driver`` node's logic without ROS: its settings, the stale-command watchdog and
-the stamp rule of ``/cmd_applied``.
+"""The ``sphero_driver`` node's logic without ROS: its settings and the stamp rule of
+``/cmd_applied``.
 
 * Commands older than ``command_timeout_s`` on the node clock (sim time with
-  ``use_sim_time``) stop the robot once (:class:`CommandWatchdog`); the next command drives
-  again.
+  ``use_sim_time``) stop the robot once (stamps.CommandWatchdog, shared with the bridge's
+  realtime mode); the next command drives again.
 * ``/cmd_applied`` is stamped with the latest ``/robot/odom`` stamp received before the command
   was sent (DESIGN.md): :class:`OdomStamps`; before any odometry it falls back to the node clock
   and counts the message as unpaired.
@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 from adnode_ros.hardware.sphero_link import BackOff, LedPatch
 from adnode_ros.settings import setting
-from adnode_ros.stamps import NS_PER_S
 
 
 @dataclass(frozen=True)
@@ -69,33 +68,6 @@ class SpheroDriverSettings:
     def backoff(self) -> BackOff:
         """A fresh reconnect back-off (ValueError for bad delays)."""
         return BackOff(self.reconnect_initial_s, self.reconnect_max_s)
-
-
-class CommandWatchdog:
-    """Says once when the newest command is older than ``timeout_s`` (clock in ns)."""
-
-    def __init__(self, timeout_s: float) -> None:
-        self.timeout_ns = round(timeout_s * NS_PER_S)
-        self.last_ns: int | None = None
-        self.expirations = 0
-
-    def command(self, now_ns: int) -> None:
-        """A command arrived at ``now_ns``."""
-        self.last_ns = now_ns
-
-    def expired(self, now_ns: int) -> bool:
-        """True exactly once per silence longer than the timeout; a clock that went back
-        (sim time restarted) restarts the wait."""
-        if self.last_ns is None:
-            return False
-        if now_ns < self.last_ns:
-            self.last_ns = now_ns
-            return False
-        if now_ns - self.last_ns <= self.timeout_ns:
-            return False
-        self.last_ns = None
-        self.expirations += 1
-        return True
 
 
 class OdomStamps:

@@ -32,15 +32,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
 from std_msgs.msg import String
 
 from adnode_ros.data.bag_io import BagError, BagWriter, QueuedBagWriter
@@ -49,19 +40,13 @@ from adnode_ros.data.record_replay import (
     BagRecorderSettings,
     default_bag_name,
 )
-from adnode_ros.nodes.common import (
-    LOCKSTEP_QOS,
-    diagnostic_array,
-    message_class,
-    run_node,
-    wall_now_s,
-    wall_timer,
-)
+from adnode_ros.nodes.bag_qos import offered_qos, subscription_qos
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, message_class, run_node,
+                                     wall_now_s, wall_timer)
 from adnode_ros.nodes.orderly_stop import StopFlag, spin_until_signal
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.nodes.start_gate import READY_QOS
 from adnode_ros.settings import SettingsError
-from adnode_ros.stamps import NS_PER_S
 
 DIAGNOSTICS_PERIOD_S = 1.0
 #: How often the recorder checks that every topic has a matched publisher, wall s.
@@ -70,30 +55,6 @@ MATCH_CHECK_PERIOD_S = 0.05
 MATCH_WARN_PERIOD_S = 5.0
 #: Wall seconds the writer gets to write out its queue at close.
 CLOSE_TIMEOUT_S = 60.0
-
-
-def _qos_time(duration) -> QosTime:
-    ns = duration.nanoseconds
-    return QosTime(sec=ns // NS_PER_S, nsec=ns % NS_PER_S)
-
-
-def offered_qos(profile: QoSProfile) -> Qos:
-    """A QoS profile as the bag stores it (rosbags' Qos; same enum values)."""
-    return Qos(history=QosHistory(int(profile.history)), depth=profile.depth,
-               reliability=QosReliability(int(profile.reliability)),
-               durability=QosDurability(int(profile.durability)),
-               deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
-               liveliness=QosLiveliness(int(profile.liveliness)),
-               liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
-               avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
-
-
-def subscription_qos(depth: int) -> QoSProfile:
-    """The recorder's subscription QoS: reliable, volatile, keep-last ``depth`` (it matches
-    every reliable publisher; the project's publishers all are)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
 
 
 class BagRecorder(Node):

@@ -43,6 +43,11 @@ def wall_now_s() -> float:
     return STEADY_CLOCK.now().nanoseconds / NS_PER_S
 
 
+def wall_now_ns() -> int:
+    """Steady wall-clock time in nanoseconds."""
+    return STEADY_CLOCK.now().nanoseconds
+
+
 def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> DiagnosticArray:
     """A DiagnosticArray with one status named after the node."""
     msg = DiagnosticArray()

@@ -1,26 +1,19 @@
 """latent_inference: /robot/odom + /cmd_applied (+ /sim/env_factors) -> /robot/latent.
 
-One sensor_msgs/JointState per odometry stamp, stamped with it: ``name`` = z0 … z{nz−1},
-``history_complete``; ``position`` = z̃ then 1.0 / 0.0 (DESIGN.md). z̃ comes from the adaptive
-module over the last M (state, applied action) pairs, from the encoder of /sim/env_factors
-(Phase 1 kinds) or from e₀ held (fixed NODE); logic in control/latent_loop.py. A repeated stamp
-re-publishes the stored latent; a stamp gap > 3·dt starts an episode. Odometry with NaN/Inf or
-an orientation that is not a unit quaternion (norm outside 1 ± 1e-3) pairs with no action (its
-latent is still answered) and is counted in /diagnostics by reason (``rejected_odom_…``).
-
-Online learning form (b) (``online_learning.enabled``, no privileged topic) estimates the
-environment factors ê from the observed transitions through the frozen encoder g and state net
-in a background thread with one torch thread (training/online_worker.py); z̃ = g(ê) (on g's
-image) is published from the first step, each kept update's from the next latent on, and the
-adapted estimate is saved with the checkpoint on shutdown (the next run starts from it).
-"""
+One sensor_msgs/JointState per odometry stamp, stamped with it (``name`` z0 … z{nz−1},
+``history_complete``; DESIGN.md): z̃ from the adaptive module over the last M (state, applied
+action) pairs, the encoder of /sim/env_factors (Phase 1 kinds) or e₀ held (fixed NODE). The
+pairing, episodes, re-publishes and rejections (NaN/Inf, not a unit quaternion: counted by
+reason) are control/latent_loop.py's. Online learning form (b) (``online_learning.enabled``)
+estimates the factors ê from the transitions in a background thread
+(training/online_worker.py), publishes z̃ = g(ê) and saves the adapted estimate with the
+checkpoint on shutdown (the next run starts from it)."""
 
 from __future__ import annotations
 
 import sys
 import time
 from collections import deque
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -30,32 +23,15 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from adnode_ros.control.latent_loop import (
-    EVENT_NO_ENV,
-    EVENT_NON_FINITE,
-    EVENT_OUT_OF_ORDER,
-    Latent,
-    LatentCore,
-    LatentNodeSettings,
-    OnlineSample,
-)
+from adnode_ros.control.latent_loop import (EVENT_NO_ENV, EVENT_NON_FINITE, EVENT_OUT_OF_ORDER,
+                                            Latent, LatentCore, LatentNodeSettings, OnlineSample)
 from adnode_ros.data.messages import joint_fields_to_env, latent_labels
 from adnode_ros.dynamics import CheckpointError, MissingEncoderError, load_model, read_config
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (
-    LOCKSTEP_QOS,
-    diagnostic_array,
-    run_node,
-    wall_now_s,
-    wall_timer,
-)
-from adnode_ros.nodes.params import (
-    ModelLocation,
-    declare_settings,
-    origin,
-    reject_unknown_parameters,
-    resolve_shipped_path,
-)
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
+                                     wall_timer)
+from adnode_ros.nodes.params import (ModelLocation, declare_settings, origin,
+                                     reject_unknown_parameters, resolve_shipped_path)
 from adnode_ros.settings import SettingsError
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
 
@@ -190,26 +166,18 @@ class LatentInference(Node):
             values.update(odom_callback_mean_ms=f"{1e3 * np.mean(self.callback_s):.2f}",
                           odom_callback_max_ms=f"{1e3 * np.max(self.callback_s):.2f}")
         if self.worker is not None:
-            values.update(online_samples=self.worker.samples, online_updates=self.worker.updates,
-                          online_latent_swaps=self.swaps,
-                          online_estimate=" ".join(f"{v:.4g}" for v in self.worker.estimate),
-                          online_error=self.worker.error)
+            values.update(self.worker.diagnostics(), online_latent_swaps=self.swaps)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         self.pub_diag.publish(diagnostic_array(self, level, "ok" if not bad else
                                                f"{bad} inputs rejected or unanswerable", values))
-
-    def output_path(self) -> Path:
-        """Where the adapted checkpoint goes on shutdown (``output_path``, else model_path as
-        given + ``_online``, relative to the working directory)."""
-        out = self.online_settings.output_path
-        return Path(out) if out else Path(self.settings.model_path.rstrip("/") + "_online")
 
     def destroy_node(self) -> None:
         """Stop online learning and save the adapted model, then the node."""
         if self.worker is not None:
             start = time.monotonic()
             original = read_config(self.model_dir).get("training", {})
-            path = self.worker.stop(self.output_path(), training={"offline": original})
+            path = self.worker.stop(self.online_settings.output_for(self.settings.model_path),
+                                    training={"offline": original})
             # printed, not logged: after Ctrl-C the context that /rosout needs is already gone
             print(f"latent_inference: saved the adapted model to {path} ({self.worker.updates} "
                   f"updates, {self.worker.samples} samples, estimate "

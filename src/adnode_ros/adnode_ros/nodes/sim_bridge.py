@@ -26,8 +26,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
-                                     wall_timer)
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_ns,
+                                     wall_now_s, wall_timer)
 from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.nodes.start_gate import StartGate
@@ -48,9 +48,6 @@ class SimBridge(Node):
         reject_unknown_parameters(self)
         self.session = SimSession(self.settings)
         self.spec = self.session.spec
-        self.counts = {"steps": 0, "rejected": 0, "clipped": 0, "stale_dropped": 0,
-                       "safe_timeouts": 0, "republished": 0}
-        self.last_note = ""
         qos = LOCKSTEP_QOS
         self.pub_clock = self.create_publisher(Clock, "/clock", qos)
         self.pub_truth = self.create_publisher(Odometry, "/sim/ground_truth", qos)
@@ -58,9 +55,7 @@ class SimBridge(Node):
             if self.settings.publishes_env_factors else None
         self.pub_applied = self.create_publisher(TwistStamped, "/cmd_applied", qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
-        self.pub_odom = None
-        self.pub_image = self.pub_info = None
-        self.camera_info = None
+        self.pub_odom = self.pub_image = self.pub_info = self.camera_info = None
         if self.settings.has_camera:
             self.pub_image = self.create_publisher(Image, "/camera/image_raw", qos)
             self.pub_info = self.create_publisher(CameraInfo, "/camera/camera_info", qos)
@@ -72,8 +67,6 @@ class SimBridge(Node):
         else:
             self.create_subscription(TwistStamped, "/cmd", self._on_twist_stamped, qos)
         self._last_publish_s = wall_now_s()
-        self._command: np.ndarray | None = None
-        self._command_wall_s = -np.inf
         self.sent = {pub.topic_name: 0 for pub in self._state_publishers()}
         self.started = False
         first = self.session.start()
@@ -123,7 +116,7 @@ class SimBridge(Node):
     def _on_twist_stamped(self, msg: TwistStamped) -> None:
         current = self.session.current
         if current is not None and conv.stamp_ns(msg.header.stamp) < current.stamp_ns:
-            self.counts["stale_dropped"] += 1
+            self.session.counts["stale_dropped"] += 1
             return
         self._on_command(conv.action_from_twist(self.spec, msg.twist))
 
@@ -133,16 +126,10 @@ class SimBridge(Node):
         if self.settings.mode == "lockstep":
             self._advance(action)
         else:
-            self._command, self._command_wall_s = action, wall_now_s()
+            self.session.hold(action, wall_now_ns())
 
     def _realtime_tick(self) -> None:
-        fresh = self._command is not None and \
-            wall_now_s() - self._command_wall_s <= self.settings.command_timeout_s
-        if self._command is not None and not fresh:
-            self.counts["safe_timeouts"] += 1
-            self._command = None
-        action = self._command if fresh else np.array(self.spec.safe_action, dtype=float)
-        self._advance(action)
+        self._advance(self.session.realtime_command(wall_now_ns()))
 
     def _advance(self, action: np.ndarray) -> None:
         applied, out = self.session.advance(action)
@@ -155,11 +142,7 @@ class SimBridge(Node):
 
     # -- publishing -------------------------------------------------------------------------
     def _publish_applied(self, applied: AppliedCommand) -> None:
-        self.counts["steps"] += 1
         if applied.note:
-            key = "rejected" if applied.note.startswith("rejected") else "clipped"
-            self.counts[key] += 1
-            self.last_note = applied.note
             self.get_logger().warn(f"command at stamp {applied.stamp_ns} ns: {applied.note}")
         self._send(self.pub_applied, conv.twist_stamped(self.spec, applied.action,
                                                         applied.stamp_ns))
@@ -186,18 +169,14 @@ class SimBridge(Node):
         if self.session.current is None or \
                 wall_now_s() - self._last_publish_s < 0.9 * self.settings.lockstep_wait_s:
             return
-        self.counts["republished"] += 1
+        self.session.counts["republished"] += 1
         self._publish_state(self.session.current)
 
     def _publish_diagnostics(self) -> None:
-        cur = self.session.current
-        level = DiagnosticStatus.WARN if self.counts["rejected"] else DiagnosticStatus.OK
-        values = dict(self.counts, started=self.started, mode=self.settings.mode,
-                      robot=self.settings.robot,
-                      episode=cur.episode if cur else -1,
-                      episode_step=cur.episode_step if cur else -1,
-                      sim_time_ns=cur.stamp_ns if cur else 0, last_note=self.last_note)
-        self.pub_diag.publish(diagnostic_array(self, level, self.last_note or "ok", values))
+        level = DiagnosticStatus.WARN if self.session.counts["rejected"] else DiagnosticStatus.OK
+        self.pub_diag.publish(diagnostic_array(self, level, self.session.last_note or "ok",
+                                               {**self.session.diagnostics(),
+                                                "started": self.started}))
 
     def destroy_node(self) -> None:
         """Let the subscribers acknowledge what was published, then print it per topic

@@ -30,11 +30,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
 from adnode_ros.hardware.sphero_commands import RollCommand, SpheroCommandMapper
-from adnode_ros.hardware.sphero_driver_core import (
-    CommandWatchdog,
-    OdomStamps,
-    SpheroDriverSettings,
-)
+from adnode_ros.hardware.sphero_driver_core import OdomStamps, SpheroDriverSettings
 from adnode_ros.hardware.sphero_link import (
     BatteryReading,
     LinkState,
@@ -46,6 +42,7 @@ from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
+from adnode_ros.stamps import CommandWatchdog
 
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Watchdog checks per command timeout.

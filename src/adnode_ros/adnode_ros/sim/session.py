@@ -20,7 +20,7 @@ import numpy as np
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 from adnode_ros.sim.base import Simulator, make_simulator
-from adnode_ros.stamps import NS_PER_S
+from adnode_ros.stamps import NS_PER_S, CommandWatchdog
 
 #: Platforms whose simulator renders the overhead camera.
 CAMERA_ROBOTS = ("diffdrive", "sphero")
@@ -178,6 +178,35 @@ class SimSession:
         self._episode_start_ns = 0
         self.current: StepOutput | None = None
         self.finished = False
+        #: Realtime: the newest command holds for command_timeout_s (wall), then the safe one.
+        self.held: np.ndarray | None = None
+        self.watchdog = CommandWatchdog(settings.command_timeout_s)
+        #: Steps applied, commands rejected / clipped, stale /cmd dropped, states re-published.
+        self.counts = {"steps": 0, "rejected": 0, "clipped": 0, "stale_dropped": 0,
+                       "republished": 0}
+        self.last_note = ""
+
+    # -- realtime commands ----------------------------------------------------------------
+    def hold(self, command: np.ndarray, now_ns: int) -> None:
+        """Realtime: ``command`` arrived at wall time ``now_ns``."""
+        self.held = command
+        self.watchdog.command(now_ns)
+
+    def realtime_command(self, now_ns: int) -> np.ndarray:
+        """Realtime: what the step at wall time ``now_ns`` applies (the held command, the safe
+        action once it is older than ``command_timeout_s``; ``watchdog.expirations`` counts)."""
+        if self.watchdog.expired(now_ns):
+            self.held = None
+        return self.held if self.held is not None else np.array(self.spec.safe_action, float)
+
+    def diagnostics(self) -> dict[str, object]:
+        """The counters, the episode and sim time, for /diagnostics."""
+        cur = self.current
+        return dict(self.counts, safe_timeouts=self.watchdog.expirations,
+                    mode=self.settings.mode, robot=self.settings.robot,
+                    episode=cur.episode if cur else -1,
+                    episode_step=cur.episode_step if cur else -1,
+                    sim_time_ns=cur.stamp_ns if cur else 0, last_note=self.last_note)
 
     # -- episodes -------------------------------------------------------------------------
     def start(self) -> StepOutput:
@@ -251,6 +280,10 @@ class SimSession:
             gap_ns = round(self.settings.episode_gap_s * NS_PER_S)
             return None, self._start_episode(cur.stamp_ns + gap_ns)
         action, note = self.sanitize(command)
+        self.counts["steps"] += 1
+        if note:
+            self.counts["rejected" if note.startswith("rejected") else "clipped"] += 1
+            self.last_note = note
         state = self.sim.step(action, render_frames=self.frames_per_step) \
             if self.frames_per_step else self.sim.step(action)
         self.episode_step += 1

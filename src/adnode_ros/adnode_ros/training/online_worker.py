@@ -46,6 +46,12 @@ class OnlineLearningSettings(EnvEstimatorSettings):
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError("explore_prob must be in [0, 1]")
 
+    def output_for(self, model_path: str) -> Path:
+        """Where the adapted checkpoint goes: ``output_path``, else ``model_path`` as given +
+        ``_online`` (relative to the working directory)."""
+        return Path(self.output_path) if self.output_path \
+            else Path(model_path.rstrip("/") + "_online")
+
 
 class OnlineWorker:
     """Background form-(b) estimation on a copy of ``model`` (module docstring).
@@ -96,6 +102,12 @@ class OnlineWorker:
     @property
     def estimate(self) -> np.ndarray:
         return self.estimator.estimate
+
+    def diagnostics(self) -> dict[str, object]:
+        """What /diagnostics reports of online learning."""
+        return {"online_samples": self.samples, "online_updates": self.updates,
+                "online_estimate": " ".join(f"{v:.4g}" for v in self.estimate),
+                "online_error": self.error}
 
     def _latent(self) -> np.ndarray:
         return self.estimator.latent()[0].detach().cpu().double().numpy()
