@@ -24,11 +24,8 @@ from adnode_ros.data.bag_io import BagError, BagReader
 from adnode_ros.data.record_replay import CLOCK_TOPIC, BagPlayerSettings, Playback
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import message_class, run_node
-from adnode_ros.nodes.params import (
-    declare_settings,
-    find_shipped_path,
-    reject_unknown_parameters,
-)
+from adnode_ros.nodes.model_location import find_shipped_path
+from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import NS_PER_S
 

@@ -30,8 +30,8 @@ from adnode_ros.dynamics import CheckpointError, MissingEncoderError, load_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
                                      wall_timer)
-from adnode_ros.nodes.params import (ModelLocation, declare_settings, origin,
-                                     reject_unknown_parameters, resolve_shipped_path)
+from adnode_ros.nodes.model_location import ModelLocation, resolve_shipped_path
+from adnode_ros.nodes.params import declare_settings, origin, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
 

@@ -31,13 +31,8 @@ from sensor_msgs.msg import BatteryState
 
 from adnode_ros.hardware.sphero_commands import RollCommand, SpheroCommandMapper
 from adnode_ros.hardware.sphero_driver_core import OdomStamps, SpheroDriverSettings
-from adnode_ros.hardware.sphero_link import (
-    BatteryReading,
-    LinkState,
-    SpheroConnectionError,
-    SpheroLink,
-    find_bolt,
-)
+from adnode_ros.hardware.sphero_link import (BatteryReading, LinkState, SpheroConnectionError,
+                                             SpheroLink, find_bolt)
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
