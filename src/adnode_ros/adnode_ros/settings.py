@@ -32,6 +32,20 @@ def yaml_problem(exc: yaml.YAMLError) -> str:
     return " ".join(str(exc).split())
 
 
+def read_yaml(path: str | Path, what: str, error: type[SettingsError] = SettingsError) -> Any:
+    """The document of the YAML file ``path`` (the one reader of every settings, params,
+    scenario, layout and calibration file; rosbag2's metadata.yaml has its own in data/).
+    ``error`` (SettingsError or a subclass) names the file and ``what`` it is when it cannot be
+    read, and the line and column when it is not YAML."""
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read {what}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise error(f"{path}: not valid YAML: {yaml_problem(exc)}") from exc
+
+
 def setting(default: Any, doc: str, **kwargs) -> Any:
     """A dataclass field with a default and a one-line description (units included)."""
     return dataclasses.field(default=default, metadata={"doc": doc, **kwargs})
@@ -94,12 +108,7 @@ def from_mapping(cls: type[T], mapping: dict[str, Any], source: str = "settings"
 def read_ros_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
     """The ``ros__parameters`` of ``node_name`` (or of ``/**``) in a ROS 2 params file."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise SettingsError(f"{path}: cannot read params file: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise SettingsError(f"{path}: not valid YAML: {yaml_problem(exc)}") from exc
+    doc = read_yaml(path, "params file")
     if not isinstance(doc, dict):
         raise SettingsError(f"{path}: a params file maps node names to ros__parameters")
     params: dict[str, Any] = {}

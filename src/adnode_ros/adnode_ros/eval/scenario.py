@@ -38,7 +38,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from adnode_ros.control.mppi import NODE_NAME, MPPISettings
 from adnode_ros.control.paths import (
@@ -50,7 +49,7 @@ from adnode_ros.control.paths import (
 )
 from adnode_ros.eval.fields import Region, RegionField
 from adnode_ros.robots.registry import ROBOT_NAMES, get_robot
-from adnode_ros.settings import SettingsError, from_ros_params_file
+from adnode_ros.settings import SettingsError, from_ros_params_file, read_yaml
 from adnode_ros.sim.friction_fields import FIELD_NAMES, FrictionField, make_field
 from adnode_ros.sim.wind_fields import WIND_NAMES, WindField, make_wind
 
@@ -544,13 +543,8 @@ def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path("."
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file (:func:`parse_scenario`)."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from exc
-    return parse_scenario(doc, str(path), path.parent)
+    return parse_scenario(read_yaml(path, "scenario file", ScenarioError), str(path),
+                          path.parent)
 
 
 def scenario_dir() -> Path:

@@ -48,7 +48,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.paths import (
@@ -72,6 +71,7 @@ from adnode_ros.eval.tables import (
     summarize_table,
 )
 from adnode_ros.robots.sphero import DT, TextureLayout, read_layout
+from adnode_ros.settings import read_yaml
 
 TABLE = "table4"
 TITLE = ("Table 4: Sphero BOLT stand-in (sim), goal reaching and path tracking on two friction "
@@ -525,7 +525,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
     wall = time.perf_counter() - started
     records = wanted_records(store, jobs, digests)
     paper_file = find_paper_results()
-    paper = yaml.safe_load(paper_file.read_text()) if paper_file else None
+    paper = read_yaml(paper_file, "paper results file") if paper_file else None
     where = ("the real Sphero BOLT (sphero graph, realtime; states from /robot/odom)"
              if options.hardware else "the sim stand-in (sim_sphero graph, lock-step; states "
              "from /sim/ground_truth)")

@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
 from adnode_ros.dynamics import KINDS, DynamicsModel, decoding_digest, load_model, read_config
 from adnode_ros.eval.episode import EpisodeRunner, quick_settings
@@ -52,6 +51,7 @@ from adnode_ros.eval.scenario import Scenario, load_scenario, scenario_dir
 from adnode_ros.eval.stats import paired_bootstrap, summarize
 from adnode_ros.robots.quadrotor import QuadrotorParams
 from adnode_ros.robots.registry import get_robot
+from adnode_ros.settings import read_yaml
 from adnode_ros.sim.base import make_simulator
 from adnode_ros.sim.quadrotor_torch import ORACLE_KIND, QuadrotorOracle
 
@@ -699,7 +699,7 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
     records = run_jobs(list(jobs.values()), models_root, raw_dir, options, spec.name)
     wall = time.perf_counter() - started
     paper_file = find_paper_results()
-    paper = yaml.safe_load(paper_file.read_text()) if paper_file else None
+    paper = read_yaml(paper_file, "paper results file") if paper_file else None
     header = [
         f"Command: `{command or spec.name}`" + (" (quick: not comparable to the paper)"
                                                  if options.quick else ""),

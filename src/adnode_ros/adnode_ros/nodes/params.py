@@ -7,17 +7,15 @@ from __future__ import annotations
 import dataclasses
 import sys
 import typing
-from pathlib import Path
 from typing import TypeVar
 
-import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from adnode_ros.settings import (SettingsError, coerce, field_types, read_ros_params_file,
-                                 yaml_problem)
+                                 read_yaml)
 
 T = TypeVar("T")
 
@@ -50,12 +48,7 @@ def check_params_files(argv: list[str]) -> None:
     YAML or is not laid out as ``{node: {ros__parameters: {...}}}`` (checked before rcl reads
     them, so the error is one line, not rcl's log plus a traceback)."""
     for path in params_files(argv):
-        try:
-            doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError) as exc:
-            raise SettingsError(f"{path}: cannot read params file: {exc}") from exc
-        except yaml.YAMLError as exc:
-            raise SettingsError(f"{path}: not valid YAML: {yaml_problem(exc)}") from exc
+        doc = read_yaml(path, "params file")
         if not isinstance(doc, dict) or not all(
                 isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)
                 for v in doc.values()):

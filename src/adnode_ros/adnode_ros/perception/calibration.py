@@ -29,9 +29,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
 from adnode_ros.perception.camera import FISHEYE_MODELS, CameraIntrinsics, CameraPose
+from adnode_ros.settings import SettingsError, read_yaml
 
 #: Fewest correspondences solvePnP is given (the issue's "four or more known table points").
 MIN_POINTS = 4
@@ -42,7 +42,7 @@ COLLINEAR_TOL_M = 1e-3
 TRACKER_NODE = "camera_blob_tracker"
 
 
-class CalibrationInputError(ValueError):
+class CalibrationInputError(SettingsError):
     """A points file or its correspondences cannot calibrate a camera; names the problem."""
 
 
@@ -117,12 +117,7 @@ def read_points(path: str | Path) -> list[TablePoint]:
     """The correspondences of a points file (module docstring); CalibrationInputError names the
     file and the entry that is wrong."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CalibrationInputError(f"{path}: cannot read points file: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise CalibrationInputError(f"{path}: not valid YAML: {exc}") from None
+    doc = read_yaml(path, "points file", CalibrationInputError)
     entries = doc.get("points") if isinstance(doc, dict) else None
     if not isinstance(entries, list):
         raise CalibrationInputError(f"{path}: needs a list 'points' of {{name, world: [x, y(, z)] "
@@ -218,15 +213,11 @@ def write_tracker_pose(params_path: str | Path, result: CalibrationResult,
     under ``ros__parameters``), every other line and comment kept; the file is written
     atomically and read back through the tracker's settings. Returns the path written."""
     from adnode_ros.perception.blob_tracker import BlobTrackerSettings
-    from adnode_ros.settings import SettingsError, from_ros_params_file
+    from adnode_ros.settings import from_ros_params_file
 
     src = Path(params_path)
-    try:
-        text = src.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CalibrationInputError(f"{src}: cannot read the tracker's params file: {exc}") \
-            from None
-    doc = yaml.safe_load(text)
+    doc = read_yaml(src, "the tracker's params file", CalibrationInputError)
+    text = src.read_text(encoding="utf-8")
     if not isinstance(doc, dict) or TRACKER_NODE not in doc:
         raise CalibrationInputError(f"{src}: has no {TRACKER_NODE}: ros__parameters section")
     comment = f"  # {note}" if note else ""

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
 from adnode_ros.robots.frames import quat_wxyz_to_rotmat
+from adnode_ros.settings import SettingsError, read_yaml
 
 #: Distortion models this module undistorts, with the coefficient counts it accepts
 #: (an empty D means no distortion whatever the model says).
@@ -28,7 +28,7 @@ PARALLEL_EPS = 1e-9
 IDENTITY_R = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
-class CalibrationError(ValueError):
+class CalibrationError(SettingsError):
     """A camera calibration (CameraInfo fields or YAML file) is unusable; names the problem."""
 
 
@@ -160,12 +160,7 @@ def read_calibration_yaml(path: str | Path) -> CameraIntrinsics:
     ``camera_matrix``, ``distortion_model``, ``distortion_coefficients``,
     ``rectification_matrix``, ``projection_matrix``; matrices as {rows, cols, data})."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CalibrationError(f"{path}: cannot read calibration file: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f"{path}: not valid YAML: {exc}") from exc
+    doc = read_yaml(path, "calibration file", CalibrationError)
     if not isinstance(doc, dict):
         raise CalibrationError(f"{path}: a calibration file is a mapping of "
                                "camera_calibration keys")

@@ -25,10 +25,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from adnode_ros.robots.frames import quat_xyzw_to_yaw, wrap_angle, yaw_to_quat_xyzw
 from adnode_ros.robots.spec import RobotSpec
+from adnode_ros.settings import SettingsError, read_yaml
 
 #: Overhead camera rate (frames/s) and frames per control step; dt = 4/60 s exactly.
 CAMERA_FPS = 60.0
@@ -116,7 +116,7 @@ def yaw_to_heading_deg(yaw: float, yaw_at_zero: float = 0.0) -> float:
 # texture layouts
 
 
-class LayoutError(ValueError):
+class LayoutError(SettingsError):
     """A texture layout file is unreadable or malformed; the message names file and entry."""
 
 
@@ -297,10 +297,5 @@ def read_layout(path: str | Path) -> TextureLayout:
           - {texture: paper, x: [0.2, 0.5], y: [-0.3, 0.1]}
     """
     p = resolve_layout_path(path)
-    try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise LayoutError(f"{p}: cannot read layout file: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise LayoutError(f"{p}: not valid YAML: {exc}") from None
+    doc = read_yaml(p, "layout file", LayoutError)
     return layout_from_mapping(doc, str(p), default_name=p.stem)
