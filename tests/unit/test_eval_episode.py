@@ -143,3 +143,38 @@ def test_msd_episode_with_an_untrained_model_runs_to_the_step_limit():
 def test_a_model_for_another_robot_is_refused():
     with pytest.raises(ValueError, match="a msd model cannot run a diffdrive scenario"):
         EpisodeRunner(goal_scenario(10), create_model("msd", "adnode_p2"))
+
+
+class GlitchingSim:
+    """The diff-drive simulator whose reading of step ``at`` is NaN (a sensor glitch: the
+    simulated robot itself is fine)."""
+
+    def __init__(self, sim, at: int) -> None:
+        self.sim, self.at, self.k = sim, at, 0
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+    def reset(self, *args, **kwargs):
+        self.k = 0
+        return self.sim.reset(*args, **kwargs)
+
+    def step(self, action):
+        state = self.sim.step(action)
+        self.k += 1
+        return np.full_like(state, np.nan) if self.k == self.at else state
+
+
+def test_a_nan_state_gets_the_safe_command_as_in_the_graph():
+    """The evaluation runs the planner node's core: a NaN state is answered with the safe
+    action (zero velocity), and the episode goes on planning from the next state."""
+    sc = goal_scenario(14)
+    plain = runner(sc, FunctionMotionModel(unicycle))
+    glitch = runner(sc, FunctionMotionModel(unicycle), sim=GlitchingSim(plain.sim, at=8))
+    result = glitch.run(2, record=True)
+    assert result.steps == 14
+    assert np.isnan(result.states[8]).all()
+    assert result.actions[8].tolist() == [0.0, 0.0]               # answered safely
+    assert np.all(np.isfinite(result.actions)) and np.abs(result.actions[9:]).max() > 0.0
+    reference = runner(sc, FunctionMotionModel(unicycle)).run(2, record=True)
+    np.testing.assert_array_equal(result.actions[:8], reference.actions[:8])

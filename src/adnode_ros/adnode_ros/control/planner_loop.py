@@ -24,7 +24,8 @@ import torch
 
 from adnode_ros.control.episodes import EpisodeTracker
 from adnode_ros.control.history import WarmupActions
-from adnode_ros.control.mppi import MPPI, Critic, DynamicsMotionModel, MPPISettings
+from adnode_ros.control.mppi import (MPPI, Critic, DynamicsMotionModel, MotionModel,
+                                    MPPISettings)
 from adnode_ros.control.mppi.motion_model import StepModel
 from adnode_ros.control.tasks import GOAL_SIZES, TASK_ROBOTS
 from adnode_ros.robots.registry import get_robot
@@ -173,14 +174,17 @@ class PlannerCore:
         warmup_seed: seed of episode 0's warm-up actions (episode e: warmup_seed + e).
         explore_prob: probability of an exploration action instead of the planned one.
         max_odom_jump_m: :class:`JumpGuard`'s limit, m (0: no check).
+        motion: a motion model to plan on instead of ``model`` (an analytic or oracle model
+            with no latent: ``model`` None, z None).
     """
 
-    def __init__(self, settings: MPPISettings, model: StepModel, critic: Critic,
+    def __init__(self, settings: MPPISettings, model: StepModel | None, critic: Critic,
                  warmup_seed: int = 0, explore_prob: float = 0.0,
-                 max_odom_jump_m: float = 0.0) -> None:
+                 max_odom_jump_m: float = 0.0, motion: MotionModel | None = None) -> None:
         self.settings = settings
         self.spec = get_robot(settings.robot)
-        self.mppi = MPPI(settings, DynamicsMotionModel(model), critic)
+        self.mppi = MPPI(settings, motion if motion is not None else DynamicsMotionModel(model),
+                         critic)
         self.low, self.high = (np.asarray(b, dtype=float) for b in settings.bounds)
         self.safe_action = np.clip(np.asarray(self.spec.safe_action, dtype=float),
                                    self.low, self.high)
@@ -193,17 +197,27 @@ class PlannerCore:
         self._explore_rng = np.random.default_rng([warmup_seed, EXPLORE_STREAM])
         self._explore = WarmupActions(self.safe_action, settings.noise_sigma, self.low,
                                       self.high, warmup_seed + EXPLORE_STREAM)
+        self._episode_seed: int | None = None
 
     def set_critic(self, critic: Critic) -> None:
         """A new task (goal or path): replace the cost and clear the warm start."""
         self.mppi.critic = critic
         self.mppi.reset()
 
+    def seed_next_episode(self, seed: int) -> None:
+        """The next episode (the next stamp a gap of > 3·dt away) draws its MPPI noise and
+        warm-up actions from ``seed`` (the evaluation's per-episode seed) instead of
+        ``settings.seed`` + e and ``warmup_seed`` + e."""
+        self._episode_seed = seed
+
     def _observe(self, stamp_ns: int) -> None:
         if self.episodes.observe(stamp_ns):
             e = self.episodes.episode
-            self.mppi.reset(seed=self.settings.seed + e)
-            self.warmup.reset(self.warmup_seed + e)
+            seeds = (self.settings.seed + e, self.warmup_seed + e) \
+                if self._episode_seed is None else (self._episode_seed, self._episode_seed)
+            self._episode_seed = None
+            self.mppi.reset(seed=seeds[0])
+            self.warmup.reset(seeds[1])
             self.jumps.reset()
 
     def safe(self, stamp_ns: int | None, reason: str) -> Command:
@@ -213,19 +227,21 @@ class PlannerCore:
             self._observe(stamp_ns)
         return Command(self.safe_action.copy(), SOURCE_SAFE, reason)
 
-    def command(self, stamp_ns: int, state: np.ndarray, z: np.ndarray,
+    def command(self, stamp_ns: int, state: np.ndarray, z: np.ndarray | None,
                 history_complete: bool) -> Command:
         """The command for the step stamped ``stamp_ns`` (ns) in ``state`` [nx] with the latent
-        ``z`` [nz] (ignored, and warm-up actions emitted, while ``history_complete`` is false)."""
+        ``z`` [nz] (ignored, and warm-up actions emitted, while ``history_complete`` is false;
+        None for a motion model without a latent)."""
         start = time.perf_counter()
         self._observe(stamp_ns)
         state = np.asarray(state, dtype=float)
-        z = np.asarray(z, dtype=float)
         if state.shape != (self.spec.nx,) or not np.all(np.isfinite(state)):
             return self.safe(None, f"odometry is not a finite state [{self.spec.nx}]: "
                              f"{state.tolist()}")
-        if not np.all(np.isfinite(z)):
-            return self.safe(None, f"latent is not finite: {z.tolist()}")
+        if z is not None:
+            z = np.asarray(z, dtype=float)
+            if not np.all(np.isfinite(z)):
+                return self.safe(None, f"latent is not finite: {z.tolist()}")
         if jump := self.jumps.check(state):
             return self.safe(None, jump)
         if not history_complete:
@@ -234,7 +250,8 @@ class PlannerCore:
         if self.explore_prob and self._explore_rng.random() < self.explore_prob:
             return Command(self._explore.next(), SOURCE_EXPLORE,
                            compute_s=time.perf_counter() - start)
-        z_t = torch.as_tensor(z, dtype=self.mppi.dtype, device=self.mppi.device)[None]
+        z_t = None if z is None else \
+            torch.as_tensor(z, dtype=self.mppi.dtype, device=self.mppi.device)[None]
         try:
             result = self.mppi.plan(state, z_t, self.episodes.time_s(stamp_ns))
         except ValueError as exc:  # e.g. a latent of the wrong size for the model

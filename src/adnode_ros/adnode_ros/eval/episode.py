@@ -1,17 +1,21 @@
-"""One closed-loop episode without ROS: simulator + latent + MPPI + the task's metrics.
+"""One closed-loop episode without ROS: simulator + latent + the planner node's loop + the
+task's metrics.
 
-Per episode (seed s): the simulator is reset with s at the scenario's start state for s (and,
-for a per-seed layout, field s mod n), the planner is reset with its noise seeded by s, the
-history is cleared and the warm-up actions are re-seeded by s. Per control step k:
+The planning is the graph's: :class:`~adnode_ros.control.planner_loop.PlannerCore`, the core
+of the ``mppi_planner`` node, with its guards (a NaN/Inf state or latent, or a position jump,
+gets the safe command) on stamps k·dt from the episode's start (episodes follow each other on
+one stamp axis with a gap, as in the graph). Per episode (seed s): the simulator is reset with
+s at the scenario's start state for s (and, for a per-seed layout, field s mod n), the core's
+MPPI noise and warm-up actions are seeded by s and the history is cleared. Per control step k:
 
-1. k < M (``scenario.warmup_steps``, the robot's history length): the warm-up action (nominal
-   + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the same for
-   every model of a seed, privileged ones included;
+1. k < M (``scenario.warmup_steps``, the robot's history length): the core's warm-up action
+   (nominal + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the
+   same for every model of a seed, privileged ones included;
 2. else z is computed once by ``model.latent`` (by its ``latent_source``, decoded as the
    checkpoint says) — ``history``: the last M (state, action) pairs; ``env``:
    ``sim.env_factors()`` (privileged, simulation only); ``env0``: the factors at the episode
    start, held (the fixed NODE); with an ``estimator`` (online form (b)) z = g(ê) — and the
-   action is ``MPPI.plan(state, z, t)``;
+   core plans (MPPI at t = the step's time since the episode start);
 3. the action is applied, the pair pushed to the history and the new ground-truth state fed to
    the estimator (if any) and the task monitor, which may end the episode (goal reached, lap
    finished); otherwise it ends at the step limit (warm-up steps count toward it).
@@ -29,8 +33,9 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from adnode_ros.control.history import HistoryBuffer, WarmupActions
-from adnode_ros.control.mppi import MPPI, DynamicsMotionModel, MotionModel, MPPISettings
+from adnode_ros.control.history import HistoryBuffer
+from adnode_ros.control.mppi import MotionModel, MPPISettings
+from adnode_ros.control.planner_loop import PlannerCore, PlannerNodeSettings
 from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval.metrics import (
@@ -43,10 +48,13 @@ from adnode_ros.eval.metrics import (
 from adnode_ros.eval.scenario import Scenario
 from adnode_ros.robots.registry import get_robot
 from adnode_ros.sim.base import Simulator, make_simulator
+from adnode_ros.stamps import EPISODE_GAP_STEPS, NS_PER_S
 from adnode_ros.training.env_estimator import EnvEstimator
 
 #: Name recorded for a plain motion model without a ``kind``.
 ANALYTIC_MODEL = "analytic"
+#: The planner node's defaults: the evaluation applies the same guards.
+GRAPH_PLANNER = PlannerNodeSettings()
 
 
 @dataclass(frozen=True)
@@ -125,20 +133,24 @@ class EpisodeRunner:
             model.eval()
             self.model: DynamicsModel | None = model
             self.model_name = model.kind
-            motion: MotionModel = DynamicsMotionModel(model)
+            motion: MotionModel | None = None   # the core plans through the model
             history_len = model.history_len
         else:
             self.model = None
             self.model_name = getattr(model, "kind", ANALYTIC_MODEL)
             motion = model
             history_len = max(scenario.warmup_steps, 1)
-        self.planner = MPPI(self.settings, motion, self._critic())
+        # the graph's loop: the planner node's core, with its guards (NaN/Inf state or latent,
+        # a position jump: the safe command) and warm-up; each episode seeded by its seed
+        self.core = PlannerCore(self.settings, self.model, self._critic(),
+                                max_odom_jump_m=GRAPH_PLANNER.max_odom_jump_m, motion=motion)
         self.history = HistoryBuffer(self.spec.nx, self.spec.nu, history_len)
-        low, high = self.settings.bounds
-        self.warmup = WarmupActions(self.spec.safe_action, self.settings.noise_sigma, low, high,
-                                    seed=0)
         self.sim = sim if sim is not None else self._build_sim()
         self.dtype = self.settings.torch_dtype
+        self.step_ns = round(self.spec.dt * NS_PER_S)
+        #: The stamp of the next episode's first step: episodes follow each other on one
+        #: stamp axis, a gap of EPISODE_GAP_STEPS + 1 steps apart, as the graph's do.
+        self._next_start_ns = 0
 
     # -- construction ---------------------------------------------------------------------
     def _critic(self):
@@ -199,9 +211,9 @@ class EpisodeRunner:
         if sc.robot == "diffdrive":
             self.sim.field = sc.friction_field(seed)
         state = self.sim.reset(seed, sc.start_state(seed))
-        self.planner.reset(seed)
+        self.core.seed_next_episode(seed)
+        start_ns = self._next_start_ns
         self.history.clear()
-        self.warmup.reset(seed)
         if self.estimator is not None:
             self.estimator.start_episode()
         monitor = self._monitor()
@@ -212,22 +224,26 @@ class EpisodeRunner:
         steps = 0
         for k in range(self.step_limit):
             explore = hook.explore(k) if hook is not None and k >= sc.warmup_steps else None
-            if k < sc.warmup_steps:
-                action = self.warmup.next()
-            elif explore is not None:
+            if explore is not None:
                 action = explore
             else:
-                z = self._latent(z0)
-                action = self.planner.plan(state, z, k * self.spec.dt).action.cpu().double() \
-                    .numpy()
+                warm = k < sc.warmup_steps
+                z = None if warm else self._latent(z0)
+                action = self.core.command(
+                    start_ns + k * self.step_ns, state,
+                    None if z is None else z[0].cpu().double().numpy(),
+                    history_complete=not warm).action
             if hook is not None:
                 before = self.history.array() if self.history.complete else None
                 env = self.sim.env_factors()
-            self.history.push(state, action)
+            known = bool(np.all(np.isfinite(state)))
+            if known:   # a state that is not a reading pairs with no action (the latent node's
+                self.history.push(state, action)   # rule); the history skips it
             previous, state = state, self.sim.step(action)
-            if self.estimator is not None:
+            seen = known and bool(np.all(np.isfinite(state)))   # a transition to learn from
+            if self.estimator is not None and seen:
                 self.estimator.observe(previous, action, state)
-            if hook is not None:
+            if hook is not None and seen:
                 with torch.enable_grad():
                     hook.observe(k, before, previous, np.asarray(action, dtype=float), state, env)
             steps = k + 1
@@ -236,6 +252,7 @@ class EpisodeRunner:
                 actions.append(np.asarray(action, dtype=float))
             if monitor.update(steps, state):
                 break
+        self._next_start_ns = start_ns + (steps + EPISODE_GAP_STEPS + 1) * self.step_ns
         wall = time.perf_counter() - started
         return EpisodeResult(
             scenario=sc.name, model=self.model_name, seed=seed, steps=steps, wall_s=wall,
