@@ -1,0 +1,99 @@
+"""The evaluation harness and the graph run one loop (issue 16): a seeded Table 1 goal episode
+through ``EpisodeRunner`` and through the lock-step ROS nodes — sim_bridge (ground truth on
+/robot/odom: no camera), latent_inference and mppi_planner with the graph's params files, in
+one process — gives the same ``/cmd_applied`` sequence, warm-up and planned steps alike."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+rclpy = pytest.importorskip("rclpy")
+import ros_spin
+from adnode_ros.dynamics import load_model
+from adnode_ros.eval.episode import EpisodeRunner
+from adnode_ros.eval.scenario import load_scenario
+from adnode_ros.nodes import conversions as conv
+from adnode_ros.nodes.common import LOCKSTEP_QOS
+from adnode_ros.nodes.latent_inference import LatentInference
+from adnode_ros.nodes.mppi_planner import MPPIPlanner
+from adnode_ros.nodes.sim_bridge import SimBridge
+from adnode_ros.robots import get_robot
+from geometry_msgs.msg import TwistStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "src/adnode_ros/config"
+MODEL = REPO / "models/diffdrive/adnode_p2"
+SCENARIO = CONFIG / "scenarios/table1_goal_radial.yaml"
+SEED = 3
+#: Steps compared: the M = 5 warm-up steps and 25 planned ones.
+STEPS = 30
+PARAMS_FILES = ("mppi_diffdrive_goal.yaml", "mppi_planner_diffdrive.yaml",
+                "latent_inference.yaml")
+
+
+def evaluation_actions(scenario) -> np.ndarray:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        model = load_model(MODEL, robot="diffdrive")
+        result = EpisodeRunner(scenario, model, step_limit=STEPS).run(SEED, record=True)
+    finally:
+        torch.set_num_threads(threads)
+    return result.actions
+
+
+def graph_actions(scenario) -> np.ndarray:
+    args = ["--ros-args"]
+    for name in PARAMS_FILES:
+        args += ["--params-file", str(CONFIG / name)]
+    context_args = args
+    rclpy.init(args=context_args)
+    nodes = []
+    try:
+        start = [float(v) for v in scenario.start_state(SEED)]
+        nodes.append(LatentInference(parameter_overrides=[
+            Parameter("model_path", value=str(MODEL))]))
+        nodes.append(MPPIPlanner(parameter_overrides=[
+            Parameter("model_path", value=str(MODEL)), Parameter("seed", value=SEED),
+            Parameter("warmup_seed", value=SEED), Parameter("publish_planned_path", value=False)]))
+        probe = rclpy.create_node("equivalence_probe")
+        applied: list[TwistStamped] = []
+        probe.create_subscription(TwistStamped, "/cmd_applied", applied.append, LOCKSTEP_QOS)
+        nodes.append(probe)
+        nodes.append(SimBridge(parameter_overrides=[
+            Parameter("robot", value="diffdrive"), Parameter("field", value="radial"),
+            Parameter("seed", value=SEED), Parameter("initial_state", value=start),
+            Parameter("camera_enabled", value=False), Parameter("episode_steps", value=STEPS),
+            Parameter("episodes", value=1),
+            Parameter("wait_for_subscribers",
+                      value=["latent_inference", "mppi_planner", "equivalence_probe"])]))
+        ex = SingleThreadedExecutor()
+        for node in nodes:
+            ex.add_node(node)
+        assert ros_spin.spin_until(ex, lambda: len(applied) >= STEPS, timeout=120.0), \
+            f"{len(applied)} of {STEPS} steps applied"
+        ex.shutdown()
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    spec = get_robot("diffdrive")
+    stamps = [conv.stamp_ns(m.header.stamp) for m in applied[:STEPS]]
+    assert np.all(np.diff(stamps) == round(spec.dt * 1e9)), stamps
+    return np.array([conv.action_from_twist(spec, m.twist) for m in applied[:STEPS]])
+
+
+def test_the_evaluation_and_the_graph_apply_the_same_commands():
+    scenario = load_scenario(SCENARIO)
+    assert scenario.warmup_steps == 5 and scenario.settings.seed == 0
+    expected = evaluation_actions(scenario)
+    got = graph_actions(scenario)
+    assert got.shape == expected.shape == (STEPS, 2)
+    assert np.abs(expected[5:]).max() > 0.05   # planned commands, not only safe ones
+    np.testing.assert_array_equal(got, expected)
