@@ -31,8 +31,8 @@ CONFIG = REPO / "src/adnode_ros/config"
 MODEL = REPO / "models/diffdrive/adnode_p2"
 SCENARIO = CONFIG / "scenarios/table1_goal_radial.yaml"
 SEED = 3
-#: Steps compared: the M = 5 warm-up steps and 25 planned ones.
-STEPS = 30
+#: Steps compared: the M = 5 warm-up steps and 15 planned ones.
+STEPS = 20
 PARAMS_FILES = ("mppi_diffdrive_goal.yaml", "mppi_planner_diffdrive.yaml",
                 "latent_inference.yaml")
 

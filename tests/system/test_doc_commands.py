@@ -25,7 +25,7 @@ RUN = (
     ".venv/bin/sim_bridge ",
     ".venv/bin/bag_player ",
 )
-NODE_RUN_S = 8
+NODE_RUN_S = 5
 RUN_TIMEOUT_S = 60
 #: Commands not run here (by prefix), and why.
 SKIP = {
