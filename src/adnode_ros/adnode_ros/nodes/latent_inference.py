@@ -30,8 +30,8 @@ from adnode_ros.dynamics import CheckpointError, MissingEncoderError, load_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
                                      wall_timer)
-from adnode_ros.nodes.model_location import ModelLocation, resolve_shipped_path
-from adnode_ros.nodes.params import declare_settings, origin, reject_unknown_parameters
+from adnode_ros.nodes.model_location import ModelLocation, node_checkpoint
+from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
 
@@ -58,12 +58,7 @@ class LatentInference(Node):
         reject_unknown_parameters(self)
         s = self.settings
         torch.set_num_threads(s.threads)
-        if not s.model_path:
-            raise SettingsError(f"node {self.get_name()}: parameter 'model_path' is empty; "
-                                "name a checkpoint directory (models/<robot>/<kind>)")
-        self.model_dir = resolve_shipped_path(
-            s.model_path, f"{origin(self, ['model_path', 'models_dir'])}node "
-            f"{self.get_name()}: model_path", location.models_dir)
+        self.model_dir = node_checkpoint(self, s.model_path, location)
         try:
             self.model = load_model(self.model_dir, robot=s.robot, device=s.device)
         except CheckpointError as exc:

@@ -8,6 +8,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from adnode_ros.nodes.params import origin
 from adnode_ros.settings import SettingsError, setting
 
 PACKAGE = "adnode_ros"
@@ -81,3 +82,13 @@ def resolve_shipped_path(path: str | Path, what: str, base_dir: str = "",
     candidates = shipped_path_candidates(path, base_dir, base_folder)
     tried = ", ".join(str(c) for c in dict.fromkeys(candidates))
     raise SettingsError(f"{what} {str(path)!r} not found (looked in {tried})")
+
+
+def node_checkpoint(node, model_path: str, location: ModelLocation) -> Path:
+    """The checkpoint directory a node's ``model_path`` names (:func:`resolve_shipped_path`);
+    SettingsError naming the node, the params file it came from and every place tried."""
+    if not model_path:
+        raise SettingsError(f"node {node.get_name()}: parameter 'model_path' is empty; name a "
+                            "checkpoint directory (models/<robot>/<kind>)")
+    return resolve_shipped_path(model_path, f"{origin(node, ['model_path', 'models_dir'])}node "
+                                f"{node.get_name()}: model_path", location.models_dir)
