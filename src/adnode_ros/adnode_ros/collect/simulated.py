@@ -31,28 +31,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from adnode_ros.collect.step_writer import StepWriter
 from adnode_ros.data.bag_io import BagWriter
-from adnode_ros.data.messages import (
-    CMD_APPLIED_TOPIC,
-    ENV_TOPIC,
-    GROUND_TRUTH_TOPIC,
-    JOINT_STATE,
-    NS_PER_S,
-    ODOM_TOPIC,
-    ODOMETRY,
-    TWIST,
-    TWIST_STAMPED,
-    action_to_twist,
-    action_to_twist_stamped,
-    command_msgtype,
-    env_to_joint_state,
-    state_to_odometry,
-)
 from adnode_ros.data.windows import Trajectory, WindowSet, make_windows
 from adnode_ros.robots import RobotSpec, get_robot
 from adnode_ros.robots.msd import TRAIN_MASS_RANGE
 from adnode_ros.sim.base import Simulator, make_simulator
-from adnode_ros.stamps import EPISODE_GAP_S
+from adnode_ros.stamps import EPISODE_GAP_S, NS_PER_S
 
 #: State-action pairs per trajectory (paper).
 STEPS_PER_TRAJECTORY = 50
@@ -252,38 +237,33 @@ def collect(robot: str, out_path: str | Path, n_trajectories: int, seed: int,
     plan_of = policy if policy is not None else POLICIES[robot][test_set].make(spec)
     rng = np.random.default_rng([seed, TEST_STREAM if test_set else TRAIN_STREAM])
     step_ns, gap_ns = round(spec.dt * NS_PER_S), round(EPISODE_GAP_S * NS_PER_S)
-    cmd_type = command_msgtype(spec)
     if camera and robot != "diffdrive":
         raise ValueError(f"camera collection needs the diff-drive camera, not {robot!r}")
     out = Path(out_path)
     with BagWriter(out, robot=spec.name, split_duration_s=split_duration_s) as bag:
-        topics = [(GROUND_TRUTH_TOPIC, ODOMETRY), (ENV_TOPIC, JOINT_STATE),
-                  (spec.command_topic, cmd_type), (CMD_APPLIED_TOPIC, TWIST_STAMPED)]
-        for topic, msgtype in topics + ([(ODOM_TOPIC, ODOMETRY)] if camera else []):
-            bag.add_connection(topic, msgtype)
+        writer = StepWriter(bag, spec, ["truth", "env", "command", "applied"]
+                            + (["odom"] if camera else []))
         start_ns = 0
         kind = "test" if test_set else "training"
         for index in tqdm(range(n_trajectories), desc=f"collecting {robot} {kind} data",
                           unit="traj", disable=not progress):
             plan = plan_of(index, rng)
             state = plan.sim.reset(plan.reset_seed, plan.initial_state)
-            pipeline = _CameraRecorder(bag, spec, plan.sim, start_ns, step_ns) if camera \
+            pipeline = _CameraRecorder(writer, plan.sim, start_ns, step_ns) if camera \
                 else None
             for k, command in enumerate(plan.actions):
                 stamp = start_ns + k * step_ns
-                _write_state(bag, spec, plan.sim, state, stamp)
-                cmd_msg = (action_to_twist(spec, command) if cmd_type == TWIST
-                           else action_to_twist_stamped(spec, command, stamp))
-                bag.write(spec.command_topic, stamp, cmd_msg)
-                applied = spec.clip_action(command)
-                bag.write(CMD_APPLIED_TOPIC, stamp, action_to_twist_stamped(spec, applied, stamp))
+                writer.truth(stamp, state)
+                writer.env(stamp, plan.sim.env_factors())
+                applied = writer.command(stamp, command)
                 if pipeline is None:
                     state = plan.sim.step(applied)
                 else:
                     state = plan.sim.step(applied, render_frames=pipeline.frames_per_step)
                     pipeline.frames(k, plan.sim.last_frames)
             end_ns = start_ns + len(plan.actions) * step_ns
-            _write_state(bag, spec, plan.sim, state, end_ns)
+            writer.truth(end_ns, state)
+            writer.env(end_ns, plan.sim.env_factors())
             start_ns = end_ns + gap_ns
     return out
 
@@ -292,14 +272,14 @@ class _CameraRecorder:
     """Writes ``/robot/odom`` from one trajectory's frames through a fresh camera pipeline
     (its first frame, the reset pose, at construction)."""
 
-    def __init__(self, bag: BagWriter, spec: RobotSpec, sim: Simulator, start_ns: int,
+    def __init__(self, writer: StepWriter, sim: Simulator, start_ns: int,
                  step_ns: int) -> None:
         from adnode_ros.perception.pipeline import CameraPipeline
 
         if getattr(sim, "_renderer", None) is None:
             raise ValueError("camera collection needs a rendering simulator "
                              "(DiffDrivePolicy(camera=True))")
-        self.bag, self.spec, self.start_ns, self.step_ns = bag, spec, start_ns, step_ns
+        self.writer, self.start_ns, self.step_ns = writer, start_ns, step_ns
         self.frames_per_step = sim.frames_per_step
         self.pipeline = CameraPipeline(sim.camera_info())
         self._feed(start_ns, sim.render())
@@ -307,7 +287,7 @@ class _CameraRecorder:
     def _feed(self, stamp_ns: int, image: np.ndarray) -> None:
         state = self.pipeline.frame(stamp_ns, image)
         if state is not None:
-            self.bag.write(ODOM_TOPIC, stamp_ns, state_to_odometry(self.spec, state, stamp_ns))
+            self.writer.odometry(stamp_ns, state)
 
     def frames(self, k: int, frames: list[tuple[float, np.ndarray]]) -> None:
         """The frames rendered during control step ``k`` (the last one at step k+1's stamp)."""
@@ -315,13 +295,6 @@ class _CameraRecorder:
         for i, (_, image) in enumerate(frames):
             self._feed(self.start_ns + k * self.step_ns + round((i + 1) * self.step_ns / n),
                        image)
-
-
-def _write_state(bag: BagWriter, spec: RobotSpec, sim: Simulator, state: np.ndarray,
-                 stamp_ns: int) -> None:
-    """Write the ground-truth odometry and the env factors of ``state`` at ``stamp_ns``."""
-    bag.write(GROUND_TRUTH_TOPIC, stamp_ns, state_to_odometry(spec, state, stamp_ns))
-    bag.write(ENV_TOPIC, stamp_ns, env_to_joint_state(spec, sim.env_factors(), stamp_ns))
 
 
 def training_policy_windows(robot: str, n_trajectories: int, history_len: int,

@@ -39,23 +39,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from adnode_ros.collect.step_writer import StepWriter
 from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.data.bag_io import BagWriter
-from adnode_ros.data.messages import (
-    CMD_APPLIED_TOPIC,
-    ENV_TOPIC,
-    GROUND_TRUTH_TOPIC,
-    JOINT_STATE,
-    NS_PER_S,
-    ODOM_TOPIC,
-    ODOMETRY,
-    TWIST,
-    TWIST_STAMPED,
-    action_to_twist,
-    action_to_twist_stamped,
-    env_to_joint_state,
-    state_to_odometry,
-)
 from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.perception.texture_labeler import TextureLabeler
 from adnode_ros.robots import get_robot
@@ -66,7 +52,7 @@ from adnode_ros.robots.sphero import (
     state_from_pose_velocity,
 )
 from adnode_ros.settings import setting
-from adnode_ros.stamps import EPISODE_GAP_S
+from adnode_ros.stamps import EPISODE_GAP_S, NS_PER_S
 
 #: Seed streams, so a test set differs from the training set at equal seeds.
 TRAIN_STREAM, TEST_STREAM = 0, 1
@@ -133,10 +119,7 @@ def collect_sphero(out_path: str | Path, settings: SpheroCollectSettings | None 
     sq_err: list[float] = []
     frame = 0
     with BagWriter(Path(out_path), robot=spec.name, split_duration_s=split_duration_s) as bag:
-        for topic, msgtype in ((ODOM_TOPIC, ODOMETRY), (ENV_TOPIC, JOINT_STATE),
-                               (spec.command_topic, TWIST), (CMD_APPLIED_TOPIC, TWIST_STAMPED),
-                               (GROUND_TRUTH_TOPIC, ODOMETRY)):
-            bag.add_connection(topic, msgtype)
+        writer = StepWriter(bag, spec, ["odom", "env", "command", "applied", "truth"])
         for li, layout in enumerate(s.layouts):
             sim = SpheroSim(layout, camera=True, width=s.camera_width, height=s.camera_height,
                             random_start=True)
@@ -158,12 +141,10 @@ def collect_sphero(out_path: str | Path, settings: SpheroCollectSettings | None 
                     stamp = _stamp(frame)
                     image = sim.render() if k == 0 else sim.last_frames[-1][1]
                     est = pipeline.frame(stamp, image)
-                    bag.write(GROUND_TRUTH_TOPIC, stamp, state_to_odometry(spec, truth, stamp))
+                    writer.truth(stamp, truth)
                     if est is not None:
-                        bag.write(ODOM_TOPIC, stamp, state_to_odometry(odom_spec, est, stamp))
-                        label = labeler.label(est[0], est[1])
-                        bag.write(ENV_TOPIC, stamp,
-                                  env_to_joint_state(spec, label.env_factors, stamp))
+                        writer.odometry(stamp, est, odom_spec)
+                        writer.env(stamp, labeler.label(est[0], est[1]).env_factors)
                         sq_err.append(float(np.sum((est[:2] - truth[:2]) ** 2)))
                         pairs[layout] += int(have_state)
                     else:
@@ -175,10 +156,7 @@ def collect_sphero(out_path: str | Path, settings: SpheroCollectSettings | None 
                         step = driver.act(stamp, state_from_pose_velocity(*est[:5]))
                         action = step.action
                         returning += int(step.returning)
-                    bag.write(spec.command_topic, stamp, action_to_twist(spec, action))
-                    applied = spec.clip_action(action)
-                    bag.write(CMD_APPLIED_TOPIC, stamp,
-                              action_to_twist_stamped(spec, applied, stamp))
+                    applied = writer.command(stamp, action)
                     truth = sim.step(applied, render_frames=FRAMES_PER_STEP)
                     for i, (_, img) in enumerate(sim.last_frames[:-1]):
                         pipeline.frame(_stamp(frame + i + 1), img)   # fills the buffer
