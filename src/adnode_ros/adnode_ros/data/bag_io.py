@@ -166,7 +166,24 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-class BagWriter:
+class _OpenedBag:
+    """``with`` opens the bag and closes it, on errors too (what a writer wrote stays a readable
+    bag)."""
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+class BagWriter(_OpenedBag):
     """Write a rosbag2 bag (MCAP, metadata version 9), optionally split into several files.
 
     Use as a context manager::
@@ -228,15 +245,6 @@ class BagWriter:
         self._close_split()
         self._write_metadata()
         self._open = False
-
-    def __enter__(self) -> Self:
-        self.open()
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        # Close properly on errors too: what was written stays a readable bag.
-        self.close()
 
     # -- topics and messages -------------------------------------------------------------------
 
@@ -482,7 +490,7 @@ class TopicInfo:
 _READ_ERRORS = (Exception,)
 
 
-class BagReader:
+class BagReader(_OpenedBag):
     """Read a rosbag2 bag folder with rosbags' ``AnyReader``; every failure is a BagError.
 
     Use as a context manager::
@@ -517,14 +525,6 @@ class BagReader:
         reader, self._reader = self._reader, None
         if reader is not None:
             reader.close()
-
-    def __enter__(self) -> Self:
-        self.open()
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()
 
     # -- what is in the bag --------------------------------------------------------------------
 
