@@ -24,7 +24,7 @@ from adnode_ros.data.messages import (
     twist_to_action,
 )
 from adnode_ros.dynamics.checkpoint import read_config
-from adnode_ros.dynamics import create_model, load_model, save_model
+from adnode_ros.dynamics import load_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.latent_inference import LatentInference
@@ -50,15 +50,6 @@ QUADROTOR_MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" /
 BAG_WIND_X = 0.9
 QUADROTOR_ONLINE = {"online_learning.enabled": True, "online_learning.low": [-5.0, 0.0, 0.0],
                     "online_learning.high": [5.0, 0.0, 0.0]}
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    """An untrained AD-NODE Phase 2 checkpoint (history latent, M = 5)."""
-    path = tmp_path_factory.mktemp("model") / "adnode_p2"
-    torch.manual_seed(1)
-    save_model(create_model("diffdrive", "adnode_p2"), path)
-    return path
 
 
 class Probe:

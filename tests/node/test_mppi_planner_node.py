@@ -9,9 +9,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-import torch
 from adnode_ros.data.messages import latent_labels
-from adnode_ros.dynamics import create_model, save_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
@@ -34,15 +32,6 @@ FAST_MPPI = {"num_samples": 64, "horizon": 5}
 ODOM_TIMEOUT_S = 0.2
 LOCKSTEP_WAIT_S = 0.2
 STATE = (0.5, -0.3, 1.0, 0.0, 0.0, 0.0)
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    """An untrained AD-NODE Phase 2 checkpoint (the node logic does not need a good model)."""
-    path = tmp_path_factory.mktemp("model") / "adnode_p2"
-    torch.manual_seed(0)
-    save_model(create_model("diffdrive", "adnode_p2"), path)
-    return path
 
 
 class Probe:

@@ -10,9 +10,7 @@ import math
 import numpy as np
 import pytest
 import rclpy
-import torch
 from adnode_ros.data.messages import latent_labels
-from adnode_ros.dynamics import create_model, save_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.latent_inference import LatentInference
@@ -41,14 +39,6 @@ BAD = {"inf_z": (0.0, 0.0, math.inf, 1.0), "nan_w": (0.0, 0.0, S, math.nan),
        "long": (0.0, 0.0, 1.002 * S, 1.002 * C), "minus_inf_x": (-math.inf, 0.0, S, C)}
 #: Slightly off unit quaternions that are still accepted (norm within 1 ± 1e-3).
 ALMOST = {"short": (0.0, 0.0, 0.9992 * S, 0.9992 * C), "long": (0.0, 0.0, 1.0008 * S, 1.0008 * C)}
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    path = tmp_path_factory.mktemp("model") / "adnode_p2"
-    torch.manual_seed(0)
-    save_model(create_model("diffdrive", "adnode_p2"), path)
-    return path
 
 
 def odometry(stamp: int, quaternion=None) -> Odometry:

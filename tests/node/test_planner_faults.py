@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 import rclpy
 import ros_spin
-import torch
 from adnode_ros.control.planner_loop import (
     SOURCE_EXPLORE,
     SOURCE_PLAN,
@@ -26,7 +25,6 @@ from adnode_ros.control.planner_loop import (
     SOURCE_WARMUP,
 )
 from adnode_ros.data.messages import latent_labels
-from adnode_ros.dynamics import create_model, save_model
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
@@ -130,15 +128,6 @@ def plan_step(k: int) -> Plan:
     if kind == "latent_nan":
         return Plan(good.odometry, [(stamp, np.full(NZ, math.nan), True)], 0)
     raise AssertionError(kind)
-
-
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    """An untrained AD-NODE Phase 2 checkpoint (the guards do not need a good model)."""
-    path = tmp_path_factory.mktemp("model") / "adnode_p2"
-    torch.manual_seed(0)
-    save_model(create_model("diffdrive", "adnode_p2"), path)
-    return path
 
 
 class Probe:
