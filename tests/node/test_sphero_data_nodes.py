@@ -102,6 +102,6 @@ def test_random_driver_runs_the_stand_in_in_lock_step(ros):
     assert spin_until(ex, lambda: len(applied) >= 60, timeout=60.0)
     stamps = [conv.stamp_ns(m.header.stamp) for m in applied[:60]]
     assert stamps == [k * 66_666_667 for k in range(60)]   # one command per step, none lost
-    assert bridge.counts["rejected"] == 0 and bridge.counts["clipped"] == 0
+    assert bridge.session.counts["rejected"] == 0 and bridge.session.counts["clipped"] == 0
     table = bridge.session.sim.layout.table
     assert table.contains(bridge.session.current.state[:2], margin=0.1)
