@@ -148,9 +148,6 @@ class EpisodeRunner:
         self.sim = sim if sim is not None else self._build_sim()
         self.dtype = self.settings.torch_dtype
         self.step_ns = round(self.spec.dt * NS_PER_S)
-        #: The stamp of the next episode's first step: episodes follow each other on one
-        #: stamp axis, a gap of EPISODE_GAP_STEPS + 1 steps apart, as the graph's do.
-        self._next_start_ns = 0
 
     # -- construction ---------------------------------------------------------------------
     def _critic(self):
@@ -212,7 +209,10 @@ class EpisodeRunner:
             self.sim.field = sc.friction_field(seed)
         state = self.sim.reset(seed, sc.start_state(seed))
         self.core.seed_next_episode(seed)
-        start_ns = self._next_start_ns
+        # episodes follow each other on one stamp axis, EPISODE_GAP_STEPS + 1 steps apart (a new
+        # episode for the core's tracker, as in the graph)
+        latest = self.core.episodes.latest_ns
+        start_ns = 0 if latest is None else latest + (EPISODE_GAP_STEPS + 1) * self.step_ns
         self.history.clear()
         if self.estimator is not None:
             self.estimator.start_episode()
@@ -252,7 +252,6 @@ class EpisodeRunner:
                 actions.append(np.asarray(action, dtype=float))
             if monitor.update(steps, state):
                 break
-        self._next_start_ns = start_ns + (steps + EPISODE_GAP_STEPS + 1) * self.step_ns
         wall = time.perf_counter() - started
         return EpisodeResult(
             scenario=sc.name, model=self.model_name, seed=seed, steps=steps, wall_s=wall,
