@@ -9,7 +9,9 @@ import os
 import random
 import re
 import shlex
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -19,13 +21,15 @@ REPO = Path(__file__).resolve().parents[2]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 #: Fenced blocks whose language is one of these hold no shell commands.
 NOT_SHELL = {"yaml", "json", "python", "text"}
-#: Commands run here (by prefix); a node runs for NODE_RUN_S, then gets Ctrl-C and must exit 0.
+#: Commands run here (by prefix): to their end, and exit 0 ...
 RUN = (
     ".venv/bin/adnode sim ",
     ".venv/bin/sim_bridge ",
     ".venv/bin/bag_player ",
 )
-NODE_RUN_S = 5
+#: ... except a node that runs until Ctrl-C: once its log says it is up (the line here), it gets
+#: SIGINT and must exit 0.
+UNTIL_CTRL_C = {".venv/bin/sim_bridge ": "mode, command on"}
 RUN_TIMEOUT_S = 60
 #: Commands not run here (by prefix), and why.
 SKIP = {
@@ -97,10 +101,21 @@ def test_the_doc_command_runs(doc, command, tmp_path):
         pytest.skip("needs the demo's bag (the README's first command records out/demo/bag)")
     env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(random.Random(f"{os.getpid()}-{line}"))),
            "ROS_LOG_DIR": str(tmp_path / "ros_log")}
-    node = line.startswith((".venv/bin/sim_bridge", ".venv/bin/bag_player"))
-    args = ["timeout", "--preserve-status", "-s", "INT", str(NODE_RUN_S), *shlex.split(line)] \
-        if node else shlex.split(line)
-    out = subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True,
-                         timeout=RUN_TIMEOUT_S)
-    assert out.returncode == 0, f"{doc}: {line}\nexit {out.returncode}\n{out.stdout[-2000:]}" \
-        f"\n{out.stderr[-2000:]}"
+    up = next((text for prefix, text in UNTIL_CTRL_C.items() if line.startswith(prefix)), None)
+    log = tmp_path / "out.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(shlex.split(line), cwd=REPO, env=env, stdout=out,
+                                stderr=subprocess.STDOUT)
+    try:
+        if up is not None:
+            deadline = time.monotonic() + RUN_TIMEOUT_S
+            while up not in log.read_text() and proc.poll() is None:
+                assert time.monotonic() < deadline, f"{line}: not up in {RUN_TIMEOUT_S} s"
+                time.sleep(0.2)
+            proc.send_signal(signal.SIGINT)
+        code = proc.wait(RUN_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert code == 0, f"{doc}: {line}\nexit {code}\n{log.read_text()[-3000:]}"
