@@ -49,6 +49,11 @@ class RandomDriverNode(Node):
                                f"steps on table {self.driver.table}")
 
     def _on_odom(self, msg: Odometry) -> None:
+        if self.pub_cmd.get_subscription_count() == 0:
+            # nobody has matched /cmd_vel yet: a command now would be lost and, in lock-step,
+            # the step with it; the bridge re-publishes the state until someone answers
+            self.counts["held_no_subscriber"] += 1
+            return
         step = self.driver.act(conv.stamp_ns(msg.header.stamp),
                                conv.state_from_odometry(self.spec, msg))
         if step is None:
