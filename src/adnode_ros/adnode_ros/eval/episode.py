@@ -48,7 +48,7 @@ from adnode_ros.eval.metrics import (
 from adnode_ros.eval.scenario import Scenario
 from adnode_ros.robots.registry import get_robot
 from adnode_ros.sim.base import Simulator, make_simulator
-from adnode_ros.stamps import EPISODE_GAP_STEPS, NS_PER_S
+from adnode_ros.stamps import EPISODE_GAP_STEPS
 from adnode_ros.training.env_estimator import EnvEstimator
 
 #: Name recorded for a plain motion model without a ``kind``.
@@ -147,7 +147,7 @@ class EpisodeRunner:
         self.history = HistoryBuffer(self.spec.nx, self.spec.nu, history_len)
         self.sim = sim if sim is not None else self._build_sim()
         self.dtype = self.settings.torch_dtype
-        self.step_ns = round(self.spec.dt * NS_PER_S)
+        self.step_ns = self.core.episodes.step_ns   # the core's control period, ns
 
     # -- construction ---------------------------------------------------------------------
     def _critic(self):
