@@ -93,10 +93,11 @@ def spy_on(model, calls: dict[str, list[torch.Tensor]]) -> None:
         setattr(model, f"encode_{name}", spy)
 
 
-@pytest.mark.parametrize("kind, n_env, n_history", [("fixed_node", 1, 0), ("adnode_p1", 4, 0),
+@pytest.mark.parametrize("kind, n_env, n_history", [("fixed_node", 1, 0), ("adnode_p1", 9, 0),
                                                     ("adnode_p2", 0, 4)])
-def test_latent_is_computed_once_per_planning_step_from_the_models_source(kind, n_env,
-                                                                          n_history):
+def test_latent_is_computed_once_per_step_from_the_models_source(kind, n_env, n_history):
+    """As the latent node computes it: g(e₀) once per episode, g(e_k) at every step (warm-up
+    included), h(history) at every step with M pairs before it (zeros before)."""
     sc = goal_scenario(9)  # 5 warm-up steps + 4 planning steps
     calls: dict[str, list[torch.Tensor]] = {"env": [], "history": []}
     model = create_model("diffdrive", kind)

@@ -9,9 +9,10 @@ command has arrived) and, for the privileged kinds, the environment factors it n
 or when ``pair_wait_s`` (wall clock) has passed, so every odometry message gets its latent even
 when a message is lost.
 
-Where z̃ comes from (``model.latent``, by ``model.latent_source``, decoded as the checkpoint
-says): ``history`` → the M pairs (zeros while fewer than M); ``env`` → e_k; ``env0`` (the fixed
-NODE) → e₀ of the episode's first state, held. Every kind reports ``history_complete`` from
+Where z̃ comes from: ``model.latent`` given every input there is (the M pairs, e_k, e₀ of the
+episode's first state), which reads the one its kind needs and decodes it as the checkpoint
+says; a history latent is zeros while fewer than M pairs precede the stamp; a held latent (the
+fixed NODE's g(e₀)) is computed once per episode. Every kind reports ``history_complete`` from
 the pair count, so every model takes the same M warm-up actions (DESIGN.md).
 
 Each stamp is answered once: a repeated stamp returns the stored latent; an older one is
@@ -93,7 +94,7 @@ class LatentCore:
     """Pairs, history and latents of one stream (module docstring).
 
     Args:
-        model: the dynamics model (its ``latent_source`` picks the encoder).
+        model: the dynamics model (``model.latent`` picks the input its kind reads).
         pair_wait_s: wall s a latent waits for its inputs before it is computed anyway.
         stored_latents: latents kept to answer repeated stamps.
         on_sample: called with every contiguous :class:`OnlineSample` (online learning).
@@ -118,6 +119,8 @@ class LatentCore:
         self._pairs: deque[tuple[int, np.ndarray, np.ndarray]] = deque(maxlen=self.m + 1)
         self._pairs_in_episode = 0
         self._env0: np.ndarray | None = None
+        #: The episode's latent once computed, for a model whose latent is held (g(e₀)).
+        self._held: np.ndarray | None = None
         self._prev_stamp: int | None = None
         self._pending: tuple[int, float] | None = None   # (stamp, wall s when it arrived)
         #: The newest stamp whose latent could not be computed (no env factors yet).
@@ -209,6 +212,7 @@ class LatentCore:
         self._pairs.clear()
         self._pairs_in_episode = 0
         self._env0 = None
+        self._held = None
         self._prev_stamp = None
         self._states.clear()
         start = self.episodes.start_ns
@@ -247,11 +251,22 @@ class LatentCore:
         # a (finite) state to pair with
         prev_done = prev is None or prev == stamp_ns or prev not in self._states \
             or prev in self._applied   # (prev == stamp_ns: a retry of a failed latent)
-        if self.model.latent_source == "env":
-            return prev_done and stamp_ns in self._env
-        if self.model.latent_source == "env0":
-            return prev_done and self._env0 is not None
-        return prev_done
+        # the history is always there (zeros while incomplete); factors only once they came
+        return prev_done and self.model.latent_input(
+            history=True, env=self._env.get(stamp_ns), env0=self._env0) is not None
+
+    def _history(self, stamp_ns: int) -> tuple[np.ndarray, bool]:
+        """The M pairs stamped before ``stamp_ns`` [≤M, nx+nu] and whether they are M of this
+        episode."""
+        before = [np.concatenate([s, a]) for t, s, a in self._pairs if t < stamp_ns][-self.m:]
+        complete = self._pairs_in_episode >= self.m and len(before) == self.m
+        return np.array(before).reshape(len(before), self.spec.nx + self.spec.nu), complete
+
+    def history(self, stamp_ns: int) -> np.ndarray | None:
+        """The M (state, action) pairs the latent of ``stamp_ns`` reads [M, nx+nu], or None
+        while fewer than M of this episode precede it."""
+        history, complete = self._history(stamp_ns)
+        return history if complete else None
 
     def _flush(self) -> list[Latent]:
         if self._pending is None:
@@ -274,25 +289,26 @@ class LatentCore:
 
     def _compute(self, stamp_ns: int) -> Latent | None:
         """z̃ for ``stamp_ns``; None when a privileged kind has no env factors to encode."""
-        before = [p for p in self._pairs if p[0] < stamp_ns][-self.m:]
-        complete = self._pairs_in_episode >= self.m and len(before) == self.m
-        source = self.model.latent_source
-        dev = self.model.device
+        history, complete = self._history(stamp_ns)
         if self._estimated is not None:
             return Latent(stamp_ns, self._estimated.copy(), complete)
+        if self._held is not None:
+            return Latent(stamp_ns, self._held.copy(), complete)
+        env = self._env.get(stamp_ns)
+        if env is None and self._env:
+            env = next(reversed(self._env.values()))   # the newest factors known
+        inputs = {"history": history if complete else None, "env": env, "env0": self._env0}
+        if self.model.latent_input(**inputs) is None:
+            # a history latent before M pairs is zeros (the planner warms up); a privileged
+            # one without factors cannot be computed
+            return Latent(stamp_ns, np.zeros(self.model.nz), False) \
+                if self.model.uses_history else None
+        dev = self.model.device
         with torch.no_grad():
-            if source == "history":
-                if not complete:
-                    return Latent(stamp_ns, np.zeros(self.model.nz), False)
-                hist = np.stack([np.concatenate([s, a]) for _, s, a in before])
-                z = self.model.latent(history=torch.as_tensor(hist, dtype=torch.float32,
-                                                              device=dev)[None])
-            else:
-                env = self._env.get(stamp_ns) if source == "env" else self._env0
-                if env is None and source == "env" and self._env:
-                    env = next(reversed(self._env.values()))   # the newest factors known
-                if env is None:
-                    return None
-                e = torch.as_tensor(env, dtype=torch.float32, device=dev)[None]
-                z = self.model.latent(env=e, env0=e)
-        return Latent(stamp_ns, z[0].detach().cpu().double().numpy(), complete)
+            z = self.model.latent(**{name: torch.as_tensor(value, dtype=torch.float32,
+                                                           device=dev)[None]
+                                     for name, value in inputs.items() if value is not None})
+        z = z[0].detach().cpu().double().numpy()
+        if self.model.latent_is_held:
+            self._held = z
+        return Latent(stamp_ns, z, complete)

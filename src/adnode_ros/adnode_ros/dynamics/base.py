@@ -10,7 +10,8 @@ nz latent. All tensors are float32 on the model's device.
 
     latent(history=..., env=..., env0=...) -> z [B, nz]   what every consumer calls
 
-``latent`` is the one place that picks the encoder by ``model.latent_source`` — ``env``
+``latent`` (with ``latent_input``, the input it reads, and ``latent_is_held``) is the one
+place that picks the encoder by ``model.latent_source`` — ``env``
 (encode_env(e_k) each step), ``env0`` (the fixed NODE: encode_env(e₀) once at the episode
 start, held for the whole episode) or ``history`` (encode_history of the last M pairs each
 step) — and applies the checkpoint's latent decoding (``config.latent_decoding``: ``raw`` or
@@ -103,19 +104,32 @@ class DynamicsModel(nn.Module):
             f"model kind {self.kind!r} has no history encoder (encode_history); its latent "
             f"comes from {self.latent_source!r}")
 
+    @property
+    def latent_is_held(self) -> bool:
+        """Whether the latent is fixed for a whole episode (the fixed NODE's g(e₀)): a
+        consumer may compute it once per episode."""
+        return self.latent_source == "env0"
+
+    def latent_input(self, *, history=None, env=None, env0=None):
+        """Of the inputs given, the one :meth:`latent` reads (None when it was not given)."""
+        return {"history": history, "env": env, "env0": env0}[self.latent_source]
+
     def latent(self, *, history: torch.Tensor | None = None, env: torch.Tensor | None = None,
                env0: torch.Tensor | None = None) -> torch.Tensor:
-        """The deployment latent z [B, nz] from whichever input ``latent_source`` names:
-        ``history`` [B, M, nx+nu], ``env`` (e_k) [B, ne] or ``env0`` (e at the episode start)
-        [B, ne]; a history latent is decoded by :meth:`decode_latent`. Raises ValueError when
-        the input the model needs is missing."""
-        source = self.latent_source
-        given = {"history": history, "env": env, "env0": env0}[source]
+        """The deployment latent z from whichever input ``latent_source`` names: ``history``
+        [B, M, nx+nu] → [B, nz], decoded by :meth:`decode_latent`; ``env`` (e_k) [B, ne] →
+        [B, nz] or, per step, [B, H, ne] → [B, H, nz]; ``env0`` (e at the episode start)
+        [B, ne] → [B, nz]. Pass every input the caller has: the others are not read. Raises
+        ValueError when the input the model needs is missing."""
+        given = self.latent_input(history=history, env=env, env0=env0)
         if given is None:
-            raise ValueError(f"{self.kind}: its latent comes from {source!r}, which was not "
-                             f"given")
-        if source == "history":
+            raise ValueError(f"{self.kind}: its latent comes from {self.latent_source!r}, "
+                             f"which was not given")
+        if self.uses_history:
             return self.decode_latent(self.encode_history(given))
+        if given.dim() == 3:   # per-step factors [B, H, ne]
+            b, h, ne = given.shape
+            return self.encode_env(given.reshape(b * h, ne)).reshape(b, h, -1)
         return self.encode_env(given)
 
     def latent_support(self) -> torch.Tensor:

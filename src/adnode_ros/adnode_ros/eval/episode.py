@@ -8,17 +8,19 @@ one stamp axis with a gap, as in the graph). Per episode (seed s): the simulator
 s at the scenario's start state for s (and, for a per-seed layout, field s mod n), the core's
 MPPI noise and warm-up actions are seeded by s and the history is cleared. Per control step k:
 
-1. k < M (``scenario.warmup_steps``, the robot's history length): the core's warm-up action
+1. the latent node's core (:class:`~adnode_ros.control.latent_loop.LatentCore`) gets the
+   step's state and environment factors (the bridge's ``/sim/env_factors``; only a privileged
+   kind reads them) and answers z̃ as it does in the graph — zeros during the warm-up,
+   ``model.latent`` after it (the last M pairs, e_k, or e₀ held for the fixed NODE), or g(ê) of
+   an ``estimator`` (online form (b));
+2. k < M (``scenario.warmup_steps``, the robot's history length): the core's warm-up action
    (nominal + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the
-   same for every model of a seed, privileged ones included;
-2. else z is computed once by ``model.latent`` (by its ``latent_source``, decoded as the
-   checkpoint says) — ``history``: the last M (state, action) pairs; ``env``:
-   ``sim.env_factors()`` (privileged, simulation only); ``env0``: the factors at the episode
-   start, held (the fixed NODE); with an ``estimator`` (online form (b)) z = g(ê) — and the
-   core plans (MPPI at t = the step's time since the episode start);
-3. the action is applied, the pair pushed to the history and the new ground-truth state fed to
-   the estimator (if any) and the task monitor, which may end the episode (goal reached, lap
-   finished); otherwise it ends at the step limit (warm-up steps count toward it).
+   same for every model of a seed, privileged ones included; else the planner core plans (MPPI
+   at t = the step's time since the episode start);
+3. the action is applied and given to the latent core (as ``/cmd_applied``), and the new
+   ground-truth state is fed to the estimator (if any) and the task monitor, which may end the
+   episode (goal reached, lap finished); otherwise it ends at the step limit (warm-up steps
+   count toward it).
 
 A plain :class:`~adnode_ros.control.mppi.MotionModel` (an analytic or oracle model with no
 latent) can stand in for a learned model: it gets z = None and the same warm-up.
@@ -33,7 +35,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from adnode_ros.control.history import HistoryBuffer
+from adnode_ros.control.latent_loop import LatentCore
 from adnode_ros.control.mppi import MotionModel, MPPISettings
 from adnode_ros.control.planner_loop import PlannerCore, PlannerNodeSettings
 from adnode_ros.control.tasks import make_critic
@@ -127,26 +129,25 @@ class EpisodeRunner:
             if model.robot != scenario.robot:
                 raise ValueError(f"{scenario.source}: a {model.robot} model cannot run a "
                                  f"{scenario.robot} scenario")
-            if model.uses_history and model.history_len > scenario.warmup_steps:
-                raise ValueError(f"{scenario.source}: {model.kind} needs {model.history_len} "
-                                 f"history pairs but warmup_steps is {scenario.warmup_steps}")
+            if model.history_len > scenario.warmup_steps:   # (every kind warms up M steps)
+                raise ValueError(f"{scenario.source}: {model.kind} warms up for "
+                                 f"{model.history_len} history pairs but warmup_steps is "
+                                 f"{scenario.warmup_steps}")
             model.eval()
             self.model: DynamicsModel | None = model
             self.model_name = model.kind
             motion: MotionModel | None = None   # the core plans through the model
-            history_len = model.history_len
         else:
             self.model = None
             self.model_name = getattr(model, "kind", ANALYTIC_MODEL)
             motion = model
-            history_len = max(scenario.warmup_steps, 1)
         # the graph's loop: the planner node's core, with its guards (NaN/Inf state or latent,
         # a position jump: the safe command) and warm-up; each episode seeded by its seed
         self.core = PlannerCore(self.settings, self.model, self._critic(),
                                 max_odom_jump_m=GRAPH_PLANNER.max_odom_jump_m, motion=motion)
-        self.history = HistoryBuffer(self.spec.nx, self.spec.nu, history_len)
+        # the latent node's core: pairs, history and z̃ per stamp, as in the graph
+        self.latents = LatentCore(self.model) if self.model is not None else None
         self.sim = sim if sim is not None else self._build_sim()
-        self.dtype = self.settings.torch_dtype
         self.step_ns = self.core.episodes.step_ns   # the core's control period, ns
 
     # -- construction ---------------------------------------------------------------------
@@ -179,23 +180,21 @@ class EpisodeRunner:
         return QuadrotorMonitor(sc.position_reference(), self.spec.dt, sc.window_s, duration)
 
     # -- the latent -------------------------------------------------------------------------
-    def _env_latent(self, env: np.ndarray) -> torch.Tensor:
-        e = torch.as_tensor(env, dtype=torch.float32, device=self.model.device)[None]
-        return self.model.latent(env=e, env0=e).to(self.dtype)
-
-    def _latent(self, z0: torch.Tensor | None) -> torch.Tensor | None:
-        """z [1, nz] for this step, or None for a plain motion model."""
-        if self.model is None:
+    def _latent(self, stamp_ns: int, state: np.ndarray, planning: bool) -> np.ndarray | None:
+        """z [nz] of the step stamped ``stamp_ns`` from the latent node's core (fed this
+        step's factors and state; the previous applied action went in after its step), or None
+        for a plain motion model."""
+        if self.latents is None:
             return None
-        if self.estimator is not None:
-            return self.estimator.latent().to(self.dtype)
-        source = self.model.latent_source
-        if source == "env0":
-            return z0
-        if source == "env":
-            return self._env_latent(self.sim.env_factors())
-        history = self.history.tensor(self.model.device)
-        return self.model.latent(history=history).to(self.dtype)
+        self.latents.add_env(stamp_ns, self.sim.env_factors(), 0.0)
+        if self.estimator is not None and planning:
+            self.latents.use_latent(self.estimator.latent()[0].detach().cpu().double().numpy())
+        out = [z for z in self.latents.add_odometry(stamp_ns, state, 0.0)
+               if z.stamp_ns == stamp_ns]
+        if not out:   # every input is there: the core answers at once
+            raise RuntimeError(f"{self.model_name}: no latent for step {stamp_ns} ns "
+                               f"({self.latents.counts})")
+        return out[0].z
 
     # -- one episode ------------------------------------------------------------------------
     @torch.no_grad()
@@ -210,35 +209,31 @@ class EpisodeRunner:
         state = self.sim.reset(seed, sc.start_state(seed))
         self.core.seed_next_episode(seed)
         # episodes follow each other on one stamp axis, EPISODE_GAP_STEPS + 1 steps apart (a new
-        # episode for the core's tracker, as in the graph)
-        latest = self.core.episodes.latest_ns
+        # episode for the cores' trackers, as in the graph); the latent core sees every stamp,
+        # the planner core not those an online hook's exploration answered
+        latest = (self.latents or self.core).episodes.latest_ns
         start_ns = 0 if latest is None else latest + (EPISODE_GAP_STEPS + 1) * self.step_ns
-        self.history.clear()
         if self.estimator is not None:
             self.estimator.start_episode()
         monitor = self._monitor()
         monitor.update(0, state)
-        z0 = self._env_latent(self.sim.env_factors()) \
-            if self.model is not None and self.model.latent_source == "env0" else None
         states, actions = [state], []
         steps = 0
         for k in range(self.step_limit):
-            explore = hook.explore(k) if hook is not None and k >= sc.warmup_steps else None
+            stamp = start_ns + k * self.step_ns
+            warm = k < sc.warmup_steps
+            z = self._latent(stamp, state, planning=not warm)
+            explore = hook.explore(k) if hook is not None and not warm else None
             if explore is not None:
                 action = explore
             else:
-                warm = k < sc.warmup_steps
-                z = None if warm else self._latent(z0)
-                action = self.core.command(
-                    start_ns + k * self.step_ns, state,
-                    None if z is None else z[0].cpu().double().numpy(),
-                    history_complete=not warm).action
+                action = self.core.command(stamp, state, z, history_complete=not warm).action
             if hook is not None:
-                before = self.history.array() if self.history.complete else None
+                before = self.latents.history(stamp)
                 env = self.sim.env_factors()
             known = bool(np.all(np.isfinite(state)))
-            if known:   # a state that is not a reading pairs with no action (the latent node's
-                self.history.push(state, action)   # rule); the history skips it
+            if self.latents is not None:   # the applied action, as the bridge's /cmd_applied
+                self.latents.add_applied(stamp, action, 0.0)
             previous, state = state, self.sim.step(action)
             seen = known and bool(np.all(np.isfinite(state)))   # a transition to learn from
             if self.estimator is not None and seen:

@@ -55,10 +55,8 @@ def window_latent(model: DynamicsModel, w: WindowTensors, per_step_env: bool = T
     held [B, nz] if not ``per_step_env``), ``env0`` g(e₀) held [B, nz], ``history`` h(the M
     pairs before the window) held [B, nz]; :meth:`DynamicsModel.latent`, so a history latent
     is decoded as the model's config says."""
-    if model.latent_source == "env" and per_step_env:
-        b, h, ne = w.env.shape
-        return model.latent(env=w.env.reshape(b * h, ne)).reshape(b, h, -1)
-    return model.latent(history=w.history, env=w.env[:, 0], env0=w.env0)
+    return model.latent(history=w.history, env=w.env if per_step_env else w.env[:, 0],
+                        env0=w.env0)
 
 
 def rollout_windows(model: DynamicsModel, w: WindowTensors, per_step_env: bool = True
