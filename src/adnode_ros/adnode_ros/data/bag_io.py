@@ -217,6 +217,7 @@ class BagWriter(_OpenedBag):
         if compression not in COMPRESSIONS:
             raise BagError(f"{self.path}: compression must be one of {', '.join(COMPRESSIONS)}, "
                            f"got {compression!r}")
+        # (plain attribute assignments after the checks, like sim/wind_fields' winds)
         self.robot = robot
         self.split_duration_s = split_duration_s
         self.split_clock = split_clock

@@ -76,6 +76,9 @@ def heading_of(state: np.ndarray) -> np.ndarray:
     return np.arctan2(s[..., 3], s[..., 2])
 
 
+# Written out field by field as diffdrive.SPEC is (its dt, factors, history and command fields
+# match: the stand-in is the diff-drive robot under the Sphero mapping), so each platform's spec
+# reads whole in its own module.
 SPEC = RobotSpec(
     name="sphero",
     state_labels=("x", "y", "cos_theta", "sin_theta", "vx", "vy"),

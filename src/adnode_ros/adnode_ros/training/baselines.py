@@ -66,21 +66,16 @@ def train_mlp_phase2(phase1_model: DynamicsModel, train: WindowTensors, val: Win
     return model
 
 
-def train_cadm(model: CaDMDynamics, train: WindowTensors, val: WindowTensors,
-               settings: CaDMSettings, generator: torch.Generator, history: LossHistory,
-               progress: bool = True) -> None:
-    """Train every CaDM network jointly by :func:`cadm_loss`."""
-    fit_epochs(model, lambda w: cadm_loss(model, w, settings.backward_weight),
-               list(model.parameters()), train, val, epochs=settings.epochs,
+def train_jointly(model: CaDMDynamics | MetaDynamics, train: WindowTensors,
+                  val: WindowTensors, settings: CaDMSettings | MetaSettings,
+                  generator: torch.Generator, history: LossHistory,
+                  progress: bool = True) -> None:
+    """Train every network of a CaDM (by :func:`cadm_loss`) or meta-learning model (by
+    :func:`meta_loss`) jointly."""
+    if isinstance(model, CaDMDynamics):
+        stage, loss = "cadm", lambda w: cadm_loss(model, w, settings.backward_weight)
+    else:
+        stage, loss = "meta", lambda w: meta_loss(model, w, settings.kl_weight)
+    fit_epochs(model, loss, list(model.parameters()), train, val, epochs=settings.epochs,
                batch_size=settings.batch_size, lr=settings.lr, horizon=settings.horizon,
-               generator=generator, history=history, stage="cadm", progress=progress)
-
-
-def train_meta(model: MetaDynamics, train: WindowTensors, val: WindowTensors,
-               settings: MetaSettings, generator: torch.Generator, history: LossHistory,
-               progress: bool = True) -> None:
-    """Train the variational context encoder and forward model jointly by :func:`meta_loss`."""
-    fit_epochs(model, lambda w: meta_loss(model, w, settings.kl_weight),
-               list(model.parameters()), train, val, epochs=settings.epochs,
-               batch_size=settings.batch_size, lr=settings.lr, horizon=settings.horizon,
-               generator=generator, history=history, stage="meta", progress=progress)
+               generator=generator, history=history, stage=stage, progress=progress)

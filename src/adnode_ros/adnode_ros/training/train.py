@@ -12,7 +12,7 @@ from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.config import default_config
 from adnode_ros.dynamics.registry import build_model, derive_model
 from adnode_ros.robots.spec import RobotSpec
-from adnode_ros.training.baselines import train_cadm, train_meta, train_mlp_phase2
+from adnode_ros.training.baselines import train_jointly, train_mlp_phase2
 from adnode_ros.training.loop import LossHistory, WindowTensors
 from adnode_ros.training.phase1 import train_rollout_curriculum
 from adnode_ros.training.phase2 import train_phase2
@@ -105,10 +105,8 @@ def _train_from_scratch(kind: str, settings: TrainSettings, train: WindowTensors
         s = settings.mlp_p1
         train_rollout_curriculum(model, train, val, (s.horizon,), s.epochs, s.batch_size, s.lr,
                                  s.lr, generator, history, "mlp_p1", progress)
-    elif kind == "cadm":
-        train_cadm(model, train, val, settings.cadm, generator, history, progress)
-    elif kind == "meta":
-        train_meta(model, train, val, settings.meta, generator, history, progress)
+    elif kind in ("cadm", "meta"):
+        train_jointly(model, train, val, getattr(settings, kind), generator, history, progress)
     else:
         raise ValueError(f"{kind} is not trained from scratch")
     return model

@@ -219,6 +219,7 @@ class PathCritic:
                  w_velocity: float, w_heading: float, path_speed: float,
                  device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32,
                  layout: PlanarLayout = DIFFDRIVE_LAYOUT) -> None:
+        # (the goal critic's attribute assignments again: the two critics share weights' names)
         self.path = path
         self.layout = layout
         self.w_position = w_position
