@@ -1,5 +1,5 @@
-"""Stamps, episodes and command staleness, the ground floor every layer shares (DESIGN.md,
-"Task geometry").
+"""Stamps, episodes, command staleness and callback timing, the ground floor every layer
+shares (DESIGN.md, "Task geometry").
 
 Stamps are integer nanoseconds. A stamp gap longer than :data:`EPISODE_GAP_STEPS` control
 periods starts an episode (the latent node, the state estimator, the datasets); collections
@@ -7,12 +7,19 @@ leave :data:`EPISODE_GAP_S` of sim time between one trajectory's last state and 
 first, so every reader sees the boundary.
 """
 
+import time
+from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 #: Nanoseconds per second.
 NS_PER_S = 1_000_000_000
 #: A stamp gap longer than this many control periods starts an episode.
 EPISODE_GAP_STEPS = 3
 #: Sim time between one collected trajectory's last state and the next one's first, s.
 EPISODE_GAP_S = 1.0
+#: Durations a :class:`TimingWindow` keeps (the nodes' /diagnostics summarise these).
+TIMING_WINDOW = 100
 
 
 class CommandWatchdog:
@@ -41,3 +48,32 @@ class CommandWatchdog:
         self.last_ns = None
         self.expirations += 1
         return True
+
+
+class TimingWindow:
+    """The last :data:`TIMING_WINDOW` durations (s) of one callback or computation, summarised
+    as ``<name>_mean_ms`` / ``<name>_max_ms`` diagnostics values."""
+
+    def __init__(self, name: str, size: int = TIMING_WINDOW) -> None:
+        self.name = name
+        self.samples: deque[float] = deque(maxlen=size)
+
+    def add(self, seconds: float) -> None:
+        self.samples.append(seconds)
+
+    @contextmanager
+    def timed(self) -> Iterator[None]:
+        """Adds the wall time of the ``with`` block (also when it raises)."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.add(time.perf_counter() - start)
+
+    def values(self) -> dict[str, str]:
+        """{name_mean_ms, name_max_ms} (2 decimals); empty before the first sample."""
+        if not self.samples:
+            return {}
+        mean_s = sum(self.samples) / len(self.samples)
+        return {f"{self.name}_mean_ms": f"{1e3 * mean_s:.2f}",
+                f"{self.name}_max_ms": f"{1e3 * max(self.samples):.2f}"}

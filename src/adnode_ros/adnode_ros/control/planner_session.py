@@ -12,13 +12,13 @@ messages; as sim/session.py is to ``sim_bridge``):
   command;
 * rejected inputs (NaN/Inf, not a unit quaternion, an unusable latent) get the safe command
   for their stamp; counters, the last note, and the compute and odometry → command timings of
-  the last :data:`TIMING_WINDOW` steps for the diagnostics.
+  the last :data:`~adnode_ros.stamps.TIMING_WINDOW` steps for the diagnostics.
 """
 
 from __future__ import annotations
 
 import logging
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -37,10 +37,8 @@ from adnode_ros.control.planner_loop import (
     StepMatcher,
 )
 from adnode_ros.robots.registry import get_robot
-from adnode_ros.stamps import NS_PER_S
+from adnode_ros.stamps import NS_PER_S, TimingWindow
 
-#: Steps whose timings the 1 Hz summary reports.
-TIMING_WINDOW = 100
 #: Seconds between repeats of the same log line.
 LOG_THROTTLE_S = 5.0
 
@@ -93,8 +91,8 @@ class PlannerSession:
         #: Messages received per input (odom, latent, goal, plan).
         self.received: Counter[str] = Counter()
         self.last_note = ""
-        self.compute_s: deque[float] = deque(maxlen=TIMING_WINDOW)
-        self.odom_to_cmd_s: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self.compute_s = TimingWindow("compute")
+        self.odom_to_cmd_s = TimingWindow("odom_to_cmd")
         self._odom_wall_s: dict[int, float] = {}
         #: Realtime staleness reference: the newest answered odometry stamp (ns).
         self._fresh_ns: int | None = None
@@ -197,9 +195,9 @@ class PlannerSession:
         for old in [k for k in self._odom_wall_s if k < stamp]:
             del self._odom_wall_s[old]
         if arrived is not None:
-            self.odom_to_cmd_s.append(self.wall_s() - arrived)
+            self.odom_to_cmd_s.add(self.wall_s() - arrived)
         if command.source != SOURCE_SAFE:
-            self.compute_s.append(command.compute_s)
+            self.compute_s.add(command.compute_s)
         return [Answer(stamp, command, self._step_values(stamp, command))]
 
     def _count(self, command: Command, stamp: int) -> None:
@@ -213,8 +211,8 @@ class PlannerSession:
         values = {"stamp_ns": stamp, "source": command.source,
                   "compute_ms": f"{1e3 * command.compute_s:.2f}",
                   "action": np.round(command.action, 4).tolist()}
-        if self.odom_to_cmd_s:
-            values["odom_to_cmd_ms"] = f"{1e3 * self.odom_to_cmd_s[-1]:.2f}"
+        if self.odom_to_cmd_s.samples:
+            values["odom_to_cmd_ms"] = f"{1e3 * self.odom_to_cmd_s.samples[-1]:.2f}"
         return values
 
     def summary(self) -> dict[str, Any]:
@@ -224,8 +222,5 @@ class PlannerSession:
             mode=self.settings.mode, odom_jumps=self.core.jumps.flagged,
             **{f"received_{k}": n for k, n in self.received.items()},
             episodes=self.core.episodes.episodes, last_note=self.last_note)
-        for name, samples in (("compute", self.compute_s), ("odom_to_cmd", self.odom_to_cmd_s)):
-            if samples:
-                values[f"{name}_mean_ms"] = f"{1e3 * np.mean(samples):.2f}"
-                values[f"{name}_max_ms"] = f"{1e3 * np.max(samples):.2f}"
+        values.update(self.compute_s.values(), **self.odom_to_cmd_s.values())
         return values

@@ -29,7 +29,7 @@ from functools import partial
 from pathlib import Path
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -41,14 +41,13 @@ from adnode_ros.data.record_replay import (
     default_bag_name,
 )
 from adnode_ros.nodes.bag_qos import offered_qos, subscription_qos
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, message_class, run_node,
-                                     wall_now_s, wall_timer)
+from adnode_ros.nodes.common import (diagnostic_array, diagnostics_publisher, message_class,
+                                     run_node, wall_now_s, wall_timer)
 from adnode_ros.nodes.orderly_stop import StopFlag, spin_until_signal
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.nodes.start_gate import READY_QOS
 from adnode_ros.settings import SettingsError
 
-DIAGNOSTICS_PERIOD_S = 1.0
 #: How often the recorder checks that every topic has a matched publisher, wall s.
 MATCH_CHECK_PERIOD_S = 0.05
 #: How often it names the topics still without a publisher, wall s.
@@ -92,9 +91,8 @@ class BagRecorder(Node):
                                             partial(self._on_message, topic), qos, raw=True)
             for topic in s.topics}
         self.pub_ready = self.create_publisher(String, RECORDER_READY_TOPIC, READY_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         self._match_timer = wall_timer(self, MATCH_CHECK_PERIOD_S, self._check_matched)
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(f"recording {', '.join(s.topics)} to {self.path}")
 
     def unmatched(self) -> list[str]:

@@ -9,28 +9,25 @@ failure reason (missing patch, wrong encoding, zero-size image, no camera_info, 
 from __future__ import annotations
 
 import sys
-import time
-from collections import Counter, deque
+from collections import Counter
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.perception.blob_tracker import REASONS, BlobTracker, BlobTrackerSettings
 from adnode_ros.perception.camera import CalibrationError, CameraIntrinsics
 from adnode_ros.robots.frames import yaw_to_quat_xyzw
+from adnode_ros.stamps import TimingWindow
 
-DIAGNOSTICS_PERIOD_S = 1.0
 POSE_FRAME = "odom"
 #: Counter key of a camera_info message the tracker cannot use.
 BAD_CAMERA_INFO = "bad_camera_info"
 #: Log a failure reason at most this often, wall s.
 LOG_THROTTLE_S = 5.0
-#: Image callbacks whose wall time the diagnostics summarise (callback_mean_ms / _max_ms).
-TIMING_WINDOW = 100
 
 
 class CameraBlobTracker(Node):
@@ -46,12 +43,11 @@ class CameraBlobTracker(Node):
                                              **{r: 0 for r in REASONS}})
         self.last_reason = ""
         #: Wall time of the latest image callbacks (tracking and publishing), s.
-        self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self.callback_s = TimingWindow("callback")
         self.pub_pose = self.create_publisher(PoseStamped, "/robot/pose", LOCKSTEP_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         self.create_subscription(CameraInfo, "/camera/camera_info", self._on_info, LOCKSTEP_QOS)
         self.create_subscription(Image, "/camera/image_raw", self._on_image, LOCKSTEP_QOS)
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
     def _on_info(self, msg: CameraInfo) -> None:
         try:
@@ -65,11 +61,8 @@ class CameraBlobTracker(Node):
                                    throttle_duration_sec=LOG_THROTTLE_S)
 
     def _on_image(self, msg: Image) -> None:
-        start = time.perf_counter()
-        try:
+        with self.callback_s.timed():
             self._track(msg)
-        finally:
-            self.callback_s.append(time.perf_counter() - start)
 
     def _track(self, msg: Image) -> None:
         self.counts["frames"] += 1
@@ -95,10 +88,7 @@ class CameraBlobTracker(Node):
         level = DiagnosticStatus.WARN if failures else DiagnosticStatus.OK
         message = self.last_reason or "ok"
         values = dict(self.counts, last_reason=self.last_reason)
-        if self.callback_s:
-            mean_s = sum(self.callback_s) / len(self.callback_s)
-            values.update(callback_mean_ms=f"{1e3 * mean_s:.2f}",
-                          callback_max_ms=f"{1e3 * max(self.callback_s):.2f}")
+        values.update(self.callback_s.values())
         self.pub_diag.publish(diagnostic_array(self, level, message, values))
 
 

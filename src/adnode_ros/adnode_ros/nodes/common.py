@@ -26,6 +26,8 @@ LOCKSTEP_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                           reliability=ReliabilityPolicy.RELIABLE)
 
 STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
+#: Period of every node's /diagnostics summary, wall s.
+DIAGNOSTICS_PERIOD_S = 1.0
 #: How long an exiting node waits for its last messages to be acknowledged, wall s.
 EXIT_ACK_TIMEOUT_S = 1.0
 #: A node still exiting this long after its stop began prints every thread's Python stack to
@@ -46,6 +48,15 @@ def wall_now_s() -> float:
 def wall_now_ns() -> int:
     """Steady wall-clock time in nanoseconds."""
     return STEADY_CLOCK.now().nanoseconds
+
+
+def diagnostics_publisher(node: Node, summary: Callable[[], None],
+                          qos: QoSProfile = LOCKSTEP_QOS):
+    """The node's ``/diagnostics`` publisher, and a steady :data:`DIAGNOSTICS_PERIOD_S` timer
+    that calls ``summary`` (which publishes the node's summary on it)."""
+    pub = node.create_publisher(DiagnosticArray, "/diagnostics", qos)
+    wall_timer(node, DIAGNOSTICS_PERIOD_S, summary)
+    return pub
 
 
 def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> DiagnosticArray:

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import deque
 
 import numpy as np
 import torch
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -28,22 +27,20 @@ from adnode_ros.control.latent_loop import (EVENT_NO_ENV, EVENT_NON_FINITE, EVEN
 from adnode_ros.data.messages import joint_fields_to_env, latent_labels
 from adnode_ros.dynamics import CheckpointError, MissingEncoderError, load_model, read_config
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
-                                     wall_timer)
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher,
+                                     run_node, wall_now_s, wall_timer)
 from adnode_ros.nodes.model_location import ModelLocation, node_checkpoint
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
+from adnode_ros.stamps import TimingWindow
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
 
-DIAGNOSTICS_PERIOD_S = 1.0
 #: Counter key of a message whose stamp is not a time (negative, nanosec >= 1e9): dropped.
 INVALID_STAMP = "invalid_stamp"
 #: How often pending latents are checked against ``pair_wait_s``, wall s.
 POLL_PERIOD_S = 0.02
 ONLINE_PREFIX = "online_learning."
 LOG_THROTTLE_S = 5.0
-#: Odometry callbacks whose durations the diagnostics summarise.
-TIMING_WINDOW = 100
 
 
 class LatentInference(Node):
@@ -78,7 +75,7 @@ class LatentInference(Node):
         self.spec = self.model.spec
         self.labels = latent_labels(self.model.nz)
         #: Wall time of the latest odometry callbacks (latent computed and published), s.
-        self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self.callback_s = TimingWindow("odom_callback")
         self.swaps = 0
         # subscriptions before publishers: whoever waits for our publisher (the recorder's
         # ready, the bridge) then finds our subscriptions announced too, so no step-0 pair
@@ -87,9 +84,8 @@ class LatentInference(Node):
         if self.model.uses_env:
             self.create_subscription(JointState, "/sim/env_factors", self._on_env, LOCKSTEP_QOS)
         self.pub_latent = self.create_publisher(JointState, "/robot/latent", LOCKSTEP_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         wall_timer(self, POLL_PERIOD_S, lambda: self._publish(self.core.poll(wall_now_s())))
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(
             f"{self.model.kind} ({self.model.latent_source} latent, M = {self.model.history_len},"
             f" nz = {self.model.nz}) from {self.model_dir}; online learning "
@@ -106,7 +102,10 @@ class LatentInference(Node):
     def _on_odom(self, msg: Odometry) -> None:
         if not self._valid(msg):
             return
-        start = time.perf_counter()
+        with self.callback_s.timed():
+            self._add_odometry(msg)
+
+    def _add_odometry(self, msg: Odometry) -> None:
         try:
             state = conv.checked_state_from_odometry(self.spec, msg)
         except ValueError as exc:   # the core counts it non-finite; the reason is counted here
@@ -117,7 +116,6 @@ class LatentInference(Node):
             state = np.full(self.spec.nx, np.nan)   # the step stays one, without a state
         self._publish(self.core.add_odometry(conv.stamp_ns(msg.header.stamp), state,
                                              wall_now_s()))
-        self.callback_s.append(time.perf_counter() - start)
 
     def _on_applied(self, msg: TwistStamped) -> None:
         if not self._valid(msg):
@@ -157,9 +155,7 @@ class LatentInference(Node):
         bad = counts[EVENT_OUT_OF_ORDER] + counts[EVENT_NON_FINITE] + counts[EVENT_NO_ENV] + \
             counts.get(INVALID_STAMP, 0)
         values = dict(counts, kind=self.model.kind, episodes=self.core.episodes.episodes)
-        if self.callback_s:
-            values.update(odom_callback_mean_ms=f"{1e3 * np.mean(self.callback_s):.2f}",
-                          odom_callback_max_ms=f"{1e3 * np.max(self.callback_s):.2f}")
+        values.update(self.callback_s.values())
         if self.worker is not None:
             values.update(self.worker.diagnostics(), online_latent_swaps=self.swaps)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK

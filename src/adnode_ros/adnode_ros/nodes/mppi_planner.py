@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 import torch
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
@@ -31,14 +31,13 @@ from adnode_ros.control.tasks import goal_pose_task, make_critic
 from adnode_ros.data.messages import joint_fields_to_latent
 from adnode_ros.dynamics import CheckpointError, load_model
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_s,
-                                     wall_timer)
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher,
+                                     run_node, wall_now_s, wall_timer)
 from adnode_ros.nodes.model_location import ModelLocation, node_checkpoint
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import SettingsError
 
-DIAGNOSTICS_PERIOD_S = 1.0
 #: Watchdog checks per lock-step wait period.
 WATCHDOG_CHECKS_PER_WAIT = 10
 PATH_FRAME = "odom"
@@ -74,7 +73,7 @@ class MPPIPlanner(Node):
         else:
             self.pub_cmd = self.create_publisher(TwistStamped, self.spec.command_topic, qos)
         self.pub_path = self.create_publisher(Path, "/robot/planned_path", qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.pub_diag = diagnostics_publisher(self, self._publish_summary, qos)
         self.session = PlannerSession(s, ms, self.model, critic,
                                       lambda: self.pub_cmd.get_subscription_count() > 0,
                                       wall_now_s, self.get_logger())
@@ -83,7 +82,6 @@ class MPPIPlanner(Node):
             wall_timer(self, s.lockstep_wait_s / WATCHDOG_CHECKS_PER_WAIT, self._watchdog)
         else:
             self.create_timer(self.spec.dt, self._check_staleness)   # on the node clock
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_summary)
         self.get_logger().info(
             f"{s.mode} planner for {ms.robot}, task {s.task}, model {self.model.kind} from "
             f"{self.model_dir}; N {ms.num_samples}, H {ms.horizon}, command on "

@@ -16,19 +16,17 @@ from __future__ import annotations
 import sys
 from collections import Counter
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
 from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.robots import get_robot
-
-DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class RandomDriverNode(Node):
@@ -42,9 +40,8 @@ class RandomDriverNode(Node):
         self.driver = RandomDriver(self.settings)
         self.counts: Counter[str] = Counter({"steps": 0, "returning": 0, "repeated": 0})
         self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         self.create_subscription(Odometry, "/robot/odom", self._on_odom, LOCKSTEP_QOS)
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(f"{self.settings.robot}: {self.settings.mode} actions held {self.settings.hold_steps} "
                                f"steps on table {self.driver.table}")
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -26,14 +26,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, run_node, wall_now_ns,
-                                     wall_now_s, wall_timer)
+from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher,
+                                     run_node, wall_now_ns, wall_now_s, wall_timer)
 from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.nodes.start_gate import StartGate
 from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
 
-DIAGNOSTICS_PERIOD_S = 1.0
 #: How often a bridge waiting to start checks the matches, and names what it waits for.
 GATE_CHECK_PERIOD_S = 0.05
 GATE_WARN_PERIOD_S = 5.0
@@ -54,7 +53,7 @@ class SimBridge(Node):
         self.pub_env = self.create_publisher(JointState, "/sim/env_factors", qos) \
             if self.settings.publishes_env_factors else None
         self.pub_applied = self.create_publisher(TwistStamped, "/cmd_applied", qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics, qos)
         self.pub_odom = self.pub_image = self.pub_info = self.camera_info = None
         if self.settings.has_camera:
             self.pub_image = self.create_publisher(Image, "/camera/image_raw", qos)
@@ -70,7 +69,6 @@ class SimBridge(Node):
         self.sent = {pub.topic_name: 0 for pub in self._state_publishers()}
         self.started = False
         first = self.session.start()
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(
             f"{self.settings.robot} in {self.settings.mode} mode, command on "
             f"{self.spec.command_topic}, dt {self.spec.dt} s")

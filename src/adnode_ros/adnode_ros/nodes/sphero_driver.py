@@ -23,7 +23,7 @@ from collections.abc import Callable
 from functools import partial
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -34,12 +34,11 @@ from adnode_ros.hardware.sphero_driver_core import OdomStamps, SpheroDriverSetti
 from adnode_ros.hardware.sphero_link import (BatteryReading, LinkState, SpheroConnectionError,
                                              SpheroLink, find_bolt)
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import CommandWatchdog
 
-DIAGNOSTICS_PERIOD_S = 1.0
 #: Watchdog checks per command timeout.
 CHECKS_PER_TIMEOUT = 5
 LOG_THROTTLE_S = 5.0
@@ -78,7 +77,7 @@ class SpheroDriver(Node):
         qos = LOCKSTEP_QOS
         self.pub_applied = self.create_publisher(TwistStamped, "/cmd_applied", qos)
         self.pub_battery = self.create_publisher(BatteryState, "/sphero/battery", qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics, qos)
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, qos)
         self.create_subscription(Odometry, "/robot/odom", self._on_odom, qos)
         factory = toy_factory or partial(find_bolt, s.toy_name, s.scan_timeout_s)
@@ -87,7 +86,6 @@ class SpheroDriver(Node):
                                on_state=self._on_state, on_event=self._log)
         self.link.connect(s.connect_attempts, self.mapper.stop("start-up"))
         self.create_timer(s.command_timeout_s / CHECKS_PER_TIMEOUT, self._check_timeout)
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(f"driving {self.link.toy_name}; command timeout "
                                f"{s.command_timeout_s} s, heading {self.mapper.heading_deg:g} deg")
 

@@ -11,16 +11,15 @@ republished, buffered, out of order, non-finite, a pose orientation that is not 
 from __future__ import annotations
 
 import sys
-import time
-from collections import Counter, deque
+from collections import Counter
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.perception.state_estimator import (
     EVENT_NON_FINITE,
@@ -31,8 +30,8 @@ from adnode_ros.perception.state_estimator import (
 )
 from adnode_ros.robots import get_robot
 from adnode_ros.robots.frames import quat_xyzw_to_yaw
+from adnode_ros.stamps import TimingWindow
 
-DIAGNOSTICS_PERIOD_S = 1.0
 #: Counter key of a pose whose stamp is not a time (negative, nanosec >= 1e9): dropped.
 INVALID_STAMP = "invalid_stamp"
 #: Counter key of a pose whose orientation is not a unit quaternion (non-finite, zero or a norm
@@ -41,8 +40,6 @@ REJECTED_QUATERNION = "rejected_pose_quaternion"
 #: The state layout the estimator fills ([x, y, θ, ẋ, ẏ, ω]).
 ROBOT = "diffdrive"
 LOG_THROTTLE_S = 5.0
-#: Pose callbacks whose wall time the diagnostics summarise (callback_mean_ms / _max_ms).
-TIMING_WINDOW = 100
 
 
 class StateEstimatorNode(Node):
@@ -56,18 +53,14 @@ class StateEstimatorNode(Node):
         self.estimator = StateEstimator(self.settings)
         self.counts: Counter[str] = Counter({e: 0 for e in (*EVENTS, REJECTED_QUATERNION)})
         #: Wall time of the latest pose callbacks (estimate and publish), s.
-        self.callback_s: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self.callback_s = TimingWindow("callback")
         self.pub_odom = self.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         self.create_subscription(PoseStamped, "/robot/pose", self._on_pose, LOCKSTEP_QOS)
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        start = time.perf_counter()
-        try:
+        with self.callback_s.timed():
             self._estimate(msg)
-        finally:
-            self.callback_s.append(time.perf_counter() - start)
 
     def _estimate(self, msg: PoseStamped) -> None:
         if not conv.valid_stamp(msg.header.stamp):
@@ -97,10 +90,7 @@ class StateEstimatorNode(Node):
         values = dict(self.counts, episodes=self.estimator.episodes,
                       velocity_fallbacks=self.estimator.velocity_fallbacks,
                       mode=self.settings.mode)
-        if self.callback_s:
-            mean_s = sum(self.callback_s) / len(self.callback_s)
-            values.update(callback_mean_ms=f"{1e3 * mean_s:.2f}",
-                          callback_max_ms=f"{1e3 * max(self.callback_s):.2f}")
+        values.update(self.callback_s.values())
         self.pub_diag.publish(diagnostic_array(self, level, "ok" if not rejected else
                                                f"{rejected} poses rejected", values))
 

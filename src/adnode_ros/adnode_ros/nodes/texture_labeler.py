@@ -14,17 +14,16 @@ from __future__ import annotations
 import sys
 from collections import Counter
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, run_node, wall_timer
+from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.perception.texture_labeler import TextureLabeler, TextureLabelerSettings
 
-DIAGNOSTICS_PERIOD_S = 1.0
 LOG_THROTTLE_S = 5.0
 
 
@@ -39,9 +38,8 @@ class TextureLabelerNode(Node):
         self.counts: Counter[str] = Counter({"labels": 0, "off_table": 0, "rejected": 0,
                                              "older_skipped": 0})
         self.pub_env = self.create_publisher(JointState, "/sim/env_factors", LOCKSTEP_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", LOCKSTEP_QOS)
+        self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         self.create_subscription(PoseStamped, "/robot/pose", self._on_pose, LOCKSTEP_QOS)
-        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self.get_logger().info(f"layout {self.labeler.layout.name}: textures "
                                f"{dict(self.labeler.layout.friction)}")
 
