@@ -17,7 +17,7 @@ from adnode_ros.hardware.sphero_link import (
     find_bolt,
 )
 from adnode_ros.settings import SettingsError, from_mapping
-from adnode_ros.stamps import CommandWatchdog
+from adnode_ros.stamps import StalenessWatchdog
 from fake_sphero import FakeBolt
 from spherov2.commands.drive import DriveFlags
 
@@ -76,13 +76,13 @@ def test_backoff_doubles_up_to_its_maximum_and_resets():
 
 
 def test_the_watchdog_fires_once_per_silence():
-    dog = CommandWatchdog(0.5)
+    dog = StalenessWatchdog(0.5)
     assert not dog.expired(10**9)                 # no command yet: nothing to stop
-    dog.command(10**9)
+    dog.heard(10**9)
     assert not dog.expired(1_500_000_000)         # exactly the timeout: still fresh
     assert dog.expired(1_500_000_001)
     assert not dog.expired(3 * 10**9)             # once
-    dog.command(5 * 10**9)
+    dog.heard(5 * 10**9)
     assert not dog.expired(2 * 10**9)             # the clock went back: wait again from 2 s
     assert dog.expired(2_600_000_000)
     assert dog.expirations == 2

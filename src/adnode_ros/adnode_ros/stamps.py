@@ -22,28 +22,39 @@ EPISODE_GAP_S = 1.0
 TIMING_WINDOW = 100
 
 
-class CommandWatchdog:
-    """Says once when the newest command is older than ``timeout_s`` (clock in ns): the
-    bridge's realtime mode and the Sphero driver apply the safe command then."""
+class StalenessWatchdog:
+    """How old the newest input is (a clock in ns) against ``timeout_s``: :meth:`stale` at
+    every check while it is too old (the planner's odometry in realtime mode), :meth:`expired`
+    once per silence (the commands of the bridge's realtime mode and of the Sphero driver,
+    which apply the safe command then). A clock that went back (sim time restarted) restarts
+    the wait."""
 
     def __init__(self, timeout_s: float) -> None:
         self.timeout_ns = round(timeout_s * NS_PER_S)
         self.last_ns: int | None = None
         self.expirations = 0
 
-    def command(self, now_ns: int) -> None:
-        """A command arrived at ``now_ns``."""
-        self.last_ns = now_ns
+    def heard(self, t_ns: int) -> None:
+        """An input of time ``t_ns`` (an arrival time or a stamp) came; the newest counts."""
+        self.last_ns = t_ns if self.last_ns is None else max(self.last_ns, t_ns)
 
-    def expired(self, now_ns: int) -> bool:
-        """True exactly once per silence longer than the timeout; a clock that went back
-        (sim time restarted) restarts the wait."""
+    def age_s(self, now_ns: int) -> float | None:
+        """Seconds since the newest input (None before the first)."""
+        return None if self.last_ns is None else (now_ns - self.last_ns) / NS_PER_S
+
+    def stale(self, now_ns: int) -> bool:
+        """Whether the newest input is older than the timeout (never before the first)."""
         if self.last_ns is None:
             return False
         if now_ns < self.last_ns:
             self.last_ns = now_ns
             return False
-        if now_ns - self.last_ns <= self.timeout_ns:
+        return now_ns - self.last_ns > self.timeout_ns
+
+    def expired(self, now_ns: int) -> bool:
+        """True exactly once per silence longer than the timeout (then it waits for the next
+        input)."""
+        if not self.stale(now_ns):
             return False
         self.last_ns = None
         self.expirations += 1

@@ -37,7 +37,7 @@ from adnode_ros.control.planner_loop import (
     StepMatcher,
 )
 from adnode_ros.robots.registry import get_robot
-from adnode_ros.stamps import NS_PER_S, TimingWindow
+from adnode_ros.stamps import NS_PER_S, StalenessWatchdog, TimingWindow
 
 #: Seconds between repeats of the same log line.
 LOG_THROTTLE_S = 5.0
@@ -94,8 +94,8 @@ class PlannerSession:
         self.compute_s = TimingWindow("compute")
         self.odom_to_cmd_s = TimingWindow("odom_to_cmd")
         self._odom_wall_s: dict[int, float] = {}
-        #: Realtime staleness reference: the newest answered odometry stamp (ns).
-        self._fresh_ns: int | None = None
+        #: Realtime staleness: the newest answered odometry stamp against odom_timeout_s.
+        self.fresh = StalenessWatchdog(settings.odom_timeout_s)
         self._stale = False
         self.latent_seen = False
 
@@ -157,11 +157,9 @@ class PlannerSession:
     def staleness(self, now_ns: int) -> list[Answer]:
         """Realtime: the safe command while the newest answered odometry is too old (its
         diagnostics once per stale spell)."""
-        if self._fresh_ns is None:
+        if not self.fresh.stale(now_ns):
             return []
-        age_s = (now_ns - self._fresh_ns) / NS_PER_S
-        if age_s <= self.settings.odom_timeout_s:
-            return []
+        age_s = self.fresh.age_s(now_ns)
         self.counts["stale_ticks"] += 1
         command = self.core.safe(None, f"odometry stale: newest answered stamp is {age_s:.3f} s "
                                  f"old (odom_timeout_s {self.settings.odom_timeout_s})")
@@ -188,7 +186,7 @@ class PlannerSession:
         if command.source == SOURCE_SAFE and self._unheard():
             return []
         self.matcher.answer(stamp)
-        self._fresh_ns = stamp if self._fresh_ns is None else max(self._fresh_ns, stamp)
+        self.fresh.heard(stamp)
         self._stale = False
         self._count(command, stamp)
         arrived = self._odom_wall_s.pop(stamp, None)

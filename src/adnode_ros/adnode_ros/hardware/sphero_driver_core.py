@@ -2,7 +2,7 @@
 ``/cmd_applied``.
 
 * Commands older than ``command_timeout_s`` on the node clock (sim time with
-  ``use_sim_time``) stop the robot once (stamps.CommandWatchdog, shared with the bridge's
+  ``use_sim_time``) stop the robot once (stamps.StalenessWatchdog, shared with the bridge's
   realtime mode); the next command drives again.
 * ``/cmd_applied`` is stamped with the latest ``/robot/odom`` stamp received before the command
   was sent (DESIGN.md): :class:`OdomStamps`; before any odometry it falls back to the node clock

@@ -37,7 +37,7 @@ from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
 from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
-from adnode_ros.stamps import CommandWatchdog
+from adnode_ros.stamps import StalenessWatchdog
 
 #: Watchdog checks per command timeout.
 CHECKS_PER_TIMEOUT = 5
@@ -67,7 +67,7 @@ class SpheroDriver(Node):
         except ValueError as exc:
             raise SettingsError(f"node {self.get_name()}: {exc}") from exc
         self.mapper = SpheroCommandMapper(s.initial_heading_deg)
-        self.watchdog = CommandWatchdog(s.command_timeout_s)
+        self.watchdog = StalenessWatchdog(s.command_timeout_s)
         self.stamps = OdomStamps()
         self.counts: Counter[str] = Counter()
         self.battery: BatteryReading | None = None
@@ -94,7 +94,7 @@ class SpheroDriver(Node):
         self.stamps.odometry(conv.stamp_ns(msg.header.stamp))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
-        self.watchdog.command(self.get_clock().now().nanoseconds)
+        self.watchdog.heard(self.get_clock().now().nanoseconds)
         if not self.link.connected:
             self.counts["dropped_disconnected"] += 1
             self.get_logger().warn(f"command dropped: the link is {self.link.state.value}",

@@ -20,7 +20,7 @@ import numpy as np
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 from adnode_ros.sim.base import Simulator, make_simulator
-from adnode_ros.stamps import NS_PER_S, CommandWatchdog
+from adnode_ros.stamps import NS_PER_S, StalenessWatchdog
 
 #: Platforms whose simulator renders the overhead camera.
 CAMERA_ROBOTS = ("diffdrive", "sphero")
@@ -180,7 +180,7 @@ class SimSession:
         self.finished = False
         #: Realtime: the newest command holds for command_timeout_s (wall), then the safe one.
         self.held: np.ndarray | None = None
-        self.watchdog = CommandWatchdog(settings.command_timeout_s)
+        self.watchdog = StalenessWatchdog(settings.command_timeout_s)
         #: Steps applied, commands rejected / clipped, stale /cmd dropped, states re-published.
         self.counts = {"steps": 0, "rejected": 0, "clipped": 0, "stale_dropped": 0,
                        "republished": 0}
@@ -190,7 +190,7 @@ class SimSession:
     def hold(self, command: np.ndarray, now_ns: int) -> None:
         """Realtime: ``command`` arrived at wall time ``now_ns``."""
         self.held = command
-        self.watchdog.command(now_ns)
+        self.watchdog.heard(now_ns)
 
     def realtime_command(self, now_ns: int) -> np.ndarray:
         """Realtime: what the step at wall time ``now_ns`` applies (the held command, the safe
