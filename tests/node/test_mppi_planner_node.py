@@ -8,18 +8,14 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from adnode_ros.data.messages import latent_labels
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.robots import get_robot
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry, Path
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from ros_spin import spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -32,196 +28,178 @@ FAST_MPPI = {"num_samples": 64, "horizon": 5}
 ODOM_TIMEOUT_S = 0.2
 LOCKSTEP_WAIT_S = 0.2
 STATE = (0.5, -0.3, 1.0, 0.0, 0.0, 0.0)
+#: The probe's topics.
+CMD, PATH, ODOM, LATENT, CLOCK = "/cmd_vel", "/robot/planned_path", "/robot/odom", \
+    "/robot/latent", "/clock"
 
 
-class Probe:
-    """Publishes odometry, latents and /clock; records commands and planner diagnostics."""
-
-    def __init__(self, node) -> None:
-        self.node = node
-        self.cmds: list[tuple[float, Twist]] = []
-        self.steps: list[dict[str, str]] = []
-        self.paths: list[Path] = []
-        node.create_subscription(Path, "/robot/planned_path", self.paths.append, LOCKSTEP_QOS)
-        node.create_subscription(Twist, "/cmd_vel",
-                                 lambda m: self.cmds.append((time.monotonic(), m)),
-                                 LOCKSTEP_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, LOCKSTEP_QOS)
-        self.pub_odom = node.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
-        self.pub_latent = node.create_publisher(JointState, "/robot/latent", LOCKSTEP_QOS)
-        self.pub_clock = node.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
-
-    def _on_diag(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if status.name == "mppi_planner" and "stamp_ns" in values:
-                self.steps.append(dict(values, message=status.message))
-
-    def odom(self, stamp: int, state=STATE) -> None:
-        self.pub_odom.publish(conv.odometry(SPEC, np.array(state, dtype=float), stamp))
-
-    def latent(self, stamp: int, complete: bool = True, z=None) -> None:
-        z = np.zeros(NZ) if z is None else z
-        self.pub_latent.publish(conv.joint_state(latent_labels(NZ),
-                                                 np.append(z, float(complete)), stamp))
-
-    def clock(self, stamp: int) -> None:
-        self.pub_clock.publish(Clock(clock=conv.stamp_msg(stamp)))
-
-    def step(self, ex, stamp: int) -> dict[str, str]:
-        """The planner's per-step diagnostics for ``stamp`` (waits for them)."""
-        assert spin_until(ex, lambda: any(s["stamp_ns"] == str(stamp) for s in self.steps)), \
-            f"no step diagnostics for {stamp}"
-        return next(s for s in self.steps if s["stamp_ns"] == str(stamp))
-
-    def actions(self) -> list[tuple[float, float]]:
-        return [(m.linear.x, m.angular.z) for _, m in self.cmds]
+def planner_probe(ros):
+    """The test node: publishes odometry, latents and /clock; records commands (with their
+    arrival times), planned paths and diagnostics."""
+    return ros.probe("planner_probe",
+                     listen={PATH: Path, CMD: Twist, "/diagnostics": DiagnosticArray},
+                     publish={ODOM: Odometry, LATENT: JointState, CLOCK: Clock})
 
 
-def spin_for(ex, seconds: float) -> None:
-    spin_until(ex, lambda: False, timeout=seconds)
+def step_statuses(probe) -> list[dict[str, str]]:
+    """The planner's per-step diagnostics (those with a ``stamp_ns``), in arrival order."""
+    return [s for s in probe.status("mppi_planner") if "stamp_ns" in s]
+
+
+def odom(probe, stamp: int, state=STATE) -> None:
+    probe.send(ODOM, conv.odometry(SPEC, np.array(state, dtype=float), stamp))
+
+
+def latent(probe, stamp: int, complete: bool = True, z=None) -> None:
+    z = np.zeros(NZ) if z is None else z
+    probe.send(LATENT, conv.joint_state(latent_labels(NZ), np.append(z, float(complete)), stamp))
+
+
+def clock(probe, stamp: int) -> None:
+    probe.send(CLOCK, Clock(clock=conv.stamp_msg(stamp)))
+
+
+def step_diagnostics(ros, probe, stamp: int) -> dict[str, str]:
+    """The planner's per-step diagnostics for ``stamp`` (waits for them)."""
+    assert ros.spin_until(lambda: any(s["stamp_ns"] == str(stamp)
+                                      for s in step_statuses(probe))), \
+        f"no step diagnostics for {stamp}"
+    return next(s for s in step_statuses(probe) if s["stamp_ns"] == str(stamp))
+
+
+def command_actions(probe) -> list[tuple[float, float]]:
+    return [(m.linear.x, m.angular.z) for m in probe.got[CMD]]
 
 
 @pytest.fixture()
-def make_graph(model_dir):
-    made = []
-
+def make_graph(ros, model_dir):
     def make(**params):
-        rclpy.init()
         overrides = [Parameter(k, value=v) for k, v in
                      {"model_path": str(model_dir), **FAST_MPPI, **params}.items()]
-        planner = MPPIPlanner(parameter_overrides=overrides)
-        probe = Probe(rclpy.create_node("planner_probe"))
-        ex = SingleThreadedExecutor()
-        ex.add_node(planner)
-        ex.add_node(probe.node)
-        made.append((ex, planner, probe))
-        assert spin_until(ex, lambda: probe.pub_odom.get_subscription_count() > 0
-                          and probe.pub_latent.get_subscription_count() > 0
-                          and probe.node.count_subscribers("/diagnostics") > 0
-                          and len(probe.node.get_publishers_info_by_topic("/cmd_vel")) > 0)
-        return planner, probe, ex
+        planner = ros.add(MPPIPlanner(parameter_overrides=overrides))
+        probe = planner_probe(ros)
+        assert ros.spin_until(lambda: probe.linked(ODOM, LATENT, CMD)
+                              and probe.count_subscribers("/diagnostics") > 0)
+        return planner, probe
 
-    yield make
-    for ex, planner, probe in made:
-        ex.shutdown()
-        planner.destroy_node()
-        probe.node.destroy_node()
-    rclpy.try_shutdown()
+    return make
 
 
 def is_safe(action) -> bool:
     return tuple(action) == SPEC.safe_action
 
 
-def test_realtime_stale_clock_and_nan_odometry_give_the_safe_command(make_graph):
-    planner, probe, ex = make_graph(mode="realtime", use_sim_time=True,
-                                    odom_timeout_s=ODOM_TIMEOUT_S)
+def test_realtime_stale_clock_and_nan_odometry_give_the_safe_command(make_graph, ros):
+    planner, probe = make_graph(mode="realtime", use_sim_time=True,
+                                odom_timeout_s=ODOM_TIMEOUT_S)
+    cmds = probe.got[CMD]
     t0 = 10 * NS
-    assert spin_until(ex, lambda: probe.pub_clock.get_subscription_count() > 0)
-    probe.clock(t0)
-    assert spin_until(ex, lambda: planner.get_clock().now().nanoseconds == t0)
+    assert ros.spin_until(lambda: probe.linked(CLOCK))
+    clock(probe, t0)
+    assert ros.spin_until(lambda: planner.get_clock().now().nanoseconds == t0)
     # one command per odometry message (history incomplete: a warm-up action, not zero)
-    probe.odom(t0)
-    probe.latent(t0, complete=False)
-    assert spin_until(ex, lambda: len(probe.cmds) == 1)
-    assert not is_safe(probe.actions()[0])
-    assert probe.step(ex, t0)["source"] == "warmup"
+    odom(probe, t0)
+    latent(probe, t0, complete=False)
+    assert ros.spin_until(lambda: len(cmds) == 1)
+    assert not is_safe(command_actions(probe)[0])
+    assert step_diagnostics(ros, probe, t0)["source"] == "warmup"
     # the clock moves on, still within the odometry timeout: nothing new
-    probe.clock(t0 + round(0.5 * ODOM_TIMEOUT_S * NS))
-    spin_for(ex, 0.3)
-    assert len(probe.cmds) == 1
+    clock(probe, t0 + round(0.5 * ODOM_TIMEOUT_S * NS))
+    ros.spin_for(0.3)
+    assert len(cmds) == 1
     # past the timeout: the next command is the safe one
-    probe.clock(t0 + round(1.5 * ODOM_TIMEOUT_S * NS))
-    assert spin_until(ex, lambda: len(probe.cmds) >= 2, timeout=5.0)
-    assert is_safe(probe.actions()[1])
-    assert spin_until(ex, lambda: "stale" in probe.steps[-1]["message"])
+    clock(probe, t0 + round(1.5 * ODOM_TIMEOUT_S * NS))
+    assert ros.spin_until(lambda: len(cmds) >= 2, timeout=5.0)
+    assert is_safe(command_actions(probe)[1])
+    assert ros.spin_until(lambda: "stale" in step_statuses(probe)[-1]["message"])
 
     # fresh odometry again: a planned command; then NaN odometry: the safe one for it
     t1 = t0 + 2 * round(ODOM_TIMEOUT_S * NS)
-    probe.clock(t1)
-    assert spin_until(ex, lambda: planner.get_clock().now().nanoseconds == t1)
-    probe.latent(t1, complete=True)
-    probe.odom(t1)
-    assert probe.step(ex, t1)["source"] == "plan"
+    clock(probe, t1)
+    assert ros.spin_until(lambda: planner.get_clock().now().nanoseconds == t1)
+    latent(probe, t1, complete=True)
+    odom(probe, t1)
+    assert step_diagnostics(ros, probe, t1)["source"] == "plan"
     t2 = t1 + STEP_NS
-    probe.clock(t2)
-    assert spin_until(ex, lambda: planner.get_clock().now().nanoseconds == t2)
-    spin_for(ex, 0.2)   # deliver what was sent while the clock was stale
-    n = len(probe.cmds)
-    assert not is_safe(probe.actions()[-1])   # the planned command for t1 came last
-    probe.odom(t2, state=(math.nan, 0.0, 0.0, 0.0, 0.0, 0.0))
-    step = probe.step(ex, t2)
+    clock(probe, t2)
+    assert ros.spin_until(lambda: planner.get_clock().now().nanoseconds == t2)
+    ros.spin_for(0.2)   # deliver what was sent while the clock was stale
+    n = len(cmds)
+    assert not is_safe(command_actions(probe)[-1])   # the planned command for t1 came last
+    odom(probe, t2, state=(math.nan, 0.0, 0.0, 0.0, 0.0, 0.0))
+    step = step_diagnostics(ros, probe, t2)
     assert step["source"] == "safe" and "non-finite odometry" in step["message"]
-    assert spin_until(ex, lambda: len(probe.cmds) == n + 1, timeout=2.0)
-    assert is_safe(probe.actions()[n])
-    spin_for(ex, 0.1)
-    assert len(probe.cmds) == n + 1
+    assert ros.spin_until(lambda: len(cmds) == n + 1, timeout=2.0)
+    assert is_safe(command_actions(probe)[n])
+    ros.spin_for(0.1)
+    assert len(cmds) == n + 1
 
 
-def test_lockstep_watchdog_publishes_the_safe_command_once(make_graph):
-    planner, probe, ex = make_graph(mode="lockstep", lockstep_wait_s=LOCKSTEP_WAIT_S)
+def test_lockstep_watchdog_publishes_the_safe_command_once(make_graph, ros):
+    planner, probe = make_graph(mode="lockstep", lockstep_wait_s=LOCKSTEP_WAIT_S)
+    cmds = probe.got[CMD]
     watchdog_s = 2 * LOCKSTEP_WAIT_S
     # before any latent the graph is starting up: the step waits, the watchdog is not armed
-    probe.odom(0)
-    spin_for(ex, 2 * watchdog_s)
-    assert not probe.cmds
-    probe.latent(0, complete=False)
-    assert spin_until(ex, lambda: len(probe.cmds) == 1, timeout=2.0)
-    assert probe.step(ex, 0)["source"] == "warmup"
+    odom(probe, 0)
+    ros.spin_for(2 * watchdog_s)
+    assert not cmds
+    latent(probe, 0, complete=False)
+    assert ros.spin_until(lambda: len(cmds) == 1, timeout=2.0)
+    assert step_diagnostics(ros, probe, 0)["source"] == "warmup"
     # odometry without its latent: after the watchdog, exactly one safe command
     t1, t2, t3 = STEP_NS, 2 * STEP_NS, 3 * STEP_NS
     sent = time.monotonic()
-    probe.odom(t1)
-    assert spin_until(ex, lambda: len(probe.cmds) == 2, timeout=5.0)
-    assert probe.cmds[1][0] - sent >= 0.9 * watchdog_s
-    assert is_safe(probe.actions()[1])
-    assert "watchdog: no latent" in probe.step(ex, t1)["message"]
-    spin_for(ex, 2 * watchdog_s)
-    assert len(probe.cmds) == 2
+    odom(probe, t1)
+    assert ros.spin_until(lambda: len(cmds) == 2, timeout=5.0)
+    assert probe.arrival[CMD][1] - sent >= 0.9 * watchdog_s
+    assert is_safe(command_actions(probe)[1])
+    assert "watchdog: no latent" in step_diagnostics(ros, probe, t1)["message"]
+    ros.spin_for(2 * watchdog_s)
+    assert len(cmds) == 2
     # the late latent (and a repeated odometry) for the answered stamp are ignored
-    probe.latent(t1)
-    probe.odom(t1)
-    spin_for(ex, 0.3)
-    assert len(probe.cmds) == 2
+    latent(probe, t1)
+    odom(probe, t1)
+    ros.spin_for(0.3)
+    assert len(cmds) == 2
     # the next step is answered as soon as odometry and latent have both arrived
-    probe.latent(t2, complete=False)
-    spin_for(ex, 0.1)
-    assert len(probe.cmds) == 2
-    probe.odom(t2)
-    assert spin_until(ex, lambda: len(probe.cmds) == 3, timeout=2.0)
-    assert probe.step(ex, t2)["source"] == "warmup"
+    latent(probe, t2, complete=False)
+    ros.spin_for(0.1)
+    assert len(cmds) == 2
+    odom(probe, t2)
+    assert ros.spin_until(lambda: len(cmds) == 3, timeout=2.0)
+    assert step_diagnostics(ros, probe, t2)["source"] == "warmup"
     # a step heard of only from /clock (its odometry lost): one safe command after the watchdog
-    probe.clock(t3)
-    assert spin_until(ex, lambda: len(probe.cmds) == 4, timeout=5.0)
-    assert is_safe(probe.actions()[3])
-    assert "no odometry and latent" in probe.step(ex, t3)["message"]
-    spin_for(ex, 2 * watchdog_s)
-    assert len(probe.cmds) == 4
+    clock(probe, t3)
+    assert ros.spin_until(lambda: len(cmds) == 4, timeout=5.0)
+    assert is_safe(command_actions(probe)[3])
+    assert "no odometry and latent" in step_diagnostics(ros, probe, t3)["message"]
+    ros.spin_for(2 * watchdog_s)
+    assert len(cmds) == 4
     assert int(planner.session.counts["watchdog"]) == 2
 
 
-def test_commands_stay_within_the_bounds(make_graph):
+def test_commands_stay_within_the_bounds(make_graph, ros):
     low, high = (-0.3, -0.2), (0.25, 0.2)
     # random states anywhere in the arena each step: no jump check (test_planner_faults.py)
-    _, probe, ex = make_graph(mode="lockstep", action_low=list(low),
-                              action_high=list(high), noise_sigma=[2.0, 2.0],
-                              max_odom_jump_m=0.0)
+    _, probe = make_graph(mode="lockstep", action_low=list(low),
+                          action_high=list(high), noise_sigma=[2.0, 2.0],
+                          max_odom_jump_m=0.0)
+    cmds = probe.got[CMD]
     rng = np.random.default_rng(0)
     steps = 12
     for k in range(steps):
         stamp = k * STEP_NS
         state = np.concatenate([rng.uniform(-1, 1, 2), rng.uniform(-np.pi, np.pi, 1),
                                 rng.normal(0, 0.5, 3)])
-        probe.odom(stamp, state)
-        probe.latent(stamp, complete=k >= 3, z=rng.normal(0, 3.0, NZ))
-        assert spin_until(ex, lambda n=k + 1: len(probe.cmds) == n, timeout=5.0)
-    probe.step(ex, (steps - 1) * STEP_NS)
-    actions = np.array(probe.actions())
+        odom(probe, stamp, state)
+        latent(probe, stamp, complete=k >= 3, z=rng.normal(0, 3.0, NZ))
+        assert ros.spin_until(lambda n=k + 1: len(cmds) == n, timeout=5.0)
+    step_diagnostics(ros, probe, (steps - 1) * STEP_NS)
+    actions = np.array(command_actions(probe))
     assert np.all(actions >= np.array(low) - 1e-12) and np.all(actions <= np.array(high) + 1e-12)
-    assert {s["source"] for s in probe.steps} == {"warmup", "plan"}
+    assert {s["source"] for s in step_statuses(probe)} == {"warmup", "plan"}
     # a planned step also publishes the optimal rollout, H+1 poses stamped from its step
-    assert spin_until(ex, lambda: probe.paths)
-    path = probe.paths[-1]
+    assert ros.spin_until(lambda: probe.got[PATH])
+    path = probe.got[PATH][-1]
     assert len(path.poses) == FAST_MPPI["horizon"] + 1 and path.header.frame_id == "odom"
     assert conv.stamp_ns(path.poses[1].header.stamp) - conv.stamp_ns(path.header.stamp) == STEP_NS
