@@ -16,8 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-import rclpy
-import ros_spin
 from adnode_ros.control.planner_loop import (
     SOURCE_EXPLORE,
     SOURCE_PLAN,
@@ -26,12 +24,10 @@ from adnode_ros.control.planner_loop import (
 )
 from adnode_ros.data.messages import latent_labels
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.robots import get_robot
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -63,6 +59,9 @@ BAD_GOALS = {0: ("goal", (5.0, 0.0)), 5: ("goal", (math.nan, 0.0)),
 #: Steps a recovery may take (the test's latent is complete at once; in the graph the latent
 #: node adds its M warm-up steps after an episode gap).
 MAX_RECOVERY_STEPS = 1
+#: The probe's topics.
+CMD, ODOM, LATENT, CLOCK, GOAL, PLAN = "/cmd_vel", "/robot/odom", "/robot/latent", "/clock", \
+    "/goal_pose", "/plan"
 
 
 def kind_at(k: int) -> str:
@@ -130,76 +129,65 @@ def plan_step(k: int) -> Plan:
     raise AssertionError(kind)
 
 
-class Probe:
-    """Publishes /clock, odometry, latents and goals; records every /cmd_vel."""
-
-    def __init__(self, node) -> None:
-        self.node = node
-        self.cmds: list[tuple[float, float]] = []
-        node.create_subscription(Twist, "/cmd_vel",
-                                 lambda m: self.cmds.append((m.linear.x, m.angular.z)),
-                                 LOCKSTEP_QOS)
-        self.pub_odom = node.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
-        self.pub_latent = node.create_publisher(JointState, "/robot/latent", LOCKSTEP_QOS)
-        self.pub_clock = node.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
-        self.pub_goal = node.create_publisher(PoseStamped, "/goal_pose", LOCKSTEP_QOS)
-        self.pub_plan = node.create_publisher(Path, "/plan", LOCKSTEP_QOS)
-
-    def goal(self, xy) -> None:
-        msg = PoseStamped()
-        msg.header.frame_id = "odom"
-        msg.pose.position.x, msg.pose.position.y = (float(v) for v in xy)
-        msg.pose.orientation.w = 1.0
-        self.pub_goal.publish(msg)
-
-    def path(self, points) -> None:
-        msg = Path()
-        msg.header.frame_id = "odom"
-        for x, y in points:
-            ps = PoseStamped()
-            ps.pose.position.x, ps.pose.position.y = float(x), float(y)
-            ps.pose.orientation.w = 1.0
-            msg.poses.append(ps)
-        self.pub_plan.publish(msg)
+def planner_probe(ros):
+    """The test node: publishes /clock, odometry, latents and goals; records every /cmd_vel."""
+    return ros.probe("planner_fault_probe", listen={CMD: Twist},
+                     publish={ODOM: Odometry, LATENT: JointState, CLOCK: Clock,
+                              GOAL: PoseStamped, PLAN: Path})
 
 
-def drain(ex, spins: int = 5) -> None:
+def command_actions(probe, start: int = 0) -> list[tuple[float, float]]:
+    """(linear.x, angular.z) of every /cmd_vel from the ``start``-th on."""
+    return [(m.linear.x, m.angular.z) for m in probe.got[CMD][start:]]
+
+
+def send_goal(probe, xy) -> None:
+    msg = PoseStamped()
+    msg.header.frame_id = "odom"
+    msg.pose.position.x, msg.pose.position.y = (float(v) for v in xy)
+    msg.pose.orientation.w = 1.0
+    probe.send(GOAL, msg)
+
+
+def send_path(probe, points) -> None:
+    msg = Path()
+    msg.header.frame_id = "odom"
+    for x, y in points:
+        ps = PoseStamped()
+        ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    probe.send(PLAN, msg)
+
+
+def drain(ros, spins: int = 5) -> None:
     """Give timers that became ready with a new /clock the chance to run."""
     for _ in range(spins):
-        ex.spin_once(timeout_sec=0.001)
+        ros.executor.spin_once(timeout_sec=0.001)
 
 
-def spin_until(executor, predicate, timeout: float = 10) -> bool:
-    return ros_spin.spin_until(executor, predicate, timeout, poll_s=0.005)
+def spin_until(ros, predicate, timeout: float = 10) -> bool:
+    return ros.spin_until(predicate, timeout, poll_s=0.005)
 
 
 @pytest.fixture()
-def graph(model_dir):
-    rclpy.init()
+def graph(ros, model_dir):
     overrides = [Parameter(k, value=v) for k, v in {
         "model_path": str(model_dir), "mode": "realtime", "use_sim_time": True,
         "odom_timeout_s": ODOM_TIMEOUT_S, "publish_planned_path": False, **FAST_MPPI}.items()]
-    planner = MPPIPlanner(parameter_overrides=overrides)
-    probe = Probe(rclpy.create_node("planner_fault_probe"))
-    ex = SingleThreadedExecutor()
-    ex.add_node(planner)
-    ex.add_node(probe.node)
-    pubs = (probe.pub_odom, probe.pub_latent, probe.pub_clock, probe.pub_goal, probe.pub_plan)
-    assert spin_until(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs)
-                      and len(probe.node.get_publishers_info_by_topic("/cmd_vel")) > 0)
-    yield planner, probe, ex
-    ex.shutdown()
-    planner.destroy_node()
-    probe.node.destroy_node()
-    rclpy.try_shutdown()
+    planner = ros.add(MPPIPlanner(parameter_overrides=overrides))
+    probe = planner_probe(ros)
+    assert spin_until(ros, probe.linked)   # every publisher matched, /cmd_vel published
+    return planner, probe
 
 
 def published(planner) -> int:
     return sum(planner.session.counts[s] for s in (*NONSAFE, SOURCE_SAFE))
 
 
-def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(graph):
-    planner, probe, ex = graph
+def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(graph, ros):
+    planner, probe = graph
+    cmds = probe.got[CMD]
     low, high = planner.session.core.low, planner.session.core.high
     sent: Counter[str] = Counter()
     unsafe: Counter[str] = Counter()
@@ -209,30 +197,31 @@ def test_a_thousand_faulty_steps_give_no_unsafe_command_and_recover_at_once(grap
         stamp = T0_NS + k * STEP_NS
         kind = kind_at(k)
         before = Counter({s: planner.session.counts[s] for s in (*NONSAFE, SOURCE_SAFE)})
-        n_cmds, ignored, jumps = len(probe.cmds), planner.session.matcher.ignored, \
+        n_cmds, ignored, jumps = len(cmds), planner.session.matcher.ignored, \
             planner.session.core.jumps.flagged
         critic = planner.session.core.mppi.critic
-        probe.pub_clock.publish(Clock(clock=conv.stamp_msg(stamp)))
-        assert spin_until(ex, lambda s=stamp: planner.get_clock().now().nanoseconds == s), k
-        drain(ex)   # the staleness timer (node clock) fires on the new /clock
+        probe.send(CLOCK, Clock(clock=conv.stamp_msg(stamp)))
+        assert spin_until(ros, lambda s=stamp: planner.get_clock().now().nanoseconds == s), k
+        drain(ros)   # the staleness timer (node clock) fires on the new /clock
         step = plan_step(k)
         for s, state in step.odometry:
-            probe.pub_odom.publish(conv.odometry(SPEC, state, s))
+            probe.send(ODOM, conv.odometry(SPEC, state, s))
         for s, z, complete in step.latents:
-            probe.pub_latent.publish(conv.joint_state(latent_labels(NZ),
-                                                      np.append(z, float(complete)), s))
+            probe.send(LATENT, conv.joint_state(latent_labels(NZ),
+                                                np.append(z, float(complete)), s))
         sent["odom"] += len(step.odometry)
         sent["latent"] += len(step.latents)
         if kind == "goal_outside" and offset_in_window(k) in BAD_GOALS:
             what, value = BAD_GOALS[offset_in_window(k)]
-            probe.goal(value) if what == "goal" else probe.path(value)
+            send_goal(probe, value) if what == "goal" else send_path(probe, value)
             sent[what] += 1
-        assert spin_until(ex, lambda: all(planner.session.received[t] == n for t, n in sent.items())
-                          and len(probe.cmds) == published(planner)), \
+        assert spin_until(ros, lambda: all(planner.session.received[t] == n
+                                           for t, n in sent.items())
+                          and len(cmds) == published(planner)), \
             f"step {k} ({kind}): sent {dict(sent)}, planner received {dict(planner.session.received)}"
         delta = Counter({s: planner.session.counts[s] - before[s] for s in before})
         per_step.append(delta)
-        actions = np.array(probe.cmds[n_cmds:]).reshape(-1, 2)
+        actions = np.array(command_actions(probe, n_cmds)).reshape(-1, 2)
         unsafe["out_of_bounds"] += int(np.sum(np.any((actions < low - 1e-12)
                                                      | (actions > high + 1e-12), axis=1)))
         nonsafe = sum(delta[s] for s in NONSAFE)
