@@ -2,94 +2,66 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
-
-rclpy = pytest.importorskip("rclpy")
-import cv2
-import ros_spin
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.sim_bridge import SimBridge
 from adnode_ros.robots import get_robot
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 
 SPEC = get_robot("diffdrive")
 START = (0.3, -0.2, 0.7, 0.0, 0.0, 0.0)
+TRUTH, IMAGES, APPLIED, CMD = "/sim/ground_truth", "/camera/image_raw", "/cmd_applied", \
+    "/cmd_vel"
 
 
-class Probe:
-    """A test node that records what the bridge publishes and sends commands."""
-
-    def __init__(self, node):
-        self.node = node
-        self.truth: list[Odometry] = []
-        self.images: list[Image] = []
-        self.applied: list[TwistStamped] = []
-        self.clock: list[int] = []
-        self.diag: list[DiagnosticArray] = []
-        node.create_subscription(Odometry, "/sim/ground_truth", self.truth.append, LOCKSTEP_QOS)
-        node.create_subscription(Image, "/camera/image_raw", self.images.append, LOCKSTEP_QOS)
-        node.create_subscription(TwistStamped, "/cmd_applied", self.applied.append,
-                                 LOCKSTEP_QOS)
-        node.create_subscription(Clock, "/clock",
-                                 lambda m: self.clock.append(conv.stamp_ns(m.clock)),
-                                 LOCKSTEP_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, LOCKSTEP_QOS)
-        self.cmd = node.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
-
-
-def spin_until(executor, predicate, timeout: float = 20) -> bool:
-    return ros_spin.spin_until(executor, predicate, timeout, poll_s=0.05)
+def spin_until(ros, predicate, timeout: float = 20) -> bool:
+    return ros.spin_until(predicate, timeout, poll_s=0.05)
 
 
 @pytest.fixture()
-def graph():
-    rclpy.init()
-    bridge = SimBridge(parameter_overrides=[
+def graph(ros):
+    bridge = ros.add(SimBridge(parameter_overrides=[
         Parameter("robot", value="diffdrive"), Parameter("field", value="radial"),
         Parameter("initial_state", value=list(START)), Parameter("camera_width", value=320),
-        Parameter("camera_height", value=240), Parameter("lockstep_wait_s", value=0.3)])
-    probe = Probe(rclpy.create_node("probe"))
-    ex = SingleThreadedExecutor()
-    ex.add_node(bridge)
-    ex.add_node(probe.node)
-    assert spin_until(ex, lambda: probe.cmd.get_subscription_count() > 0 and probe.truth), \
+        Parameter("camera_height", value=240), Parameter("lockstep_wait_s", value=0.3)]))
+    # the test node: records what the bridge publishes and sends commands
+    probe = ros.probe("probe", listen={TRUTH: Odometry, IMAGES: Image, APPLIED: TwistStamped,
+                                       "/clock": Clock, "/diagnostics": DiagnosticArray},
+                      publish={CMD: Twist})
+    assert spin_until(ros, lambda: probe.linked(CMD) and probe.got[TRUTH]), \
         "bridge and probe never discovered each other"
-    yield bridge, probe, ex
-    ex.shutdown()
-    bridge.destroy_node()
-    probe.node.destroy_node()
-    rclpy.try_shutdown()
+    return bridge, probe
 
 
 def newest_stamp(probe):
-    return conv.stamp_ns(probe.truth[-1].header.stamp)
+    return conv.stamp_ns(probe.got[TRUTH][-1].header.stamp)
 
 
-def test_lockstep_advances_exactly_dt_per_command(graph):
-    bridge, probe, ex = graph
+def test_lockstep_advances_exactly_dt_per_command(graph, ros):
+    bridge, probe = graph
+    truth, applied = probe.got[TRUTH], probe.got[APPLIED]
     assert newest_stamp(probe) == 0
     stamps = [0]
     for k in range(5):
-        probe.cmd.publish(conv.twist_from_action(SPEC, [0.4, 0.2]))
-        assert spin_until(ex, lambda: newest_stamp(probe) > stamps[-1])
+        probe.send(CMD, conv.twist_from_action(SPEC, [0.4, 0.2]))
+        assert spin_until(ros, lambda: newest_stamp(probe) > stamps[-1])
         stamps.append(newest_stamp(probe))
     assert np.diff(stamps).tolist() == [40_000_000] * 5
     # while no command comes, time stands still: only re-publishes of the same stamp
-    n = len(probe.truth)
-    spin_until(ex, lambda: len(probe.truth) >= n + 2, timeout=2.0)
-    assert len(probe.truth) >= n + 1 and newest_stamp(probe) == stamps[-1]
-    assert max(probe.clock) == stamps[-1]
+    n = len(truth)
+    spin_until(ros, lambda: len(truth) >= n + 2, timeout=2.0)
+    assert len(truth) >= n + 1 and newest_stamp(probe) == stamps[-1]
+    assert max(conv.stamp_ns(m.clock) for m in probe.got["/clock"]) == stamps[-1]
     # every command was applied at the state it answered
-    assert [conv.stamp_ns(m.header.stamp) for m in probe.applied] == stamps[:-1]
-    assert all(abs(m.twist.linear.x - 0.4) < 1e-12 for m in probe.applied)
+    assert [conv.stamp_ns(m.header.stamp) for m in applied] == stamps[:-1]
+    assert all(abs(m.twist.linear.x - 0.4) < 1e-12 for m in applied)
 
 
 def patch_hue(sim, material: str) -> int:
@@ -99,12 +71,12 @@ def patch_hue(sim, material: str) -> int:
     return int(cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)[0, 0, 0])
 
 
-def test_camera_shows_both_patches_at_the_ground_truth_pose(graph):
-    bridge, probe, ex = graph
-    assert spin_until(ex, lambda: probe.images)
-    img = conv.bgr_from_image(probe.images[-1])
+def test_camera_shows_both_patches_at_the_ground_truth_pose(graph, ros):
+    bridge, probe = graph
+    assert spin_until(ros, lambda: probe.got[IMAGES])
+    img = conv.bgr_from_image(probe.got[IMAGES][-1])
     assert img.shape == (240, 320, 3)
-    state = conv.state_from_odometry(SPEC, probe.truth[-1])
+    state = conv.state_from_odometry(SPEC, probe.got[TRUTH][-1])
     np.testing.assert_allclose(state[:3], START[:3], atol=0.01)
     sim = bridge.session.sim
     hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
@@ -123,16 +95,17 @@ def test_camera_shows_both_patches_at_the_ground_truth_pose(graph):
     assert np.hypot(mid[0] - u, mid[1] - v) < 3.0
 
 
-def test_nan_command_is_rejected_and_the_safe_action_applied(graph):
-    bridge, probe, ex = graph
-    probe.cmd.publish(conv.twist_from_action(SPEC, [float("nan"), 0.5]))
-    assert spin_until(ex, lambda: probe.applied)
-    applied = probe.applied[-1].twist
+def test_nan_command_is_rejected_and_the_safe_action_applied(graph, ros):
+    bridge, probe = graph
+    got_applied = probe.got[APPLIED]
+    probe.send(CMD, conv.twist_from_action(SPEC, [float("nan"), 0.5]))
+    assert spin_until(ros, lambda: got_applied)
+    applied = got_applied[-1].twist
     assert (applied.linear.x, applied.angular.z) == (0.0, 0.0)
-    assert spin_until(ex, lambda: any(
-        kv.key == "rejected" and kv.value == "1" for d in probe.diag for s in d.status
-        for kv in s.values))
+    assert spin_until(ros, lambda: any(
+        kv.key == "rejected" and kv.value == "1" for d in probe.got["/diagnostics"]
+        for s in d.status for kv in s.values))
     # out-of-bounds values are clipped, not passed through
-    probe.cmd.publish(conv.twist_from_action(SPEC, [3.0, -0.5]))
-    assert spin_until(ex, lambda: len(probe.applied) == 2)
-    assert probe.applied[-1].twist.linear.x == 1.0 and probe.applied[-1].twist.angular.z == -0.5
+    probe.send(CMD, conv.twist_from_action(SPEC, [3.0, -0.5]))
+    assert spin_until(ros, lambda: len(got_applied) == 2)
+    assert got_applied[-1].twist.linear.x == 1.0 and got_applied[-1].twist.angular.z == -0.5

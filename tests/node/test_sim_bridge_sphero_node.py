@@ -5,62 +5,49 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-rclpy = pytest.importorskip("rclpy")
-import ros_spin
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.sim_bridge import SimBridge
 from adnode_ros.robots import get_robot
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 
 SPEC = get_robot("sphero")
+TRUTH, IMAGES, APPLIED = "/sim/ground_truth", "/camera/image_raw", "/cmd_applied"
 
 
-def spin_until(executor, predicate, timeout: float = 20) -> bool:
-    return ros_spin.spin_until(executor, predicate, timeout, poll_s=0.05)
+def spin_until(ros, predicate, timeout: float = 20) -> bool:
+    return ros.spin_until(predicate, timeout, poll_s=0.05)
 
 
 @pytest.fixture()
-def graph():
-    rclpy.init()
-    bridge = SimBridge(parameter_overrides=[
+def graph(ros):
+    bridge = ros.add(SimBridge(parameter_overrides=[
         Parameter("robot", value="sphero"), Parameter("layout", value="layout1"),
         Parameter("initial_state", value=[-1.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
         Parameter("camera_fps", value=60.0), Parameter("camera_width", value=160),
-        Parameter("camera_height", value=120), Parameter("lockstep_wait_s", value=0.3)])
-    node = rclpy.create_node("probe")
-    got = {"truth": [], "images": [], "applied": []}
-    node.create_subscription(Odometry, "/sim/ground_truth", got["truth"].append, LOCKSTEP_QOS)
-    node.create_subscription(Image, "/camera/image_raw", got["images"].append, LOCKSTEP_QOS)
-    node.create_subscription(TwistStamped, "/cmd_applied", got["applied"].append, LOCKSTEP_QOS)
-    cmd = node.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
-    ex = SingleThreadedExecutor()
-    ex.add_node(bridge)
-    ex.add_node(node)
-    assert spin_until(ex, lambda: cmd.get_subscription_count() > 0 and got["truth"])
-    yield bridge, node, cmd, got, ex
-    ex.shutdown()
-    bridge.destroy_node()
-    node.destroy_node()
-    rclpy.try_shutdown()
+        Parameter("camera_height", value=120), Parameter("lockstep_wait_s", value=0.3)]))
+    probe = ros.probe("probe", listen={TRUTH: Odometry, IMAGES: Image, APPLIED: TwistStamped},
+                      publish={"/cmd_vel": Twist})
+    assert spin_until(ros, lambda: probe.linked("/cmd_vel") and probe.got[TRUTH])
+    return bridge, probe
 
 
-def test_sphero_bridge_steps_four_frames_per_command_in_the_sphero_layout(graph):
-    bridge, node, cmd, got, ex = graph
-    assert bridge.pub_env is None and node.count_publishers("/sim/env_factors") == 0
+def test_sphero_bridge_steps_four_frames_per_command_in_the_sphero_layout(graph, ros):
+    bridge, probe = graph
+    got = {"truth": probe.got[TRUTH], "images": probe.got[IMAGES],
+           "applied": probe.got[APPLIED]}
+    assert bridge.pub_env is None and probe.count_publishers("/sim/env_factors") == 0
     stamps = [0]
     for _ in range(6):
-        cmd.publish(conv.twist_from_action(SPEC, [0.6, 0.1]))
-        assert spin_until(ex, lambda: conv.stamp_ns(got["truth"][-1].header.stamp) > stamps[-1])
+        probe.send("/cmd_vel", conv.twist_from_action(SPEC, [0.6, 0.1]))
+        assert spin_until(ros, lambda: conv.stamp_ns(got["truth"][-1].header.stamp)
+                          > stamps[-1])
         stamps.append(conv.stamp_ns(got["truth"][-1].header.stamp))
         # the step's last frame (the tracker's keep-last-10 queue must not overflow)
-        assert spin_until(ex, lambda: any(conv.stamp_ns(m.header.stamp) == stamps[-1]
-                                          for m in got["images"]))
+        assert spin_until(ros, lambda: any(conv.stamp_ns(m.header.stamp) == stamps[-1]
+                                           for m in got["images"]))
     frame_ns = [round(k * 1e9 / 60) for k in range(0, 25, 4)]
     assert stamps == frame_ns
     image_stamps = sorted({conv.stamp_ns(m.header.stamp) for m in got["images"]})
