@@ -11,19 +11,15 @@ import subprocess
 import sys
 
 import pytest
-import rclpy
 from adnode_ros.hardware.sphero_link import SpheroConnectionError
 from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.sphero_driver import EXIT_NO_TOY, SpheroDriver
 from adnode_ros.settings import SettingsError
 from diagnostic_msgs.msg import DiagnosticArray
 from fake_sphero import FakeBolt
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from ros_spin import spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState
 
@@ -39,155 +35,132 @@ COMMANDS = [
     ((0.0, -0.1), (0, 336, False)),           # 330 + 5.73 deg
     ((-1.0, 0.0), (255, 336, True)),
 ]
+APPLIED, BATTERY = "/cmd_applied", "/sphero/battery"
 
 
-class Probe:
-    """Publishes /cmd_vel, /robot/odom and /clock; records what the driver publishes."""
+def sphero_probe(ros):
+    """The test node: publishes /cmd_vel, /robot/odom and /clock; records what the driver
+    publishes."""
+    return ros.probe("sphero_probe",
+                     listen={APPLIED: TwistStamped, BATTERY: BatteryState,
+                             "/diagnostics": DiagnosticArray},
+                     publish={"/cmd_vel": Twist, "/robot/odom": Odometry, "/clock": Clock})
 
-    def __init__(self, node) -> None:
-        self.node = node
-        self.applied: list[TwistStamped] = []
-        self.battery: list[BatteryState] = []
-        self.diags: list[dict[str, str]] = []
-        node.create_subscription(TwistStamped, "/cmd_applied", self.applied.append,
-                                 LOCKSTEP_QOS)
-        node.create_subscription(BatteryState, "/sphero/battery", self.battery.append,
-                                 LOCKSTEP_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, LOCKSTEP_QOS)
-        self.pub_cmd = node.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
-        self.pub_odom = node.create_publisher(Odometry, "/robot/odom", LOCKSTEP_QOS)
-        self.pub_clock = node.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
 
-    def _on_diag(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name == "sphero_driver":
-                self.diags.append({kv.key: kv.value for kv in status.values})
+def diags(probe) -> list[dict[str, str]]:
+    return probe.status("sphero_driver")
 
-    def cmd(self, u_forward: float, u_turn: float) -> None:
-        msg = Twist()
-        msg.linear.x, msg.angular.z = u_forward, u_turn
-        self.pub_cmd.publish(msg)
 
-    def odom(self, stamp: int) -> None:
-        msg = Odometry()
-        msg.header.stamp = conv.stamp_msg(stamp)
-        msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
-        self.pub_odom.publish(msg)
+def cmd(probe, u_forward: float, u_turn: float) -> None:
+    msg = Twist()
+    msg.linear.x, msg.angular.z = u_forward, u_turn
+    probe.send("/cmd_vel", msg)
 
-    def clock(self, stamp: int) -> None:
-        self.pub_clock.publish(Clock(clock=conv.stamp_msg(stamp)))
+
+def odom(probe, stamp: int) -> None:
+    msg = Odometry()
+    msg.header.stamp = conv.stamp_msg(stamp)
+    msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
+    probe.send("/robot/odom", msg)
+
+
+def clock(probe, stamp: int) -> None:
+    probe.send("/clock", Clock(clock=conv.stamp_msg(stamp)))
 
 
 @pytest.fixture()
-def driver_graph():
-    made = []
-
+def driver_graph(ros):
     def make(toy: FakeBolt, **params):
-        rclpy.init()
         overrides = [Parameter(k, value=v) for k, v in
                      {"use_sim_time": True, "command_timeout_s": TIMEOUT_S,
                       "battery_period_s": 0.2, **params}.items()]
-        driver = SpheroDriver(toy_factory=lambda: toy, parameter_overrides=overrides)
-        probe = Probe(rclpy.create_node("sphero_probe"))
-        ex = SingleThreadedExecutor()
-        ex.add_node(driver)
-        ex.add_node(probe.node)
-        made.append((ex, driver, probe))
-        assert spin_until(ex, lambda: probe.pub_cmd.get_subscription_count() > 0
-                          and probe.pub_odom.get_subscription_count() > 0
-                          and probe.pub_clock.get_subscription_count() > 0
-                          and probe.node.count_publishers("/cmd_applied") > 0)
-        return driver, probe, ex
+        driver = ros.add(SpheroDriver(toy_factory=lambda: toy, parameter_overrides=overrides))
+        probe = sphero_probe(ros)
+        assert ros.spin_until(lambda: probe.linked("/cmd_vel", "/robot/odom", "/clock",
+                                                   APPLIED))
+        return driver, probe
 
-    yield make
-    for ex, driver, probe in made:
-        ex.shutdown()
-        driver.destroy_node()   # a second call (after a test's own) does nothing
-        probe.node.destroy_node()
-    rclpy.try_shutdown()
+    return make
 
 
-def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driver_graph):
+def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driver_graph, ros):
     toy = FakeBolt()
-    driver, probe, ex = driver_graph(toy)
+    driver, probe = driver_graph(toy)
+    applied_msgs, battery = probe.got[APPLIED], probe.got[BATTERY]
     assert toy.drives == [(0, 0, False)]            # connected at rest, patches shown
     t = 10 * NS
-    probe.clock(t)
-    assert spin_until(ex, lambda: driver.get_clock().now().nanoseconds == t)
+    clock(probe, t)
+    assert ros.spin_until(lambda: driver.get_clock().now().nanoseconds == t)
     for k, ((u_forward, u_turn), want) in enumerate(COMMANDS):
         odom_stamp = t - NS // 60
-        probe.odom(odom_stamp)
-        assert spin_until(ex, lambda s=odom_stamp: driver.stamps.latest_ns == s)
-        probe.cmd(u_forward, u_turn)
-        assert spin_until(ex, lambda n=k: len(toy.drives) == n + 2 and
-                          len(probe.applied) == n + 1), f"command {k} never reached the toy"
+        odom(probe, odom_stamp)
+        assert ros.spin_until(lambda s=odom_stamp: driver.stamps.latest_ns == s)
+        cmd(probe, u_forward, u_turn)
+        assert ros.spin_until(lambda n=k: len(toy.drives) == n + 2 and
+                              len(applied_msgs) == n + 1), f"command {k} never reached the toy"
         assert toy.drives[-1] == want, f"command {k}"
-        applied = probe.applied[-1]
+        applied = applied_msgs[-1]
         assert conv.stamp_ns(applied.header.stamp) == odom_stamp
         speed, _, reverse = want
         assert applied.twist.linear.x == pytest.approx((-speed if reverse else speed) / 255)
         assert applied.twist.angular.z == pytest.approx(max(-math.pi / 4,
                                                             min(math.pi / 4, u_turn)))
         t += 4 * NS // 60                             # one control step: still fresh
-        probe.clock(t)
-        assert spin_until(ex, lambda s=t: driver.get_clock().now().nanoseconds == s)
-    assert spin_until(ex, lambda: driver.get_clock().now().nanoseconds == t)
+        clock(probe, t)
+        assert ros.spin_until(lambda s=t: driver.get_clock().now().nanoseconds == s)
+    assert ros.spin_until(lambda: driver.get_clock().now().nanoseconds == t)
     assert len(toy.drives) == len(COMMANDS) + 1      # no stop while commands are fresh
     t -= 4 * NS // 60                                 # the clock when the last command came
-    probe.clock(t + round(0.9 * TIMEOUT_S * NS))
-    spin_until(ex, lambda: False, timeout=0.3)
+    clock(probe, t + round(0.9 * TIMEOUT_S * NS))
+    ros.spin_for(0.3)
     assert len(toy.drives) == len(COMMANDS) + 1      # 0.9 timeout after the last: no stop
-    probe.clock(t + round(1.5 * TIMEOUT_S * NS))
-    assert spin_until(ex, lambda: len(toy.drives) == len(COMMANDS) + 2), "no stop on timeout"
+    clock(probe, t + round(1.5 * TIMEOUT_S * NS))
+    assert ros.spin_until(lambda: len(toy.drives) == len(COMMANDS) + 2), "no stop on timeout"
     assert toy.drives[-1] == (0, 336, False)          # speed 0, heading held
-    assert spin_until(ex, lambda: len(probe.applied) == len(COMMANDS) + 1)
-    assert (probe.applied[-1].twist.linear.x, probe.applied[-1].twist.angular.z) == (0.0, 0.0)
-    probe.clock(t + 3 * TIMEOUT_S * NS)
-    spin_until(ex, lambda: False, timeout=0.3)
+    assert ros.spin_until(lambda: len(applied_msgs) == len(COMMANDS) + 1)
+    assert (applied_msgs[-1].twist.linear.x, applied_msgs[-1].twist.angular.z) == (0.0, 0.0)
+    clock(probe, t + 3 * TIMEOUT_S * NS)
+    ros.spin_for(0.3)
     assert len(toy.drives) == len(COMMANDS) + 2      # one stop per silence
-    probe.cmd(0.25, 0.0)                               # a new command drives again
-    assert spin_until(ex, lambda: len(toy.drives) == len(COMMANDS) + 3)
+    cmd(probe, 0.25, 0.0)                              # a new command drives again
+    assert ros.spin_until(lambda: len(toy.drives) == len(COMMANDS) + 3)
     assert toy.drives[-1] == (64, 336, False)
-    assert spin_until(ex, lambda: probe.battery and probe.diags)
-    assert probe.battery[-1].voltage == pytest.approx(4.05) and probe.battery[-1].present
-    assert math.isnan(probe.battery[-1].percentage)
-    assert spin_until(ex, lambda: probe.diags[-1].get("timeout_stops") == "1")
-    assert probe.diags[-1]["connection"] == "connected"
-    assert probe.diags[-1]["battery_state"] == "OK"
+    assert ros.spin_until(lambda: battery and diags(probe))
+    assert battery[-1].voltage == pytest.approx(4.05) and battery[-1].present
+    assert math.isnan(battery[-1].percentage)
+    assert ros.spin_until(lambda: diags(probe)[-1].get("timeout_stops") == "1")
+    assert diags(probe)[-1]["connection"] == "connected"
+    assert diags(probe)[-1]["battery_state"] == "OK"
 
 
-def test_shutdown_stops_the_robot_and_disconnects(driver_graph):
+def test_shutdown_stops_the_robot_and_disconnects(driver_graph, ros):
     toy = FakeBolt()
-    driver, probe, ex = driver_graph(toy, initial_heading_deg=45.0)
-    probe.cmd(0.8, 0.0)
-    assert spin_until(ex, lambda: len(toy.drives) == 2)
+    driver, probe = driver_graph(toy, initial_heading_deg=45.0)
+    cmd(probe, 0.8, 0.0)
+    assert ros.spin_until(lambda: len(toy.drives) == 2)
     assert toy.drives[-1] == (204, 45, False)
-    ex.remove_node(driver)
+    ros.executor.remove_node(driver)
     driver.destroy_node()
     assert toy.drives[-1] == (0, 45, False)
     assert toy.names()[-2:] == ["drive_with_heading", "__exit__"]
     assert not toy.connected
 
 
-def test_no_toy_and_bad_parameters_raise_clear_errors():
-    rclpy.init()
-    try:
-        def no_toy():
-            raise SpheroConnectionError("no Sphero BOLT found in a 1 s Bluetooth scan")
+def test_no_toy_and_bad_parameters_raise_clear_errors(ros):
+    def no_toy():
+        raise SpheroConnectionError("no Sphero BOLT found in a 1 s Bluetooth scan")
 
-        # two attempts: a warning, then the error (each log severity from its own call site)
-        with pytest.raises(SpheroConnectionError, match=r"no Sphero BOLT found .*\(after 2"):
-            SpheroDriver(toy_factory=no_toy, parameter_overrides=[
-                Parameter("connect_attempts", value=2),
-                Parameter("reconnect_initial_s", value=0.01)])
-        with pytest.raises(SettingsError, match="unknown parameter"):
-            SpheroDriver(toy_factory=FakeBolt,
-                         parameter_overrides=[Parameter("no_such_parameter", value=1)])
-        with pytest.raises(SettingsError, match="LED patch rectangle"):
-            SpheroDriver(toy_factory=FakeBolt, parameter_overrides=[
-                Parameter("front_patch_rect", value=[0, 0, 9, 1])])
-    finally:
-        rclpy.try_shutdown()
+    # two attempts: a warning, then the error (each log severity from its own call site)
+    with pytest.raises(SpheroConnectionError, match=r"no Sphero BOLT found .*\(after 2"):
+        SpheroDriver(toy_factory=no_toy, parameter_overrides=[
+            Parameter("connect_attempts", value=2),
+            Parameter("reconnect_initial_s", value=0.01)])
+    with pytest.raises(SettingsError, match="unknown parameter"):
+        SpheroDriver(toy_factory=FakeBolt,
+                     parameter_overrides=[Parameter("no_such_parameter", value=1)])
+    with pytest.raises(SettingsError, match="LED patch rectangle"):
+        SpheroDriver(toy_factory=FakeBolt, parameter_overrides=[
+            Parameter("front_patch_rect", value=[0, 0, 9, 1])])
 
 
 def test_the_executable_without_a_toy_exits_with_one_error_line():

@@ -12,16 +12,12 @@ import threading
 import time
 
 import pytest
-import rclpy
 from adnode_ros.hardware.sphero_link import LinkState, SpheroConnectionError
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.sphero_driver import SpheroDriver
 from diagnostic_msgs.msg import DiagnosticArray
 from fake_sphero import FakeBolt, FakeLinkError
 from geometry_msgs.msg import Twist, TwistStamped
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from ros_spin import spin_until
 
 BACKOFF_INITIAL_S, BACKOFF_MAX_S = 0.05, 0.2
 #: Failed scans before the toy answers again: delays 0.05, 0.1, 0.2, 0.2, 0.2 s.
@@ -50,65 +46,51 @@ class FlakyRadio:
         return self.toys.pop(0)
 
 
-@pytest.fixture()
-def graph():
-    made = []
+def cmd(probe, u_forward: float, u_turn: float = 0.0) -> None:
+    msg = Twist()
+    msg.linear.x, msg.angular.z = u_forward, u_turn
+    probe.send("/cmd_vel", msg)
 
+
+def diags(probe) -> list[dict[str, str]]:
+    return probe.status("sphero_driver")
+
+
+@pytest.fixture()
+def graph(ros):
     def make(radio: FlakyRadio):
-        rclpy.init()
         params = {"use_sim_time": True, "battery_period_s": 0.05,   # no /clock: no timeouts
                   "reconnect_initial_s": BACKOFF_INITIAL_S, "reconnect_max_s": BACKOFF_MAX_S}
-        driver = SpheroDriver(toy_factory=radio, parameter_overrides=[
-            Parameter(k, value=v) for k, v in params.items()])
-        probe = rclpy.create_node("sphero_fault_probe")
-        applied: list[TwistStamped] = []
-        diags: list[dict[str, str]] = []
-        probe.create_subscription(TwistStamped, "/cmd_applied", applied.append, LOCKSTEP_QOS)
-        probe.create_subscription(
-            DiagnosticArray, "/diagnostics",
-            lambda m: diags.extend({kv.key: kv.value for kv in s.values} for s in m.status
-                                   if s.name == "sphero_driver"), LOCKSTEP_QOS)
-        pub = probe.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
-        ex = SingleThreadedExecutor()
-        ex.add_node(driver)
-        ex.add_node(probe)
-        made.append((ex, driver, probe))
-        assert spin_until(ex, lambda: pub.get_subscription_count() > 0
-                          and probe.count_publishers("/cmd_applied") > 0)
+        driver = ros.add(SpheroDriver(toy_factory=radio, parameter_overrides=[
+            Parameter(k, value=v) for k, v in params.items()]))
+        probe = ros.probe("sphero_fault_probe",
+                          listen={"/cmd_applied": TwistStamped, "/diagnostics": DiagnosticArray},
+                          publish={"/cmd_vel": Twist})
+        assert ros.spin_until(lambda: probe.linked("/cmd_vel", "/cmd_applied"))
+        return driver, probe
 
-        def cmd(u_forward: float, u_turn: float = 0.0) -> None:
-            msg = Twist()
-            msg.linear.x, msg.angular.z = u_forward, u_turn
-            pub.publish(msg)
-
-        return driver, ex, cmd, applied, diags
-
-    yield make
-    for ex, driver, probe in made:
-        ex.shutdown()
-        driver.destroy_node()
-        probe.destroy_node()
-    rclpy.try_shutdown()
+    return make
 
 
-def test_losses_reconnect_with_backoff_start_stopped_and_never_raise(graph):
+def test_losses_reconnect_with_backoff_start_stopped_and_never_raise(graph, ros):
     first, second, third = FakeBolt("SB-ONE"), FakeBolt("SB-TWO"), FakeBolt("SB-THREE")
     radio = FlakyRadio([first, second, third])
-    driver, ex, cmd, applied, diags = graph(radio)
+    driver, probe = graph(radio)
+    applied = probe.got["/cmd_applied"]
     link = driver.link
-    cmd(0.5)
-    assert spin_until(ex, lambda: len(first.drives) == 2) and first.drives[-1] == (128, 0, False)
+    cmd(probe, 0.5)
+    assert ros.spin_until(lambda: len(first.drives) == 2) and first.drives[-1] == (128, 0, False)
 
     # 1. the link drops mid-drive: the drive call fails, so does the stop; scans fail a while
     radio.failing = FAILED_SCANS
     first.fail = {"drive_with_heading"}
-    cmd(1.0)
-    assert spin_until(ex, lambda: link.state == LinkState.RECONNECTING)
+    cmd(probe, 1.0)
+    assert ros.spin_until(lambda: link.state == LinkState.RECONNECTING)
     lost_at = time.monotonic()
     for u in (0.9, 0.8, 0.7):   # commands while disconnected: dropped, never replayed
-        cmd(u)
-        spin_until(ex, lambda: False, timeout=0.02)
-    assert spin_until(ex, lambda: link.state == LinkState.CONNECTED, timeout=10.0)
+        cmd(probe, u)
+        ros.spin_for(0.02)
+    assert ros.spin_until(lambda: link.state == LinkState.CONNECTED, timeout=10.0)
     assert link.counts["losses"] == 1 and link.counts["stops_after_loss"] == 0
     assert link.counts["reconnect_failures"] == FAILED_SCANS
     assert driver.counts["dropped_disconnected"] + link.counts["dropped_disconnected"] >= 3
@@ -119,15 +101,15 @@ def test_losses_reconnect_with_backoff_start_stopped_and_never_raise(graph):
     want = [min(BACKOFF_INITIAL_S * 2**i, BACKOFF_MAX_S) for i in range(1, FAILED_SCANS + 1)]
     gaps = [b - a for a, b in zip(radio.scans[1:], radio.scans[2:])]
     assert all(gap >= 0.9 * w for gap, w in zip(gaps, want, strict=True)), (gaps, want)
-    cmd(0.25)
-    assert spin_until(ex, lambda: len(second.drives) == 2)
+    cmd(probe, 0.25)
+    assert ros.spin_until(lambda: len(second.drives) == 2)
     assert second.drives[-1] == (64, 0, False)   # not one of the dropped commands
 
     # 2. the heartbeat (battery read) fails but drive still answers: the stop goes out
     second.fail = {"get_battery_voltage"}
-    assert spin_until(ex, lambda: link.counts["losses"] == 2)
+    assert ros.spin_until(lambda: link.counts["losses"] == 2)
     assert second.drives[-1] == (0, 0, False) and link.counts["stops_after_loss"] == 1
-    assert spin_until(ex, lambda: link.state == LinkState.CONNECTED and third.drives)
+    assert ros.spin_until(lambda: link.state == LinkState.CONNECTED and third.drives)
     assert third.drives == [(0, 0, False)]
 
     # 3. a call that blocks (spherov2 waits up to 10 s for an answer): the node goes on
@@ -140,34 +122,35 @@ def test_losses_reconnect_with_backoff_start_stopped_and_never_raise(graph):
 
     third.drive_with_heading = slow_drive
     commands = driver.counts["commands"]
-    cmd(0.4)
-    assert spin_until(ex, lambda: driver.counts["commands"] == commands + 1)
-    spin_until(ex, lambda: False, timeout=0.1)   # the worker is now stuck in drive(0.4)
+    cmd(probe, 0.4)
+    assert ros.spin_until(lambda: driver.counts["commands"] == commands + 1)
+    ros.spin_for(0.1)   # the worker is now stuck in drive(0.4)
     for k, u in enumerate((0.3, 0.2, 0.1)):   # the node still takes commands ...
-        cmd(u)
-        assert spin_until(ex, lambda n=k: driver.counts["commands"] == commands + 2 + n)
+        cmd(probe, u)
+        assert ros.spin_until(lambda n=k: driver.counts["commands"] == commands + 2 + n)
     gate.set()
-    assert spin_until(ex, lambda: len(third.drives) == 3)
+    assert ros.spin_until(lambda: len(third.drives) == 3)
     # ... and the link sends the newest once it is free, not a late queue of old ones
     assert third.drives == [(0, 0, False), (102, 0, False), (26, 0, False)]
     assert link.counts["superseded"] == 2
 
     # what the robot accepted is all /cmd_applied reports: none of the dropped commands
     # (the start-up stop went out before the probe matched)
-    assert spin_until(ex, lambda: len(applied) == 6)
+    assert ros.spin_until(lambda: len(applied) == 6)
     assert [round(abs(u.twist.linear.x) * 255) for u in applied] == [128, 0, 64, 0, 102, 26]
     # diagnostics went on through all of it and say what happened
-    assert spin_until(ex, lambda: diags and diags[-1].get("link_losses") == "2", timeout=3.0)
-    assert diags[-1]["connection"] == "connected"
+    assert ros.spin_until(lambda: diags(probe) and diags(probe)[-1].get("link_losses") == "2",
+                          timeout=3.0)
+    assert diags(probe)[-1]["connection"] == "connected"
 
 
-def test_shutdown_while_disconnected_neither_raises_nor_hangs(graph):
+def test_shutdown_while_disconnected_neither_raises_nor_hangs(graph, ros):
     toy = FakeBolt()
     radio = FlakyRadio([toy])
-    driver, ex, cmd, _, _ = graph(radio)
+    driver, probe = graph(radio)
     toy.fail = {"drive_with_heading", "get_battery_voltage", "__exit__"}
-    cmd(0.5)
-    assert spin_until(ex, lambda: driver.link.state == LinkState.RECONNECTING)
-    ex.remove_node(driver)
+    cmd(probe, 0.5)
+    assert ros.spin_until(lambda: driver.link.state == LinkState.RECONNECTING)
+    ros.executor.remove_node(driver)
     driver.destroy_node()   # no toy to stop: reports and closes
     assert driver.link.state == LinkState.CLOSED   # set only once the worker has ended
