@@ -8,19 +8,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import rclpy
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.camera_blob_tracker import BAD_CAMERA_INFO, CameraBlobTracker
-from adnode_ros.nodes.common import LOCKSTEP_QOS
 from adnode_ros.nodes.state_estimator import StateEstimatorNode
 from adnode_ros.perception import blob_tracker as bt
 from adnode_ros.sim.diffdrive import DiffDriveSim
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from ros_spin import spin_until
 from sensor_msgs.msg import CameraInfo, Image
 
 FPS = 50.0
@@ -28,6 +24,8 @@ WIDTH, HEIGHT = 320, 240
 POSE = (0.3, -0.2, 0.7)
 #: Pixels around a patch centre painted over with the floor (an occluding hand, a cable).
 OCCLUDER_PX = 4
+IMAGE_TOPIC, INFO_TOPIC = "/camera/image_raw", "/camera/camera_info"
+POSE_TOPIC, ODOM_TOPIC = "/robot/pose", "/robot/odom"
 
 
 def frame_stamp(k: int) -> int:
@@ -86,97 +84,82 @@ def faulty_frames(img: np.ndarray, patches) -> list[tuple[str, object]]:
     ]
 
 
-def test_faulty_frames_give_no_pose_a_counted_reason_and_the_nodes_go_on(rendered):
+def test_faulty_frames_give_no_pose_a_counted_reason_and_the_nodes_go_on(ros, rendered):
     img, info, patches = rendered
-    rclpy.init()
-    tracker = CameraBlobTracker()
-    estimator = StateEstimatorNode(parameter_overrides=[Parameter("fps", value=FPS)])
-    probe = rclpy.create_node("tracker_fault_probe")
-    poses: list[PoseStamped] = []
-    odom: list[Odometry] = []
-    diag: list[dict[str, str]] = []
-    probe.create_subscription(PoseStamped, "/robot/pose", poses.append, LOCKSTEP_QOS)
-    probe.create_subscription(Odometry, "/robot/odom", odom.append, LOCKSTEP_QOS)
-    probe.create_subscription(
-        DiagnosticArray, "/diagnostics",
-        lambda m: diag.extend({kv.key: kv.value for kv in s.values} for s in m.status
-                              if s.name == "camera_blob_tracker"), LOCKSTEP_QOS)
-    pub_image = probe.create_publisher(Image, "/camera/image_raw", LOCKSTEP_QOS)
-    pub_info = probe.create_publisher(CameraInfo, "/camera/camera_info", LOCKSTEP_QOS)
-    ex = SingleThreadedExecutor()
-    for n in (tracker, estimator, probe):
-        ex.add_node(n)
-    try:
-        assert spin_until(ex, lambda: pub_image.get_subscription_count() > 0
-                          and pub_info.get_subscription_count() > 0
-                          and tracker.pub_pose.get_subscription_count() >= 2
-                          and probe.count_publishers("/robot/odom") > 0)
-        k = 0
-        good_stamps: list[int] = []
+    tracker = ros.add(CameraBlobTracker())
+    ros.add(StateEstimatorNode(parameter_overrides=[Parameter("fps", value=FPS)]))
+    probe = ros.probe("tracker_fault_probe",
+                      listen={POSE_TOPIC: PoseStamped, ODOM_TOPIC: Odometry,
+                              "/diagnostics": DiagnosticArray},
+                      publish={IMAGE_TOPIC: Image, INFO_TOPIC: CameraInfo})
+    poses, odom = probe.got[POSE_TOPIC], probe.got[ODOM_TOPIC]
 
-        def send(image: Image | None, camera: CameraInfo | None = None) -> None:
-            nonlocal k
-            frames = tracker.counts["frames"]
-            stamp = frame_stamp(k)
-            pub_info.publish(camera or conv.camera_info(info, stamp))
-            if image is not None:
-                image.header.stamp = conv.stamp_msg(stamp)
-                pub_image.publish(image)
-                assert spin_until(ex, lambda: tracker.counts["frames"] == frames + 1), k
-            spin_until(ex, lambda: False, timeout=0.05)   # let the estimator answer
-            k += 1
+    def diag() -> list[dict[str, str]]:
+        return probe.status("camera_blob_tracker")
 
-        def good() -> None:
-            n = len(poses)
-            good_stamps.append(frame_stamp(k))
-            send(conv.image_bgr8(img, 0))
-            assert spin_until(ex, lambda: len(poses) == n + 1), f"no pose for good frame {k}"
+    assert ros.spin_until(lambda: probe.linked(IMAGE_TOPIC, INFO_TOPIC, ODOM_TOPIC)
+                          and tracker.pub_pose.get_subscription_count() >= 2)
+    k = 0
+    good_stamps: list[int] = []
 
-        good()
-        good()
-        expected = {r: 0 for r in bt.REASONS}
-        for reason, build in faulty_frames(img, patches):
-            n = len(poses)
-            send(build(0))
-            assert len(poses) == n, f"a pose for a faulty frame ({reason})"
-            if reason != "noise":
-                expected[reason] += 1
-            good()   # the node goes on
-            good()
-        # an unusable camera_info: frames until a good one comes give no pose either
-        bad_info = conv.camera_info(info, 0)
-        bad_info.k = [0.0] * 9
-        n = len(poses)
-        send(None, camera=bad_info)
-        send(conv.image_bgr8(img, 0), camera=bad_info)
-        assert len(poses) == n
-        good()
-
+    def send(image: Image | None, camera: CameraInfo | None = None) -> None:
+        nonlocal k
         frames = tracker.counts["frames"]
-        assert spin_until(ex, lambda: diag and diag[-1]["frames"] == str(frames), timeout=5.0)
-        last = diag[-1]
-        for reason, count in expected.items():
-            if reason not in (bt.REASON_NO_CAMERA_INFO, bt.REASON_OFF_PLANE,
-                              bt.REASON_SEPARATION, bt.REASON_SIZE_MISMATCH):
-                assert int(last[reason]) == count, (reason, last)
-        assert int(last[BAD_CAMERA_INFO]) == 2
-        # the noise frame and the frame behind the bad camera_info counted under some reason
-        failures = frames - int(last["poses"])
-        assert failures == sum(int(last[r]) for r in bt.REASONS) == \
-            sum(expected.values()) + 2, last
-        assert int(last["poses"]) == len(poses) == len(good_stamps)
-        # odometry only for good frames, and always finite
-        assert spin_until(ex, lambda: odom and conv.stamp_ns(odom[-1].header.stamp)
+        stamp = frame_stamp(k)
+        probe.send(INFO_TOPIC, camera or conv.camera_info(info, stamp))
+        if image is not None:
+            image.header.stamp = conv.stamp_msg(stamp)
+            probe.send(IMAGE_TOPIC, image)
+            assert ros.spin_until(lambda: tracker.counts["frames"] == frames + 1), k
+        ros.spin_for(0.05)   # let the estimator answer
+        k += 1
+
+    def good() -> None:
+        n = len(poses)
+        good_stamps.append(frame_stamp(k))
+        send(conv.image_bgr8(img, 0))
+        assert ros.spin_until(lambda: len(poses) == n + 1), f"no pose for good frame {k}"
+
+    good()
+    good()
+    expected = {r: 0 for r in bt.REASONS}
+    for reason, build in faulty_frames(img, patches):
+        n = len(poses)
+        send(build(0))
+        assert len(poses) == n, f"a pose for a faulty frame ({reason})"
+        if reason != "noise":
+            expected[reason] += 1
+        good()   # the node goes on
+        good()
+    # an unusable camera_info: frames until a good one comes give no pose either
+    bad_info = conv.camera_info(info, 0)
+    bad_info.k = [0.0] * 9
+    n = len(poses)
+    send(None, camera=bad_info)
+    send(conv.image_bgr8(img, 0), camera=bad_info)
+    assert len(poses) == n
+    good()
+
+    frames = tracker.counts["frames"]
+    assert ros.spin_until(lambda: diag() and diag()[-1]["frames"] == str(frames), timeout=5.0)
+    last = diag()[-1]
+    for reason, count in expected.items():
+        if reason not in (bt.REASON_NO_CAMERA_INFO, bt.REASON_OFF_PLANE,
+                          bt.REASON_SEPARATION, bt.REASON_SIZE_MISMATCH):
+            assert int(last[reason]) == count, (reason, last)
+    assert int(last[BAD_CAMERA_INFO]) == 2
+    # the noise frame and the frame behind the bad camera_info counted under some reason
+    failures = frames - int(last["poses"])
+    assert failures == sum(int(last[r]) for r in bt.REASONS) == \
+        sum(expected.values()) + 2, last
+    assert int(last["poses"]) == len(poses) == len(good_stamps)
+    # odometry only for good frames, and always finite
+    assert ros.spin_until(lambda: odom and conv.stamp_ns(odom[-1].header.stamp)
                           >= max(s for s in good_stamps if round(s * FPS / 1e9) % 2 == 0))
-        for m in odom:
-            assert conv.stamp_ns(m.header.stamp) in good_stamps
-            p, t = m.pose.pose.position, m.twist.twist
-            assert np.all(np.isfinite([p.x, p.y, t.linear.x, t.linear.y, t.angular.z]))
-        print(f"\ntracker faults: {failures} faulty frames of {frames}, 0 poses from them; "
-              f"diagnostics { {r: last[r] for r in bt.REASONS} }, "
-              f"{BAD_CAMERA_INFO} {last[BAD_CAMERA_INFO]}")
-    finally:
-        ex.shutdown()
-        for n in (tracker, estimator, probe):
-            n.destroy_node()
-        rclpy.try_shutdown()
+    for m in odom:
+        assert conv.stamp_ns(m.header.stamp) in good_stamps
+        p, t = m.pose.pose.position, m.twist.twist
+        assert np.all(np.isfinite([p.x, p.y, t.linear.x, t.linear.y, t.angular.z]))
+    print(f"\ntracker faults: {failures} faulty frames of {frames}, 0 poses from them; "
+          f"diagnostics { {r: last[r] for r in bt.REASONS} }, "
+          f"{BAD_CAMERA_INFO} {last[BAD_CAMERA_INFO]}")
