@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 import pytest
-import rclpy
 import torch
 from adnode_ros.control.planner_loop import StepMatcher
 from adnode_ros.dynamics import create_model, save_model
@@ -191,26 +190,24 @@ def test_conversions_raise_only_value_errors(robot, odom, action, stamp_ns, img)
 
 
 @pytest.fixture(scope="module")
-def nodes(tmp_path_factory):
+def nodes(tmp_path_factory, ros_module):
+    """The three nodes (never spun: the tests call their callbacks), each publisher replaced by
+    a Recorder."""
     path = tmp_path_factory.mktemp("model") / "adnode_p2"
     torch.manual_seed(0)
     save_model(create_model("diffdrive", "adnode_p2"), path)
-    rclpy.init()
-    planner = MPPIPlanner(parameter_overrides=[Parameter(k, value=v) for k, v in {
+    planner = ros_module.add(MPPIPlanner(parameter_overrides=[Parameter(k, value=v) for k, v in {
         "model_path": str(path), "mode": "realtime", "use_sim_time": True, "num_samples": 64,
-        "horizon": 5}.items()])   # no /clock: the node clock is 0, so no stamp is stale
-    tracker = CameraBlobTracker()
-    estimator = StateEstimatorNode()
+        "horizon": 5}.items()]))   # no /clock: the node clock is 0, so no stamp is stale
+    tracker = ros_module.add(CameraBlobTracker())
+    estimator = ros_module.add(StateEstimatorNode())
     recorders = {}
     for node, names in ((planner, ("pub_cmd", "pub_path", "pub_diag")),
                         (tracker, ("pub_pose", "pub_diag")), (estimator, ("pub_odom",))):
         for name in names:
             recorders[(node.get_name(), name)] = Recorder()
             setattr(node, name, recorders[(node.get_name(), name)])
-    yield planner, tracker, estimator, recorders
-    for n in (planner, tracker, estimator):
-        n.destroy_node()
-    rclpy.try_shutdown()
+    return planner, tracker, estimator, recorders
 
 
 @settings(max_examples=200, **FUZZ)

@@ -6,7 +6,6 @@ tests/system/test_colcon_build.py); a missing one names every place looked in.""
 from __future__ import annotations
 
 import pytest
-import rclpy
 import torch
 from adnode_ros.dynamics import create_model, save_model
 from adnode_ros.nodes.bag_player import BagPlayer
@@ -25,13 +24,6 @@ def models_dir(tmp_path):
     torch.manual_seed(0)
     save_model(create_model("diffdrive", "adnode_p2"), path / "diffdrive" / "adnode_p2")
     return path
-
-
-@pytest.fixture()
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 def params(**values):
