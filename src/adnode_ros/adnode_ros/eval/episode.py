@@ -10,9 +10,9 @@ MPPI noise and warm-up actions are seeded by s and the history is cleared. Per c
 
 1. the latent node's core (:class:`~adnode_ros.control.latent_loop.LatentCore`) gets the
    step's state and environment factors (the bridge's ``/sim/env_factors``; only a privileged
-   kind reads them) and answers z̃ as it does in the graph — zeros during the warm-up,
-   ``model.latent`` after it (the last M pairs, e_k, or e₀ held for the fixed NODE), or g(ê) of
-   an ``estimator`` (online form (b));
+   kind reads them) and answers z̃ as it does in the graph: ``model.latent`` of the last M
+   pairs (zeros before M came), of e_k, or of e₀ once per episode (the fixed NODE), or g(ê) of
+   an ``estimator`` (online form (b)) while planning;
 2. k < M (``scenario.warmup_steps``, the robot's history length): the core's warm-up action
    (nominal + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the
    same for every model of a seed, privileged ones included; else the planner core plans (MPPI
@@ -211,7 +211,8 @@ class EpisodeRunner:
         # episodes follow each other on one stamp axis, EPISODE_GAP_STEPS + 1 steps apart (a new
         # episode for the cores' trackers, as in the graph); the latent core sees every stamp,
         # the planner core not those an online hook's exploration answered
-        latest = (self.latents or self.core).episodes.latest_ns
+        tracker = (self.latents if self.latents is not None else self.core).episodes
+        latest = tracker.latest_ns
         start_ns = 0 if latest is None else latest + (EPISODE_GAP_STEPS + 1) * self.step_ns
         if self.estimator is not None:
             self.estimator.start_episode()
