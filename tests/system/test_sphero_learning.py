@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,8 @@ SLOW = os.environ.get("ADNODE_SLOW_TESTS") == "1"
 HORIZON, M = 10, 5
 #: The issue's bar: the learnt 10-step position error at most 1/1.5 of constant velocity's.
 MIN_RATIO = 1.5
+#: The wrong texture's label must cost at least this factor in the 10-step error.
+WRONG_TEXTURE_RATIO = 1.3
 
 
 def odom_windows(bag: Path) -> WindowSet:
@@ -62,6 +65,21 @@ def test_shipped_models_beat_constant_velocity_on_held_out_stand_in_episodes():
         assert err[-1] * MIN_RATIO <= cv[-1], (kind, err[-1], cv[-1])
         cfg = json.loads((MODELS / kind / "config.json").read_text())
         assert "sphero_train" in " ".join(cfg["training"]["bags"])
+
+
+def test_a_model_told_the_wrong_texture_predicts_measurably_worse():
+    """The stand-in's textures matter to a model (sim/sphero.py): adnode_p1 given the other
+    texture's label on the held-out episodes predicts 10 steps ahead at least
+    WRONG_TEXTURE_RATIO × worse than given the right one."""
+    torch.set_num_threads(1)
+    w = odom_windows(TEST_BAG)
+    model = load_model(MODELS / "adnode_p1", robot="sphero")
+    right = position_rmse(predict_windows(model, w, HORIZON), w)
+    labels = np.unique(w.env)
+    swapped = np.where(w.env == labels[0], labels[1], labels[0])
+    wrong = position_rmse(predict_windows(model, replace(w, env=swapped, env0=swapped[:, 0]),
+                                          HORIZON), w)
+    assert wrong[-1] >= WRONG_TEXTURE_RATIO * right[-1], (wrong[-1], right[-1])
 
 
 def test_collect_and_train_sphero_from_the_command_line(tmp_path):

@@ -124,7 +124,7 @@ def test_the_episode_runs_the_sim_graph_with_the_task_preset_for_both_models(tmp
     quick = table4.Table4Options(quick=True)
     assert quick.seeds == (0,) and quick.step_limit("goal") == table4.QUICK_STEPS["goal"]
     assert quick.settings("goal").num_samples == table4.QUICK_NUM_SAMPLES
-    assert table4.Table4Options().seeds == (0, 1, 2)
+    assert table4.RUNS == 10 and table4.Table4Options().seeds == tuple(range(10))
     assert table4.PATH_STEPS == 252   # two lap times of the 0.4 m circle at 0.3 m/s
 
 
@@ -162,7 +162,13 @@ def all_cells(p2_goal, fixed_goal, p2_path, fixed_path):
     return out
 
 
-def test_the_criterion_is_checked_from_the_raw_records(tmp_path):
+@pytest.fixture()
+def three_runs(monkeypatch):
+    """The record-handling tests below use the first stand-in's 3 runs per cell (the paper's)."""
+    monkeypatch.setattr(table4, "RUNS", 3)
+
+
+def test_the_criterion_is_checked_from_the_raw_records(tmp_path, three_runs):
     raw = tmp_path / "raw"
     write_records(raw, all_cells(p2_goal=[[5, 6, 7], [3, 4, 5]],
                                  fixed_goal=[[20, 21, 22], [25, 26, 27]],
@@ -181,7 +187,8 @@ def test_the_criterion_is_checked_from_the_raw_records(tmp_path):
     assert "n 2 / 3" in checks["Table 4 goal-reaching"].detail
 
 
-def test_the_summary_is_written_from_the_records_beside_the_papers_numbers(tmp_path):
+def test_the_summary_is_written_from_the_records_beside_the_papers_numbers(tmp_path,
+                                                                          three_runs):
     write_records(tmp_path / "raw", all_cells([[5, 6, 7], [3, 4, 5]], [[20, 21, 22], [25, 26, 27]],
                                               [[20, 21, 22], [20, 20, None]],
                                               [[40, 45, 50], [30, 30, 30]]))

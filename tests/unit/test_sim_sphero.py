@@ -14,7 +14,7 @@ from adnode_ros.robots.sphero import heading_deg_to_yaw, heading_of, read_layout
 from adnode_ros.settings import SettingsError, from_mapping
 from adnode_ros.sim.base import make_simulator
 from adnode_ros.sim.session import NS_PER_S, SimBridgeSettings, SimSession
-from adnode_ros.sim.sphero import START_MARGIN_M, SpheroSim
+from adnode_ros.sim.sphero import START_MARGIN_M, STANDIN_SLIDING, SpheroSim
 
 
 def forward_speed(state: np.ndarray) -> float:
@@ -65,18 +65,20 @@ def test_u_turn_moves_the_sent_heading_and_the_robot_settles_on_it():
 
 
 def test_paper_is_slippery_and_the_label_is_the_assigned_coefficient():
+    """The label is the assigned coefficient; the wheels' contact is the stand-in's
+    (STANDIN_SLIDING: loose paper slides on the felt)."""
     rng = np.random.default_rng(3)
     actions = np.column_stack([rng.uniform(-1, 1, 10).repeat(6),
                                rng.uniform(-math.pi / 4, math.pi / 4, 10).repeat(6)])
     paths = {}
-    for layout, mu in (("bare_table", 0.5), ("all_paper", 0.2)):
+    for layout, mu, contact in (("bare_table", 0.5, 0.5), ("all_paper", 0.2, 0.1)):
         sim = SpheroSim(layout)
         sim.reset(0, np.zeros(3))
         xs = [sim.state[:2]]
         for a in actions:
             xs.append(sim.step(a)[:2])
             assert sim.env_factors().tolist() == [mu]
-        np.testing.assert_allclose(sim.inner.env_factors(), [mu, 0.005, 0.0] * 2)
+        np.testing.assert_allclose(sim.inner.env_factors(), [contact, 0.005, 0.0] * 2)
         paths[layout] = float(np.sum(np.linalg.norm(np.diff(xs, axis=0), axis=1)))
     assert paths["all_paper"] < 0.95 * paths["bare_table"]   # the wheels slip on paper
 
@@ -87,10 +89,10 @@ def test_the_label_follows_the_robot_across_a_layout():
                             ((0.4, 0.4), 0.2, "paper"), ((0.4, -0.4), 0.5, "table")):
         sim.reset(0, np.array([x, y, 0.0]))
         assert sim.env_factors().tolist() == [mu] and sim.texture() == tex
-        # each wheel gets its own texture's sliding friction
+        # each wheel gets its own texture's contact friction
         wheels = sim.inner._wheel_xy()
-        np.testing.assert_allclose(sim.inner.env_factors()[[0, 3]],
-                                   sim.layout.friction_at(wheels))
+        contact = [STANDIN_SLIDING[sim.layout.texture_at(xy)] for xy in wheels]
+        np.testing.assert_allclose(sim.inner.env_factors()[[0, 3]], contact)
 
 
 def test_random_starts_lie_inside_the_table_and_follow_the_seed():
@@ -171,3 +173,29 @@ def test_the_firmware_loop_turns_45_degrees_within_three_steps_without_overshoot
     assert sim.step_index == 12 and sim.inner.step_index == 48
     with pytest.raises(ValueError, match="multiple of 4"):
         sim.step(np.zeros(2), render_frames=2)
+
+
+#: A turn-and-drive sequence from rest: 10 steps at 0.6, a 45° turn while driving, 8 more
+#: steps, then 6 steps of stop.
+TURN_AND_DRIVE = [(0.6, 0.0)] * 10 + [(0.6, math.pi / 4)] + [(0.6, 0.0)] * 8 + [(0.0, 0.0)] * 6
+
+
+def test_the_same_commands_on_table_and_on_paper_give_responses_that_differ():
+    """sim/sphero.py's texture model, measured: on paper the wheels slip at speed changes and in
+    the turn (≥ 20 % less distance after the first 10 steps, a turn at least twice as slow, a
+    stop at least 3× slower)."""
+    runs = {}
+    for layout in ("bare_table", "all_paper"):
+        sim = SpheroSim(layout)
+        xs = [sim.reset(0, np.array([-1.0, 0.0, 0.0]))]
+        xs += [sim.step(np.array(a)) for a in TURN_AND_DRIVE]
+        runs[layout] = np.array(xs)
+    table, paper = runs["bare_table"], runs["all_paper"]
+    out = {k: float(np.linalg.norm(x[10, :2] - x[0, :2])) for k, x in runs.items()}
+    assert out["all_paper"] < 0.8 * out["bare_table"]          # measured 0.17 vs 0.30 m
+    turned = {k: int(np.argmax(np.degrees(np.unwrap(np.arctan2(x[:, 3], x[:, 2]))) > 40))
+              for k, x in runs.items()}
+    assert turned["bare_table"] > 10 and turned["all_paper"] - 10 >= 2 * (turned["bare_table"] - 10)
+    speed = {k: float(np.linalg.norm(x[-1, 4:6])) for k, x in runs.items()}
+    assert speed["all_paper"] > 3 * speed["bare_table"]        # measured 0.39 vs 0.07 m/s
+    assert np.linalg.norm(table[-1, :2] - paper[-1, :2]) > 0.1  # measured 0.17 m

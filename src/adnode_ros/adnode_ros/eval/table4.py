@@ -16,7 +16,7 @@ Protocol (paper Section 6; the sizes are ours, the paper gives none):
   convention for path cells); its measured mean is kept in the record.
 * Two friction layouts (config/sphero_layouts): ``layout1`` starts on the table, ``layout2`` on
   paper, for both tasks; a seed gives the same start pose in both layouts.
-* 3 runs per cell (seeds 0, 1, 2); fixed NODE (its latent g(e₀): the friction at the start
+* 10 runs per cell (seeds 0–9; the paper's 3 runs are the first three); fixed NODE (its latent g(e₀): the friction at the start
   location, as latent_inference holds it) against AD-NODE (Phase 2), with the same MPPI preset
   (``sphero_goal`` / ``sphero_path``), noise and warm-up seeds for both.
 
@@ -82,7 +82,12 @@ TASKS = ("goal", "path")
 #: Layout files (config/sphero_layouts) and the texture each one's runs start on.
 LAYOUTS = ("layout1", "layout2")
 START_TEXTURES = ("table", "paper")
-RUNS = 3
+#: Runs per cell: seeds 0–9 (the paper's 3 runs are the first three).
+RUNS = 10
+#: Suffix of the stand-in's scenario names: the second stand-in (textures that change the
+#: robot's response, sim/sphero.py). The first one's records (``table4_<task>_<layout>``, 3 runs)
+#: stay in the raw files; its summary is results/table4_previous_standin.md.
+STANDIN_SUFFIX = "standin2"
 GOAL = (0.0, 0.0)
 #: Goal reaching: control steps per episode (10 s at 15 Hz; the warm-up's M steps included).
 GOAL_STEPS = 150
@@ -127,9 +132,16 @@ COLUMN_LABEL = {"goal": "Goal-reaching", "path": "Path-tracking"}
 LAYOUT_LABEL = {"layout1": "Layout 1", "layout2": "Layout 2"}
 
 
-def scenario_name(task: str, layout: str) -> str:
-    """Name of a cell's episodes in the raw records, e.g. ``table4_goal_layout1``."""
-    return f"{TABLE}_{task}_{layout}"
+def scenario_name(task: str, layout: str, hardware: bool = False) -> str:
+    """Name of a cell's episodes in the raw records: ``table4_goal_layout1_standin2`` on the
+    stand-in, ``table4_goal_layout1`` on hardware."""
+    return f"{TABLE}_{task}_{layout}" + ("" if hardware else f"_{STANDIN_SUFFIX}")
+
+
+def scenario_cell(name: str) -> tuple[str, str]:
+    """(task, layout) of a scenario name (:func:`scenario_name`)."""
+    parts = name.split("_")
+    return parts[1], parts[2]
 
 
 def column(task: str, layout: str) -> str:
@@ -137,21 +149,25 @@ def column(task: str, layout: str) -> str:
 
 
 def table_spec(tasks: Sequence[str] = TASKS, layouts: Sequence[str] = LAYOUTS,
-               models: Sequence[str] = MODELS) -> TableSpec:
+               models: Sequence[str] = MODELS, hardware: bool = False) -> TableSpec:
     """Table 4's cells: rows = the models, columns = (task, layout) in the paper's order."""
     cells = []
     for model in models:
         for task in tasks:
             for i, layout in enumerate(layouts):
                 cells.append(Cell(MODEL_LABELS[model], column(task, layout),
-                                  scenario_name(task, layout), model, METRIC[task],
+                                  scenario_name(task, layout, hardware), model, METRIC[task],
                                   (PAPER_KEY, PAPER_METRIC[task], model, i)))
     notes = (
         ("The stand-in is the MuJoCo diff-drive robot driven through the Sphero command mapping "
         "(sim/sphero.py), not a Sphero: these numbers test the pipeline, not the paper's "
-        "hardware result. Layout 1 starts on the table (0.5), Layout 2 on paper (0.2); the "
-        "fixed NODE holds the friction at its start location, AD-NODE (Phase 2) infers it from "
-        "the last 5 state-action pairs."),
+        "hardware result. Its second texture model (scenarios *_standin2): loose paper slides "
+        "on the felt (wheel contact 0.1 against the felt's 0.5) under a stiff firmware speed "
+        "loop, so on paper the robot accelerates, turns and stops more slowly; the labels are "
+        "the assigned coefficients (table 0.5, paper 0.2). Layout 1 starts on the table, "
+        "Layout 2 on paper; the fixed NODE holds the label at its start location, AD-NODE "
+        "(Phase 2) infers it from the last 5 state-action pairs. The first stand-in's 3-run "
+        "table (textures as the labelled wheel friction): results/table4_previous_standin.md."),
         (f"Goal: min distance to the table centre over {GOAL_STEPS} steps from a random start "
         f"with |x| in [{GOAL_START_X[0]}, {GOAL_START_X[1]}] m, |y| <= {GOAL_START_Y} m (the "
         f"same start in both layouts). Path: mean distance to the closest point of the "
@@ -293,10 +309,11 @@ class Episode:
     model: str
     seed: int
     start: np.ndarray
+    hardware: bool = False
 
     @property
     def scenario(self) -> str:
-        return scenario_name(self.task, LAYOUTS[self.layout_index])
+        return scenario_name(self.task, LAYOUTS[self.layout_index], self.hardware)
 
 
 @dataclass(frozen=True)
@@ -425,7 +442,7 @@ class _Scenario:
 def _jobs(spec: TableSpec, options: Table4Options) -> dict[tuple[str, str], Job]:
     jobs = {}
     for cell in spec.cells:
-        task = cell.scenario.split("_")[1]
+        task, _ = scenario_cell(cell.scenario)
         jobs[(cell.scenario, cell.model)] = Job(
             _Scenario(cell.scenario), cell.model, options.seeds, options.step_limit(task),
             options.settings(task).num_samples)
@@ -466,7 +483,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
     raw_dir = out / "raw" / TABLE
     store = RawStore(raw_dir)
     layouts = [read_layout(name) for name in options.layouts]
-    spec = table_spec(options.tasks, LAYOUTS, options.models)
+    spec = table_spec(options.tasks, LAYOUTS, options.models, options.hardware)
     jobs = _jobs(spec, options)
     dirs = {m: resolve_checkpoint(models_root, ROBOT, m) for m in options.models}
     digests = {m: checkpoint_digest(d) for m, d in dirs.items()}
@@ -481,7 +498,8 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                 start = start_pose(task, seed, None if options.hardware else layout,
                                    START_TEXTURES[li])
                 for model in options.models:
-                    ep = Episode(task, li, options.layouts[li], model, seed, start)
+                    ep = Episode(task, li, options.layouts[li], model, seed, start,
+                                 options.hardware)
                     key = (ep.scenario, seed, options.step_limit(task),
                            options.settings(task).num_samples, digests[model])
                     if key not in done:
@@ -561,7 +579,7 @@ def cell_values(raw_root: Path, models_root: str | Path, options: Table4Options 
     checkpoints and the full protocol's step limits and sample counts."""
     options = options or Table4Options()
     store = RawStore(raw_root / TABLE)
-    spec = table_spec()
+    spec = table_spec(hardware=options.hardware)
     jobs = _jobs(spec, options)
     digests = {m: checkpoint_digest(resolve_checkpoint(models_root, ROBOT, m)) for m in MODELS}
     out: dict[tuple[str, str, str], dict[int, float]] = {
@@ -590,7 +608,7 @@ def plot_table4(raw_dir: Path, plot_dir: Path, jobs: dict[tuple[str, str], Job],
     pngs = []
     plot_dir.mkdir(parents=True, exist_ok=True)
     for name in dict.fromkeys(j.scenario.name for j in jobs.values()):
-        task, layout_name = name.split("_")[1], name.split("_", 2)[2]
+        task, layout_name = scenario_cell(name)
         layout = layouts[LAYOUTS.index(layout_name)]
         fig, ax = plt.subplots(figsize=(7.5, 4.2))
         t = layout.table

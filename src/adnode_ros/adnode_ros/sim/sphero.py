@@ -18,13 +18,22 @@ per control step, 60 Hz), so a 45° heading command is 89 % done after 3 steps (
 overshoot on the table (faster PID gains overshot by half: the chassis' yaw inertia and wheel
 damping bound the turn rate, measured).
 
-Textures: the wheels' sliding friction is the coefficient the layout assigns to the texture
-under each wheel (``robots.sphero.ASSIGNED_FRICTION``: table 0.5, paper 0.2), with the
-diff-drive's non-slippery torsional and rolling terms (0.005, 0) on every texture, so the
-privileged label and the simulated contact agree. Measured with one random action sequence from
-rest (60 steps, 4 s): on paper the wheels slip, the path is 13 % shorter (1.29 m vs 1.48 m) and
-the top speed lower (0.83 vs 0.87 m/s); the two trajectories are 0.16 m apart after 30 steps
-and 0.47 m after 60.
+Textures (how a rolling robot on loose paper differs from one on the felt, chosen before any
+Table 4 run): the felt gives the drive grip (sliding friction 0.5); a paper sheet lies loose on
+the felt, so the traction the shell gets is bounded by the sheet sliding on the cloth, far below
+the felt's — the stand-in's paper contact is 0.1 (``STANDIN_SLIDING``), with the diff-drive's
+non-slippery torsional and rolling terms (0.005, 0) on every texture. The privileged label stays
+the texture's *assigned* coefficient (``robots.sphero.ASSIGNED_FRICTION``: table 0.5, paper 0.2:
+labels, not measurements, as in the paper); a texture the stand-in has no contact for uses its
+label. The firmware's speed loop is stiff, as the Sphero's own is (it reaches a commanded speed
+within a few frames on good grip): velocity gains kp 4, ki 8, wheel torque up to 6 N·m
+(``STANDIN_GAINS``), so a speed change asks for more traction than paper gives. Measured (one
+turn-and-drive sequence from rest at (−1, 0), facing +x; ``tests/unit/test_sphero_standin.py``):
+on the table the robot reaches 0.46 m/s in 2 steps and is 0.30 m from its start after 10, then
+turns 45° in 4 steps and stops within a few (0.07 m/s 6 steps after the stop command); on paper
+the wheels slip: 0.10 m/s after 2 steps, 0.17 m from the start after 10 (43 % less), the 45°
+turn takes 9 steps and overshoots (67° when stopped), and the robot slides on (0.39 m/s 6 steps
+after the stop); the end points lie 0.17 m apart after 0.7 m driven.
 """
 
 from __future__ import annotations
@@ -57,10 +66,14 @@ FIRMWARE_STEPS = 4
 FIRMWARE_DT = DT / FIRMWARE_STEPS
 #: Heading error (rad) -> input of the PID's heading terms (1/rad), clipped to [−1, 1].
 HEADING_GAIN = 2.0
-#: The stand-in's PID gains: the diff-drive's (module docstring: faster heading gains overshoot).
-STANDIN_GAINS = PIDGains()
+#: The stand-in's PID gains: the diff-drive's heading terms (faster ones overshoot: the chassis'
+#: yaw inertia and wheel damping bound the turn rate) and a stiff speed loop (module docstring).
+STANDIN_GAINS = PIDGains(kp_v=4.0, ki_v=8.0, torque_limit=6.0)
 #: Torsional and rolling wheel friction on every texture (the diff-drive's non-slippery terms).
 TORSIONAL_ROLLING = (NON_SLIPPERY[1], NON_SLIPPERY[2])
+#: Sliding friction of the wheels' contact per texture (module docstring): the felt's grip, and
+#: loose paper that slides on the felt.
+STANDIN_SLIDING = {"table": 0.5, "paper": 0.1}
 #: Visual colours (RGBA) of the table felt, paper and any other texture.
 TEXTURE_RGBA = {"table": (0.10, 0.42, 0.22, 1.0), "paper": (0.95, 0.95, 0.92, 1.0)}
 OTHER_TEXTURE_RGBA = (0.6, 0.6, 0.6, 1.0)
@@ -71,9 +84,10 @@ SURFACE_THICKNESS = 0.0005
 
 
 def standin_friction(layout: TextureLayout) -> dict[str, tuple[float, float, float]]:
-    """Texture -> wheel friction triplet (sliding = the assigned coefficient, torsional,
-    rolling) of every texture of ``layout``."""
-    return {t: (float(mu), *TORSIONAL_ROLLING) for t, mu in layout.friction.items()}
+    """Texture -> wheel friction triplet (sliding: :data:`STANDIN_SLIDING`, else the assigned
+    coefficient; torsional, rolling) of every texture of ``layout``."""
+    return {t: (float(STANDIN_SLIDING.get(t, mu)), *TORSIONAL_ROLLING)
+            for t, mu in layout.friction.items()}
 
 
 class LayoutFrictionField:
