@@ -487,9 +487,9 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
     jobs = _jobs(spec, options)
     dirs = {m: resolve_checkpoint(models_root, ROBOT, m) for m in options.models}
     digests = {m: checkpoint_digest(d) for m, d in dirs.items()}
-    if not options.resume:
+    if not options.resume:   # this run's cells start afresh; other scenarios' rows stay
         for model in options.models:
-            store.reset(model)
+            store.drop(model, {c.scenario for c in spec.cells if c.model == model})
     done = {episode_key(r) for m in options.models for r in store.load(m)}
     todo = []
     for task in options.tasks:

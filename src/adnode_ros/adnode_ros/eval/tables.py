@@ -390,6 +390,25 @@ class RawStore:
         """Start ``model``'s file afresh (a run without ``resume``)."""
         self.path(model).unlink(missing_ok=True)
 
+    def drop(self, model: str, scenarios: set[str]) -> None:
+        """Remove ``model``'s records of ``scenarios`` (a run without ``resume`` of some of a
+        file's scenarios), keeping the others (a torn line too) as they are; the file is
+        replaced at once (written beside it, then renamed)."""
+        path = self.path(model)
+        if not path.exists():
+            return
+        kept = []
+        for line in path.read_text().splitlines():
+            try:
+                if json.loads(line).get("scenario") in scenarios:
+                    continue
+            except json.JSONDecodeError:
+                pass
+            kept.append(line + "\n")
+        tmp = path.with_suffix(".jsonl.tmp")
+        tmp.write_text("".join(kept))
+        os.replace(tmp, path)
+
     def append(self, model: str, record: dict[str, Any]) -> None:
         self.directory.mkdir(parents=True, exist_ok=True)
         with self.path(model).open("a") as f:
