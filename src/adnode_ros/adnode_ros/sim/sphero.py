@@ -28,7 +28,7 @@ labels, not measurements, as in the paper); a texture the stand-in has no contac
 label. The firmware's speed loop is stiff, as the Sphero's own is (it reaches a commanded speed
 within a few frames on good grip): velocity gains kp 4, ki 8, wheel torque up to 6 N·m
 (``STANDIN_GAINS``), so a speed change asks for more traction than paper gives. Measured (one
-turn-and-drive sequence from rest at (−1, 0), facing +x; ``tests/unit/test_sphero_standin.py``):
+turn-and-drive sequence from rest at (−1, 0), facing +x; ``tests/unit/test_sim_sphero.py``):
 on the table the robot reaches 0.46 m/s in 2 steps and is 0.30 m from its start after 10, then
 turns 45° in 4 steps and stops within a few (0.07 m/s 6 steps after the stop command); on paper
 the wheels slip: 0.10 m/s after 2 steps, 0.17 m from the start after 10 (43 % less), the 45°
