@@ -232,8 +232,12 @@ def test_without_respawn_the_others_keep_running_and_the_exit_is_reported(tmp_pa
         for name, pid in pids.items():   # still running
             os.kill(pid, 0)
         assert graph.proc.poll() is None
-        # the lock-step bridge waits, re-publishing its last state, and applies nothing
-        assert sum(at > killed + 1.0 for at in probe.clock) >= 3
+        # the lock-step bridge waits, re-publishing its last state, and applies nothing (on a
+        # loaded machine a re-publish to the killed reader's topics can take a while: wait for
+        # the third one rather than a fixed time)
+        republished = lambda: sum(at > killed + 1.0 for at in probe.clock)   # noqa: E731
+        probe.spin_until(lambda: republished() >= 3, 15.0)
+        assert republished() >= 3
         assert probe.steps_after(killed + 0.2) == 0
     finally:
         rc = graph.stop()
