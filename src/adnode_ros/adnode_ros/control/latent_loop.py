@@ -98,12 +98,17 @@ class LatentCore:
         pair_wait_s: wall s a latent waits for its inputs before it is computed anyway.
         stored_latents: latents kept to answer repeated stamps.
         on_sample: called with every contiguous :class:`OnlineSample` (online learning).
+        encode: computes z [nz] from the input the model's latent reads (default
+            :meth:`encode_now`; a batched evaluation passes ``LatentBatch.defer``, whose array
+            is filled by one batched call before the latent is read).
     """
 
     def __init__(self, model: DynamicsModel, pair_wait_s: float = 0.5,
                  stored_latents: int = 32,
-                 on_sample: Callable[[OnlineSample], None] | None = None) -> None:
+                 on_sample: Callable[[OnlineSample], None] | None = None,
+                 encode: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.model = model
+        self.encode = encode or self.encode_now
         self.spec = model.spec
         self.m = model.history_len
         self.pair_wait_s = pair_wait_s
@@ -297,18 +302,53 @@ class LatentCore:
         env = self._env.get(stamp_ns)
         if env is None and self._env:
             env = next(reversed(self._env.values()))   # the newest factors known
-        inputs = {"history": history if complete else None, "env": env, "env0": self._env0}
-        if self.model.latent_input(**inputs) is None:
+        given = self.model.latent_input(history=history if complete else None, env=env,
+                                        env0=self._env0)
+        if given is None:
             # a history latent before M pairs is zeros (the planner warms up); a privileged
             # one without factors cannot be computed
             return Latent(stamp_ns, np.zeros(self.model.nz), False) \
                 if self.model.uses_history else None
-        dev = self.model.device
-        with torch.no_grad():
-            z = self.model.latent(**{name: torch.as_tensor(value, dtype=torch.float32,
-                                                           device=dev)[None]
-                                     for name, value in inputs.items() if value is not None})
-        z = z[0].detach().cpu().double().numpy()
+        z = self.encode(given)
         if self.model.latent_is_held:
             self._held = z
         return Latent(stamp_ns, z, complete)
+
+    def encode_now(self, given: np.ndarray) -> np.ndarray:
+        """z [nz] of the one input the model's latent reads (``latent_input``)."""
+        with torch.no_grad():
+            x = torch.as_tensor(given, dtype=self.model.dtype, device=self.model.device)[None]
+            z = self.model.latent_of(x)
+        return z[0].detach().cpu().double().numpy()
+
+
+class LatentBatch:
+    """One batched ``model.latent`` call for the latents several :class:`LatentCore` s (one
+    per episode of a batch) computed this step: :meth:`defer` is their ``encode``; it returns
+    an array that :meth:`run` fills in place (every such latent is read only after ``run``)."""
+
+    def __init__(self, model: DynamicsModel) -> None:
+        self.model = model
+        self._inputs: list[np.ndarray] = []
+        self._outputs: list[np.ndarray] = []
+
+    def defer(self, given: np.ndarray) -> np.ndarray:
+        """A zero z [nz] to be filled by :meth:`run` from ``given``."""
+        out = np.zeros(self.model.nz)
+        self._inputs.append(np.asarray(given, dtype=float))
+        self._outputs.append(out)
+        return out
+
+    def run(self) -> int:
+        """Compute every deferred latent in one call; returns how many."""
+        n = len(self._inputs)
+        if n:
+            with torch.no_grad():
+                x = torch.as_tensor(np.stack(self._inputs), dtype=self.model.dtype,
+                                    device=self.model.device)
+                z = self.model.latent_of(x)
+            for out, row in zip(self._outputs, z.detach().cpu().double().numpy(), strict=True):
+                out[:] = row
+        self._inputs.clear()
+        self._outputs.clear()
+        return n

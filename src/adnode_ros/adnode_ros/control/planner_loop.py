@@ -25,7 +25,7 @@ import torch
 from adnode_ros.control.episodes import EpisodeTracker
 from adnode_ros.control.history import WarmupActions
 from adnode_ros.control.mppi import (MPPI, Critic, DynamicsMotionModel, MotionModel,
-                                    MPPISettings)
+                                    MPPISettings, PlanResult, plan_batch)
 from adnode_ros.control.mppi.motion_model import StepModel
 from adnode_ros.control.tasks import GOAL_SIZES, TASK_ROBOTS
 from adnode_ros.robots.registry import get_robot
@@ -232,6 +232,16 @@ class PlannerCore:
         """The command for the step stamped ``stamp_ns`` (ns) in ``state`` [nx] with the latent
         ``z`` [nz] (ignored, and warm-up actions emitted, while ``history_complete`` is false;
         None for a motion model without a latent)."""
+        step = self.prepare(stamp_ns, state, z, history_complete)
+        if isinstance(step, Command):
+            return step
+        return plan_steps([self], [step])[0]
+
+    def prepare(self, stamp_ns: int, state: np.ndarray, z: np.ndarray | None,
+                history_complete: bool) -> Command | PlanStep:
+        """:meth:`command` up to the MPPI call: the command when no planning is needed (the
+        guards, warm-up, exploration), else the :class:`PlanStep` that :func:`plan_steps`
+        plans (alone or batched with other cores' steps)."""
         start = time.perf_counter()
         self._observe(stamp_ns)
         state = np.asarray(state, dtype=float)
@@ -250,18 +260,53 @@ class PlannerCore:
         if self.explore_prob and self._explore_rng.random() < self.explore_prob:
             return Command(self._explore.next(), SOURCE_EXPLORE,
                            compute_s=time.perf_counter() - start)
-        z_t = None if z is None else \
-            torch.as_tensor(z, dtype=self.mppi.dtype, device=self.mppi.device)[None]
-        try:
-            result = self.mppi.plan(state, z_t, self.episodes.time_s(stamp_ns))
-        except ValueError as exc:  # e.g. a latent of the wrong size for the model
-            return self.safe(None, f"planning failed: {exc}")
+        return PlanStep(state, z, self.episodes.time_s(stamp_ns), start)
+
+    def finish(self, step: PlanStep, result: PlanResult | ValueError) -> Command:
+        """The command from MPPI's ``result`` for ``step`` (or the safe one when planning
+        failed or produced a non-finite action)."""
+        if isinstance(result, ValueError):  # e.g. a latent of the wrong size for the model
+            return self.safe(None, f"planning failed: {result}")
         action = result.action.detach().cpu().double().numpy()
         if not np.all(np.isfinite(action)):
             return self.safe(None, "the planner produced a non-finite action")
         return Command(np.clip(action, self.low, self.high), SOURCE_PLAN,
                        trajectory=result.trajectory.detach().cpu().double().numpy(),
-                       compute_s=time.perf_counter() - start)
+                       compute_s=time.perf_counter() - step.started_s)
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """A step that needs MPPI (:meth:`PlannerCore.prepare`): the checked state [nx], latent
+    [nz] (None without one), the time since the episode start (s) and when the step began
+    (``time.perf_counter``)."""
+
+    state: np.ndarray
+    z: np.ndarray | None
+    time_s: float
+    started_s: float
+
+
+def plan_steps(cores: Sequence[PlannerCore], steps: Sequence[PlanStep]) -> list[Command]:
+    """The commands of ``steps`` (``steps[i]`` prepared by ``cores[i]``): one MPPI step each,
+    as one batched MPPI call (``mppi.plan_batch``) when there are several. The cores must plan
+    on one motion model with equal settings (B episodes of one cell). A planning error of the
+    batch (e.g. a latent of the wrong size) is retried core by core, so each step gets its own
+    command or safe action."""
+    core = cores[0]
+    dtype, device = core.mppi.dtype, core.mppi.device
+    states = torch.as_tensor(np.stack([s.state for s in steps]), dtype=dtype, device=device)
+    zs = None if steps[0].z is None else torch.as_tensor(
+        np.stack([s.z for s in steps]), dtype=dtype, device=device)
+    try:
+        results: list[PlanResult | ValueError] = plan_batch(
+            [c.mppi for c in cores], states, zs, [s.time_s for s in steps])
+    except ValueError as exc:
+        if len(steps) == 1:
+            results = [exc]
+        else:
+            return [plan_steps([c], [s])[0] for c, s in zip(cores, steps, strict=True)]
+    return [c.finish(s, r) for c, s, r in zip(cores, steps, results, strict=True)]
 
 
 @dataclass(frozen=True)

@@ -88,6 +88,11 @@ class DynamicsModel(nn.Module):
         return self.norm.state_scale.device
 
     @property
+    def dtype(self) -> torch.dtype:
+        """The dtype of the weights (float32 as trained; ``.double()`` makes it float64)."""
+        return self.norm.feature_mean.dtype
+
+    @property
     def layout(self) -> StateLayout:
         return self.norm.layout
 
@@ -113,6 +118,10 @@ class DynamicsModel(nn.Module):
     def latent_input(self, *, history=None, env=None, env0=None):
         """Of the inputs given, the one :meth:`latent` reads (None when it was not given)."""
         return {"history": history, "env": env, "env0": env0}[self.latent_source]
+
+    def latent_of(self, given: torch.Tensor) -> torch.Tensor:
+        """:meth:`latent` of the one input it reads (what :meth:`latent_input` picked)."""
+        return self.latent(**{self.latent_source: given})
 
     def latent(self, *, history: torch.Tensor | None = None, env: torch.Tensor | None = None,
                env0: torch.Tensor | None = None) -> torch.Tensor:

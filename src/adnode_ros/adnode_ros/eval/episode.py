@@ -29,7 +29,8 @@ latent) can stand in for a learned model: it gets z = None and the same warm-up.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -37,7 +38,14 @@ import torch
 
 from adnode_ros.control.latent_loop import LatentCore
 from adnode_ros.control.mppi import MotionModel, MPPISettings
-from adnode_ros.control.planner_loop import PlannerCore, PlannerNodeSettings
+from adnode_ros.control.planner_loop import (
+    SOURCE_EXPLORE,
+    Command,
+    PlannerCore,
+    PlannerNodeSettings,
+    PlanStep,
+    plan_steps,
+)
 from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval.metrics import (
@@ -113,11 +121,17 @@ class EpisodeRunner:
         sim: a simulator to reuse; default one built for the scenario.
         estimator: online form (b)'s per-step estimate of the factors on ``model`` (restarted
             from its prior each episode, fed every transition, its g(ê) the planner's latent).
+        rollout: the motion model the planner core rolls ``model`` out on (default its own;
+            the runners of a batch share one, eval/batch.py).
+        latent_encode: the latent core's ``encode`` (default its own; a batch defers to one
+            batched call).
     """
 
     def __init__(self, scenario: Scenario, model: DynamicsModel | MotionModel,
                  settings: MPPISettings | None = None, step_limit: int | None = None,
-                 sim: Simulator | None = None, estimator: EnvEstimator | None = None) -> None:
+                 sim: Simulator | None = None, estimator: EnvEstimator | None = None,
+                 rollout: MotionModel | None = None,
+                 latent_encode: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         if estimator is not None and estimator.model is not model:
             raise ValueError("the estimator must run on the episode's model")
         self.estimator = estimator
@@ -136,7 +150,7 @@ class EpisodeRunner:
             model.eval()
             self.model: DynamicsModel | None = model
             self.model_name = model.kind
-            motion: MotionModel | None = None   # the core plans through the model
+            motion: MotionModel | None = rollout   # None: the core plans through the model
         else:
             self.model = None
             self.model_name = getattr(model, "kind", ANALYTIC_MODEL)
@@ -146,7 +160,8 @@ class EpisodeRunner:
         self.core = PlannerCore(self.settings, self.model, self._critic(),
                                 max_odom_jump_m=GRAPH_PLANNER.max_odom_jump_m, motion=motion)
         # the latent node's core: pairs, history and z̃ per stamp, as in the graph
-        self.latents = LatentCore(self.model) if self.model is not None else None
+        self.latents = LatentCore(self.model, encode=latent_encode) \
+            if self.model is not None else None
         self.sim = sim if sim is not None else self._build_sim()
         self.step_ns = self.core.episodes.step_ns   # the core's control period, ns
 
@@ -202,6 +217,18 @@ class EpisodeRunner:
             hook: EpisodeHook | None = None) -> EpisodeResult:
         """One episode with ``seed`` (module docstring); ``record`` keeps the trajectory;
         ``hook`` (online learning) may replace planned actions and sees every transition."""
+        run = self.start(seed, record, hook)
+        while not run.done:
+            step = self.decide(run, self.latent(run))
+            if isinstance(step, PlanStep):
+                step = plan_steps([self.core], [step])[0]
+            self.apply(run, step.action)
+        return self.result(run)
+
+    # -- the episode's parts, step by step (run() above; eval/batch.py interleaves several) --
+    def start(self, seed: int, record: bool = False,
+              hook: EpisodeHook | None = None) -> EpisodeRun:
+        """Reset the simulator and the cores for the episode ``seed``."""
         sc = self.scenario
         started = time.perf_counter()
         if sc.robot == "diffdrive":
@@ -218,42 +245,87 @@ class EpisodeRunner:
             self.estimator.start_episode()
         monitor = self._monitor()
         monitor.update(0, state)
-        states, actions = [state], []
-        steps = 0
-        for k in range(self.step_limit):
-            stamp = start_ns + k * self.step_ns
-            warm = k < sc.warmup_steps
-            z = self._latent(stamp, state, planning=not warm)
-            explore = hook.explore(k) if hook is not None and not warm else None
-            if explore is not None:
-                action = explore
-            else:
-                action = self.core.command(stamp, state, z, history_complete=not warm).action
-            if hook is not None:
-                before = self.latents.history(stamp)
-                env = self.sim.env_factors()
-            known = bool(np.all(np.isfinite(state)))
-            if self.latents is not None:   # the applied action, as the bridge's /cmd_applied
-                self.latents.add_applied(stamp, action, 0.0)
-            previous, state = state, self.sim.step(action)
-            seen = known and bool(np.all(np.isfinite(state)))   # a transition to learn from
-            if self.estimator is not None and seen:
-                self.estimator.observe(previous, action, state)
-            if hook is not None and seen:
-                with torch.enable_grad():
-                    hook.observe(k, before, previous, np.asarray(action, dtype=float), state, env)
-            steps = k + 1
-            if record:
-                states.append(state)
-                actions.append(np.asarray(action, dtype=float))
-            if monitor.update(steps, state):
-                break
-        wall = time.perf_counter() - started
+        return EpisodeRun(seed, start_ns, state, monitor, hook, record, started,
+                          states=[state], done=self.step_limit <= 0)
+
+    def latent(self, run: EpisodeRun) -> np.ndarray | None:
+        """Step ``run.steps``'s latent from the latent core (fed the step's state and factors);
+        with a deferred encoder (eval/batch.py) an array filled by the batch's one call."""
+        k = run.steps
+        return self._latent(run.start_ns + k * self.step_ns, run.state,
+                            planning=k >= self.scenario.warmup_steps)
+
+    def decide(self, run: EpisodeRun, z: np.ndarray | None) -> Command | PlanStep:
+        """Step ``run.steps`` with its latent ``z``: the command (warm-up, exploration, a
+        guard's safe action) or the :class:`PlanStep` MPPI must plan."""
+        k = run.steps
+        stamp = run.start_ns + k * self.step_ns
+        warm = k < self.scenario.warmup_steps
+        explore = run.hook.explore(k) if run.hook is not None and not warm else None
+        if explore is not None:
+            return Command(np.asarray(explore, dtype=float), SOURCE_EXPLORE)
+        return self.core.prepare(stamp, run.state, z, history_complete=not warm)
+
+    def apply(self, run: EpisodeRun, action: np.ndarray) -> bool:
+        """Apply ``action`` at step ``run.steps``: the simulator steps, the latent core, the
+        estimator, the hook and the monitor see the transition; returns whether the episode
+        is over (the monitor ended it or the step limit was reached)."""
+        k = run.steps
+        stamp = run.start_ns + k * self.step_ns
+        hook = run.hook
+        if hook is not None:
+            before = self.latents.history(stamp)
+            env = self.sim.env_factors()
+        state = run.state
+        known = bool(np.all(np.isfinite(state)))
+        if self.latents is not None:   # the applied action, as the bridge's /cmd_applied
+            self.latents.add_applied(stamp, action, 0.0)
+        previous, state = state, self.sim.step(action)
+        run.state = state
+        seen = known and bool(np.all(np.isfinite(state)))   # a transition to learn from
+        if self.estimator is not None and seen:
+            self.estimator.observe(previous, action, state)
+        if hook is not None and seen:
+            with torch.enable_grad():
+                hook.observe(k, before, previous, np.asarray(action, dtype=float), state, env)
+        run.steps = k + 1
+        if run.record:
+            run.states.append(state)
+            run.actions.append(np.asarray(action, dtype=float))
+        run.done = run.monitor.update(run.steps, state) or run.steps >= self.step_limit
+        return run.done
+
+    def result(self, run: EpisodeRun) -> EpisodeResult:
+        """The finished episode's result."""
         return EpisodeResult(
-            scenario=sc.name, model=self.model_name, seed=seed, steps=steps, wall_s=wall,
-            metrics=monitor.result(),
-            states=np.array(states) if record else None,
-            actions=np.array(actions).reshape(-1, self.spec.nu) if record else None)
+            scenario=self.scenario.name, model=self.model_name, seed=run.seed, steps=run.steps,
+            wall_s=(time.perf_counter() - run.started_s if run.wall_share_s is None
+                    else run.wall_share_s),
+            metrics=run.monitor.result(),
+            states=np.array(run.states) if run.record else None,
+            actions=np.array(run.actions).reshape(-1, self.spec.nu) if run.record else None)
+
+
+@dataclass
+class EpisodeRun:
+    """A running episode (:meth:`EpisodeRunner.start`): its seed, stamp origin (ns), current
+    state, monitor, hook, whether its trajectory is kept, when it started
+    (``time.perf_counter``), steps applied, whether it is over and, recorded, its states and
+    actions. ``wall_share_s``: in a batch, the episode's share of the batch's wall time (each
+    batched step's time divided among the episodes in it; eval/batch.py), else None."""
+
+    seed: int
+    start_ns: int
+    state: np.ndarray
+    monitor: Monitor
+    hook: EpisodeHook | None
+    record: bool
+    started_s: float
+    steps: int = 0
+    done: bool = False
+    wall_share_s: float | None = None
+    states: list[np.ndarray] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)
 
 
 def quick_settings(settings: MPPISettings, num_samples: int) -> MPPISettings:

@@ -23,7 +23,7 @@ from adnode_ros.control.mppi.motion_model import (
     MotionModel,
 )
 from adnode_ros.control.mppi.noise import GaussianNoise
-from adnode_ros.control.mppi.optimizer import MPPI, NoiseSource, PlanResult
+from adnode_ros.control.mppi.optimizer import MPPI, NoiseSource, PlanResult, plan_batch
 from adnode_ros.control.mppi.settings import NODE_NAME, PRESETS, MPPISettings
 
 __all__ = [
@@ -43,4 +43,5 @@ __all__ = [
     "PlanResult",
     "PlanarLayout",
     "QuadrotorCritic",
+    "plan_batch",
 ]

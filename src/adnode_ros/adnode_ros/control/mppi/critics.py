@@ -6,6 +6,12 @@ returns the cost [N] of every sample, states row 0 being the current state. The 
 the same for every sample (a constant per step: it shifts all costs equally and leaves the
 MPPI weights unchanged) and is included because the paper's sums start at k = 0.
 
+Batched planning (B episodes at once, ``optimizer.plan_batch``): each episode's critic prepares
+its own references, then :func:`stack_critics` stacks them ([B, 1, …] tensors) into one critic
+that takes states [B, N, H+1, nx] and returns [B, N]; a critic class names the tensors it
+stacks in ``BATCH_REFERENCES`` (name → singleton dimensions inserted after B, so a reference
+broadcasts over the samples and, for a per-step-constant one, the steps).
+
 Every cost is written component by component (``states[..., i]``, ``hypot``, explicit dot
 products) rather than with reductions over the last dimension, so it is fast for any memory
 layout of ``states``: the fused rollout hands in a feature-major view (samples innermost).
@@ -19,6 +25,7 @@ Sphero's unit vector (cos θ, sin θ) share one implementation.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -138,6 +145,25 @@ def wrap(angle: torch.Tensor) -> torch.Tensor:
     return torch.remainder(angle + math.pi, 2.0 * math.pi) - math.pi
 
 
+def stack_critics(critics: Sequence[Critic]) -> Critic:
+    """One critic for B episodes' ``critics`` (each prepared for its own step): a copy of the
+    first whose ``BATCH_REFERENCES`` tensors are the stacked per-episode ones, called on
+    states [B, N, H+1, nx] and actions [B, N, H, nu] → cost [B, N]. The critics must be of
+    one class built for one task (same weights; only the references may differ)."""
+    first = critics[0]
+    refs = getattr(type(first), "BATCH_REFERENCES", None)
+    if refs is None:
+        raise ValueError(f"{type(first).__name__} cannot be batched (no BATCH_REFERENCES)")
+    if any(type(c) is not type(first) for c in critics):
+        raise ValueError("a batch's critics must be of one class, got "
+                         f"{sorted({type(c).__name__ for c in critics})}")
+    out = copy.copy(first)
+    for name, pad in refs.items():
+        t = torch.stack([getattr(c, name) for c in critics])
+        setattr(out, name, t.view(t.shape[0], *([1] * pad), *t.shape[1:]))
+    return out
+
+
 class GoalCritic:
     """J1 = Σ_k w_v (v_k − v_ref,k)² + w_θ·f_k·wrap(θ_k − θ_pp,k)², planar goal reaching
     (diff-drive, Sphero).
@@ -161,6 +187,8 @@ class GoalCritic:
         layout: where the state keeps position, velocity and heading (default diff-drive;
             :meth:`PlanarLayout.for_robot` gives the Sphero's).
     """
+
+    BATCH_REFERENCES = {"goal": 2}
 
     def __init__(self, goal: Sequence[float], w_velocity: float, w_heading: float,
                  goal_speed: float, slow_radius: float, heading_fade_radius: float,
@@ -189,8 +217,8 @@ class GoalCritic:
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, nx], actions [N, H, 2] -> J1 [N]."""
         lay = self.layout
-        dx = self.goal[0] - states[..., lay.x]
-        dy = self.goal[1] - states[..., lay.y]
+        dx = self.goal[..., 0] - states[..., lay.x]
+        dy = self.goal[..., 1] - states[..., lay.y]
         dist = torch.hypot(dx, dy)
         speed = signed_speed(states, lay)
         v_ref = self.goal_speed * torch.clamp(dist / self.slow_radius, max=1.0)
@@ -214,6 +242,8 @@ class PathCritic:
         path_speed: v_ref, m/s.
         layout: where the state keeps position, velocity and heading (default diff-drive).
     """
+
+    BATCH_REFERENCES = {"ref_xy": 1, "ref_heading": 1}
 
     def __init__(self, path: PolylinePath, horizon: int, dt: float, w_position: float,
                  w_velocity: float, w_heading: float, path_speed: float,
@@ -249,8 +279,8 @@ class PathCritic:
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, nx], actions [N, H, 2] -> J2 [N]."""
         lay = self.layout
-        pos_err = ((states[..., lay.x] - self.ref_xy[:, 0]) ** 2
-                   + (states[..., lay.y] - self.ref_xy[:, 1]) ** 2)
+        pos_err = ((states[..., lay.x] - self.ref_xy[..., 0]) ** 2
+                   + (states[..., lay.y] - self.ref_xy[..., 1]) ** 2)
         speed = signed_speed(states, lay)
         heading_err = wrap(lay.heading(states) - self.ref_heading)
         cost = (self.w_position * pos_err + self.w_velocity * (speed - self.path_speed) ** 2
@@ -285,6 +315,7 @@ class QuadrotorCritic:
 
     #: Half-width (s) of the central difference giving the reference velocity.
     VELOCITY_STEP_S = 1e-3
+    BATCH_REFERENCES = {"ref_pos": 1, "ref_vel": 1, "q_ref": 2}
 
     def __init__(self, reference: PositionReference, horizon: int, dt: float,
                  w_position: float, w_quaternion: float,
@@ -319,15 +350,15 @@ class QuadrotorCritic:
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [N, H+1, 10], actions [N, H, 4] -> J3 [N]."""
         pos = [states[..., QUAD_POS.start + i] for i in range(3)]
-        pos_err = _total([(p - self.ref_pos[:, i]) ** 2 for i, p in enumerate(pos)])
+        pos_err = _total([(p - self.ref_pos[..., i]) ** 2 for i, p in enumerate(pos)])
         q = [states[..., QUAD_QUAT.start + i] for i in range(4)]
-        dot = _total([qi * self.q_ref[i] for i, qi in enumerate(q)])  # q_kᵀ q_ref
+        dot = _total([qi * self.q_ref[..., i] for i, qi in enumerate(q)])  # q_kᵀ q_ref
         norm_sq = _total([qi * qi for qi in q])  # (q_kᵀ q_ref / ‖q_k‖)² = dot² / ‖q_k‖²
         cost = self.w_position * pos_err + self.w_quaternion * (1.0 - dot * dot / norm_sq)
         if self.w_velocity > 0.0:
             vel = [states[..., QUAD_VEL.start + i] for i in range(3)]
             cost = cost + self.w_velocity * _total(
-                [(v - self.ref_vel[:, i]) ** 2 for i, v in enumerate(vel)])
+                [(v - self.ref_vel[..., i]) ** 2 for i, v in enumerate(vel)])
         return cost.sum(dim=-1)
 
 
@@ -337,6 +368,8 @@ class MSDCritic:
     Args:
         w_position, w_velocity: weights (1/m², s²/m²).  goal: x_goal, m.
     """
+
+    BATCH_REFERENCES: dict[str, int] = {}   # one task: one goal for every episode
 
     def __init__(self, w_position: float, w_velocity: float, goal: float = 0.0) -> None:
         self.w_position = w_position

@@ -256,9 +256,10 @@ class FusedRollout:
     @torch.no_grad()
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor) -> torch.Tensor:
-        """state [nx], actions [N, H, nu], z [1, nz] or [N, nz] -> states [N, H+1, nx] (row 0
-        = ``state``): a view of the feature-major buffer [H+1, ·, N] (samples innermost, not
-        contiguous), overwritten by the next rollout of the same shape."""
+        """state [nx] (or one per sample [N, nx]), actions [N, H, nu], z [1, nz] or [N, nz]
+        -> states [N, H+1, nx] (row 0 = ``state``): a view of the feature-major buffer
+        [H+1, ·, N] (samples innermost, not contiguous), overwritten by the next rollout of
+        the same shape."""
         if self._key != self._source_key():
             self._fold()
         n, h, _ = actions.shape
@@ -271,7 +272,7 @@ class FusedRollout:
         else:
             self.w_in[:, -1].zero_()
             per_sample = bias
-        buf.state[0].copy_(state[:, None])
+        buf.state[0].copy_(state[:, None] if state.dim() == 1 else state.t())
         for rows in buf.angle_trajectories:  # φ = θ + π
             rows[0].add_(torch.pi)
         _angle_features(buf.angles[0])

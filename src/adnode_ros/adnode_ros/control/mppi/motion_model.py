@@ -31,8 +31,8 @@ class MotionModel(Protocol):
 
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None) -> torch.Tensor:
-        """state [nx], actions [N, H, nu], z [1, nz] / [N, nz] / None -> states [N, H+1, nx]
-        (row 0 = ``state``). The returned tensor may be a reused buffer and need not be
+        """state [nx] (or one per sample, [N, nx]: a batch of episodes), actions [N, H, nu],
+        z [1, nz] / [N, nz] / None -> states [N, H+1, nx] (row 0 = ``state``). The returned tensor may be a reused buffer and need not be
         contiguous (index it; do not ``view`` it)."""
         ...
 
@@ -91,8 +91,8 @@ class DynamicsMotionModel(_BufferedRollout):
 
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None) -> torch.Tensor:
-        """state [nx], actions [N, H, nu], z [1, nz] (broadcast) or [N, nz] -> [N, H+1, nx]
-        (the fused path returns a non-contiguous view of its buffer)."""
+        """state [nx] or [N, nx], actions [N, H, nu], z [1, nz] (broadcast) or [N, nz] ->
+        [N, H+1, nx] (the fused path returns a non-contiguous view of its buffer)."""
         if z is None:
             raise ValueError("a dynamics model needs a latent z [1, nz] or [N, nz]; compute it "
                              "once per control step with encode_env / encode_history")
@@ -101,7 +101,8 @@ class DynamicsMotionModel(_BufferedRollout):
             raise ValueError(f"z must have shape [1, nz] or [{n}, nz], got {tuple(z.shape)}")
         if (self.fused is not None and not torch.is_grad_enabled()
                 and z.shape[1] == self.fused.nz and actions.shape[2] == self.fused.nu
-                and state.shape == (self.fused.nx,) and self.fused.matches(actions, z)):
+                and state.shape in ((self.fused.nx,), (n, self.fused.nx))
+                and self.fused.matches(actions, z)):
             return self.fused.rollout(state, actions, z)
         states = self._buffer(state, actions)
         z = z.expand(n, -1)
@@ -122,7 +123,7 @@ class FunctionMotionModel(_BufferedRollout):
 
     def rollout(self, state: torch.Tensor, actions: torch.Tensor,
                 z: torch.Tensor | None = None) -> torch.Tensor:
-        """state [nx], actions [N, H, nu] -> states [N, H+1, nx]."""
+        """state [nx] or [N, nx], actions [N, H, nu] -> states [N, H+1, nx]."""
         states = self._buffer(state, actions)
         x = states[:, 0]
         for k in range(actions.shape[1]):

@@ -10,17 +10,24 @@ One control step (``MPPI.plan``), repeated ``iterations`` times from the warm-st
 then the first action of μ is returned (clipped), with μ's predicted trajectory, and μ is
 shifted one step for the next call (the last action repeated). The caller computes z once per
 step (``encode_history`` / ``encode_env``) and that z conditions every rollout.
+
+:func:`plan_batch` does one such step for B planners at once (B episodes of one task and one
+model, each with its own state, z, time, warm start, noise stream and critic references): one
+rollout of B × N samples, one cost call on [B, N] (``critics.stack_critics``), B softmaxes
+and mean updates as one batched matmul. Each planner's result is what its own ``plan`` gives,
+up to float rounding.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import torch
 
-from adnode_ros.control.mppi.critics import Critic
+from adnode_ros.control.mppi.critics import Critic, stack_critics
 from adnode_ros.control.mppi.motion_model import MotionModel
 from adnode_ros.control.mppi.noise import GaussianNoise
 from adnode_ros.control.mppi.settings import MPPISettings
@@ -148,3 +155,55 @@ class MPPI:
         weights = torch.softmax((min_cost - cost) / self.settings.lambda_, dim=0)
         torch.mv(self._flat_samples.t(), weights, out=self._mean.view(-1))
         return min_cost, weights
+
+
+def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
+               z: torch.Tensor | None, times: Sequence[float]) -> list[PlanResult]:
+    """One control step of every planner at once (module docstring): ``states`` [B, nx],
+    ``z`` [B, nz] (None for a motion model without a latent), ``times`` [B] (s since each
+    episode's start). The planners must share one motion model and equal settings; each keeps
+    its own warm start, noise and critic. Raises ValueError on a non-finite state."""
+    first = planners[0]
+    if len(planners) == 1:
+        return [first.plan(states[0], None if z is None else z[:1], times[0])]
+    s = first.settings
+    if any(p.motion_model is not first.motion_model or p.settings != s for p in planners):
+        raise ValueError("batched planners must share one motion model and equal settings")
+    b, n, h = len(planners), s.num_samples, s.horizon
+    x0 = torch.as_tensor(states, dtype=first.dtype)
+    if x0.dim() != 2 or x0.shape[0] != b or not bool(torch.isfinite(x0).all()):
+        raise ValueError(f"MPPI states must be finite [{b}, nx], got {x0.tolist()}")
+    with torch.no_grad():
+        x0 = x0.to(first.device)
+        for p, x, t in zip(planners, x0, times, strict=True):
+            if not s.warm_start:
+                p._mean.copy_(p.nominal.expand_as(p._mean))
+            p.critic.prepare(x, t)
+        critic = stack_critics([p.critic for p in planners])
+        nu = first._mean.shape[-1]
+        samples = torch.empty(b, n, h, nu, device=first.device, dtype=first.dtype)
+        flat = samples.view(b * n, h, nu)
+        means = torch.stack([p._mean for p in planners])   # [B, H, nu]
+        x_samples = x0.repeat_interleave(n, dim=0)          # [B·N, nx]
+        z_samples = None if z is None else z.repeat_interleave(n, dim=0)
+        for _ in range(s.iterations):
+            for i, p in enumerate(planners):
+                torch.add(means[i], p.noise.sample(), out=samples[i])
+            torch.clamp(samples, first.low, first.high, out=samples)
+            rolled = first.motion_model.rollout(x_samples, flat, z_samples)
+            cost = critic(rolled.unflatten(0, (b, n)), samples)   # [B, N]
+            min_cost = cost.min(dim=1, keepdim=True).values
+            weights = torch.softmax((min_cost - cost) / s.lambda_, dim=1)
+            means = torch.bmm(weights[:, None], samples.view(b, n, h * nu)).view(b, h, nu)
+        trajectories = first.motion_model.rollout(x0, means, z).clone()   # [B, H+1, nx]
+        results = []
+        for i, p in enumerate(planners):
+            sequence = means[i].clone()
+            p._mean.copy_(sequence)
+            if s.warm_start:
+                p._mean[:-1] = sequence[1:]
+            results.append(PlanResult(
+                action=torch.clamp(sequence[0], first.low, first.high), sequence=sequence,
+                trajectory=trajectories[i], min_cost=min_cost[i, 0],
+                effective_samples=1.0 / (weights[i] ** 2).sum()))
+        return results

@@ -1,0 +1,104 @@
+"""Batched episodes: B episodes of one (scenario, model) at once, through the runner's own
+step code (eval/episode.py) and the graph's cores.
+
+B slots, each an :class:`~adnode_ros.eval.episode.EpisodeRunner` with its own simulator,
+planner core (warm start, MPPI noise, warm-up and exploration streams, guards), latent core
+(pairs, history, held latent) and monitor; every episode is seeded by its seed as a serial run
+is, and has its own step limit. Per batched step, for the episodes in the batch:
+
+1. each latent core is fed the step's state and factors; the latents they compute go into one
+   ``model.latent`` call (:class:`~adnode_ros.control.latent_loop.LatentBatch`);
+2. each planner core decides (warm-up, guards); the steps that need MPPI are planned together
+   by :func:`~adnode_ros.control.planner_loop.plan_steps`: one batched MPPI over B × N samples
+   through the fused rollout (``mppi.plan_batch``);
+3. each action is applied to its own simulator and the monitors decide; a finished episode
+   leaves the batch and, while seeds remain, the next seed starts in its slot.
+
+Each episode's records are what a serial run gives, up to float rounding: in float64 the
+trajectories agree to ~1e-12 m (tests/unit/test_eval_batch.py); in float32 the different
+summation order of the batched matmuls can flip a marginal episode. ``batch=1`` runs
+:meth:`EpisodeRunner.run` itself (the serial code path). A record's ``wall_s`` in a batch is
+the episode's share of the batch's time (each step's time divided among the episodes in it),
+so the shares of a run add up to its wall time.
+
+Only a learned :class:`~adnode_ros.dynamics.DynamicsModel` without an online estimator is
+batched: a plain motion model (the quadrotor oracle reads its own simulator's wind) or an
+online row (whose model and estimator are adapted episode by episode) runs serially.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Iterator, Sequence
+
+from adnode_ros.control.latent_loop import LatentBatch
+from adnode_ros.control.mppi import DynamicsMotionModel, MPPISettings
+from adnode_ros.control.planner_loop import PlanStep, plan_steps
+from adnode_ros.dynamics import DynamicsModel
+from adnode_ros.eval.episode import EpisodeResult, EpisodeRun, EpisodeRunner
+from adnode_ros.eval.scenario import Scenario
+
+
+class BatchRunner:
+    """Runs seeds of one scenario with one learned model, ``batch`` episodes at a time
+    (module docstring).
+
+    Args:
+        scenario: the experiment.  model: the learned model (shared by every slot).
+        batch: B, the most episodes run together (>= 1).
+        settings: the planner settings; default the scenario's.  step_limit: as
+            :class:`EpisodeRunner`'s.
+    """
+
+    def __init__(self, scenario: Scenario, model: DynamicsModel, batch: int,
+                 settings: MPPISettings | None = None, step_limit: int | None = None) -> None:
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch}")
+        if not isinstance(model, DynamicsModel):
+            raise ValueError(f"only a learned model is batched, not {type(model).__name__}")
+        self.batch = batch
+        self.latents = LatentBatch(model)
+        settings = settings or scenario.settings
+        rollout = DynamicsMotionModel(model)   # one motion model: one batched rollout
+        self.runners = [EpisodeRunner(scenario, model, settings, step_limit, rollout=rollout,
+                                      latent_encode=self.latents.defer)
+                        for _ in range(batch)]
+
+    def run(self, seeds: Sequence[int], record: Sequence[int] = ()) -> Iterator[EpisodeResult]:
+        """The episodes of ``seeds`` (trajectories kept for the seeds in ``record``), yielded
+        as they finish (not in seed order)."""
+        queue = deque(seeds)
+        active: list[tuple[EpisodeRunner, EpisodeRun]] = []
+
+        def start(runner: EpisodeRunner) -> None:
+            tick, seed = time.perf_counter(), queue.popleft()
+            run = runner.start(seed, record=seed in record)
+            run.wall_share_s = time.perf_counter() - tick
+            active.append((runner, run))
+
+        for runner in self.runners[:len(queue)]:
+            start(runner)
+        while active:
+            tick = time.perf_counter()
+            latents = [runner.latent(run) for runner, run in active]
+            self.latents.run()   # fills the latents computed above
+            steps = [runner.decide(run, z) for (runner, run), z in zip(active, latents,
+                                                                        strict=True)]
+            planned = [i for i, s in enumerate(steps) if isinstance(s, PlanStep)]
+            if planned:
+                commands = plan_steps([active[i][0].core for i in planned],
+                                      [steps[i] for i in planned])
+                for i, command in zip(planned, commands, strict=True):
+                    steps[i] = command
+            finished = [runner.apply(run, step.action)
+                        for (runner, run), step in zip(active, steps, strict=True)]
+            share = (time.perf_counter() - tick) / len(active)
+            for _, run in active:
+                run.wall_share_s += share
+            done = [a for a, f in zip(active, finished, strict=True) if f]
+            active = [a for a, f in zip(active, finished, strict=True) if not f]
+            for runner, run in done:
+                yield runner.result(run)
+                if queue:
+                    start(runner)
