@@ -145,7 +145,7 @@ def test_table3_quick_online_rows_adapt_per_wind_and_form(tmp_path):
 def test_online_quick_resumes_after_an_interruption_without_rerunning(tmp_path, monkeypatch):
     out = tmp_path / "results"
     cli = ["eval", "online", "--quick", "--runs", "3", "--models", str(MODELS), "--out",
-           str(out), "--threads", "1"]
+           str(out), "--threads", "1", "--batch", "1"]   # (counted by EpisodeRunner.run)
     ran: list[tuple[str, int]] = []
     adaptations: list[tuple[str, int]] = []
     original_run, original_adapt = EpisodeRunner.run, online.adapt

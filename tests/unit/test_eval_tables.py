@@ -50,12 +50,12 @@ def small_scenario(tmp_path: Path) -> Path:
 
 def count_runs(monkeypatch) -> list[int]:
     seeds: list[int] = []
-    original = EpisodeRunner.run
+    original = EpisodeRunner.start   # every episode starts here, serial or batched
 
-    def counting(self, seed, record=False):
+    def counting(self, seed, record=False, hook=None):
         seeds.append(seed)
-        return original(self, seed, record)
-    monkeypatch.setattr(EpisodeRunner, "run", counting)
+        return original(self, seed, record, hook)
+    monkeypatch.setattr(EpisodeRunner, "start", counting)
     return seeds
 
 
@@ -79,6 +79,35 @@ def test_resume_skips_recorded_episodes_and_a_fresh_run_starts_over(tmp_path, mo
     run_scenario_file(scenario, ["adnode_p2"], models_dir, out, quick)
     assert seeds == [0, 1, 2, 3, 0, 1] and len(raw.read_text().splitlines()) == 2
     assert (out / "tiny.md").exists() and (out / "plots" / "tiny" / "tiny.png").exists()
+
+
+def test_a_batched_run_records_its_batch_and_resumes_after_an_interruption(
+        tmp_path, models_dir, monkeypatch):
+    scenario, out = small_scenario(tmp_path), tmp_path / "out"
+    raw = out / "raw" / "tiny" / "adnode_p2.jsonl"
+    written: list[int] = []
+    append = tables.RawStore.append
+
+    def interrupted(self, model, record):
+        if len(written) == 2:
+            raise KeyboardInterrupt   # while the batch's other episodes still run
+        written.append(record["seed"])
+        append(self, model, record)
+    monkeypatch.setattr(tables.RawStore, "append", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario_file(scenario, ["adnode_p2"], models_dir, out,
+                          RunOptions(runs=4, quick=True, progress=False, batch=3))
+    monkeypatch.setattr(tables.RawStore, "append", append)
+    seeds = count_runs(monkeypatch)
+    options = RunOptions(runs=4, resume=True, quick=True, progress=False, batch=3)
+    run_scenario_file(scenario, ["adnode_p2"], models_dir, out, options)
+    records = [json.loads(line) for line in raw.read_text().splitlines()]
+    assert sorted(r["seed"] for r in records) == [0, 1, 2, 3]
+    assert {(r["batch"], r["threads"]) for r in records} == {(3, 1)}
+    assert sorted(seeds) == sorted({0, 1, 2, 3} - set(written))   # only the missing ones
+    run_scenario_file(scenario, ["adnode_p2"], models_dir, out,
+                      RunOptions(runs=4, resume=True, quick=True, progress=False, batch=1))
+    assert len(seeds) == 2 + 4   # another batch size: the episodes run again
 
 
 def test_resume_reruns_episodes_of_a_changed_checkpoint(tmp_path, monkeypatch):

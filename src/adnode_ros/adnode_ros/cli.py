@@ -185,7 +185,9 @@ def _eval_options(args: argparse.Namespace) -> RunOptions:
 
     set_threads(args.threads)
     return RunOptions(runs=args.runs, resume=args.resume, quick=args.quick,
-                      summary_only=getattr(args, "summary_only", False))
+                      summary_only=getattr(args, "summary_only", False),
+                      batch=getattr(args, "batch", 1), ray=getattr(args, "ray", None),
+                      block=getattr(args, "block", 1))
 
 
 def _print_report(report: TableReport) -> int:
@@ -249,6 +251,20 @@ def _add_eval_run_options(q: argparse.ArgumentParser) -> None:
                    help="2 seeds, short step limits, 64 MPPI samples (a smoke test)")
     q.add_argument("--out", help="output folder (default results, or results/quick)")
     q.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
+
+
+def _add_batch_options(q: argparse.ArgumentParser) -> None:
+    from adnode_ros.eval.batch import DEFAULT_BATCH
+    from adnode_ros.eval.tables import DEFAULT_BLOCK
+
+    q.add_argument("--batch", type=int, default=DEFAULT_BATCH,
+                   help=f"episodes of a cell run together (one batched MPPI; default "
+                   f"{DEFAULT_BATCH}, measured: benchmarks/README.md); 1 = one after the other")
+    q.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="send the episodes as Ray tasks: to the cluster at ADDRESS, or to a "
+                   "local Ray without one (the online rows run here)")
+    q.add_argument("--block", type=int, default=DEFAULT_BLOCK,
+                   help=f"seeds per Ray task (default {DEFAULT_BLOCK})")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -428,6 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--model", nargs="+", required=True,
                    help="kinds: mlp_p1 mlp_p2 cadm meta fixed_node adnode_p1 adnode_p2")
     _add_eval_run_options(q)
+    _add_batch_options(q)
     q.set_defaults(func=_cmd_eval_run)
     for table, what in (("table1", "diff-drive, radial friction"),
                         ("table2", "diff-drive, time-varying friction"),
@@ -439,6 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
         name = "experiment" if table == "online" else table.replace("table", "Table ")
         q = eval_sub.add_parser(table, help=f"the paper's {name}: {what}")
         _add_eval_run_options(q)
+        _add_batch_options(q)
         q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
                        "rows in parallel processes; a last run without it summarises them all)")
         q.add_argument("--summary-only", action="store_true",

@@ -39,6 +39,10 @@ from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval.episode import EpisodeResult, EpisodeRun, EpisodeRunner
 from adnode_ros.eval.scenario import Scenario
 
+#: ``--batch``'s default: measured on the project's 2-core machine (benchmarks/README.md,
+#: "bench eval").
+DEFAULT_BATCH = 16
+
 
 class BatchRunner:
     """Runs seeds of one scenario with one learned model, ``batch`` episodes at a time

@@ -56,7 +56,7 @@ from adnode_ros.eval.tables import (
     RunOptions,
     TableSpec,
     _jobs,
-    episode_key,
+    settings_key,
     row_digests,
 )
 from adnode_ros.sim.quadrotor_torch import ORACLE_KIND
@@ -129,7 +129,7 @@ def table_cells(spec: TableSpec, models_root: str | Path, raw_root: Path
                 digests[key] = ""
         wanted = {(job.scenario.name, s, job.step_limit, job.num_samples, digests[key])
                   for s in job.seeds}
-        chosen = {r["seed"]: r for r in store.load(cell.model) if episode_key(r) in wanted}
+        chosen = {r["seed"]: r for r in store.load(cell.model) if settings_key(r) in wanted}
         metric = METRICS[cell.metric]
         out[(cell.column, cell.model)] = CellValues(
             {s: metric.value(r) for s, r in chosen.items()}, len(job.seeds),

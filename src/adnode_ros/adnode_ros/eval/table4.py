@@ -65,7 +65,7 @@ from adnode_ros.eval.tables import (
     TableReport,
     TableSpec,
     checkpoint_digest,
-    episode_key,
+    settings_key,
     find_paper_results,
     resolve_checkpoint,
     summarize_table,
@@ -457,8 +457,8 @@ def wanted_records(store: RawStore, jobs: dict[tuple[str, str], Job],
         wanted = {(j.scenario.name, s, j.step_limit, j.num_samples, digests[model])
                   for j in jobs.values() if j.model == model for s in j.seeds}
         for record in store.load(model):
-            if episode_key(record) in wanted:
-                latest[(model, *episode_key(record))] = record
+            if settings_key(record) in wanted:
+                latest[(model, *settings_key(record))] = record
     return list(latest.values())
 
 
@@ -490,7 +490,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
     if not options.resume:   # this run's cells start afresh; other scenarios' rows stay
         for model in options.models:
             store.drop(model, {c.scenario for c in spec.cells if c.model == model})
-    done = {episode_key(r) for m in options.models for r in store.load(m)}
+    done = {settings_key(r) for m in options.models for r in store.load(m)}
     todo = []
     for task in options.tasks:
         for li, layout in enumerate(layouts):

@@ -28,7 +28,7 @@ import math
 import os
 import platform
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -36,8 +36,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.dynamics import KINDS, DynamicsModel, decoding_digest, load_model, read_config
-from adnode_ros.eval.episode import EpisodeRunner, quick_settings
+from adnode_ros.dynamics.checkpoint import CONFIG_FILE, WEIGHTS_FILE
+from adnode_ros.eval.batch import DEFAULT_BATCH, BatchRunner
+from adnode_ros.eval.episode import EpisodeResult, EpisodeRunner, quick_settings
 from adnode_ros.eval.online import (
     BASE_KIND,
     ONLINE_KINDS,
@@ -91,6 +94,10 @@ PLOT_SEEDS = 3
 PATH_FAIL_BOUND = "> 0.1"
 DEFAULT_OUT = Path("results")
 QUICK_OUT = Path("results/quick")
+#: A checkpoint's files, sent with a Ray task.
+CHECKPOINT_FILES = (WEIGHTS_FILE, CONFIG_FILE)
+#: Seeds per Ray task (a block runs batched on its worker).
+DEFAULT_BLOCK = 16
 
 
 # -- metrics ------------------------------------------------------------------------------
@@ -301,7 +308,10 @@ def scenario_table(scenario: Scenario, models: Sequence[str]) -> TableSpec:
 class RunOptions:
     """runs: seeds per scenario (None = the scenario's list); resume: skip recorded
     episodes; quick: :data:`QUICK_RUNS` seeds, short step limits, fewer samples;
-    summary_only: run nothing, summarise the recorded episodes (implies resume)."""
+    summary_only: run nothing, summarise the recorded episodes (implies resume); batch:
+    episodes of a cell run together (eval/batch.py; 1 = one after the other); ray: None = run
+    here, "" = a local Ray, else the address of a Ray cluster (the rows other than the online
+    ones go out as tasks of ``block`` seeds; the records are written here as tasks return)."""
 
     runs: int | None = None
     resume: bool = False
@@ -310,6 +320,13 @@ class RunOptions:
     progress: bool = True
     plot_seeds: int = PLOT_SEEDS
     online: OnlineProtocol | None = None  # None: OnlineProtocol(), QUICK_PROTOCOL if quick
+    batch: int = DEFAULT_BATCH
+    ray: str | None = None
+    block: int = DEFAULT_BLOCK
+
+    def __post_init__(self) -> None:
+        if self.batch < 1 or self.block < 1:
+            raise ValueError(f"batch and block must be >= 1, got {self.batch} and {self.block}")
 
     @property
     def protocol(self) -> OnlineProtocol:
@@ -355,13 +372,6 @@ def row_digests(models_root: str | Path, robot: str, kind: str, protocol: Online
     digest = checkpoint_digest(path)
     key = f"{digest}+{protocol.digest()}" if kind in ONLINE_KINDS else digest
     return path, key, digest
-
-
-def _load_row(models_root: str | Path, robot: str, kind: str, protocol: OnlineProtocol
-              ) -> tuple[DynamicsModel | None, str, str]:
-    """(model, episode-key digest, checkpoint digest) of a row (:func:`row_digests`)."""
-    path, key, digest = row_digests(models_root, robot, kind, protocol)
-    return (None if path is None else load_model(path, robot=robot)), key, digest
 
 
 class RawStore:
@@ -417,22 +427,50 @@ class RawStore:
             os.fsync(f.fileno())
 
 
-def episode_key(record: dict[str, Any]) -> tuple:
-    """What makes two records the same episode."""
+def settings_key(record: dict[str, Any]) -> tuple:
+    """What makes two records the same episode of the same settings: (scenario, seed, step
+    limit, sample count, checkpoint digest)."""
     return (record["scenario"], record["seed"], record["step_limit"], record["num_samples"],
             record["checkpoint"])
+
+
+def episode_key(record: dict[str, Any]) -> tuple:
+    """What makes two records the same run of an episode: :func:`settings_key` plus the batch
+    size and torch thread count it ran under (records before batching: batch 1; before the
+    thread count was recorded: None), so ``resume`` re-runs episodes of another batch or
+    thread count."""
+    return (*settings_key(record), record.get("batch", 1), record.get("threads"))
 
 
 # -- running ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Job:
-    """One (scenario, model) pair with the seeds, step limit and settings it runs under."""
+    """One (scenario, model) pair with the seeds, step limit and settings it runs under;
+    ``batch``: episodes run together (1 for the rows that run serially: the oracle, the online
+    rows)."""
 
     scenario: Scenario
     model: str
     seeds: tuple[int, ...]
     step_limit: int
     num_samples: int
+    batch: int = 1
+
+    def key(self, seed: int, digest: str, threads: int) -> tuple:
+        """The :func:`episode_key` of this job's episode ``seed``."""
+        return (self.scenario.name, seed, self.step_limit, self.num_samples, digest,
+                self.batch, threads)
+
+    @property
+    def settings(self) -> MPPISettings:
+        """The planner settings (the scenario's with at most ``num_samples`` samples)."""
+        return quick_settings(self.scenario.settings, self.num_samples)
+
+
+def row_batch(model: str, batch: int) -> int:
+    """The batch a row runs with: ``batch`` for a learned model, 1 for the oracle (it plans
+    on its own simulator's wind) and the online rows (adapted episode by episode)."""
+    return 1 if model == ORACLE_KIND or model in ONLINE_KINDS else batch
 
 
 def _jobs(cells: Iterable[Cell], scenarios: dict[str, Scenario], options: RunOptions
@@ -454,12 +492,69 @@ def _jobs(cells: Iterable[Cell], scenarios: dict[str, Scenario], options: RunOpt
             sc = replace(sc, window_s=min(sc.window_s, limit * QUICK_CIRCLE_WINDOW_FRACTION
                                           * get_robot(sc.robot).dt))
         jobs[(cell.scenario, cell.model)] = Job(sc, cell.model, sc.seeds_for(runs), limit,
-                                                samples)
+                                                samples, row_batch(cell.model, options.batch))
     return jobs
 
 
 def _trajectory_file(raw_dir: Path, scenario: str, model: str, seed: int) -> Path:
     return raw_dir / "trajectories" / scenario / f"{model}_seed{seed}.npz"
+
+
+def run_block(job: Job, seeds: Sequence[int], model: DynamicsModel | None,
+              record: Sequence[int] = (), compile_oracle: bool = True,
+              runner: EpisodeRunner | None = None) -> Iterator[EpisodeResult]:
+    """The episodes ``seeds`` of a learned or oracle ``job`` (not an online row), yielded as
+    they finish: batched (:class:`~adnode_ros.eval.batch.BatchRunner`) when ``job.batch`` > 1,
+    else one after the other on ``runner`` (default one built here); trajectories kept for the
+    seeds in ``record``. ``model`` is None for the oracle."""
+    if job.batch > 1:
+        yield from BatchRunner(job.scenario, model, job.batch, job.settings,
+                               job.step_limit).run(seeds, record)
+        return
+    if runner is None:
+        runner = _serial_runner(job, model, compile_oracle)
+    for seed in seeds:
+        yield runner.run(seed, record=seed in record)
+
+
+def _serial_runner(job: Job, model: DynamicsModel | None, compile_oracle: bool,
+                   estimator=None) -> EpisodeRunner:
+    sim = None
+    if job.model == ORACLE_KIND:
+        sim = make_simulator("quadrotor", wind=job.scenario.wind_field(), wind_x=0.0)
+        model = QuadrotorOracle(sim, job.settings.torch_dtype, job.settings.torch_device,
+                                compile=compile_oracle)
+    return EpisodeRunner(job.scenario, model, settings=job.settings, step_limit=job.step_limit,
+                         sim=sim, estimator=estimator)
+
+
+@dataclass(frozen=True)
+class BlockTask:
+    """One Ray task (eval/ray_eval.py): a job's seed block with the checkpoint's files
+    (name → bytes; empty for the oracle), so a worker needs no copy of ``models/``."""
+
+    job: Job
+    seeds: tuple[int, ...]
+    checkpoint: dict[str, bytes]
+    record: tuple[int, ...]
+    threads: int
+    compile_oracle: bool
+
+
+def run_block_task(task: BlockTask) -> list[tuple[int, EpisodeResult]]:
+    """A Ray worker's side of :class:`BlockTask`: [(seed, result)] of the block (run with the
+    driver's thread count)."""
+    import tempfile  # noqa: PLC0415
+
+    torch.set_num_threads(task.threads)
+    model = None
+    if task.checkpoint:
+        with tempfile.TemporaryDirectory(prefix="adnode_ckpt_") as folder:
+            for name, data in task.checkpoint.items():
+                (Path(folder) / name).write_bytes(data)
+            model = load_model(folder, robot=task.job.scenario.robot)
+    return [(r.seed, r) for r in run_block(task.job, task.seeds, model, task.record,
+                                           task.compile_oracle)]
 
 
 def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
@@ -469,15 +564,18 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
 
     store = RawStore(raw_dir)
     protocol = options.protocol
-    models: dict[tuple[str, str], tuple[DynamicsModel | None, str]] = {}
+    threads = torch.get_num_threads()
+    models: dict[tuple[str, str], tuple[DynamicsModel | None, str, Path | None]] = {}
     adapted: dict[str, AdaptedModels] = {}
     for job in jobs:
         key = (job.scenario.robot, job.model)
         if key not in models and options.summary_only:   # the keys only: nothing runs
-            models[key] = (None, row_digests(models_root, *key, protocol)[1])
+            path, digest, _ = row_digests(models_root, *key, protocol)
+            models[key] = (None, digest, path)
         elif key not in models:
-            model, digest, base_digest = _load_row(models_root, *key, protocol)
-            models[key] = (model, digest)
+            path, digest, base_digest = row_digests(models_root, *key, protocol)
+            model = None if path is None else load_model(path, robot=job.scenario.robot)
+            models[key] = (model, digest, path)
             if job.model in ONLINE_KINDS and job.scenario.robot not in adapted:
                 adapted[job.scenario.robot] = AdaptedModels(raw_dir, model, base_digest,
                                                             protocol, options.resume)
@@ -486,60 +584,101 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
             store.reset(model)
     done = {model: {episode_key(r) for r in store.load(model)} for model in
             {job.model for job in jobs}}
-    todo = []
+    todo: list[tuple[Job, tuple[int, ...]]] = []
     for job in jobs:
         digest = models[(job.scenario.robot, job.model)][1]
-        for seed in job.seeds:
-            key = (job.scenario.name, seed, job.step_limit, job.num_samples, digest)
-            if key not in done[job.model] and not options.summary_only:
-                todo.append((job, seed, digest))
+        missing = tuple(s for s in job.seeds if job.key(s, digest, threads)
+                        not in done[job.model])
+        if missing and not options.summary_only:
+            todo.append((job, missing))
     runners: dict[tuple[str, str, int | None], EpisodeRunner] = {}
 
-    def runner(job: Job, online_seed: int | None) -> EpisodeRunner:
+    def online_runner(job: Job, online_seed: int) -> EpisodeRunner:
         rkey = (job.scenario.name, job.model, online_seed)
         if rkey not in runners:
-            settings = quick_settings(job.scenario.settings, job.num_samples)
-            model, sim = models[(job.scenario.robot, job.model)][0], None
-            estimator = None
-            if job.model == ORACLE_KIND:
-                sim = make_simulator("quadrotor", wind=job.scenario.wind_field(), wind_x=0.0)
-                model = QuadrotorOracle(sim, settings.torch_dtype, settings.torch_device,
-                                        compile=not options.quick)
-            elif job.model in ONLINE_KINDS:
-                model, estimator = adapted[job.scenario.robot].get(
-                    job.scenario, job.model, online_seed, settings, job.step_limit)
-            runners[rkey] = EpisodeRunner(job.scenario, model, settings=settings,
-                                          step_limit=job.step_limit, sim=sim,
-                                          estimator=estimator)
+            model, estimator = adapted[job.scenario.robot].get(
+                job.scenario, job.model, online_seed, job.settings, job.step_limit)
+            runners[rkey] = _serial_runner(job, model, True, estimator)
         return runners[rkey]
 
-    with tqdm(total=len(todo), desc=table, unit="episode", disable=not options.progress) as bar:
-        for job, seed, digest in todo:
-            online_seed = protocol.online_seed(seed) if job.model in ONLINE_KINDS else None
-            plot = seed in job.seeds[:options.plot_seeds]
-            result = runner(job, online_seed).run(seed, record=plot)
-            record = {"table": table, **result.record(), "model": job.model,
-                      "step_limit": job.step_limit, "num_samples": job.num_samples,
-                      "checkpoint": digest, "quick": options.quick,
-                      "threads": torch.get_num_threads()}
-            if online_seed is not None:
-                record["online_seed"] = online_seed
-            store.append(job.model, record)
-            if plot:
-                out = _trajectory_file(raw_dir, job.scenario.name, job.model, seed)
-                out.parent.mkdir(parents=True, exist_ok=True)
-                np.savez_compressed(out, states=result.states.astype(np.float32),
-                                    actions=result.actions.astype(np.float32))
-            bar.set_postfix_str(f"{job.model} {job.scenario.name} s{seed}", refresh=False)
-            bar.update()
-    wanted = {(job.scenario.name, seed, job.step_limit, job.num_samples,
-               models[(job.scenario.robot, job.model)][1]) for job in jobs for seed in job.seeds}
+    def local(job: Job, seeds: tuple[int, ...]) -> Iterator[EpisodeResult]:
+        plot = job.seeds[:options.plot_seeds]
+        if job.model in ONLINE_KINDS:
+            for seed in seeds:
+                yield online_runner(job, protocol.online_seed(seed)).run(seed,
+                                                                         record=seed in plot)
+            return
+        rkey = (job.scenario.name, job.model, None)
+        if job.batch == 1 and rkey not in runners:
+            runners[rkey] = _serial_runner(job, models[(job.scenario.robot, job.model)][0],
+                                           not options.quick)
+        yield from run_block(job, seeds, models[(job.scenario.robot, job.model)][0], plot,
+                             not options.quick, runners.get(rkey))
+
+    def write(job: Job, result: EpisodeResult) -> None:
+        seed = result.seed
+        online_seed = protocol.online_seed(seed) if job.model in ONLINE_KINDS else None
+        record = {"table": table, **result.record(), "model": job.model,
+                  "step_limit": job.step_limit, "num_samples": job.num_samples,
+                  "checkpoint": models[(job.scenario.robot, job.model)][1],
+                  "quick": options.quick, "threads": threads, "batch": job.batch}
+        if online_seed is not None:
+            record["online_seed"] = online_seed
+        key = episode_key(record)
+        if key in done[job.model]:   # a retried Ray task's episode: written once
+            return
+        done[job.model].add(key)
+        store.append(job.model, record)
+        if result.states is not None:
+            out = _trajectory_file(raw_dir, job.scenario.name, job.model, seed)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(out, states=result.states.astype(np.float32),
+                                actions=result.actions.astype(np.float32))
+        bar.set_postfix_str(f"{job.model} {job.scenario.name} s{seed}", refresh=False)
+        bar.update()
+
+    total = sum(len(seeds) for _, seeds in todo)
+    with tqdm(total=total, desc=table, unit="episode", disable=not options.progress) as bar:
+        remote = [(j, s) for j, s in todo if j.model not in ONLINE_KINDS] \
+            if options.ray is not None else []
+        if remote:
+            _run_remote(remote, models, options, threads, write)
+        for job, seeds in todo:
+            if (job, seeds) not in remote:
+                for result in local(job, seeds):
+                    write(job, result)
+    wanted = {job.key(seed, models[(job.scenario.robot, job.model)][1], threads)
+              for job in jobs for seed in job.seeds}
     latest: dict[tuple, dict[str, Any]] = {}
     for model in done:
         for record in store.load(model):
             if episode_key(record) in wanted:
                 latest[(record["model"], *episode_key(record))] = record
     return list(latest.values())
+
+
+def _run_remote(todo: Sequence[tuple[Job, tuple[int, ...]]],
+                models: dict[tuple[str, str], tuple[DynamicsModel | None, str, Path | None]],
+                options: RunOptions, threads: int, write: Callable[[Job, EpisodeResult], None]
+                ) -> None:
+    """The learned and oracle rows' seeds as Ray tasks of ``options.block`` seeds each
+    (adnode_ros.cluster.map_unordered on ``options.ray``: "" = a local Ray); each task's
+    records are written as it returns."""
+    from adnode_ros.cluster import map_unordered  # noqa: PLC0415
+
+    tasks = []
+    for job, seeds in todo:
+        path = models[(job.scenario.robot, job.model)][2]
+        files = {} if path is None else {name: (path / name).read_bytes()
+                                          for name in CHECKPOINT_FILES}
+        plot = tuple(job.seeds[:options.plot_seeds])
+        for i in range(0, len(seeds), options.block):
+            tasks.append(BlockTask(job, seeds[i:i + options.block], files, plot, threads,
+                                   not options.quick))
+    for index, results in map_unordered(run_block_task, tasks, options.ray or None,
+                                        desc="episode blocks"):
+        for _, result in sorted(results, key=lambda r: r[0]):
+            write(tasks[index].job, result)
 
 
 # -- summarising ----------------------------------------------------------------------------
