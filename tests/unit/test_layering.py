@@ -11,7 +11,8 @@ PACKAGE = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "adnode_r
 #: DESIGN.md's floors from the top down (a room is a folder or a top-level module).
 FLOORS = (("nodes", "cli"), ("demo",), ("bench",), ("eval",), ("graph", "launching"),
           ("collect",), ("loops",), ("control", "training"), ("dynamics",), ("data",),
-          ("perception",), ("sim",), ("hardware",), ("robots",), ("stamps", "settings"))
+          ("perception",), ("sim",), ("hardware",), ("robots",),
+          ("stamps", "settings", "cluster"))
 FLOOR = {room: i for i, rooms in enumerate(FLOORS) for room in rooms}
 #: Rooms on one floor that must not import each other.
 APART = {frozenset(("control", "training"))}
