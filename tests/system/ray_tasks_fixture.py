@@ -6,9 +6,9 @@ The tests run the driver inside a network namespace (ray_netns.py), where it cal
     python -m ray_tasks_fixture run FN ADDRESS ITEMS_JSON    # ADDRESS "local" = ray.init()
     python -m ray_tasks_fixture wait_nodes ADDRESS N TIMEOUT_S
 
-``run`` prints ``RESULT {"results": [[index, result], ...]}`` or
-``RESULT {"error": "TaskFailed", "message": ...}``; ``wait_nodes`` exits 0 once the cluster
-has N alive nodes.
+``run`` prints ``RESULT {"results": [[index, result], ...]}`` or ``RESULT {"error":
+"TaskFailed", "message": ..., "index": ..., "cause": ...}``; ``wait_nodes`` exits 0 once the
+cluster has N alive nodes.
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ def _run(fn_name: str, address: str, items_json: str) -> int:
         results = list(map_unordered(fn, json.loads(items_json),
                                      None if address == "local" else address))
     except TaskFailed as err:
-        print(RESULT + json.dumps({"error": "TaskFailed", "message": str(err)}), flush=True)
+        print(RESULT + json.dumps({"error": "TaskFailed", "message": str(err),
+                                   "index": err.index, "cause": repr(err.cause)}), flush=True)
         return 0
     print(RESULT + json.dumps({"results": results}), flush=True)
     return 0

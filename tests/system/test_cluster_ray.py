@@ -56,6 +56,7 @@ def test_a_python_error_is_not_retried_and_names_the_item(local_ns):
     assert "item 3 ([3, 3])" in message, message
     assert "ValueError: deliberate failure on 3" in message, message   # the remote traceback
     assert "fail_on" in message
+    assert out["index"] == 3 and out["cause"] == "ValueError('deliberate failure on 3')", out
 
 
 def test_tasks_run_on_both_nodes_of_the_cluster(cluster):

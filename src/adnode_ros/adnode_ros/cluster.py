@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import re
 import socket
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -24,10 +25,19 @@ CONNECT_TIMEOUT_S = 10.0
 LOCAL_OBJECT_STORE_BYTES = 100_000_000
 #: Characters of an item's repr in error messages.
 ITEM_REPR_CHARS = 120
+#: Terminal colour codes in Ray's error texts.
+ANSI_COLOUR = re.compile(r"\x1b\[[0-9;]*m")
 
 
 class TaskFailed(RuntimeError):
-    """A task failed after its retries; the message names the item and the remote error."""
+    """A task failed after its retries; the message names the item and holds the remote
+    traceback. ``index`` and ``item`` say which, ``cause`` is the task's own exception (None
+    when its worker died every time)."""
+
+    def __init__(self, message: str, index: int, item: Any,
+                 cause: BaseException | None = None) -> None:
+        super().__init__(message)
+        self.index, self.item, self.cause = index, item, cause
 
 
 def ray_missing() -> str | None:
@@ -115,7 +125,7 @@ def _checked_address(address: object) -> str:
     host, sep, port = text.rpartition(":")
     if text != "auto" and not (sep and host and port.isdigit() and 0 < int(port) < 65536):
         raise ValueError(f"Ray address {address!r}: expected HOST:PORT (the head's "
-                         f"`ray start --head --port` address), 'auto' or None (a local Ray)")
+                         f"`ray start --head --port` address) or 'auto'; None for a local Ray")
     return text
 
 
@@ -140,8 +150,13 @@ def _run(fn: Callable[[Any], Any], items: list[Any], address: str | None, max_re
                 try:
                     result = ray.get(ref)
                 except ray.exceptions.RayError as err:
+                    cause = err.cause if isinstance(err, ray.exceptions.RayTaskError) \
+                        else None
+                    text = ANSI_COLOUR.sub("", str(err))
                     raise TaskFailed(f"{label}: item {index} ({_item_text(items[index])}) "
-                                     f"failed: {err}") from None
+                                     f"failed: {text}", index, items[index],
+                                     cause if isinstance(cause, BaseException) else None
+                                     ) from None
                 bar.update(1)
                 yield index, result
     finally:
