@@ -4,6 +4,7 @@ The tests run the driver inside a network namespace (ray_netns.py), where it cal
 ``adnode_ros.cluster.map_unordered`` and prints what it yielded as one JSON line::
 
     python -m ray_tasks_fixture run FN ADDRESS ITEMS_JSON    # ADDRESS "local" = ray.init()
+    python -m ray_tasks_fixture stop_early                   # see _stop_early
     python -m ray_tasks_fixture wait_nodes ADDRESS N TIMEOUT_S
 
 ``run`` prints ``RESULT {"results": [[index, result], ...]}`` or ``RESULT {"error":
@@ -58,6 +59,36 @@ def die_once(item: list) -> list:
     return [x, ray.get_runtime_context().get_node_id(), os.getpid()]
 
 
+def sleep_for(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def _stop_early() -> int:
+    """With Ray started here: take the first result of three tasks (0 s, 120 s, 120 s), stop
+    iterating, and report how long until both CPUs are free again (the two long tasks
+    cancelled) and whether Ray is still up (this driver, not map_unordered, started it)."""
+    import ray
+
+    from adnode_ros.cluster import map_unordered
+
+    ray.init(address="local", num_cpus=2, log_to_driver=False, include_dashboard=False,
+             object_store_memory=100_000_000)
+    tasks = map_unordered(sleep_for, [0.0, 120.0, 120.0])
+    first = next(tasks)
+    while ray.available_resources().get("CPU", 0.0) > 0.0:   # both long tasks running
+        time.sleep(0.1)
+    start = time.monotonic()
+    tasks.close()   # the caller stops iterating
+    while ray.available_resources().get("CPU", 0.0) < 2.0 and time.monotonic() - start < 60:
+        time.sleep(0.1)
+    print(RESULT + json.dumps({"first": first, "freed_s": time.monotonic() - start,
+                               "cpus": ray.available_resources().get("CPU", 0.0),
+                               "initialized": ray.is_initialized()}), flush=True)
+    ray.shutdown()
+    return 0
+
+
 def _run(fn_name: str, address: str, items_json: str) -> int:
     from adnode_ros.cluster import TaskFailed, map_unordered
 
@@ -97,6 +128,8 @@ if __name__ == "__main__":
     command, *rest = sys.argv[1:]
     if command == "run":
         sys.exit(_run(*rest))
+    if command == "stop_early":
+        sys.exit(_stop_early())
     if command == "wait_nodes":
         sys.exit(_wait_nodes(rest[0], int(rest[1]), float(rest[2])))
     sys.exit(f"unknown command {command!r}")

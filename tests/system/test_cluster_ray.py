@@ -59,6 +59,17 @@ def test_a_python_error_is_not_retried_and_names_the_item(local_ns):
     assert out["index"] == 3 and out["cause"] == "ValueError('deliberate failure on 3')", out
 
 
+def test_stopping_early_cancels_the_running_tasks_and_keeps_the_callers_ray(local_ns):
+    done = local_ns.python("-m", "ray_tasks_fixture", "stop_early", timeout=DRIVER_TIMEOUT_S)
+    lines = [line for line in done.stdout.splitlines() if line.startswith(RESULT)]
+    assert done.returncode == 0 and lines, f"{done.stdout}\n{done.stderr[-4000:]}"
+    out = json.loads(lines[-1][len(RESULT):])
+    assert out["first"] == [0, 0.0]
+    # the two 120 s tasks were cancelled: both CPUs free long before they would have ended
+    assert out["cpus"] == 2.0 and out["freed_s"] < 60, out
+    assert out["initialized"], "map_unordered shut down a Ray it did not start"
+
+
 def test_tasks_run_on_both_nodes_of_the_cluster(cluster):
     items = list(range(8))
     out = drive(cluster.head, "where", cluster.address, items)
