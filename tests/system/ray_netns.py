@@ -40,6 +40,8 @@ RAY = Path(sys.executable).with_name("ray")
 HEAD_PORT = 6379
 #: Wall seconds for a node to come up on a loaded 2-core machine.
 UP_TIMEOUT_S = 120.0
+#: Wall seconds each ``ray start --block`` gets to stop its node after SIGTERM.
+STOP_GRACE_S = 5.0
 _serial = itertools.count()
 
 
@@ -234,10 +236,8 @@ def ray_cluster(log_dir: Path) -> Iterator[RayCluster]:
         for proc in reversed(procs):
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGTERM)
-        for proc in reversed(procs):
-            try:
-                proc.wait(15.0)
-            except subprocess.TimeoutExpired:
-                pass
-        _remove(made)
+        deadline = time.monotonic() + STOP_GRACE_S
+        while any(p.poll() is None for p in procs) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        _remove(made)   # SIGKILL to what is left
         _ip("link", "del", head_if)   # only if it never moved into a namespace
