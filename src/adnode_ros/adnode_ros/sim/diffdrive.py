@@ -227,9 +227,12 @@ class DiffDriveSim:
         frame_at = {round((i + 1) * self.n_substeps / render_frames)
                     for i in range(render_frames)} if render_frames else set()
         self.last_frames = []
-        for k in range(1, self.n_substeps + 1):
-            mujoco.mj_step(self.model, self.data)
-            self._substep_index += 1
+        done = 0
+        for k in sorted(frame_at | {self.n_substeps}):   # MuJoCo steps up to each frame
+            if k > done:
+                mujoco.mj_step(self.model, self.data, k - done)
+                self._substep_index += k - done
+                done = k
             if k in frame_at:
                 self.last_frames.append((self.time, self.render()))
         self._step_index += 1

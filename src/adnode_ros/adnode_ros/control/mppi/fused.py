@@ -11,7 +11,9 @@ the rows [state (nx), sin and cos of each angle, action (nu)] of one preallocate
 * the input normalisation is folded into the first layer (state columns scaled by
   1 / σ_feature, action columns by 1 / σ_action, the means into the bias); the components the
   network never reads (absolute position) get zero columns;
-* the constant latent term W_z·z is the first layer's bias ([h1, 1], or [h1, N] for z [N, nz]);
+* the constant latent term W_z·z is the first layer's bias ([h1, 1]); for a latent per sample
+  (z [N, nz]: a batch of episodes) z gets nz rows of its own in every step's input, written
+  once per rollout, and W_z its columns in the first layer;
 * the actions of all H steps are copied into their rows at once, so the action term is part of
   each step's single first-layer matmul;
 * the output normalisation (σ_Δ / S, μ_Δ / S) is folded into the last layer, and its bias is a
@@ -91,25 +93,22 @@ def _angle_features(rows: list[torch.Tensor]) -> None:
 
 def _rollout_loop(full: list[torch.Tensor], state: list[torch.Tensor],
                   actions: list[torch.Tensor], angles: list[list[torch.Tensor]],
-                  quat: list[list[torch.Tensor]], bias: torch.Tensor | None,
+                  quat: list[list[torch.Tensor]],
                   w_in: torch.Tensor, ws: list[torch.Tensor], acts: list[torch.Tensor],
                   acts_in: list[torch.Tensor], w_out: torch.Tensor, norm: torch.Tensor,
                   h: int, substeps: int, two_pi: torch.Tensor) -> None:
     """The H steps in place. Buffers 0..H are the steps' [width + nu + 1, N] inputs
-    (``full``: a row of ones last, for the first layer's bias column) with their row views
+    (``full``: [state, sin, cos, action, (z,) 1], the ones row for the first layer's bias
+    column) with their row views
     (``state`` [nx, N], ``actions`` [nu, N], ``angles`` [φ, sin, cos] per angle, ``quat``
     [block [4, N], q0, q1, q2, q3] or []); H+1 and H+2 are scratch for the increments inside a
     step (substeps > 1). Layer l writes ``acts[l]`` [w, N], the top rows of ``acts_in[l]``
-    [w + 1, N] whose last row is ones (the next layer's bias column); ``bias`` [h1, N] is a
-    per-sample first-layer bias (z [N, nz]) or None (the bias is w_in's last column)."""
+    [w + 1, N] whose last row is ones (the next layer's bias column)."""
     for k in range(h):
         src = k
         for s in range(substeps):
             dst = k + 1 if s == substeps - 1 else h + 1 + s % 2
-            if bias is None:
-                torch.mm(w_in, full[src], out=acts[0])
-            else:
-                torch.addmm(bias, w_in, full[src], out=acts[0])
+            torch.mm(w_in, full[src], out=acts[0])
             acts[0].relu_()
             for i in range(len(ws)):
                 torch.mm(ws[i], acts_in[i], out=acts[i + 1])
@@ -209,6 +208,9 @@ class FusedRollout:
         w_in[:, self.nx:self.width] = -wf[:, len(self.plain):]
         w_in[:, self.width:self.width + self.nu] = wu
         self.w_in = w_in  # [h1, width + nu + 1]; the last column: the bias, set per rollout
+        # per-sample latents: [state, sin, cos, action, z, 1] rows, W_z and the bias as columns
+        self.w_in_rows = torch.cat([w_in[:, :self.width + self.nu], self.w_latent,
+                                    self.b_first], dim=1).contiguous()
         # hidden layers: the bias as a last column, read from the ones row below the input
         self.hidden_w = [torch.cat([m.weight.detach(), m.bias.detach()[:, None]], 1)
                          .contiguous() for m in lin[1:-1]]  # [o, i + 1]
@@ -221,13 +223,13 @@ class FusedRollout:
         self._key = self._source_key()
 
     # -- buffers -------------------------------------------------------------------------
-    def _get_buffers(self, n: int, h: int, dtype: torch.dtype,
-                     device: torch.device) -> _Buffers:
-        key = (n, h, dtype, device)
+    def _get_buffers(self, n: int, h: int, dtype: torch.dtype, device: torch.device,
+                     z_rows: int) -> _Buffers:
+        key = (n, h, dtype, device, z_rows)
         buf = self._buffers.get(key)
         if buf is None:
             widths = [m.out_features for m in self.linears[:-1]]
-            buf = self._buffers[key] = _Buffers(self, n, h, widths, dtype, device)
+            buf = self._buffers[key] = _Buffers(self, n, h, widths, dtype, device, z_rows)
         return buf
 
     def matches(self, actions: torch.Tensor, z: torch.Tensor) -> bool:
@@ -263,21 +265,22 @@ class FusedRollout:
         if self._key != self._source_key():
             self._fold()
         n, h, _ = actions.shape
-        buf = self._get_buffers(n, h, actions.dtype, actions.device)
+        per_sample = z.shape[0] > 1
+        buf = self._get_buffers(n, h, actions.dtype, actions.device,
+                                self.nz if per_sample else 0)
         buf.actions.copy_(actions.permute(1, 2, 0))  # the action rows of all H steps at once
-        bias = torch.addmm(self.b_first, self.w_latent, z.t())  # [h1, 1] or [h1, N]
-        if z.shape[0] == 1:  # the first layer's bias column (read from the ones row)
-            self.w_in[:, -1:].copy_(bias)
-            per_sample = None
-        else:
-            self.w_in[:, -1].zero_()
-            per_sample = bias
+        if per_sample:  # z's rows of every step at once, W_z in the first layer
+            buf.z.copy_(z.t().expand_as(buf.z))
+            w_in = self.w_in_rows
+        else:  # the first layer's bias column (read from the ones row): b + W_z·z
+            torch.addmm(self.b_first, self.w_latent, z.t(), out=self.w_in[:, -1:])
+            w_in = self.w_in
         buf.state[0].copy_(state[:, None] if state.dim() == 1 else state.t())
         for rows in buf.angle_trajectories:  # φ = θ + π
             rows[0].add_(torch.pi)
         _angle_features(buf.angles[0])
-        self.loop(buf.full, buf.state, buf.actions_k, buf.angles, buf.quat, per_sample,
-                  self.w_in, self.hidden_w, buf.acts, buf.acts_in, self.w_out, buf.norm, h,
+        self.loop(buf.full, buf.state, buf.actions_k, buf.angles, buf.quat,
+                  w_in, self.hidden_w, buf.acts, buf.acts_in, self.w_out, buf.norm, h,
                   self.substeps, buf.two_pi)
         for rows in buf.angle_trajectories:  # θ = φ − π for every step at once
             rows.sub_(torch.pi)
@@ -285,18 +288,21 @@ class FusedRollout:
 
 
 class _Buffers:
-    """Everything one (N, H, dtype, device) needs, allocated once, with the views the loop
-    uses precomputed (a view costs a dispatcher call)."""
+    """Everything one (N, H, dtype, device, z rows) needs, allocated once, with the views the
+    loop uses precomputed (a view costs a dispatcher call); ``z_rows``: nz rows of a per-sample
+    latent in every step's input (0: z is the bias column)."""
 
     def __init__(self, fused: FusedRollout, n: int, h: int, widths: list[int],
-                 dtype: torch.dtype, device: torch.device) -> None:
+                 dtype: torch.dtype, device: torch.device, z_rows: int = 0) -> None:
         kw = {"dtype": dtype, "device": device}
         nx, na, width = fused.nx, len(fused.angles), fused.width
         # steps 0..H, then two scratch buffers for the increments inside a step
         scratch = 2 if fused.substeps > 1 else 0
-        traj = torch.empty(h + 1 + scratch, width + fused.nu + 1, n, **kw)
+        traj = torch.empty(h + 1 + scratch, width + fused.nu + z_rows + 1, n, **kw)
         traj[:, -1] = 1.0  # the ones row: the first layer's bias column reads it
         self.actions = traj[:h, width:width + fused.nu]  # [H, nu, N]: u_k in step k's rows
+        #: [steps, nz, N]: the per-sample latent's rows (every step and scratch buffer)
+        self.z = traj[:, width + fused.nu:width + fused.nu + z_rows]
         self.full = list(traj.unbind(0))  # [width + nu, N] each
         self.state = [x[:nx] for x in self.full]
         self.actions_k = [x[width:width + fused.nu] for x in self.full]
