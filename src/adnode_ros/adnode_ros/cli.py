@@ -261,7 +261,7 @@ def _eval_options(args: argparse.Namespace) -> RunOptions:
     set_threads(args.threads)
     return RunOptions(runs=args.runs, resume=args.resume, quick=args.quick,
                       summary_only=getattr(args, "summary_only", False),
-                      batch=getattr(args, "batch", 1), ray=getattr(args, "ray", None),
+                      batch=getattr(args, "batch", None), ray=getattr(args, "ray", None),
                       block=getattr(args, "block", 1))
 
 
@@ -332,9 +332,10 @@ def _add_batch_options(q: argparse.ArgumentParser) -> None:
     from adnode_ros.eval.batch import DEFAULT_BATCH
     from adnode_ros.eval.tables import DEFAULT_BLOCK
 
-    q.add_argument("--batch", type=int, default=DEFAULT_BATCH,
-                   help=f"episodes of a cell run together (one batched MPPI; default "
-                   f"{DEFAULT_BATCH}, measured: benchmarks/README.md); 1 = one after the other")
+    defaults = ", ".join(f"{robot} {b}" for robot, b in DEFAULT_BATCH.items())
+    q.add_argument("--batch", type=int, default=None,
+                   help=f"episodes of a cell run together (one batched MPPI; default per robot, "
+                   f"measured: {defaults}; benchmarks/README.md); 1 = one after the other")
     q.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="send the episodes as Ray tasks: to the cluster at ADDRESS, or to a "
                    "local Ray without one (the online rows run here)")

@@ -1,4 +1,4 @@
-"""The options of ``adnode bench planner | graph | train`` (kept free of heavy imports: the
+"""The options of ``adnode bench planner | graph | train | eval`` (kept free of heavy imports: the
 parser is built for every ``adnode`` command)."""
 
 from __future__ import annotations
@@ -68,6 +68,34 @@ def add_graph_arguments(p: argparse.ArgumentParser) -> None:
                    "loopback, no shared memory; reports split / single")
 
 
+EVAL_CELLS = ("goal", "quadrotor")
+
+
+def add_eval_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``adnode bench eval``."""
+    p.add_argument("--cells", nargs="+", default=list(EVAL_CELLS), choices=EVAL_CELLS,
+                   help="Table 1's goal cell and a quadrotor hover cell")
+    p.add_argument("--kinds", nargs="+", default=None,
+                   help="the goal cell's kinds (default: all seven)")
+    p.add_argument("--quad-kinds", nargs="+", default=["adnode_p2"],
+                   help="the quadrotor cell's kinds")
+    p.add_argument("--seeds", type=int, default=50, help="goal-cell seeds per kind")
+    p.add_argument("--quad-seeds", type=int, default=4, help="quadrotor seeds per kind")
+    p.add_argument("--batch", type=int, default=None,
+                   help="the batch of every cell (default: the robot's, eval.batch."
+                   "DEFAULT_BATCH; the quadrotor cell: --quad-batch)")
+    p.add_argument("--quad-batch", type=int, default=4,
+                   help="the quadrotor cell's batch when --batch is not given (its default "
+                   "batch is 1, which has nothing to compare)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--sim-steps", type=int, default=200, help="simulator steps timed")
+    p.add_argument("--reps", type=int, default=20,
+                   help="timed calls per floor / latent sample")
+    p.add_argument("--models", default="models", help="folder of models/<robot>/<kind>")
+    p.add_argument("--step-limit", type=int, default=None, help="override (smoke tests)")
+    p.add_argument("--samples", type=int, default=None, help="override N (smoke tests)")
+
+
 #: (sub-command, help, options, module with run(args))
 BENCHES: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None], str], ...] = (
     ("planner", "MPPI control step vs the compute floor and pytorch_mppi",
@@ -76,4 +104,6 @@ BENCHES: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None], str], 
      add_graph_arguments, "adnode_ros.bench.graph"),
     ("train", "samples per second of Phase 1 training", add_train_arguments,
      "adnode_ros.bench.train"),
+    ("eval", "closed-loop episodes per second: --batch 1 vs the default batch vs the bound",
+     add_eval_arguments, "adnode_ros.bench.eval"),
 )

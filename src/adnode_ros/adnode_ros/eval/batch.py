@@ -39,9 +39,16 @@ from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval.episode import EpisodeResult, EpisodeRun, EpisodeRunner
 from adnode_ros.eval.scenario import Scenario
 
-#: ``--batch``'s default: measured on the project's 2-core machine (benchmarks/README.md,
-#: "bench eval").
-DEFAULT_BATCH = 16
+#: ``--batch``'s default per robot, measured on the project's 2-core machine
+#: (benchmarks/README.md, "bench eval"): the diff-drive and mass-spring-damper steps gain from
+#: batching; the quadrotor's N 4096 × H 40 rollout is compute-bound already and its batched
+#: activations leave the caches (B 2 and 4 ran 10–30 % slower per episode than B 1).
+DEFAULT_BATCH = {"diffdrive": 16, "sphero": 16, "msd": 16, "quadrotor": 1}
+
+
+def default_batch(robot: str) -> int:
+    """The measured default batch of ``robot`` (:data:`DEFAULT_BATCH`)."""
+    return DEFAULT_BATCH[robot]
 
 
 class BatchRunner:

@@ -39,7 +39,7 @@ import torch
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.dynamics import KINDS, DynamicsModel, decoding_digest, load_model, read_config
 from adnode_ros.dynamics.checkpoint import CONFIG_FILE, WEIGHTS_FILE
-from adnode_ros.eval.batch import DEFAULT_BATCH, BatchRunner
+from adnode_ros.eval.batch import BatchRunner, default_batch
 from adnode_ros.eval.episode import EpisodeResult, EpisodeRunner, quick_settings
 from adnode_ros.eval.online import (
     BASE_KIND,
@@ -96,8 +96,9 @@ DEFAULT_OUT = Path("results")
 QUICK_OUT = Path("results/quick")
 #: A checkpoint's files, sent with a Ray task.
 CHECKPOINT_FILES = (WEIGHTS_FILE, CONFIG_FILE)
-#: Seeds per Ray task (a block runs batched on its worker).
-DEFAULT_BLOCK = 16
+#: Seeds per block: a job's missing seeds run in blocks (each batched on its own, here or as
+#: one Ray task), so a table's records do not depend on where it runs.
+DEFAULT_BLOCK = 64
 
 
 # -- metrics ------------------------------------------------------------------------------
@@ -309,9 +310,12 @@ class RunOptions:
     """runs: seeds per scenario (None = the scenario's list); resume: skip recorded
     episodes; quick: :data:`QUICK_RUNS` seeds, short step limits, fewer samples;
     summary_only: run nothing, summarise the recorded episodes (implies resume); batch:
-    episodes of a cell run together (eval/batch.py; 1 = one after the other); ray: None = run
+    episodes of a cell run together (eval/batch.py; 1 = one after the other; None = the
+    robot's measured default, ``eval.batch.DEFAULT_BATCH``); ray: None = run
     here, "" = a local Ray, else the address of a Ray cluster (the rows other than the online
-    ones go out as tasks of ``block`` seeds; the records are written here as tasks return)."""
+    ones go out as tasks of ``block`` seeds; the records are written here as tasks return);
+    block: seeds per block (a job's missing seeds run block by block, batched within a block,
+    here or on Ray alike)."""
 
     runs: int | None = None
     resume: bool = False
@@ -320,12 +324,12 @@ class RunOptions:
     progress: bool = True
     plot_seeds: int = PLOT_SEEDS
     online: OnlineProtocol | None = None  # None: OnlineProtocol(), QUICK_PROTOCOL if quick
-    batch: int = DEFAULT_BATCH
+    batch: int | None = None
     ray: str | None = None
     block: int = DEFAULT_BLOCK
 
     def __post_init__(self) -> None:
-        if self.batch < 1 or self.block < 1:
+        if (self.batch is not None and self.batch < 1) or self.block < 1:
             raise ValueError(f"batch and block must be >= 1, got {self.batch} and {self.block}")
 
     @property
@@ -467,10 +471,13 @@ class Job:
         return quick_settings(self.scenario.settings, self.num_samples)
 
 
-def row_batch(model: str, batch: int) -> int:
-    """The batch a row runs with: ``batch`` for a learned model, 1 for the oracle (it plans
-    on its own simulator's wind) and the online rows (adapted episode by episode)."""
-    return 1 if model == ORACLE_KIND or model in ONLINE_KINDS else batch
+def row_batch(model: str, robot: str, batch: int | None) -> int:
+    """The batch a row runs with: ``batch`` (None: the robot's default) for a learned model,
+    1 for the oracle (it plans on its own simulator's wind) and the online rows (adapted
+    episode by episode)."""
+    if model == ORACLE_KIND or model in ONLINE_KINDS:
+        return 1
+    return default_batch(robot) if batch is None else batch
 
 
 def _jobs(cells: Iterable[Cell], scenarios: dict[str, Scenario], options: RunOptions
@@ -492,7 +499,8 @@ def _jobs(cells: Iterable[Cell], scenarios: dict[str, Scenario], options: RunOpt
             sc = replace(sc, window_s=min(sc.window_s, limit * QUICK_CIRCLE_WINDOW_FRACTION
                                           * get_robot(sc.robot).dt))
         jobs[(cell.scenario, cell.model)] = Job(sc, cell.model, sc.seeds_for(runs), limit,
-                                                samples, row_batch(cell.model, options.batch))
+                                                samples, row_batch(cell.model, sc.robot,
+                                                                          options.batch))
     return jobs
 
 
@@ -645,8 +653,9 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
             _run_remote(remote, models, options, threads, write)
         for job, seeds in todo:
             if (job, seeds) not in remote:
-                for result in local(job, seeds):
-                    write(job, result)
+                for block in _blocks(seeds, options.block):
+                    for result in local(job, block):
+                        write(job, result)
     wanted = {job.key(seed, models[(job.scenario.robot, job.model)][1], threads)
               for job in jobs for seed in job.seeds}
     latest: dict[tuple, dict[str, Any]] = {}
@@ -655,6 +664,11 @@ def run_jobs(jobs: Sequence[Job], models_root: str | Path, raw_dir: Path,
             if episode_key(record) in wanted:
                 latest[(record["model"], *episode_key(record))] = record
     return list(latest.values())
+
+
+def _blocks(seeds: tuple[int, ...], size: int) -> list[tuple[int, ...]]:
+    """``seeds`` in blocks of ``size``, in order."""
+    return [seeds[i:i + size] for i in range(0, len(seeds), size)]
 
 
 def _run_remote(todo: Sequence[tuple[Job, tuple[int, ...]]],
@@ -672,9 +686,8 @@ def _run_remote(todo: Sequence[tuple[Job, tuple[int, ...]]],
         files = {} if path is None else {name: (path / name).read_bytes()
                                           for name in CHECKPOINT_FILES}
         plot = tuple(job.seeds[:options.plot_seeds])
-        for i in range(0, len(seeds), options.block):
-            tasks.append(BlockTask(job, seeds[i:i + options.block], files, plot, threads,
-                                   not options.quick))
+        tasks += [BlockTask(job, block, files, plot, threads, not options.quick)
+                  for block in _blocks(seeds, options.block)]
     for index, results in map_unordered(run_block_task, tasks, options.ray or None,
                                         desc="episode blocks"):
         for _, result in sorted(results, key=lambda r: r[0]):
