@@ -289,6 +289,18 @@ def _cmd_eval_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_eval_batch_check(args: argparse.Namespace) -> int:
+    from adnode_ros.eval.batch_check import check_table, report
+
+    text = report(args.table, check_table(args.table, Path(args.results) / "raw", args.models,
+                                          args.batch))
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_eval_table(args: argparse.Namespace) -> int:
     from adnode_ros.eval.tables import run_table
 
@@ -580,6 +592,16 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--models", default="models", help="checkpoint root the tables ran with")
     q.add_argument("--out", default="RESULTS.md", help="the report file")
     q.set_defaults(func=_cmd_eval_report)
+    q = eval_sub.add_parser("batch-check", help="a table's batched records against its "
+                            "--batch 1 records, cell by cell (statistics, flipped episodes)")
+    q.add_argument("table", choices=["table1", "table2", "table3", "table5", "table6",
+                                     "table7", "online"])
+    q.add_argument("--results", default="results", help="folder holding raw/<table>/")
+    q.add_argument("--models", default="models", help="checkpoint root the table ran with")
+    q.add_argument("--batch", type=int, default=None, help="the batched run's B (default: "
+                   "each row's default)")
+    q.add_argument("--out", help="also write the markdown here")
+    q.set_defaults(func=_cmd_eval_batch_check)
 
     p = sub.add_parser("bag", help="inspect bags")
     bag_sub = p.add_subparsers(dest="bag_command", required=True)
