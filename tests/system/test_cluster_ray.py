@@ -1,6 +1,6 @@
-"""``adnode_ros.cluster.map_unordered`` on real Ray, always inside network namespaces these
-tests create (ray_netns.py; DESIGN.md, "Environment facts"): a local ``ray.init()`` in a
-loopback-only namespace, and a two-node cluster (``ray start --head`` / ``ray start
+"""``adnode_ros.cluster.map_unordered`` and ``adnode eval <table> --ray`` on real Ray, always
+inside network namespaces these tests create (ray_netns.py; DESIGN.md, "Environment facts"): a
+local ``ray.init()`` in a loopback-only namespace, and a two-node cluster (``ray start --head`` / ``ray start
 --address`` in two namespaces joined by a veth pair). The driver runs inside the namespace
 (ray_tasks_fixture.py) and prints what map_unordered yielded. Needs root, ``ip`` and Ray;
 skips elsewhere."""
@@ -8,11 +8,16 @@ skips elsewhere."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from collections import Counter
 from pathlib import Path
 
 import pytest
-from ray_netns import Netns, RayCluster, netns, ray_cluster
+from ray_netns import Netns, RayCluster, netns, ray_cluster, ray_env
 from ray_tasks_fixture import RESULT
 
 #: Wall seconds one driver run may take (Ray start-up on a loaded 2-core machine included).
@@ -93,3 +98,108 @@ def test_a_killed_worker_is_retried_and_every_item_comes_once(cluster, tmp_path)
     assert by_index[victim][0] == victim
     # the retry ran in another worker process than the one that died
     assert by_index[victim][2] != int(Path(marker).read_text())
+
+
+# -- adnode eval <table> --ray ADDRESS on the two-node cluster ----------------------------
+# A --quick Table 1 through the cluster gives the records of the same table run here without
+# Ray (same --batch and --block, one thread; every field but the wall time), and a table whose
+# Ray worker is killed mid-run still completes with every record exactly once.
+REPO = Path(__file__).resolve().parents[2]
+KINDS = ("adnode_p2", "fixed_node")
+#: Wall seconds a quick table may take through the cluster (Ray start-up included).
+TABLE_TIMEOUT_S = 600.0
+#: What a Ray worker running one of the table's tasks is called in ``ps``.
+TASK_PROCESS = "ray::run_block_task"
+
+
+def table_command(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "adnode_ros.cli", "eval", "table1", "--quick", "--models",
+            str(REPO / "models"), "--out", str(out), "--threads", "1", "--batch", "2",
+            "--kinds", *KINDS, *extra]
+
+
+def records(out: Path) -> dict[tuple, dict]:
+    """{(model, scenario, seed): record less wall_s} of a table run; each episode once."""
+    found: dict[tuple, dict] = {}
+    for kind in KINDS:
+        for line in (out / "raw" / "table1" / f"{kind}.jsonl").read_text().splitlines():
+            r = json.loads(line)
+            key = (r["model"], r["scenario"], r["seed"])
+            assert key not in found, f"{key} recorded twice"
+            r.pop("wall_s")
+            found[key] = r
+    return found
+
+
+@pytest.fixture(scope="module")
+def local_records(tmp_path_factory):
+    """The records of the table run here without Ray, per ``--block``."""
+    made: dict[str, dict[tuple, dict]] = {}
+
+    def run(block: str) -> dict[tuple, dict]:
+        if block not in made:
+            out = tmp_path_factory.mktemp(f"local_block{block}")
+            done = subprocess.run(table_command(out, "--block", block), capture_output=True,
+                                  text=True, timeout=TABLE_TIMEOUT_S, check=False)
+            assert done.returncode == 0, done.stderr[-3000:]
+            made[block] = records(out)
+        return made[block]
+    return run
+
+
+def test_a_quick_table_through_the_cluster_gives_the_local_records(cluster, local_records,
+                                                                   tmp_path):
+    out = tmp_path / "ray"
+    done = subprocess.run(cluster.head.command(*table_command(out, "--ray", cluster.address,
+                                                              "--block", "2")),
+                          capture_output=True, text=True, timeout=TABLE_TIMEOUT_S,
+                          check=False, env=_env(cluster))
+    assert done.returncode == 0, f"{done.stdout[-2000:]}\n{done.stderr[-4000:]}"
+    remote = records(out)
+    assert len(remote) == 2 * 2 * len(KINDS)   # 2 seeds × goal and path × kinds
+    assert remote == local_records("2")
+
+
+def test_a_killed_worker_mid_table_leaves_no_record_missing_or_twice(cluster, local_records,
+                                                                     tmp_path):
+    out = tmp_path / "ray_killed"
+    log = tmp_path / "driver.log"
+    with open(log, "w") as f:
+        driver = subprocess.Popen(
+            cluster.head.command(*table_command(out, "--ray", cluster.address, "--block",
+                                                "1")),
+            stdout=f, stderr=subprocess.STDOUT, env=_env(cluster), start_new_session=True)
+    killed = None
+    try:
+        deadline = time.monotonic() + TABLE_TIMEOUT_S
+        while driver.poll() is None and time.monotonic() < deadline:
+            if killed is None:
+                killed = _kill_a_task_worker()
+            time.sleep(0.1)
+        assert driver.poll() == 0, log.read_text()[-4000:]
+    finally:
+        if driver.poll() is None:
+            os.killpg(driver.pid, signal.SIGKILL)
+    assert killed is not None, "no worker process ran a table task to kill"
+    remote = records(out)
+    assert Counter(k[0] for k in remote) == {k: 4 for k in KINDS}
+    assert remote == local_records("1")   # the killed task's episodes too, once each
+
+
+def _kill_a_task_worker() -> int | None:
+    """SIGKILL one Ray worker process that is running a table task; its pid, or None."""
+    ps = subprocess.run(["ps", "-eo", "pid=,args="], capture_output=True, text=True,
+                        check=False).stdout
+    for line in ps.splitlines():
+        pid, _, args = line.strip().partition(" ")
+        if args.startswith(TASK_PROCESS):
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                continue
+            return int(pid)
+    return None
+
+
+def _env(cluster: RayCluster) -> dict[str, str]:
+    return ray_env(cluster.head.temp)

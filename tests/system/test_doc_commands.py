@@ -48,6 +48,12 @@ SKIP = {
     ".venv/bin/adnode bag info bags/train/": "needs the 2048-trajectory collection above",
     ".venv/bin/adnode eval model": "needs the collected test bags or a real robot's",
     ".venv/bin/adnode eval table1": "a table takes minutes (--quick too: seven models)",
+    ".venv/bin/adnode eval table2 --resume --threads 1 --ray": "needs your Ray cluster: "
+    "tests/system/test_cluster_ray.py runs a quick table through one in network namespaces",
+    ".venv/bin/adnode eval batch-check": "reads the checked-in raw records "
+    "(tests/unit/test_eval_batch_check.py checks it on records of its own)",
+    ".venv/bin/adnode bench eval": "runs for many minutes; tests/unit/test_bench_smoke.py runs "
+    "it with tiny sizes",
     ".venv/bin/adnode eval run --scenario my_floor.yaml": "my_floor.yaml is the user's own file",
     ".venv/bin/adnode eval report": "rewrites the checked-in RESULTS.md",
     ".venv/bin/adnode eval sphero": "episodes through the ROS graph (minutes); "

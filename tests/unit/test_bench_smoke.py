@@ -63,3 +63,14 @@ def test_bench_train_prints_its_tables(capsys):
     out = capsys.readouterr().out
     assert "| diffdrive | 1 " in out and "| diffdrive | 2 " in out
     assert "Over the whole curriculum" in out
+
+
+def test_bench_eval_prints_serial_batched_and_bound(capsys):
+    assert cli.main(["bench", "eval", "--seeds", "2", "--quad-seeds", "1", "--kinds",
+                     "adnode_p2", "fixed_node", "--step-limit", "10", "--samples", "32",
+                     "--batch", "2", "--sim-steps", "5", "--reps", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "| goal      | adnode_p2  | 2 |" in out and "| quadrotor | adnode_p2  | 2 |" in out
+    assert "Per cell (all its kinds):" in out and "batched/serial >= 2.0" in out
+    assert cli.main(["bench", "eval", "--kinds", "nope"]) != 0
+    assert "unknown kinds ['nope']" in capsys.readouterr().err
