@@ -822,7 +822,8 @@ def summarize_table(spec: TableSpec, records: Sequence[dict[str, Any]],
                   "A failed lap enters as its fail RMSE."), "",
                   *_markdown([ROW_LABELS.get(m, m) for m in others], columns, diff_grid,
                              "vs")]
-    lines += ["", "Wall time per episode (s, mean over the episodes recorded):", ""]
+    lines += ["", "Wall time per episode (s, mean over the episodes recorded; a batched "
+              "episode's is its share of the batch's time):", ""]
     for job in jobs.values():
         walls = [r["wall_s"] for r in records if r["scenario"] == job.scenario.name and
                  r["model"] == job.model]
@@ -875,8 +876,9 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
         f"Command: `{command or spec.name}`" + (" (quick: not comparable to the paper)"
                                                  if options.quick else ""),
         (f"Machine: {platform.machine()} {platform.system()}, {os.cpu_count()} CPUs, "
-        f"torch {torch.__version__} with {torch.get_num_threads()} thread(s); this run "
-        f"{wall:.0f} s wall (episodes resumed from the raw files are not re-timed)."),
+        f"torch {torch.__version__} with {torch.get_num_threads()} thread(s); "
+        f"{_batches(jobs.values())}; this run {wall:.0f} s wall (episodes resumed from the raw "
+        f"files are not re-timed)."),
         (f"Raw results: `{raw_dir}/<model>.jsonl`; paper values: "
         f"{paper_file if paper_file else 'shared/paper/results.yaml not found'}."),
     ]
@@ -886,6 +888,18 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
     md.write_text(text)
     pngs = _plots(list(jobs.values()), raw_dir, out / "plots" / spec.name, options.plot_seeds)
     return TableReport(text, md, tuple(pngs), len(records))
+
+
+def _batches(jobs: Iterable[Job]) -> str:
+    """"batch 16 (…rows), 1 (…)": the batch each row runs with."""
+    rows: dict[int, list[str]] = {}
+    for job in jobs:
+        names = rows.setdefault(job.batch, [])
+        if job.model not in names:
+            names.append(job.model)
+    if len(rows) == 1:
+        return f"batch {next(iter(rows))}"
+    return "batch " + ", ".join(f"{b} ({', '.join(m)})" for b, m in rows.items())
 
 
 def _without_missing_variants(spec: TableSpec, models_root: str | Path) -> TableSpec:
