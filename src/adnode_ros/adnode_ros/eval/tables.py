@@ -4,8 +4,10 @@ single-scenario runs, as lists of cells.
 A cell is (row, column, scenario file, model kind, metric). Running a table runs every
 (scenario, model, seed) episode it needs, appending each result to
 ``<out>/raw/<table>/<model>.jsonl`` as it finishes; with ``resume`` the episodes already there
-(same scenario, seed, step limit, sample count and checkpoint digest) are skipped, so a long
-table survives an interruption. The summary — mean ± std and n per cell, fail counts, the
+(same scenario, seed, step limit, sample count, checkpoint digest, batch and thread count) are
+skipped, so a long table survives an interruption. A job's missing seeds run in blocks, B
+episodes at a time within a block (:mod:`adnode_ros.eval.batch`), here or as Ray tasks
+(``RunOptions.ray``: this process stays the only writer of the raw files). The summary — mean ± std and n per cell, fail counts, the
 paired-bootstrap 95 % interval of AD-NODE (Phase 2) minus every other model (paired by seed)
 and the paper's numbers from ``shared/paper/results.yaml`` beside — goes to ``<out>/<table>.md``
 with PNG trajectory plots of the first few seeds under ``<out>/plots/<table>/``.
@@ -538,7 +540,7 @@ def _serial_runner(job: Job, model: DynamicsModel | None, compile_oracle: bool,
 
 @dataclass(frozen=True)
 class BlockTask:
-    """One Ray task (eval/ray_eval.py): a job's seed block with the checkpoint's files
+    """One Ray task (``--ray``): a job's seed block with the checkpoint's files
     (name → bytes; empty for the oracle), so a worker needs no copy of ``models/``."""
 
     job: Job
