@@ -54,8 +54,8 @@ def test_local_ray_yields_every_item_once(local_ns):
     assert all(result == items[i] ** 2 for i, result in out["results"])
 
 
-def test_a_python_error_is_not_retried_and_names_the_item(local_ns):
-    out = drive(local_ns, "fail_on", "local", [[x, 3] for x in range(6)])
+def test_a_python_error_is_not_retried_and_names_the_item(cluster):
+    out = drive(cluster.head, "fail_on", cluster.address, [[x, 3] for x in range(6)])
     assert out.get("error") == "TaskFailed", out
     message = out["message"]
     assert "item 3 ([3, 3])" in message, message
@@ -132,19 +132,13 @@ def records(out: Path) -> dict[tuple, dict]:
 
 
 @pytest.fixture(scope="module")
-def local_records(tmp_path_factory):
-    """The records of the table run here without Ray, per ``--block``."""
-    made: dict[str, dict[tuple, dict]] = {}
-
-    def run(block: str) -> dict[tuple, dict]:
-        if block not in made:
-            out = tmp_path_factory.mktemp(f"local_block{block}")
-            done = subprocess.run(table_command(out, "--block", block), capture_output=True,
-                                  text=True, timeout=TABLE_TIMEOUT_S, check=False)
-            assert done.returncode == 0, done.stderr[-3000:]
-            made[block] = records(out)
-        return made[block]
-    return run
+def local_records(tmp_path_factory) -> dict[tuple, dict]:
+    """The records of the same table run here without Ray (``--block 2``, as the Ray runs)."""
+    out = tmp_path_factory.mktemp("local")
+    done = subprocess.run(table_command(out, "--block", "2"), capture_output=True, text=True,
+                          timeout=TABLE_TIMEOUT_S, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return records(out)
 
 
 def test_a_quick_table_through_the_cluster_gives_the_local_records(cluster, local_records,
@@ -157,7 +151,7 @@ def test_a_quick_table_through_the_cluster_gives_the_local_records(cluster, loca
     assert done.returncode == 0, f"{done.stdout[-2000:]}\n{done.stderr[-4000:]}"
     remote = records(out)
     assert len(remote) == 2 * 2 * len(KINDS)   # 2 seeds × goal and path × kinds
-    assert remote == local_records("2")
+    assert remote == local_records
 
 
 def test_a_killed_worker_mid_table_leaves_no_record_missing_or_twice(cluster, local_records,
@@ -167,7 +161,7 @@ def test_a_killed_worker_mid_table_leaves_no_record_missing_or_twice(cluster, lo
     with open(log, "w") as f:
         driver = subprocess.Popen(
             cluster.head.command(*table_command(out, "--ray", cluster.address, "--block",
-                                                "1")),
+                                                "2")),
             stdout=f, stderr=subprocess.STDOUT, env=_env(cluster), start_new_session=True)
     killed = None
     try:
@@ -183,7 +177,7 @@ def test_a_killed_worker_mid_table_leaves_no_record_missing_or_twice(cluster, lo
     assert killed is not None, "no worker process ran a table task to kill"
     remote = records(out)
     assert Counter(k[0] for k in remote) == {k: 4 for k in KINDS}
-    assert remote == local_records("1")   # the killed task's episodes too, once each
+    assert remote == local_records   # the killed task's episodes too, once each
 
 
 def _kill_a_task_worker() -> int | None:
