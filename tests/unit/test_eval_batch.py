@@ -94,3 +94,20 @@ def test_latent_batch_fills_every_deferred_latent_in_one_call():
         with torch.no_grad():
             alone = model.latent_of(torch.as_tensor(x, dtype=torch.float32)[None])[0]
         np.testing.assert_allclose(out, alone.double().numpy(), atol=1e-5)
+
+
+def test_a_bad_latent_in_a_batch_gets_the_safe_command_and_the_others_plan():
+    from adnode_ros.control.planner_loop import SOURCE_PLAN, SOURCE_SAFE, PlannerCore, plan_steps
+    from adnode_ros.control.mppi import DynamicsMotionModel
+
+    model = load_model(REPO / "models/diffdrive/adnode_p2", robot="diffdrive")
+    settings = replace(MPPISettings.preset("diffdrive_goal"), num_samples=16)
+    motion = DynamicsMotionModel(model)
+    cores = [PlannerCore(settings, None, GoalCritic.from_settings(settings, (0.0, 0.0)),
+                         motion=motion) for _ in range(3)]
+    state = np.array([0.5, 0.2, 3.0, 0.0, 0.0, 0.0])
+    zs = [np.zeros(model.nz), np.zeros(model.nz + 1), np.zeros(model.nz)]   # one too long
+    steps = [c.prepare(0, state, z, history_complete=True) for c, z in zip(cores, zs)]
+    commands = plan_steps(cores, steps)
+    assert [c.source for c in commands] == [SOURCE_PLAN, SOURCE_SAFE, SOURCE_PLAN]
+    assert "planning failed" in commands[1].reason

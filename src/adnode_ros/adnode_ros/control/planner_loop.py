@@ -295,10 +295,11 @@ def plan_steps(cores: Sequence[PlannerCore], steps: Sequence[PlanStep]) -> list[
     command or safe action."""
     core = cores[0]
     dtype, device = core.mppi.dtype, core.mppi.device
-    states = torch.as_tensor(np.stack([s.state for s in steps]), dtype=dtype, device=device)
-    zs = None if steps[0].z is None else torch.as_tensor(
-        np.stack([s.z for s in steps]), dtype=dtype, device=device)
-    try:
+    try:   # (latents of different sizes cannot be stacked: each core on its own then)
+        states = torch.as_tensor(np.stack([s.state for s in steps]), dtype=dtype,
+                                 device=device)
+        zs = None if steps[0].z is None else torch.as_tensor(
+            np.stack([s.z for s in steps]), dtype=dtype, device=device)
         results: list[PlanResult | ValueError] = plan_batch(
             [c.mppi for c in cores], states, zs, [s.time_s for s in steps])
     except ValueError as exc:
