@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import torch
 from adnode_ros.control.latent_loop import LatentBatch
-from adnode_ros.control.mppi import GoalCritic, MPPISettings, PathCritic
+from adnode_ros.control.mppi import DynamicsMotionModel, GoalCritic, MPPISettings, PathCritic
 from adnode_ros.control.mppi.critics import stack_critics
 from adnode_ros.control.paths import stadium_path
+from adnode_ros.control.planner_loop import SOURCE_PLAN, SOURCE_SAFE, PlannerCore, plan_steps
 from adnode_ros.dynamics import load_model
 from adnode_ros.eval.batch import BatchRunner
 from adnode_ros.eval.episode import EpisodeRunner
@@ -97,9 +98,6 @@ def test_latent_batch_fills_every_deferred_latent_in_one_call():
 
 
 def test_a_bad_latent_in_a_batch_gets_the_safe_command_and_the_others_plan():
-    from adnode_ros.control.planner_loop import SOURCE_PLAN, SOURCE_SAFE, PlannerCore, plan_steps
-    from adnode_ros.control.mppi import DynamicsMotionModel
-
     model = load_model(REPO / "models/diffdrive/adnode_p2", robot="diffdrive")
     settings = replace(MPPISettings.preset("diffdrive_goal"), num_samples=16)
     motion = DynamicsMotionModel(model)
