@@ -92,19 +92,16 @@ def _floor_per_step(model: DynamicsModel, settings, batch: int, reps: int) -> fl
 
 def _sim_step(scenario: Scenario, steps: int, seed: int = 0) -> float:
     """Median time of one control step of the cell's simulator under random actions."""
-    from adnode_ros.robots.registry import get_robot  # noqa: PLC0415
-
     if scenario.robot == "diffdrive":
         sim = make_simulator("diffdrive", field=scenario.friction_field(seed))
     else:
         sim = make_simulator("quadrotor", wind=scenario.wind_field(), wind_x=0.0)
-    spec = get_robot(scenario.robot)
     sim.reset(seed, scenario.start_state(seed))
     low, high = (np.asarray(b, dtype=float) for b in scenario.settings.bounds)
     rng = np.random.default_rng(seed)
     times = []
     for _ in range(steps):
-        action = rng.uniform(low, high) if spec.nu else spec.safe_action
+        action = rng.uniform(low, high)
         t = time.perf_counter()
         sim.step(action)
         times.append(time.perf_counter() - t)
