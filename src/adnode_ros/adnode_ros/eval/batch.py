@@ -16,8 +16,9 @@ is, and has its own step limit. Per batched step, for the episodes in the batch:
 
 Each episode's records are what a serial run gives, up to float rounding: in float64 the
 trajectories agree to ~1e-12 m (tests/unit/test_eval_batch.py); in float32 the different
-summation order of the batched matmuls can flip a marginal episode. ``batch=1`` runs
-:meth:`EpisodeRunner.run` itself (the serial code path). A record's ``wall_s`` in a batch is
+summation order of the batched matmuls can flip a marginal episode. A table's ``--batch 1``
+runs :meth:`EpisodeRunner.run` itself (the serial code path, eval/tables.run_block); a
+BatchRunner of one slot gives the same records (tests/unit/test_eval_batch.py). A record's ``wall_s`` in a batch is
 the episode's share of the batch's time (each step's time divided among the episodes in it),
 so the shares of a run add up to its wall time.
 
