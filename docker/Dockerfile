@@ -22,7 +22,7 @@ RUN cd ros2_ws && ../.venv/bin/colcon build --event-handlers console_direct- \
     && rm -rf build log
 
 # The venv first on PATH (adnode, the node executables); the colcon install and the venv
-# prefix in the ament index (the PyPI wheels set none; DESIGN.md "Environment facts").
+# prefix in the ament index (the PyPI wheels set none; docs/architecture.md "Environment facts").
 ENV PATH=/adnode_ros/.venv/bin:$PATH \
     AMENT_PREFIX_PATH=/adnode_ros/ros2_ws/install/adnode_ros:/adnode_ros/.venv \
     MUJOCO_GL=egl

@@ -1,5 +1,5 @@
 """Shared pytest set-up: every test run gets its own ROS domain and stays on localhost, so
-parallel runs never see each other (DESIGN.md, "Environment facts")."""
+parallel runs never see each other (docs/architecture.md, "Environment facts")."""
 
 from __future__ import annotations
 

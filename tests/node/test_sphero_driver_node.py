@@ -26,7 +26,8 @@ from sensor_msgs.msg import BatteryState
 NS = 1_000_000_000
 TIMEOUT_S = 0.3
 #: (u_forward, u_turn rad) -> the (speed, heading deg, reverse) the toy must get, by hand from
-#: DESIGN.md: speed = round(255·|u_f|), heading = (previous - degrees(u_turn)) mod 360 from 0.
+#: docs/architecture.md: speed = round(255·|u_f|), heading = (previous - degrees(u_turn)) mod 360
+#: from 0.
 COMMANDS = [
     ((0.5, 0.0), (128, 0, False)),
     ((1.0, math.radians(30.0)), (255, 330, False)),

@@ -1,4 +1,5 @@
-"""Ray inside network namespaces the tests create (DESIGN.md, "Environment facts": Ray binds to
+"""Ray inside network namespaces the tests create (docs/architecture.md, "Environment facts": Ray
+binds to
 the network interface's address, so every test that starts Ray runs it in its own namespace).
 
 * :func:`netns` — one namespace with only loopback up: ``ray.init()`` there uses 127.0.0.1.

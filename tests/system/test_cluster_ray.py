@@ -1,6 +1,8 @@
 """``adnode_ros.cluster.map_unordered`` and ``adnode eval <table> --ray`` on real Ray, always
-inside network namespaces these tests create (ray_netns.py; DESIGN.md, "Environment facts"): a
-local ``ray.init()`` in a loopback-only namespace, and a two-node cluster (``ray start --head`` / ``ray start
+inside network namespaces these tests create (ray_netns.py; docs/architecture.md, "Environment
+facts"): a
+local ``ray.init()`` in a loopback-only namespace, and a two-node cluster (``ray start --head`` /
+``ray start
 --address`` in two namespaces joined by a veth pair). The driver runs inside the namespace
 (ray_tasks_fixture.py) and prints what map_unordered yielded. Needs root, ``ip`` and Ray;
 skips elsewhere."""

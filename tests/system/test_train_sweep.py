@@ -1,5 +1,6 @@
 """``adnode train --seeds`` (a training sweep): serially here, and as Ray tasks on a local
-``ray.init()`` inside a network namespace (ray_netns.py; DESIGN.md, "Environment facts").
+``ray.init()`` inside a network namespace (ray_netns.py; docs/architecture.md, "Environment
+facts").
 Both write one checkpoint directory per seed (<out>/seed<K>/<kind>), and with one torch
 thread CPU training is deterministic: the Ray run's weights equal the serial run's, seed by
 seed. A task that fails (a folder that is no bag) is one error line naming the variant."""

@@ -4,19 +4,17 @@ equality, determinism in eval mode, missing encoders, and the NODE's Euler ident
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-import yaml
 from adnode_ros.data.windows import WindowSet
 from adnode_ros.dynamics import KINDS, DynamicsModel, MissingEncoderError, create_model
 from adnode_ros.dynamics.config import default_config
+from adnode_ros.eval.tables import read_paper_results
 from adnode_ros.robots.registry import get_robot
 
 ROBOTS = ("diffdrive", "quadrotor", "msd")
-RESULTS_YAML = Path(__file__).resolve().parents[2].parent / "shared" / "paper" / "results.yaml"
 
 
 def random_states(spec, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -58,9 +56,8 @@ def latent(model: DynamicsModel, w: WindowSet, device: str = "cpu") -> torch.Ten
     return model.encode_env(torch.as_tensor(w.env0, device=device))
 
 
-@pytest.mark.skipif(not RESULTS_YAML.is_file(), reason="shared/paper/results.yaml not here")
-def test_kinds_are_the_results_yaml_keys():
-    results = yaml.safe_load(RESULTS_YAML.read_text())
+def test_kinds_are_the_paper_results_keys():
+    results = read_paper_results()
     assert set(KINDS) == set(results["diffdrive_env1"]["goal_success_pct"])
 
 

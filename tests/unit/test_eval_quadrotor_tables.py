@@ -1,4 +1,5 @@
-"""Quadrotor tables (3, 6) and the online-learning experiment: definitions follow DESIGN.md's
+"""Quadrotor tables (3, 6) and the online-learning experiment: definitions follow
+docs/architecture.md's
 task geometry, ``--quick`` runs end to end with the shipped models (oracle and online rows
 included), and ``--resume`` after an interruption runs only the missing episodes and reuses the
 adapted checkpoints."""
@@ -11,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-import yaml
 from adnode_ros.cli import main
 from adnode_ros.dynamics import KINDS, load_model, read_config
 from adnode_ros.eval import online, tables
@@ -20,10 +20,7 @@ from adnode_ros.eval.scenario import load_scenario, scenario_dir
 from adnode_ros.eval.tables import TABLES, RunOptions, paper_value, run_table
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-PAPER = yaml.safe_load((Path(__file__).resolve().parents[3] / "shared" / "paper" /
-                        "results.yaml").read_text()) \
-    if (Path(__file__).resolve().parents[3] / "shared" / "paper" / "results.yaml").exists() \
-    else None
+PAPER = tables.read_paper_results()
 
 
 @pytest.fixture(autouse=True)
@@ -59,9 +56,8 @@ def test_quadrotor_tables_follow_the_task_geometry(table, columns):
                                        [[0.5, 0, 0], [0, 0.5, 0], [0.5, 0, 0]], atol=1e-12)
         else:
             assert sc.task == "hover" and sc.goal == (0.0, 0.0, 0.0)
-        if PAPER is not None:
-            printed = paper_value(PAPER, cell.paper)
-            assert (printed == "–") == (cell.model not in KINDS)
+        printed = paper_value(PAPER, cell.paper)
+        assert (printed == "–") == (cell.model not in KINDS)
     jobs = tables._jobs(spec.cells, {c.scenario: load_scenario(scenario_dir() / c.scenario)
                                      for c in spec.cells}, RunOptions())
     assert {j.num_samples for (_, m), j in jobs.items() if m == "oracle"} == {1024}
@@ -77,9 +73,8 @@ def test_online_experiment_definition():
     assert sc.wind.name == "constant" and sc.wind.options == {"d_x": 3.5}
     assert sc.seeds == tuple(range(40)) and sc.task == "hover"
     assert {online.OnlineProtocol().online_seed(s) for s in sc.seeds} == set(range(5))
-    if PAPER is not None:
-        assert [paper_value(PAPER, c.paper) for c in constant] == [
-            "0.1649 ± 0.0221", "0.0646 ± 0.0153", "0.0646 ± 0.0153"]
+    assert [paper_value(PAPER, c.paper) for c in constant] == [
+        "0.1649 ± 0.0221", "0.0646 ± 0.0153", "0.0646 ± 0.0153"]
     # the switching columns: the same three rows, adapted in the constant 3.5 N wind, then the
     # wind steps at t = 2 s; not in the paper
     switching = [c for c in spec.cells if c not in constant]

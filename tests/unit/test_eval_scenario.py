@@ -1,4 +1,5 @@
-"""Scenario files: the shipped ones parse, generators draw what DESIGN.md fixes, and every
+"""Scenario files: the shipped ones parse, generators draw what docs/architecture.md fixes, and
+every
 malformed file gets an error naming the file, the key and what was expected."""
 
 from __future__ import annotations

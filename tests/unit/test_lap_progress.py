@@ -92,7 +92,7 @@ def test_every_recorded_lap_scores_as_before(npz: Path):
 
 def stadium_drive(seed: int, wobble_m: float, steps: int = 800) -> np.ndarray:
     """States [steps, 2] along the stadium at v_ref with a lateral wobble of up to
-    ``wobble_m`` (m) and noise, from a perturbed start (DESIGN.md's 20 runs)."""
+    ``wobble_m`` (m) and noise, from a perturbed start (docs/architecture.md's 20 runs)."""
     rng = np.random.default_rng(seed)
     path = stadium_path()
     s = rng.uniform(-0.05, 0.05) + STEP_M * np.arange(steps) * rng.uniform(0.8, 1.2)

@@ -1,18 +1,27 @@
-"""The package's floors (../shared/DESIGN.md, "Layout"): no module imports from a floor above
+"""The package's floors (docs/architecture.md, "Floors"): no module imports from a floor above
 its own, control/ and training/ (one floor) never import each other, and there is no import
 circle between modules. Walks every import statement of the package, lazy ones included."""
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "adnode_ros"
-#: DESIGN.md's floors from the top down (a room is a folder or a top-level module).
-FLOORS = (("nodes", "cli"), ("demo",), ("bench",), ("eval",), ("graph", "launching"),
-          ("collect",), ("loops",), ("control", "training"), ("dynamics",), ("data",),
-          ("perception",), ("sim",), ("hardware",), ("robots",),
-          ("stamps", "settings", "cluster"))
+REPO = Path(__file__).resolve().parents[2]
+PACKAGE = REPO / "src" / "adnode_ros" / "adnode_ros"
+ARCHITECTURE = REPO / "docs" / "architecture.md"
+
+
+def read_floors(text: str) -> tuple[tuple[str, ...], ...]:
+    """The ```floors block of docs/architecture.md: one floor a line, from the top down, the
+    rooms (a folder or a top-level module) of a floor separated by spaces."""
+    blocks = re.findall(r"^```floors\n(.*?)^```", text, flags=re.S | re.M)
+    assert len(blocks) == 1, "docs/architecture.md must hold exactly one ```floors block"
+    return tuple(tuple(line.split()) for line in blocks[0].splitlines() if line.strip())
+
+
+FLOORS = read_floors(ARCHITECTURE.read_text(encoding="utf-8"))
 FLOOR = {room: i for i, rooms in enumerate(FLOORS) for room in rooms}
 #: Rooms on one floor that must not import each other.
 APART = {frozenset(("control", "training"))}
@@ -51,6 +60,13 @@ def room(module: str) -> str | None:
 def test_every_room_is_on_a_floor():
     rooms = {room(m) for m in imports()} - {None}
     assert rooms <= set(FLOOR), sorted(rooms - set(FLOOR))
+
+
+def test_every_floor_names_a_room_that_exists():
+    present = {p.stem if p.is_file() else p.name for p in PACKAGE.iterdir()
+               if (p.is_dir() and (p / "__init__.py").is_file())
+               or (p.suffix == ".py" and p.stem != "__init__")}
+    assert set(FLOOR) <= present, sorted(set(FLOOR) - present)
 
 
 def test_no_module_imports_from_a_floor_above_its_own():

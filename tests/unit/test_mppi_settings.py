@@ -12,7 +12,8 @@ from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_fil
 
 CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
 
-# (robot, H, N, λ, σ) from the paper's appendix "Implementation Details of MPC" (msd: DESIGN.md;
+# (robot, H, N, λ, σ) from the paper's appendix "Implementation Details of MPC" (msd:
+# docs/architecture.md;
 # quadrotor: the paper's H and N, our λ and σ_yaw, see settings.py)
 PAPER = {
     "diffdrive_goal": ("diffdrive", 20, 500, 1e-2, (0.1, 0.1)),

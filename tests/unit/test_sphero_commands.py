@@ -1,4 +1,5 @@
-"""The Sphero BOLT's command mapping (DESIGN.md "Sphero commands"), the driver's watchdog and
+"""The Sphero BOLT's command mapping (docs/architecture.md "Sphero commands"), the driver's
+watchdog and
 stamp rule, and the Bluetooth link against a fake toy: connect, stop on loss, reconnect."""
 
 from __future__ import annotations

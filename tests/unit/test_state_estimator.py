@@ -1,5 +1,5 @@
 """Finite-difference state estimator: the exact formula, when it publishes, episodes, stamp
-order, lock-step repeats and lost poses (DESIGN.md, "Frames, messages and rates")."""
+order, lock-step repeats and lost poses (docs/architecture.md, "Frames, messages and rates")."""
 
 from __future__ import annotations
 

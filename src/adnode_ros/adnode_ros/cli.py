@@ -127,7 +127,8 @@ def _train_sweep_task(job: dict) -> tuple[list, dict[str, bytes]]:
     """One task of ``adnode train --seeds``: ``train_kinds`` for one seed and one kind (with
     the requested kinds that build on its Phase 1 model, which need it in the same call) into
     a temp dir; returns the records and the written files ({path relative to the seed's
-    directory: bytes}), which the driver writes (DESIGN.md: the driver is the only writer)."""
+    directory: bytes}), which the driver writes (docs/architecture.md: the driver is the only
+    writer)."""
     import tempfile
 
     from adnode_ros.training.workflow import set_threads, train_kinds

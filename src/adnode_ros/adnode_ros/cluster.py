@@ -1,4 +1,5 @@
-"""Ray tasks for sweeps (DESIGN.md, "Scale-out uses existing engines"), the ground floor.
+"""Ray tasks for sweeps (docs/architecture.md, "Scale-out uses existing engines"), the ground
+floor.
 
     for index, result in map_unordered(train_one, variants, address="10.0.0.1:6379"):
         write(variants[index], result)    # the driver is the only writer of results

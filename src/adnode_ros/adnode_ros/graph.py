@@ -54,7 +54,8 @@ LOG_TAIL_LINES = 5
 #: How often ``run_graph`` checks that every node is still running, s.
 WATCH_PERIOD_S = 0.5
 SIM_TIME = {"use_sim_time": True}
-#: The Sphero BOLT's rates (DESIGN.md "Rates"): a 60 fps camera, a command every 4 frames.
+#: The Sphero BOLT's rates (docs/architecture.md "Rates"): a 60 fps camera, a command every 4
+#: frames.
 SPHERO_FPS = 60.0
 SPHERO_DT_S = 4 / 60
 #: What the sphero graph records (no simulator topics; the texture labels, the driver's

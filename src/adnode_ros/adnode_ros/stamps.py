@@ -1,5 +1,5 @@
 """Stamps, episodes, command staleness and callback timing, the ground floor every layer
-shares (DESIGN.md, "Task geometry").
+shares (docs/architecture.md, "Task geometry").
 
 Stamps are integer nanoseconds. A stamp gap longer than :data:`EPISODE_GAP_STEPS` control
 periods starts an episode (the latent node, the state estimator, the datasets); collections

@@ -1,4 +1,4 @@
-# MPPI preset msd: mass-spring-damper (DESIGN.md: H 20, N 500, λ 1e-2, σ 5 N; cost Σ w_p x² + w_v ẋ²).
+# MPPI preset msd: mass-spring-damper (docs/architecture.md: H 20, N 500, λ 1e-2, σ 5 N; cost Σ w_p x² + w_v ẋ²).
 # Equal to MPPISettings.preset("msd") (tests/unit/test_mppi_settings.py checks it).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:

@@ -1,6 +1,6 @@
 """What every benchmark shares: the machine description, timers and table printing.
 
-Benchmarks print tables; nothing here asserts a time (DESIGN.md, "Tests").
+Benchmarks print tables; nothing here asserts a time (docs/architecture.md, "Tests").
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ and writes the topics the live graph carries, stamped with sim time: ``/sim/grou
 (Odometry), ``/sim/env_factors`` (JointState), the command (``/cmd_vel`` Twist or ``/cmd``
 TwistStamped) and ``/cmd_applied`` (TwistStamped, the clipped action actually applied). Each
 trajectory has ``steps`` state-action pairs plus its last state; trajectories follow each other
-on one sim-time axis, each starting ``EPISODE_GAP_S`` after the previous one ends (DESIGN.md,
+on one sim-time axis, each starting ``EPISODE_GAP_S`` after the previous one ends
+(docs/architecture.md,
 "Episodes").
 
 Policies (paper, "Data Collection"; the numbers are ours where the paper gives none):

@@ -1,4 +1,5 @@
-"""Episode boundaries from stamps (DESIGN.md, "Episodes"): sim time never rewinds, and every
+"""Episode boundaries from stamps (docs/architecture.md, "Episodes"): sim time never rewinds, and
+every
 consumer treats a stamp gap > 3·dt as the start of a new episode."""
 
 from __future__ import annotations

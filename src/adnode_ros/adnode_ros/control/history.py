@@ -3,7 +3,8 @@
 :class:`HistoryBuffer` holds the last M pairs (x_i, u_i), u_i being the action applied in state
 x_i, oldest first, as the [1, M, nx+nu] tensor ``encode_history`` takes; it is cleared at every
 episode start. While it is incomplete (fewer than M pairs) the planner emits warm-up actions
-(DESIGN.md, "Task geometry"): the nominal action plus N(0, σ_MPPI) noise, clipped to the bounds,
+(docs/architecture.md, "Task geometry"): the nominal action plus N(0, σ_MPPI) noise, clipped to
+the bounds,
 drawn by :class:`WarmupActions` from a generator seeded by the episode seed, so every model in a
 paired comparison takes the same M warm-up actions.
 """

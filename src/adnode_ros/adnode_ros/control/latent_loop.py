@@ -13,7 +13,7 @@ Where z̃ comes from: ``model.latent`` given every input there is (the M pairs, 
 episode's first state), which reads the one its kind needs and decodes it as the checkpoint
 says; a history latent is zeros while fewer than M pairs precede the stamp; a held latent (the
 fixed NODE's g(e₀)) is computed once per episode. Every kind reports ``history_complete`` from
-the pair count, so every model takes the same M warm-up actions (DESIGN.md).
+the pair count, so every model takes the same M warm-up actions (docs/architecture.md).
 
 Each stamp is answered once: a repeated stamp returns the stored latent; an older one is
 rejected. A stamp whose latent could not be computed (a privileged kind whose factors had not

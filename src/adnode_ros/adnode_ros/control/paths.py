@@ -1,4 +1,5 @@
-"""Reference paths and trajectories (DESIGN.md, "Task geometry"), ROS-free, numpy float64.
+"""Reference paths and trajectories (docs/architecture.md, "Task geometry"), ROS-free, numpy
+float64.
 
 * :class:`PolylinePath`: a planar path as a polyline with arc length; batched closest-point
   query (exact projection onto the segments), point and heading at an arc length.

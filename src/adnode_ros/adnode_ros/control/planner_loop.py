@@ -1,5 +1,5 @@
 """The MPPI planner node's logic without ROS: tasks, one command per step, and the lock-step
-matching of odometry with latents (DESIGN.md, "Lock-step" and "Realtime").
+matching of odometry with latents (docs/architecture.md, "Lock-step" and "Realtime").
 
 * :class:`PlannerNodeSettings`: what the ``mppi_planner`` node adds to :class:`MPPISettings`.
 * the tasks and their costs: control/tasks.py.

@@ -7,7 +7,8 @@ placed location on the pool table". Each control step the driver answers the sta
 sin θ, ẋ, ẏ] with an action [u_forward, u_turn]:
 
 * ``uniform``: u ~ U(action bounds); ``nominal_noise``: u = nominal + N(0, σ), clipped (the
-  warm-up rule of DESIGN.md). A drawn action is held for ``hold_steps`` steps (the diff-drive
+  warm-up rule of docs/architecture.md). A drawn action is held for ``hold_steps`` steps (the
+  diff-drive
   data showed that models learnt from actions re-drawn every few steps suit MPPI better than
   one action per trajectory, models/README.md).
 * Boundary rule: when the robot, or where it would be ``lookahead_s`` from now at its current
@@ -24,7 +25,8 @@ the driver's ``SpheroCommandMapper`` integrates it.
 
 ``robot: diffdrive`` (the ``--driver random`` of ``adnode graph sim_diffdrive``): the state is
 [x, y, θ, ẋ, ẏ, ω], the bounds are the diff-drive's (u_forward m/s, u_turn the PID's heading
-input), the table is the 2 m × 2 m arena (DESIGN.md) and ``layout`` is not read; u_turn is a
+input), the table is the 2 m × 2 m arena (docs/architecture.md) and ``layout`` is not read; u_turn
+is a
 turn-rate input, so the return action turns by u_turn = clip(heading error in rad) instead of
 a heading increment. A stamp gap > 3·dt starts an episode (the
 hold counter and the commanded heading restart); a repeated stamp is not answered again (the
@@ -46,7 +48,7 @@ from adnode_ros.settings import setting
 
 MODES = ("uniform", "nominal_noise")
 ROBOTS = ("sphero", "diffdrive")
-#: The diff-drive arena (DESIGN.md, "Task geometry"): 2 m x 2 m centred on the origin.
+#: The diff-drive arena (docs/architecture.md, "Task geometry"): 2 m x 2 m centred on the origin.
 DIFFDRIVE_ARENA = Rectangle(-1.0, 1.0, -1.0, 1.0)
 
 

@@ -1,6 +1,7 @@
 """Bags -> trajectories -> training windows.
 
-Pairing (DESIGN.md, "Frames, messages and rates" and "Episodes"): an action on ``/cmd_applied``
+Pairing (docs/architecture.md, "Frames, messages and rates" and "Episodes"): an action on
+``/cmd_applied``
 stamped t was applied in the state stamped t, and led to the next state of the same episode;
 env factors attach to the state with their stamp. A stamp gap > 3·dt between consecutive states
 starts a new episode. Within an episode a trajectory is also cut where a step is missing (gap
@@ -42,7 +43,8 @@ from adnode_ros.data.windows import Trajectory, WindowSet, make_windows
 from adnode_ros.robots import RobotSpec, get_robot
 
 #: Consecutive states further apart than this many control periods are not one step: either an
-#: episode start (gap > 3·dt, DESIGN.md "Episodes") or a lost step; both cut the trajectory.
+#: episode start (gap > 3·dt, docs/architecture.md "Episodes") or a lost step; both cut the
+#: trajectory.
 MAX_STEP_FACTOR = 1.5
 
 BagPaths = str | Path | Sequence[str | Path]

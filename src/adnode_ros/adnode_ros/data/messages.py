@@ -8,7 +8,8 @@ Two layers:
 * typestore helpers that build / read ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/Twist``,
   ``geometry_msgs/msg/TwistStamped`` and ``sensor_msgs/msg/JointState`` objects for bags.
 
-Conventions (DESIGN.md, "Frames, messages and rates"): odometry is REP-105 (``frame_id`` ``odom``,
+Conventions (docs/architecture.md, "Frames, messages and rates"): odometry is REP-105
+(``frame_id`` ``odom``,
 ``child_frame_id`` ``base_link``, twist in ``base_link``), stamps are integer nanoseconds of sim
 (or wall) time, stamped vectors are JointState with ``name`` = labels and ``position`` = values.
 Every function raises ``ValueError`` on NaN/Inf, wrong sizes or wrong labels, and on an odometry

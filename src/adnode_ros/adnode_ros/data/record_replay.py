@@ -3,7 +3,8 @@ rosbag2 default bag name, and the replay schedule with loop re-stamping.
 
 Replay (``Playback``) yields a bag's messages in log-time order, pass after pass when looping.
 Pass p is shifted by p·(duration + loop_gap_s), duration = last − first log time, so stamps stay
-monotonic and, with a gap > 3·dt, every pass starts a new episode (DESIGN.md, "Episodes"). The
+monotonic and, with a gap > 3·dt, every pass starts a new episode (docs/architecture.md,
+"Episodes"). The
 shift applies to the log time and to the message's own stamp: the top-level ``header.stamp``
 (or the ``clock`` of a rosgraph_msgs/Clock), deserialised, shifted and re-serialised with the
 bag's own schemas. Stamps nested deeper (e.g. tf2_msgs/TFMessage transforms) are not shifted.

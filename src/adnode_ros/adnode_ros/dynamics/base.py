@@ -1,4 +1,5 @@
-"""The one dynamics interface every model kind implements (DESIGN.md, "One dynamics interface").
+"""The one dynamics interface every model kind implements (docs/architecture.md, "One dynamics
+interface").
 
 Shapes: B batch, M history length, H horizon, nx state, nu action, ne environment factors,
 nz latent. All tensors are float32 on the model's device.

@@ -1,6 +1,6 @@
 """Model kinds and the architecture description every checkpoint stores (``ModelConfig``).
 
-Kinds are named as in ``shared/paper/results.yaml``. Sizes are the paper's (Appendix
+Kinds are named as in ``eval/paper_reported.yaml``. Sizes are the paper's (Appendix
 "Implementation Details of Dynamics Learning" / "of Baselines"); where the paper is silent the
 choice is ours and marked so.
 """

@@ -1,4 +1,5 @@
-"""Task metrics on ground-truth states, one monitor per task (DESIGN.md "Task geometry").
+"""Task metrics on ground-truth states, one monitor per task (docs/architecture.md "Task
+geometry").
 
 A monitor sees the episode's states in order: ``update(step, state) -> done`` with step 0 the
 start state and step k the state after the k-th applied action (warm-up included); ``done``

@@ -11,7 +11,8 @@ An adaptation episode is the hover task (goal at the origin, the scenario's leng
 drawn uniformly in the 0.4 m cube (level, at rest), with the planner and the wind of the
 evaluated scenario and an episode seed (``seed_base`` + g·episodes + i) that no evaluation
 uses. After the M warm-up steps, each step applies with probability ``explore_prob`` a random
-action (nominal + N(0, σ_MPPI), clipped: DESIGN.md's exploration action) instead of the planned
+action (nominal + N(0, σ_MPPI), clipped: docs/architecture.md's exploration action) instead of the
+planned
 one, and every transition with a complete history goes to the updater:
 
 - form (a), :class:`~adnode_ros.training.online.LatentRegressionUpdater` (Algorithm 1): (the M

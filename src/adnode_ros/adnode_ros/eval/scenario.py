@@ -61,10 +61,11 @@ START_GENERATORS = {"explicit": None, "uniform": None, "boundary": "diffdrive",
                     "stadium": "diffdrive", "cube_vertices": "quadrotor"}
 #: Second word of the start-state generator's seed (the warm-up stream uses another).
 START_STREAM = 0x5747
-#: Default step limits (control steps): goal 150 (6 s), quadrotor 5 s, msd 400 (DESIGN.md);
+#: Default step limits (control steps): goal 150 (6 s), quadrotor 5 s, msd 400
+#: (docs/architecture.md);
 #: the path default is 2·L / (v_ref·dt) (:meth:`Scenario.default_path_limit`).
 DEFAULT_STEP_LIMITS = {"goal": 150, "hover": 250, "circle": 250, "msd_goal": 400}
-#: Default success criteria (DESIGN.md "Task geometry").
+#: Default success criteria (docs/architecture.md "Task geometry").
 GOAL_TOLERANCE_M = 0.01
 MSD_POSITION_TOLERANCE_M = 0.01
 MSD_VELOCITY_TOLERANCE_M_S = 0.01
@@ -122,7 +123,8 @@ class Scenario:
 
     # -- what an episode needs ------------------------------------------------------------
     def seeds_for(self, runs: int | None = None) -> tuple[int, ...]:
-        """The first ``runs`` seeds; beyond the listed ones the count continues (DESIGN.md)."""
+        """The first ``runs`` seeds; beyond the listed ones the count continues
+        (docs/architecture.md)."""
         if runs is None:
             return self.seeds
         if runs < 1:

@@ -9,14 +9,17 @@ Protocol (paper Section 6; the sizes are ours, the paper gives none):
 * Path tracking (``quick``: the mean over the short episode, no lap asked for): the circle of
   radius 0.4 m about the centre (control/paths.sphero_circle_path),
   counter-clockwise from a similar start each run (its top, (0, 0.4 m) facing −x, perturbed);
-  one lap, at most :data:`PATH_STEPS` steps (2 × the lap time at v_ref, as DESIGN.md's stadium);
+  one lap, at most :data:`PATH_STEPS` steps (2 × the lap time at v_ref, as docs/architecture.md's
+  stadium);
   score = the mean distance of the trajectory to the closest path point over the lap (mm).
   A lap not finished
-  within the step limit is a fail and enters the cell as :data:`PATH_FAIL_MM` (DESIGN.md's
+  within the step limit is a fail and enters the cell as :data:`PATH_FAIL_MM`
+  (docs/architecture.md's
   convention for path cells); its measured mean is kept in the record.
 * Two friction layouts (config/sphero_layouts): ``layout1`` starts on the table, ``layout2`` on
   paper, for both tasks; a seed gives the same start pose in both layouts.
-* 10 runs per cell (seeds 0–9; the paper's 3 runs are the first three); fixed NODE (its latent g(e₀): the friction at the start
+* 10 runs per cell (seeds 0–9; the paper's 3 runs are the first three); fixed NODE (its latent
+g(e₀): the friction at the start
   location, as latent_inference holds it) against AD-NODE (Phase 2), with the same MPPI preset
   (``sphero_goal`` / ``sphero_path``), noise and warm-up seeds for both.
 
@@ -59,19 +62,19 @@ from adnode_ros.control.tasks import goal_distance
 from adnode_ros.eval.stats import summarize
 from adnode_ros.eval.tables import (
     MODEL_LABELS,
+    PAPER_RESULTS_NAME,
     Cell,
     Job,
     RawStore,
     TableReport,
     TableSpec,
     checkpoint_digest,
-    settings_key,
-    find_paper_results,
+    read_paper_results,
     resolve_checkpoint,
+    settings_key,
     summarize_table,
 )
 from adnode_ros.robots.sphero import DT, TextureLayout, read_layout
-from adnode_ros.settings import read_yaml
 
 TABLE = "table4"
 TITLE = ("Table 4: Sphero BOLT stand-in (sim), goal reaching and path tracking on two friction "
@@ -96,12 +99,14 @@ GOAL_STEPS = 150
 GOAL_START_X = (0.75, 0.95)
 GOAL_START_Y = 0.35
 #: Path tracking: the planner's reference speed (the sphero_path preset's path_speed, m/s), the
-#: lap's step limit (2 × the lap time, as DESIGN.md's) and the start perturbation (m, rad).
+#: lap's step limit (2 × the lap time, as docs/architecture.md's) and the start perturbation (m,
+#: rad).
 PATH_SPEED = MPPISettings.preset("sphero_path").path_speed
 PATH_STEPS = math.ceil(2.0 * 2.0 * math.pi * SPHERO_CIRCLE_RADIUS / PATH_SPEED / DT)
 PATH_START = (0.0, SPHERO_CIRCLE_RADIUS, math.pi)
 PATH_START_JITTER = (0.02, 0.1)
-#: A path run that does not finish its lap enters its cell as this error (1.0 m, DESIGN.md).
+#: A path run that does not finish its lap enters its cell as this error (1.0 m,
+#: docs/architecture.md).
 PATH_FAIL_MM = 1000.0
 #: Preset and planner task of each task.
 PRESETS = {"goal": "sphero_goal", "path": "sphero_path"}
@@ -124,7 +129,7 @@ START_STREAM = 0x7AB4
 DEFAULT_OUT = Path("results")
 QUICK_OUT = Path("results/quick")
 HARDWARE_OUT = Path("results/hardware")
-#: The paper's values in shared/paper/results.yaml.
+#: The paper's values in eval/paper_reported.yaml.
 PAPER_KEY = "sphero_real_world"
 PAPER_METRIC = {"goal": "goal_rmse_mm", "path": "path_rmse_mm"}
 METRIC = {"goal": "goal_min_distance_mm", "path": "path_mean_distance_mm"}
@@ -542,8 +547,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                    else ""))
     wall = time.perf_counter() - started
     records = wanted_records(store, jobs, digests)
-    paper_file = find_paper_results()
-    paper = read_yaml(paper_file, "paper results file") if paper_file else None
+    paper = read_paper_results()
     where = ("the real Sphero BOLT (sphero graph, realtime; states from /robot/odom)"
              if options.hardware else "the sim stand-in (sim_sphero graph, lock-step; states "
              "from /sim/ground_truth)")
@@ -559,7 +563,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
          f"{', '.join(PRESETS[t] for t in options.tasks)} (N "
          + ", ".join(str(options.settings(t).num_samples) for t in options.tasks) + ")."),
         (f"Raw results: `{raw_dir}/<model>.jsonl`; paper values: "
-         f"{paper_file if paper_file else 'shared/paper/results.yaml not found'}."),
+         f"{PAPER_RESULTS_NAME}."),
     ]
     if options.hardware:
         spec = TableSpec(spec.name, spec.title.replace("stand-in (sim)", "(hardware)"),

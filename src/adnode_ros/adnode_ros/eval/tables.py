@@ -7,9 +7,10 @@ A cell is (row, column, scenario file, model kind, metric). Running a table runs
 (same scenario, seed, step limit, sample count, checkpoint digest, batch and thread count) are
 skipped, so a long table survives an interruption. A job's missing seeds run in blocks, B
 episodes at a time within a block (:mod:`adnode_ros.eval.batch`), here or as Ray tasks
-(``RunOptions.ray``: this process stays the only writer of the raw files). The summary — mean ± std and n per cell, fail counts, the
+(``RunOptions.ray``: this process stays the only writer of the raw files). The summary — mean ±
+std and n per cell, fail counts, the
 paired-bootstrap 95 % interval of AD-NODE (Phase 2) minus every other model (paired by seed)
-and the paper's numbers from ``shared/paper/results.yaml`` beside — goes to ``<out>/<table>.md``
+and the paper's numbers from ``eval/paper_reported.yaml`` — goes to ``<out>/<table>.md``
 with PNG trajectory plots of the first few seeds under ``<out>/plots/<table>/``.
 
 ``quick`` runs few seeds with short step limits and fewer MPPI samples, so the whole path is
@@ -92,7 +93,7 @@ ORACLE_NUM_SAMPLES = 1024
 ORACLE_VERSION = 1
 #: Seeds (the first of a run) whose trajectories are kept and plotted.
 PLOT_SEEDS = 3
-#: A path-RMSE cell whose mean includes a fail prints this bound (DESIGN.md, the paper).
+#: A path-RMSE cell whose mean includes a fail prints this bound (docs/architecture.md, the paper).
 PATH_FAIL_BOUND = "> 0.1"
 DEFAULT_OUT = Path("results")
 QUICK_OUT = Path("results/quick")
@@ -697,14 +698,16 @@ def _run_remote(todo: Sequence[tuple[Job, tuple[int, ...]]],
 
 
 # -- summarising ----------------------------------------------------------------------------
-def find_paper_results() -> Path | None:
-    """``shared/paper/results.yaml`` beside the repository (or the working directory)."""
-    repo = Path(__file__).resolve().parents[4]
-    for base in (repo.parent, Path.cwd().parent, Path.cwd()):
-        candidate = base / "shared" / "paper" / "results.yaml"
-        if candidate.exists():
-            return candidate
-    return None
+#: The paper's reported numbers (transcribed, with their source in the file's header), shipped
+#: inside the package so a clone or an installed package prints them with nothing beside it.
+PAPER_RESULTS = Path(__file__).resolve().with_name("paper_reported.yaml")
+#: How a table header names it.
+PAPER_RESULTS_NAME = "adnode_ros/eval/paper_reported.yaml"
+
+
+def read_paper_results() -> dict[str, Any]:
+    """The paper's reported results (``PAPER_RESULTS``) as a dict keyed by the paper's tables."""
+    return read_yaml(PAPER_RESULTS, "paper results file")
 
 
 def paper_value(doc: dict[str, Any] | None, key: Sequence[str | int], digits: int = 4) -> str:
@@ -872,8 +875,7 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
     jobs = _jobs(spec.cells, scenarios, options)
     records = run_jobs(list(jobs.values()), models_root, raw_dir, options, spec.name)
     wall = time.perf_counter() - started
-    paper_file = find_paper_results()
-    paper = read_yaml(paper_file, "paper results file") if paper_file else None
+    paper = read_paper_results()
     header = [
         f"Command: `{command or spec.name}`" + (" (quick: not comparable to the paper)"
                                                  if options.quick else ""),
@@ -882,7 +884,7 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
         f"{_batches(jobs.values())}; this run {wall:.0f} s wall (episodes resumed from the raw "
         f"files are not re-timed)."),
         (f"Raw results: `{raw_dir}/<model>.jsonl`; paper values: "
-        f"{paper_file if paper_file else 'shared/paper/results.yaml not found'}."),
+        f"{PAPER_RESULTS_NAME}."),
     ]
     text = summarize_table(spec, records, jobs, paper, header)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,5 @@
-"""The Sphero BOLT's command mapping (DESIGN.md, "Sphero commands"), without ROS or Bluetooth.
+"""The Sphero BOLT's command mapping (docs/architecture.md, "Sphero commands"), without ROS or
+Bluetooth.
 
 An action (u_forward, u_turn) becomes a roll command (speed, heading, reverse):
 

@@ -5,7 +5,8 @@
   ``use_sim_time``) stop the robot once (stamps.StalenessWatchdog, shared with the bridge's
   realtime mode); the next command drives again.
 * ``/cmd_applied`` is stamped with the latest ``/robot/odom`` stamp received before the command
-  was sent (DESIGN.md): :class:`OdomStamps`; before any odometry it falls back to the node clock
+  was sent (docs/architecture.md): :class:`OdomStamps`; before any odometry it falls back to the
+  node clock
   and counts the message as unpaired.
 """
 

@@ -21,7 +21,7 @@ from adnode_ros.nodes.params import check_params_files, use_command_line
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import NS_PER_S
 
-#: Lock-step topics: reliable, keep-last 10 (DESIGN.md, "Lock-step").
+#: Lock-step topics: reliable, keep-last 10 (docs/architecture.md, "Lock-step").
 LOCKSTEP_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                           reliability=ReliabilityPolicy.RELIABLE)
 
@@ -82,7 +82,8 @@ def run_node(factory: Callable[[], Node], args=None,
     :func:`~adnode_ros.nodes.orderly_stop.spin_until_signal`: SIGINT / SIGTERM end the spin
     between two callbacks, never inside one) until it returns, Ctrl-C or external shutdown,
     then what the node published last is given time to be acknowledged
-    (:func:`~adnode_ros.nodes.orderly_stop.wait_for_acks`), exit 0; a settings error (an unreadable params file
+    (:func:`~adnode_ros.nodes.orderly_stop.wait_for_acks`), exit 0; a settings error (an
+    unreadable params file
     included) prints one line naming the problem and exits 2, an exception of a type in
     ``exit_codes`` one line and its code."""
     use_command_line(args)

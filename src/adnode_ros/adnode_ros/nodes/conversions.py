@@ -1,5 +1,5 @@
 """Arrays <-> rclpy messages. The layouts come from ``robots/`` (REP-105 odometry, the
-``command_fields`` of each platform, the JointState labels of DESIGN.md)."""
+``command_fields`` of each platform, the JointState labels of docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -119,7 +119,7 @@ def twist_stamped(spec: RobotSpec, action: np.ndarray, stamp: int) -> TwistStamp
 
 
 def joint_state(labels: tuple[str, ...], values: np.ndarray, stamp: int) -> JointState:
-    """sensor_msgs/JointState used as a stamped labelled vector (DESIGN.md)."""
+    """sensor_msgs/JointState used as a stamped labelled vector (docs/architecture.md)."""
     msg = JointState()
     msg.header.stamp = stamp_msg(stamp)
     msg.name = list(labels)

@@ -1,7 +1,8 @@
 """latent_inference: /robot/odom + /cmd_applied (+ /sim/env_factors) -> /robot/latent.
 
 One sensor_msgs/JointState per odometry stamp, stamped with it (``name`` z0 … z{nz−1},
-``history_complete``; DESIGN.md): z̃ from the adaptive module over the last M (state, applied
+``history_complete``; docs/architecture.md): z̃ from the adaptive module over the last M (state,
+applied
 action) pairs, the encoder of /sim/env_factors (Phase 1 kinds) or e₀ held (fixed NODE). The
 pairing, episodes, re-publishes and rejections (NaN/Inf, not a unit quaternion: counted by
 reason) are control/latent_loop.py's. Online learning form (b) (``online_learning.enabled``)

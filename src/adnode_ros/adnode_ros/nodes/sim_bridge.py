@@ -5,7 +5,8 @@ Publishes /clock, /sim/ground_truth (Odometry), /sim/env_factors (JointState, pr
 for the Sphero, whose label comes from texture_labeler), /cmd_applied (TwistStamped), the
 camera of the diff-drive and the Sphero stand-in (/camera/image_raw, /camera/camera_info),
 /robot/odom for platforms without a camera, and /diagnostics; subscribes /cmd_vel (Twist) or
-/cmd (TwistStamped). Lock-step or realtime as DESIGN.md describes; logic in sim/session.py.
+/cmd (TwistStamped). Lock-step or realtime as docs/architecture.md describes; logic in
+sim/session.py.
 
 With ``wait_for_recorder`` (``adnode graph --record`` sets it) and ``wait_for_subscribers`` (the
 latent node, a goal_monitor) the first state waits until the recorder and those nodes are

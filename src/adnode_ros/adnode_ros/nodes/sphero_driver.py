@@ -3,7 +3,8 @@ for sim_bridge.
 
 Subscribes /cmd_vel (Twist: ``linear.x`` = u_forward in [-1, 1], ``angular.z`` = u_turn in
 [-pi/4, pi/4] rad) and /robot/odom (only its stamps); maps each command to a roll command
-(speed, heading) as DESIGN.md "Sphero commands" fixes it (hardware/sphero_commands.py) and
+(speed, heading) as docs/architecture.md "Sphero commands" fixes it (hardware/sphero_commands.py)
+and
 sends it through the link (hardware/sphero_link.py: worker thread, stop on loss, reconnect with
 back-off). Publishes /cmd_applied (TwistStamped, the action the robot accepted, stamped with
 the latest odometry stamp received before it was sent), /sphero/battery

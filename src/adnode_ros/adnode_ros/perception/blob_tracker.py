@@ -3,7 +3,8 @@
 OpenCV HSV thresholding finds the front (red) and rear (blue) patch: per colour the largest
 8-connected blob of at least ``min_area_px`` pixels, its centre the blob's centroid (pixel
 moments). Each centre's camera ray is intersected with the plane z = ``patch_height_m`` (the
-patches' height above the floor, DESIGN.md "Camera") using the camera pose and intrinsics; the
+patches' height above the floor, docs/architecture.md "Camera") using the camera pose and
+intrinsics; the
 robot's position is the mean of the two world points and its heading the direction from the rear
 to the front patch. A frame that gives no pose says why (a ``REASON_*`` key) and never raises.
 

@@ -1,6 +1,6 @@
 """Finite-difference state estimator without ROS: tracked poses -> one state per control step.
 
-DESIGN.md, "Frames, messages and rates":
+docs/architecture.md, "Frames, messages and rates":
 
 * A pose stamped ``stamp_ns`` is frame k = round(stamp_ns·fps/10⁹). In ``stamp`` mode (simulation
   and replay) the estimator publishes for frame k when k ≡ 0 (mod n), n = round(dt·fps) (2 at

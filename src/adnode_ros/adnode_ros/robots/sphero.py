@@ -10,7 +10,8 @@ labels, not measurements): :data:`ASSIGNED_FRICTION` = table 0.5, paper 0.2. A t
 ``texture_labeler`` publishes the coefficient under the robot and the sim stand-in
 (``sim/sphero.py``) sets its wheel friction from the same file.
 
-Command mapping (DESIGN.md, "Sphero commands"): speed = round(255·|u_forward|) with the reverse
+Command mapping (docs/architecture.md, "Sphero commands"): speed = round(255·|u_forward|) with the
+reverse
 flag when u_forward < 0; the Sphero heading (degrees, clockwise) = (previous commanded heading −
 degrees(u_turn)) mod 360, kept as a float and rounded when sent. The driver and the sim
 stand-in share one implementation, ``hardware.sphero_commands.SpheroCommandMapper``; this

@@ -1,12 +1,14 @@
 """A simulation session as the sim bridge runs it, without ROS: episodes in sequence on one
 sim-time axis, camera frames with their stamps, and command sanitising.
 
-Sim time never rewinds (DESIGN.md, "Episodes"): episode e+1 starts ``episode_gap_s`` after
+Sim time never rewinds (docs/architecture.md, "Episodes"): episode e+1 starts ``episode_gap_s``
+after
 episode e ended. Stamps are integer nanoseconds; a camera frame k is stamped
 round(k·10⁹/fps) and every step and episode start falls on a frame (with a camera, stamps are
 counted in frames, so the Sphero's 4/60 s steps do not drift from the frame grid).
 
-Lock-step contract (DESIGN.md, "Lock-step"): every published state is answered by exactly one
+Lock-step contract (docs/architecture.md, "Lock-step"): every published state is answered by
+exactly one
 command. The command that answers an episode's final state is not applied; it starts the next
 episode instead (so ``advance`` then returns no applied command).
 """
@@ -101,7 +103,7 @@ class SimBridgeSettings:
     @property
     def publishes_env_factors(self) -> bool:
         """Whether the bridge publishes /sim/env_factors: not for the Sphero stand-in, whose
-        friction label comes from texture_labeler as on hardware (DESIGN.md)."""
+        friction label comes from texture_labeler as on hardware (docs/architecture.md)."""
         return self.robot != "sphero"
 
 

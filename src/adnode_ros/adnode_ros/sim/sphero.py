@@ -1,6 +1,7 @@
 """The Sphero BOLT stand-in: the MuJoCo diff-drive robot run as a Sphero (no ROS).
 
-What it shares with the real set-up (paper Section 6, DESIGN.md): 15 Hz control on a 60 fps
+What it shares with the real set-up (paper Section 6, docs/architecture.md): 15 Hz control on a 60
+fps
 overhead camera (a command every 4 frames, dt = 4/60 s), two LED patches (the diff-drive's red
 front and blue rear discs), a pool-table-sized surface with paper patches from a texture layout
 file (``robots.sphero.read_layout``), the Sphero command mapping and the Sphero state layout

@@ -1,5 +1,6 @@
 """Quadrotor wind fields: the translational disturbance d (N, world frame) of the paper's
-quadrotor model (DESIGN.md "Task geometry"; the paper gives no parameters, these are ours).
+quadrotor model (docs/architecture.md "Task geometry"; the paper gives no parameters, these are
+ours).
 
 Every field has ``reset(seed)``, ``force(p, t, step) -> d`` and ``advance(dt)``:
 
@@ -300,7 +301,8 @@ class StepWind(WindField):
 
 def make_wind(name: str, **options) -> WindField:
     """Build a wind field by name (``constant``, ``sinusoidal``, ``fan``, ``piecewise``,
-    ``gust``, ``step``); ``options`` go to its constructor (e.g. ``d_x=3.5`` or ``force=[0, 1, 0]`` for
+    ``gust``, ``step``); ``options`` go to its constructor (e.g. ``d_x=3.5`` or ``force=[0, 1,
+    0]`` for
     ``constant``); a fan with ``direction`` / ``position`` and a piecewise field with
     ``direction`` are the Directed… subclasses."""
     if name == "fan" and ({"direction", "position"} & set(options)):

@@ -234,7 +234,7 @@ class PathCritic:
     in :class:`GoalCritic` (signed speed).
 
     The reference point p_ref,k is the path point v_ref·k·dt (arc length) ahead of the path
-    point closest to the current state, θ_ref,k the path heading there (DESIGN.md).
+    point closest to the current state, θ_ref,k the path heading there (docs/architecture.md).
 
     Args:
         path: the reference path.  horizon: H.  dt: control period, s.
@@ -363,7 +363,8 @@ class QuadrotorCritic:
 
 
 class MSDCritic:
-    """Mass-spring-damper: Σ_k w_p (x_k − x_goal)² + w_v ẋ_k² (DESIGN.md; x_goal = 0 there).
+    """Mass-spring-damper: Σ_k w_p (x_k − x_goal)² + w_v ẋ_k² (docs/architecture.md; x_goal = 0
+    there).
 
     Args:
         w_position, w_velocity: weights (1/m², s²/m²).  goal: x_goal, m.

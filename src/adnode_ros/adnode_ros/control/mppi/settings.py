@@ -1,5 +1,6 @@
 """MPPI settings: one frozen dataclass for the optimiser and the cost weights, and the paper's
-presets (appendix "Implementation Details of MPC"; the mass-spring-damper values are DESIGN.md's).
+presets (appendix "Implementation Details of MPC"; the mass-spring-damper values are
+docs/architecture.md's).
 
 The same values live in ``config/mppi_<preset>.yaml`` (node ``mppi_planner``) so the ROS planner
 node loads exactly what the tests check.
@@ -16,7 +17,8 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
 * Diff-drive path (J2): ``w_position`` = 100 1/m², ``w_velocity`` = 1 s²/m², ``w_heading`` =
   0.5 1/rad²: 1 cm of position error costs what 0.1 m/s of speed error costs, so position
   dominates the tracking RMSE the tables report while the heading term keeps the robot aligned
-  with the path; ``path_speed`` = v_ref = 0.3 m/s (DESIGN.md). The same unicycle drives the
+  with the path; ``path_speed`` = v_ref = 0.3 m/s (docs/architecture.md). The same unicycle drives
+  the
   stadium lap at about 5 mm RMSE (w_p = 10: about 11 mm; 1000: no better).
 * Quadrotor (J3 plus a velocity term; H 40 and N 4096 as the paper, λ, σ_yaw, the bounds and
   the weights ours). The paper's λ 0.05 and σ [0.25, 0.7, 0.7, 0.7] do not hover even with
