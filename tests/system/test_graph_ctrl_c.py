@@ -96,61 +96,89 @@ def wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: floa
     raise AssertionError(f"no {needle!r} in {path} within {timeout} s")
 
 
-def test_ctrl_c_at_random_moments_loses_nothing(tmp_path):
-    rng = random.Random(SEED)
-    domains = random.Random(f"{os.getpid()}-ctrl_c")
+def bridge_files(tmp_path: Path) -> dict[str, Path]:
+    """The bridge's params file per mode (small frames, a short lock-step wait)."""
     files = {}
     for mode in ("lockstep", "realtime"):
         files[mode] = tmp_path / f"bridge_{mode}.yaml"
         files[mode].write_text(yaml.safe_dump(
             {"sim_bridge": {"ros__parameters": {**BRIDGE, "mode": mode}}}))
+    return files
+
+
+def interrupted_run(tmp_path: Path, run: int, bridge: Path, delay: float, domains,
+                    sigint=signal.SIG_DFL) -> tuple[dict[str, int], str]:
+    """Start the recording graph with SIGINT's disposition ``sigint`` (SIG_IGN: as a shell
+    starts a background job), send SIGINT ``delay`` s after it started stepping, and check
+    that it stopped cleanly with a complete bag; (what the bag lists per topic, the graph's
+    output)."""
+    bag, logs, out = tmp_path / f"bag{run}", tmp_path / f"logs{run}", tmp_path / f"out{run}"
+    env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(domains))}
+    with out.open("w") as stdout:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "adnode_ros.cli", "graph", "sim_diffdrive", "--driver",
+             "random", "--record", str(bag), "--log-dir", str(logs), "--node-params",
+             f"sim_bridge={bridge}"],
+            stdout=stdout, stderr=subprocess.STDOUT, env=env,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, sigint))
+    try:
+        wait_for_line(logs / "sim_bridge.log", "recorder ready", proc, START_TIMEOUT_S)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)   # Ctrl-C
+        rc = proc.wait(STOP_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = out.read_text()
+    logs_text = {p.stem: p.read_text(errors="replace") for p in logs.glob("*.log")}
+    assert rc == 0, f"run {run}: exit {rc}\n{text}"
+    # the recorder stopped last, after every other node had exited cleanly
+    stopped = counts_line(STOPPED.search(text).group(1))
+    assert list(stopped)[-1] == "bag_recorder" and set(stopped.values()) == {0}, text
+    sent = counts_line(SENT.search(logs_text["sim_bridge"]).group(1)) \
+        | counts_line(SENT.search(logs_text["random_driver"]).group(1))
+    written = counts_line(CLOSED.search(logs_text["bag_recorder"]).group(1))
+    listed, by_rosbags, by_mcap, first = bag_counts(bag)
+    # what metadata.yaml counts is what both readers decode, and what the recorder wrote
+    assert listed == dict(by_rosbags) | {t: 0 for t in listed if t not in by_rosbags}
+    assert dict(by_rosbags) == dict(by_mcap)
+    assert listed == written
+    # 0 lost: the bag holds every message the bridge published
+    assert {t: listed[t] for t in sent} == sent, \
+        f"run {run} (Ctrl-C {delay:.2f} s in): bag {listed}, sent {sent}"
+    assert sent["/clock"] >= 1
+    # the first message of every topic: the episode starts at stamp 0 (in lock-step the
+    # tracker and estimator answer the first frame, re-published until the loop runs)
+    lockstep = "realtime" not in bridge.name
+    for topic in BRIDGE_TOPICS + (STAMPED_BY_OTHERS if lockstep else ()):
+        if listed.get(topic):
+            assert first[topic] == 0, (run, topic, first[topic])
+    return sent | {"messages": sum(listed.values()),
+                   "splits": len(list(bag.glob("*.mcap")))}, text
+
+
+def test_ctrl_c_at_random_moments_loses_nothing(tmp_path):
+    rng = random.Random(SEED)
+    domains = random.Random(f"{os.getpid()}-ctrl_c")
+    files = bridge_files(tmp_path)
     report = []
     for run in range(RUNS):
         mode = "realtime" if run % 4 == 3 else "lockstep"
         delay = 0.0 if run < 2 else rng.uniform(0.0, MAX_DELAY_S)
-        bag, logs, out = tmp_path / f"bag{run}", tmp_path / f"logs{run}", tmp_path / f"out{run}"
-        env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(domains))}
-        with out.open("w") as stdout:
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "adnode_ros.cli", "graph", "sim_diffdrive", "--driver",
-                 "random", "--record", str(bag), "--log-dir", str(logs), "--node-params",
-                 f"sim_bridge={files[mode]}"],
-                stdout=stdout, stderr=subprocess.STDOUT, env=env,
-                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-        try:
-            wait_for_line(logs / "sim_bridge.log", "recorder ready", proc, START_TIMEOUT_S)
-            time.sleep(delay)
-            proc.send_signal(signal.SIGINT)   # Ctrl-C
-            rc = proc.wait(STOP_TIMEOUT_S)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-        text = out.read_text()
-        logs_text = {p.stem: p.read_text(errors="replace") for p in logs.glob("*.log")}
-        assert rc == 0, f"run {run}: exit {rc}\n{text}"
-        # the recorder stopped last, after every other node had exited cleanly
-        stopped = counts_line(STOPPED.search(text).group(1))
-        assert list(stopped)[-1] == "bag_recorder" and set(stopped.values()) == {0}, text
-        sent = counts_line(SENT.search(logs_text["sim_bridge"]).group(1)) \
-            | counts_line(SENT.search(logs_text["random_driver"]).group(1))
-        written = counts_line(CLOSED.search(logs_text["bag_recorder"]).group(1))
-        listed, by_rosbags, by_mcap, first = bag_counts(bag)
-        # what metadata.yaml counts is what both readers decode, and what the recorder wrote
-        assert listed == dict(by_rosbags) | {t: 0 for t in listed if t not in by_rosbags}
-        assert dict(by_rosbags) == dict(by_mcap)
-        assert listed == written
-        # 0 lost: the bag holds every message the bridge published
-        assert {t: listed[t] for t in sent} == sent, \
-            f"run {run} ({mode}, Ctrl-C {delay:.2f} s in): bag {listed}, sent {sent}"
-        assert sent["/clock"] >= 1
-        # the first message of every topic: the episode starts at stamp 0 (in lock-step the
-        # tracker and estimator answer the first frame, re-published until the loop runs)
-        for topic in BRIDGE_TOPICS + (STAMPED_BY_OTHERS if mode == "lockstep" else ()):
-            if listed.get(topic):
-                assert first[topic] == 0, (run, topic, first[topic])
-        report.append(f"{mode} {delay:.2f} s: {sent['/cmd_applied']} steps, "
-                      f"{sum(listed.values())} messages, {len(list(bag.glob('*.mcap')))} splits")
+        got, _ = interrupted_run(tmp_path, run, files[mode], delay, domains)
+        report.append(f"{mode} {delay:.2f} s: {got['/cmd_applied']} steps, "
+                      f"{got['messages']} messages, {got['splits']} splits")
     print("\n" + "\n".join(report))
+
+
+def test_a_graph_started_with_sigint_ignored_stops_on_sigint(tmp_path):
+    """A script's background job (``adnode graph … &``) starts with SIGINT ignored: the graph
+    installs its own handler, so SIGINT stops it as Ctrl-C does, every node exits 0 and the
+    bag is complete (interrupted_run's checks)."""
+    domains = random.Random(f"{os.getpid()}-sigint-ignored")
+    got, text = interrupted_run(tmp_path, 0, bridge_files(tmp_path)["lockstep"], 1.0, domains,
+                                sigint=signal.SIG_IGN)
+    assert "stopping (the recorder last)" in text and got["/cmd_applied"] >= 1
 
 
 if __name__ == "__main__":

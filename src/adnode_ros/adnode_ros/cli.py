@@ -50,7 +50,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from adnode_ros.demo import run_demo
 
     return run_demo(out_dir=Path(args.out), steps=args.steps, field=args.field, seed=args.seed,
-                    model=args.model)
+                    model=args.model, bound_steps=args.bound_steps)
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
@@ -683,6 +683,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default="models/diffdrive/adnode_p2",
                    help="checkpoint directory of the dynamics model")
     p.add_argument("--steps", type=int, default=150, help="control-step limit")
+    p.add_argument("--bound-steps", type=int, default=120,
+                   help="exit 1 unless the robot is within 10 mm of the goal by this step "
+                   "(the README's claim for the shipped model; 0: any step within --steps)")
     p.add_argument("--field", default="radial", help="friction field")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_cmd_demo)

@@ -30,6 +30,10 @@ DEMO_MODEL = "models/diffdrive/adnode_p2"
 GOAL = (0.0, 0.0)
 GOAL_TOLERANCE_M = 0.01
 STEP_LIMIT = 150
+#: The README's claim for the shipped model from DEMO_START: within GOAL_TOLERANCE_M by this
+#: step, on any x86-64 CPU (measured: step 93 on an Intel Xeon; 96 on an AMD EPYC, 97 there
+#: with torch's generic kernels, 95 with MKL_CBWR=COMPATIBLE). The demo exits 1 beyond it.
+BOUND_STEPS = 120
 #: Wall seconds a goal run may take (start-up included) before it is abandoned.
 RUN_TIMEOUT_S = 600.0
 #: The bridge's lock-step re-publish period in the demo, wall s (the planner's watchdog: 2×).
@@ -124,10 +128,14 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
 
 
 def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed: int = 0,
-             model: str = DEMO_MODEL) -> int:
+             model: str = DEMO_MODEL, bound_steps: int = BOUND_STEPS) -> int:
     """Run the demo; writes ``out_dir/demo_trajectory.png`` and the bag ``out_dir/bag``;
-    returns 0 when the graph ran and every node exited cleanly (whether the robot reached the
-    goal is printed; tests/system/test_graph_diffdrive.py asserts it)."""
+    returns 0 when the graph ran, every node exited cleanly and the robot came within
+    GOAL_TOLERANCE_M of the goal by step ``bound_steps`` (0: any step within ``steps``),
+    1 otherwise."""
+    if bound_steps < 0 or steps < 1:
+        raise ValueError(f"--steps must be >= 1 and --bound-steps >= 0, got {steps}, "
+                         f"{bound_steps}")
     from adnode_ros.sim.friction_fields import make_field
     from adnode_ros.sim.plotting import plot_trajectory
 
@@ -158,4 +166,8 @@ def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed
               f"{np.median(latency):.1f} ms median")
     print(f"demo: nodes exited {'cleanly' if clean else run.exit_codes}; bag {bag}; "
           f"plot {png}; logs {out_dir}")
-    return 0 if clean else 1
+    bound = min(bound_steps or steps, steps)
+    within = run.reached and run.reached_step <= bound
+    print(f"demo: {'within' if within else 'MISSED'} the bound: {GOAL_TOLERANCE_M * 1e3:.0f} mm "
+          f"by step {bound}")
+    return 0 if clean and within else 1

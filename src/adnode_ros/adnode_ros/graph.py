@@ -437,6 +437,23 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
         raise ValueError("--respawn and --exit-on-node-exit exclude each other")
     if not respawn_delay_s >= 0:
         raise ValueError(f"--respawn-delay must be >= 0 s, got {respawn_delay_s}")
+    # Our own handlers for both signals, whatever this process inherited: a shell starts a
+    # background job with SIGINT ignored, and Python then installs no KeyboardInterrupt.
+    old = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _watch_graph(name, log_dir, overrides, record, driver, params_files, respawn,
+                            respawn_delay_s, exit_on_node_exit, env, part)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _watch_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any]],
+                 record: bool, driver: str | None,
+                 params_files: Mapping[str, Sequence[str | Path]], respawn: bool,
+                 respawn_delay_s: float, exit_on_node_exit: bool,
+                 env: Mapping[str, str] | None, part: str | None) -> int:
+    """:func:`run_graph` once its signal handlers are installed."""
     try:
         processes = start_graph(name, log_dir, overrides, record, env=env, driver=driver,
                                 params_files=params_files, part=part)
@@ -451,7 +468,6 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
     exited: list[str] = []
     reported: set[int] = set()   # indices in processes of exits already reported
     due: dict[int, float] = {}   # index in processes -> when to respawn it (monotonic s)
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         while True:
             time.sleep(WATCH_PERIOD_S)
@@ -481,8 +497,6 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
                 break
     except KeyboardInterrupt:
         print(f"graph {name}: stopping (the recorder last)", flush=True)
-    finally:
-        signal.signal(signal.SIGTERM, old_term)
     codes = stop_graph(processes)
     for proc in processes:   # the one-line errors of every node that stopped with one
         errors = [line for line in proc.log_tail(LOG_TAIL_LINES) if line.startswith("error:")]

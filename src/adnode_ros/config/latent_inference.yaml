@@ -23,3 +23,4 @@ latent_inference:
       guard_horizon: 5
       explore_prob: 0.1
       output_path: ""
+      queue_size: 256

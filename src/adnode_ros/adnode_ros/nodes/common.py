@@ -5,6 +5,7 @@ from __future__ import annotations
 import faulthandler
 import importlib
 import re
+import signal
 import sys
 from collections.abc import Callable
 
@@ -87,6 +88,10 @@ def run_node(factory: Callable[[], Node], args=None,
     included) prints one line naming the problem and exits 2, an exception of a type in
     ``exit_codes`` one line and its code."""
     use_command_line(args)
+    # Ctrl-C ends the node however it was started: a process started with SIGINT ignored (a
+    # background job of a script) would otherwise never hear it before the spin installs its
+    # own handlers.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         check_params_files(sys.argv if args is None else args)
         rclpy.init(args=args)

@@ -4,16 +4,18 @@ The worker runs :class:`~adnode_ros.training.env_estimator.EnvEstimator` (the es
 the environment factors through the frozen g and state net, one torch thread) on a private copy
 of the model, fed the transitions the node submits (no privileged topic); after each kept update
 it offers z̃ = g(ê), which the node publishes from then on (:meth:`OnlineWorker.take_latent`).
-Node thread and worker share only a queue and one lock-protected slot, so a latent never waits
-for an update. The estimate carries across the node's episodes (the robot stays where it is);
+Node thread and worker share only a bounded queue and one lock-protected slot, so a latent
+never waits for an update; a worker slower than the odometry falls behind by at most
+``queue_size`` transitions: beyond, the oldest queued one is dropped and counted
+(``online_dropped`` in /diagnostics), since the estimate should follow the newest data. The estimate carries across the node's episodes (the robot stays where it is);
 on shutdown the adapted checkpoint keeps it as the prior of the next run.
 """
 
 from __future__ import annotations
 
 import copy
-import queue
 import threading
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,11 +42,15 @@ class OnlineLearningSettings(EnvEstimatorSettings):
                                   "(its explore_prob parameter), recorded in the checkpoint")
     output_path: str = setting("", "checkpoint directory the adapted model is saved to on "
                                "shutdown; empty = <model_path>_online")
+    queue_size: int = setting(256, "transitions the worker may fall behind by; beyond, the "
+                              "oldest queued one is dropped (counted as online_dropped)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError("explore_prob must be in [0, 1]")
+        if self.queue_size < 1:
+            raise ValueError(f"queue_size must be >= 1, got {self.queue_size}")
 
     def output_for(self, model_path: str) -> Path:
         """Where the adapted checkpoint goes: ``output_path``, else ``model_path`` as given +
@@ -72,21 +78,42 @@ class OnlineWorker:
             prior = (np.asarray(adapted["prior_mean"], float),
                      np.asarray(adapted["prior_cov"], float))
         self.estimator = EnvEstimator(self.model, settings, prior)
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._queue: deque = deque()
+        self._queued = threading.Condition()   # guards _queue and dropped
         self._lock = threading.Lock()
         self._offer: np.ndarray | None = self._latent()
         self._stop = threading.Event()
-        #: Samples submitted by the node, and observed so far.
+        #: Samples submitted by the node, observed so far, and dropped (the queue was full).
         self.submitted = 0
         self.samples = 0
+        self.dropped = 0
         self.error: str = ""
         self._thread = threading.Thread(target=self._run, name="online_learning", daemon=True)
         self._thread.start()
 
     def submit(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray) -> None:
-        """Queue one transition: x_k [nx], u_k [nu], x_{k+1} [nx]."""
-        self.submitted += 1
-        self._queue.put((state, action, next_state))
+        """Queue one transition: x_k [nx], u_k [nu], x_{k+1} [nx]; with ``queue_size`` already
+        waiting, the oldest of them is dropped (counted in :attr:`dropped`)."""
+        with self._queued:
+            self.submitted += 1
+            if len(self._queue) >= self.settings.queue_size:
+                self._queue.popleft()
+                self.dropped += 1
+            self._queue.append((state, action, next_state))
+            self._queued.notify()
+
+    def _next(self, timeout: float | None) -> tuple | None:
+        """The oldest queued transition, waiting up to ``timeout`` s (None: do not wait)."""
+        with self._queued:
+            if not self._queue and timeout is not None:
+                self._queued.wait(timeout)
+            return self._queue.popleft() if self._queue else None
+
+    @property
+    def queued(self) -> int:
+        """Transitions waiting for the worker."""
+        with self._queued:
+            return len(self._queue)
 
     def take_latent(self) -> np.ndarray | None:
         """z̃ = g(ê) [nz] of the newest estimate not yet taken."""
@@ -106,6 +133,7 @@ class OnlineWorker:
     def diagnostics(self) -> dict[str, object]:
         """What /diagnostics reports of online learning."""
         return {"online_samples": self.samples, "online_updates": self.updates,
+                "online_queued": self.queued, "online_dropped": self.dropped,
                 "online_estimate": " ".join(f"{v:.4g}" for v in self.estimate),
                 "online_error": self.error}
 
@@ -115,9 +143,8 @@ class OnlineWorker:
     def _run(self) -> None:
         torch.set_num_threads(1)
         while not self._stop.is_set():
-            try:
-                item = self._queue.get(timeout=POLL_S)
-            except queue.Empty:
+            item = self._next(POLL_S)
+            if item is None:
                 continue
             try:
                 kept = self.estimator.observe(*item)
@@ -135,11 +162,7 @@ class OnlineWorker:
         the model with the adapted estimate as its prior there and return its path."""
         self._stop.set()
         self._thread.join()
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                break
+        while (item := self._next(None)) is not None:
             try:
                 self.estimator.observe(*item)
                 self.samples += 1
