@@ -473,14 +473,15 @@ REPRODUCIBILITY = (
     "`/cmd_applied`) re-run on the same machine with the same `--threads` and `--batch`. "
     "Statistically: the same tables on another CPU. Float32 kernels differ in the last bits "
     "between CPUs (AVX-512 or AVX2 code paths, MKL's dispatch; `ATEN_CPU_CAPABILITY=default` "
-    "changes them too) and a closed loop amplifies that, so single episodes end a few steps or "
-    "millimetres apart (e.g. Table 1 P2 seed 0 ends at 8.8 mm on an Intel Xeon and 10.0 mm on "
-    "an AMD EPYC) while the criteria below are statements about means and paired-bootstrap "
-    "intervals over 16–50 runs, which hold on either (re-run on an AMD EPYC, 50 seeds: Table 1 "
-    "P2 94 % / fixed NODE 56 % against 98 / 64 % recorded; Table 2 period 10 P2 98 % against "
-    "92 %; Table 5 P2 94 % against 90 %). The tests compare with committed numbers only in "
-    "float64 over the first 50 steps of an episode, to 1e-6 "
-    "(`tests/unit/test_eval_records_unchanged.py`).")
+    "changes them too) and a closed loop amplifies that: re-run on an AMD EPYC, none of the "
+    "300 goal episodes of AD-NODE (Phase 2) and the fixed NODE in Tables 1, 2 (period 10) and 5 "
+    "ends with the steps and distance recorded on the Intel Xeon, and 2–12 per cell of 50 flip "
+    "success, while the success rates stay within a few points (P2 94 / 98 / 94 % against "
+    "98 / 92 / 90 % recorded; fixed NODE 56 / 64 / 62 % against 64 / 62 / 66 %; "
+    "`results/cross_cpu_goal_cells.md`, made by `scripts/cross_cpu_goal_cells.py`). The "
+    "criteria below are statements about means and paired-bootstrap intervals over 16–50 runs "
+    "for that reason. The tests compare with committed numbers only in float64 over the first "
+    "50 steps of an episode, to 1e-6 (`tests/unit/test_eval_records_unchanged.py`).")
 
 
 def write_report(out: str | Path = "RESULTS.md", results_dir: str | Path = DEFAULT_OUT,
