@@ -8,6 +8,7 @@ import pytest
 from adnode_ros.nodes import conversions as conv
 from adnode_ros.nodes.sim_bridge import SimBridge
 from adnode_ros.robots import get_robot
+from adnode_ros.robots.sphero import heading_of, yaw_to_heading_deg
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
@@ -25,7 +26,7 @@ def spin_until(ros, predicate, timeout: float = 20) -> bool:
 def graph(ros):
     bridge = ros.add(SimBridge(parameter_overrides=[
         Parameter("robot", value="sphero"), Parameter("layout", value="layout1"),
-        Parameter("initial_state", value=[-1.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+        Parameter("initial_state", value=[-1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]),
         Parameter("camera_fps", value=60.0), Parameter("camera_width", value=160),
         Parameter("camera_height", value=120), Parameter("lockstep_wait_s", value=0.3)]))
     probe = ros.probe("probe", listen={TRUTH: Odometry, IMAGES: Image, APPLIED: TwistStamped},
@@ -58,5 +59,9 @@ def test_sphero_bridge_steps_four_frames_per_command_in_the_sphero_layout(graph,
     assert [conv.stamp_ns(m.header.stamp) for m in got["applied"]] == stamps[:-1]
     # the applied action is the action; the Sphero command went through the driver's mapping
     assert got["applied"][-1].twist.linear.x == pytest.approx(0.6)
+    # u_turn relative to the heading at the last command's state (not integrated over six)
+    before = next(m for m in got["truth"] if conv.stamp_ns(m.header.stamp) == stamps[-2])
+    measured = yaw_to_heading_deg(float(heading_of(conv.state_from_odometry(SPEC, before))))
     last = bridge.session.sim.last_command
-    assert last.speed == 153 and last.heading == round(-6 * np.degrees(0.1)) % 360
+    assert last.speed == 153 and last.heading == round(measured - np.degrees(0.1)) % 360
+    assert last.heading != round(-6 * np.degrees(0.1)) % 360

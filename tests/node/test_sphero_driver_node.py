@@ -25,16 +25,17 @@ from sensor_msgs.msg import BatteryState
 
 NS = 1_000_000_000
 TIMEOUT_S = 0.3
-#: (u_forward, u_turn rad) -> the (speed, heading deg, reverse) the toy must get, by hand from
-#: docs/architecture.md: speed = round(255·|u_f|), heading = (previous - degrees(u_turn)) mod 360
-#: from 0.
+#: (u_forward, u_turn rad), the odometry's yaw (rad) -> the (speed, heading deg, reverse) the
+#: toy must get, by hand from docs/architecture.md: speed = round(255·|u_f|), heading =
+#: (measured heading - degrees(u_turn)) mod 360, the measured heading = degrees(-yaw) mod 360
+#: (yaw_at_zero_rad 0).
 COMMANDS = [
-    ((0.5, 0.0), (128, 0, False)),
-    ((1.0, math.radians(30.0)), (255, 330, False)),
-    ((-0.2, -math.pi / 4), (51, 15, True)),
-    ((3.0, 2.0), (255, 330, False)),          # clipped to (1, pi/4)
-    ((0.0, -0.1), (0, 336, False)),           # 330 + 5.73 deg
-    ((-1.0, 0.0), (255, 336, True)),
+    ((0.5, 0.0), 0.0, (128, 0, False)),
+    ((1.0, math.radians(30.0)), 0.0, (255, 330, False)),
+    ((-0.2, -math.pi / 4), math.radians(-90.0), (51, 135, True)),   # 90 + 45
+    ((3.0, 2.0), math.radians(10.0), (255, 305, False)),            # clipped: 350 - 45
+    ((0.0, -0.1), math.radians(-20.0), (0, 26, False)),             # 20 + 5.73
+    ((-1.0, 0.0), math.pi, (255, 180, True)),
 ]
 APPLIED, BATTERY = "/cmd_applied", "/sphero/battery"
 
@@ -58,8 +59,10 @@ def cmd(probe, u_forward: float, u_turn: float) -> None:
     probe.send("/cmd_vel", msg)
 
 
-def odom(probe, stamp: int) -> None:
+def odom(probe, stamp: int, yaw: float = 0.0) -> None:
     msg = Odometry()
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(yaw / 2), \
+        math.cos(yaw / 2)
     msg.header.stamp = conv.stamp_msg(stamp)
     msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
     probe.send("/robot/odom", msg)
@@ -92,9 +95,9 @@ def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driv
     t = 10 * NS
     clock(probe, t)
     assert ros.spin_until(lambda: driver.get_clock().now().nanoseconds == t)
-    for k, ((u_forward, u_turn), want) in enumerate(COMMANDS):
+    for k, ((u_forward, u_turn), yaw, want) in enumerate(COMMANDS):
         odom_stamp = t - NS // 60
-        odom(probe, odom_stamp)
+        odom(probe, odom_stamp, yaw)
         assert ros.spin_until(lambda s=odom_stamp: driver.stamps.latest_ns == s)
         cmd(probe, u_forward, u_turn)
         assert ros.spin_until(lambda n=k: len(toy.drives) == n + 2 and
@@ -117,7 +120,7 @@ def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driv
     assert len(toy.drives) == len(COMMANDS) + 1      # 0.9 timeout after the last: no stop
     clock(probe, t + round(1.5 * TIMEOUT_S * NS))
     assert ros.spin_until(lambda: len(toy.drives) == len(COMMANDS) + 2), "no stop on timeout"
-    assert toy.drives[-1] == (0, 336, False)          # speed 0, heading held
+    assert toy.drives[-1] == (0, 180, False)          # speed 0, heading held
     assert ros.spin_until(lambda: len(applied_msgs) == len(COMMANDS) + 1)
     assert (applied_msgs[-1].twist.linear.x, applied_msgs[-1].twist.angular.z) == (0.0, 0.0)
     clock(probe, t + 3 * TIMEOUT_S * NS)
@@ -125,7 +128,7 @@ def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driv
     assert len(toy.drives) == len(COMMANDS) + 2      # one stop per silence
     cmd(probe, 0.25, 0.0)                              # a new command drives again
     assert ros.spin_until(lambda: len(toy.drives) == len(COMMANDS) + 3)
-    assert toy.drives[-1] == (64, 336, False)
+    assert toy.drives[-1] == (64, 180, False)        # relative to the last odometry's yaw
     assert ros.spin_until(lambda: battery and diags(probe))
     assert battery[-1].voltage == pytest.approx(4.05) and battery[-1].present
     assert math.isnan(battery[-1].percentage)
@@ -137,7 +140,7 @@ def test_exact_roll_commands_applied_stamps_and_the_stop_on_a_stale_command(driv
 def test_shutdown_stops_the_robot_and_disconnects(driver_graph, ros):
     toy = FakeBolt()
     driver, probe = driver_graph(toy, initial_heading_deg=45.0)
-    cmd(probe, 0.8, 0.0)
+    cmd(probe, 0.8, 0.0)   # before any odometry: relative to the initial heading
     assert ros.spin_until(lambda: len(toy.drives) == 2)
     assert toy.drives[-1] == (204, 45, False)
     ros.executor.remove_node(driver)

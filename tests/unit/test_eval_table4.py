@@ -36,13 +36,13 @@ def node_params(files, node: str) -> dict:
 
 
 def circle_states(fraction: float, offset_m: float = 0.0, n: int = 400) -> np.ndarray:
-    """Sphero states [n, 6] along ``fraction`` of the Table 4 circle (counter-clockwise from
+    """Sphero states [n, 7] along ``fraction`` of the Table 4 circle (counter-clockwise from
     its top) at radius 0.4 m + ``offset_m``."""
     a = math.pi / 2 + np.linspace(0.0, 2 * math.pi * fraction, n)
     r = SPHERO_CIRCLE_RADIUS + offset_m
     th = a + math.pi / 2
     return np.stack([r * np.cos(a), r * np.sin(a), np.cos(th), np.sin(th),
-                     np.zeros(n), np.zeros(n)], axis=1)
+                     np.zeros(n), np.zeros(n), np.zeros(n)], axis=1)
 
 
 def test_starts_lie_on_table_in_layout_1_and_on_paper_in_layout_2():
@@ -66,7 +66,7 @@ def test_starts_lie_on_table_in_layout_1_and_on_paper_in_layout_2():
 def test_goal_metric_is_the_minimum_distance():
     x = np.linspace(0.9, -0.2, 12)   # passes 0.1 m from the goal's side... and through it
     states = np.stack([x, np.full_like(x, 0.003), np.ones_like(x), np.zeros_like(x),
-                       np.zeros_like(x), np.zeros_like(x)], axis=1)
+                       np.zeros_like(x), np.zeros_like(x), np.zeros_like(x)], axis=1)
     m = table4.goal_metrics(states)
     assert m["min_distance_mm"] == pytest.approx(3.0, abs=1e-9)   # at x = 0: 3 mm off
     assert m["final_distance_mm"] == pytest.approx(1e3 * math.hypot(0.2, 0.003))
@@ -81,10 +81,24 @@ def test_path_metric_is_the_mean_distance_over_one_lap_and_an_unfinished_lap_fai
     assert not half["lap_complete"] and half["progress_m"] == pytest.approx(
         math.pi * SPHERO_CIRCLE_RADIUS, rel=1e-3)
     assert half["mean_distance_mm"] < 0.1
-    assert table4.metric_value("path", half) == table4.PATH_FAIL_MM
+    assert table4.metric_value("path", half) == table4.FAIL_MM
     # a quick run asks for no lap: its mean is the value, not a fail
     quick = {**half, "lap_required": False}
     assert not table4.path_failed(quick) and table4.metric_value("path", quick) < 0.1
+
+
+def test_a_run_that_leaves_the_table_is_a_fail_in_either_task():
+    layout = read_layout("layout1")
+    x = np.linspace(0.0, layout.table.x_max + 0.1, 20)   # drives off the +x edge
+    states = np.stack([x, np.zeros_like(x), np.ones_like(x)] + [np.zeros_like(x)] * 4, axis=1)
+    left = table4.left_table(states, layout)
+    assert left["left_table"] and states[left["left_table_step"], 0] > layout.table.x_max
+    assert states[left["left_table_step"] - 1, 0] <= layout.table.x_max
+    goal = {**table4.goal_metrics(states), **left}
+    assert goal["min_distance_mm"] == 0.0 and table4.metric_value("goal", goal) == table4.FAIL_MM
+    assert not table4.left_table(states[:5], layout)["left_table"]
+    lap = {**table4.path_metrics(circle_states(1.1, offset_m=0.01)), "left_table": True}
+    assert table4.metric_value("path", lap) == table4.FAIL_MM
 
 
 def test_the_episode_runs_the_sim_graph_with_the_task_preset_for_both_models(tmp_path):
@@ -97,8 +111,9 @@ def test_the_episode_runs_the_sim_graph_with_the_task_preset_for_both_models(tmp
     assert set(over) <= nodes
     bridge = over["sim_bridge"]
     np.testing.assert_allclose(bridge["initial_state"], [start[0], start[1], math.cos(start[2]),
-                                                         math.sin(start[2]), 0.0, 0.0])
+                                                         math.sin(start[2]), 0.0, 0.0, 0.0])
     assert (bridge["layout"], bridge["episodes"], bridge["episode_steps"]) == ("layout2", 1, 252)
+    assert bridge["end_off_table"]   # a run that leaves the table ends there
     assert over["texture_labeler"]["layout"] == "layout2"
     planner = over["mppi_planner"]
     assert planner["task"] == "sphero_circle" and planner["warmup_seed"] == planner["seed"] == 1

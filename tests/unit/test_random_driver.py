@@ -86,17 +86,18 @@ def test_nominal_noise_draws_have_the_set_mean_and_spread():
 
 def test_near_an_edge_the_rule_brakes_turns_toward_the_centre_then_drives():
     driver = RandomDriver(RandomDriverSettings(seed=0))
-    # at rest facing +x at the origin: commanded heading 0
+    # at rest facing +x at the origin
     assert not driver.act(0, state_from_pose_velocity(0.0, 0.0, 0.0, 0.0, 0.0)).returning
     # heading for the +x edge at 0.8 m/s: look-ahead 1.3 m is past the 0.3 m margin (x ≤ 0.97)
     step = driver.act(66_666_667, state_from_pose_velocity(0.9, 0.0, 0.0, 0.8, 0.0))
     assert step.returning and step.action[0] == 0.0          # brake: no forward command
     assert abs(step.action[1]) == pytest.approx(math.pi / 4)  # the centre is behind: full turn
-    # facing the centre (heading π) with the commanded heading there: drive back slowly
-    driver.commanded_yaw = math.pi
+    # nearly facing the centre: drive back slowly, steering by the remaining heading error
+    # (u_turn is relative to the measured heading)
     step = driver.act(133_333_333, state_from_pose_velocity(1.05, 0.1, math.pi - 0.2, 0, 0))
     assert step.returning and step.action[0] == pytest.approx(0.3)
-    assert step.action[1] == pytest.approx(math.atan2(-0.1, -1.05) + math.pi, abs=1e-9)
+    assert step.action[1] == pytest.approx(
+        math.remainder(math.atan2(-0.1, -1.05) - (math.pi - 0.2), 2 * math.pi), abs=1e-9)
     # it lets go only margin + release (0.4 m) inside the edges
     assert driver.act(200_000_000, state_from_pose_velocity(0.9, 0.0, math.pi, 0, 0)).returning
     assert not driver.act(266_666_667,
@@ -108,13 +109,12 @@ def test_repeated_stamps_are_not_answered_and_a_gap_starts_an_episode():
     s = state_from_pose_velocity(0.0, 0.0, 1.0, 0.0, 0.0)
     first = driver.act(0, s)
     assert first is not None and driver.act(0, s) is None
-    assert driver.commanded_yaw == pytest.approx(1.0 + first.action[1])
-    driver.act(66_666_667, s)
-    gap = 66_666_667 + 4 * 66_666_667   # > 3·dt: a new episode from the robot's heading
-    driver.act(gap, state_from_pose_velocity(0.0, 0.0, -2.0, 0.0, 0.0))
+    second = driver.act(66_666_667, s)
+    assert np.array_equal(second.action, first.action)   # held (hold_steps 5)
+    gap = 66_666_667 + 4 * 66_666_667   # > 3·dt: a new episode: a fresh draw
+    third = driver.act(gap, state_from_pose_velocity(0.0, 0.0, -2.0, 0.0, 0.0))
     assert driver.episodes.episodes == 2
-    assert driver.commanded_yaw == pytest.approx(
-        math.remainder(-2.0 + driver._held[1], 2 * math.pi))
+    assert not np.array_equal(third.action, first.action)
 
 
 @pytest.mark.parametrize("params, match", [

@@ -31,7 +31,7 @@ TABLE = {"x": [-1.27, 1.27], "y": [-0.635, 0.635]}
 
 def test_spec_is_the_papers_layout_at_exactly_four_sixtieths_of_a_second():
     assert "sphero" in ROBOT_NAMES
-    assert SPEC.state_labels == ("x", "y", "cos_theta", "sin_theta", "vx", "vy")
+    assert SPEC.state_labels == ("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega")
     assert SPEC.action_labels == ("u_forward", "u_turn")
     assert SPEC.action_low == (-1.0, -math.pi / 4) and SPEC.action_high == (1.0, math.pi / 4)
     assert SPEC.dt == 4 / 60 and round(SPEC.dt * 60) == 4
@@ -110,32 +110,34 @@ def test_unreadable_layout_file_is_one_clear_error(tmp_path):
 
 
 def _history(theta0: float, turn: float, speed: float) -> torch.Tensor:
-    """[1, 5, 6] states of a robot driving at ``speed`` along its heading, turning ``turn``
+    """[1, 5, 7] states of a robot driving at ``speed`` along its heading, turning ``turn``
     rad per step from heading ``theta0``, starting at (0.3, −0.2)."""
     rows, p = [], np.array([0.3, -0.2])
     for k in range(5):
         th = theta0 + k * turn
         v = speed * (1 + 0.1 * k) * np.array([math.cos(th), math.sin(th)])
-        rows.append([p[0], p[1], math.cos(th), math.sin(th), v[0], v[1]])
+        rows.append([p[0], p[1], math.cos(th), math.sin(th), v[0], v[1], turn / SPEC.dt])
         p = p + v * SPEC.dt
     return torch.tensor([rows], dtype=torch.float64)
 
 
 def test_feature_map_reads_heading_vector_and_robot_frame_history():
     lay = StateLayout(SPEC)
-    assert lay.feature_dim == 4          # cos, sin, vx, vy (position is invariant)
-    assert lay.history_dim == 6          # (forward, lateral, turn) and their changes
+    assert lay.feature_dim == 5          # cos, sin, vx, vy, ω (position is invariant)
+    assert lay.history_dim == 8          # (forward, lateral, turn, ω) and their changes
     a, b = _history(0.2, 0.1, 0.5), _history(2.9, 0.1, 0.5)
     ha, hb = lay.history_features(a), lay.history_features(b)
     torch.testing.assert_close(ha, hb)   # the same manoeuvre pointing elsewhere
-    np.testing.assert_allclose(ha[0, 1:, 2].numpy(), 0.1, atol=1e-12)   # turn per step, rad
+    np.testing.assert_allclose(ha[0, 1:, 3].numpy(), 0.1, atol=1e-12)   # turn per step, rad
+    np.testing.assert_allclose(ha[0, :, 2].numpy(), 0.1 / SPEC.dt, atol=1e-12)   # ω, rad/s
     np.testing.assert_allclose(ha[0, :, 1].numpy(), 0.0, atol=1e-12)    # no lateral speed
     np.testing.assert_allclose(ha[0, :, 0].numpy(), 0.5 * (1 + 0.1 * np.arange(5)))
     turned = lay.history_features(_history(0.2, -0.3, 0.5))
-    np.testing.assert_allclose(turned[0, 1:, 2].numpy(), -0.3, atol=1e-12)
-    x = torch.tensor([[0.0, 0.0, 2.0, 2.0, 0.1, 0.0]])
+    np.testing.assert_allclose(turned[0, 1:, 3].numpy(), -0.3, atol=1e-12)
+    x = torch.tensor([[0.0, 0.0, 2.0, 2.0, 0.1, 0.0, 0.3]])
     np.testing.assert_allclose(lay.canonical(x)[0, 2:4].numpy(), [0.5 ** 0.5] * 2)
-    np.testing.assert_allclose(lay.canonical(x)[0, [0, 1, 4, 5]].numpy(), [0, 0, 0.1, 0])
+    np.testing.assert_allclose(lay.canonical(x)[0, [0, 1, 4, 5, 6]].numpy(),
+                               [0, 0, 0.1, 0, 0.3], rtol=1e-6)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -150,7 +152,7 @@ def test_every_model_kind_takes_the_sphero_state(kind):
         z = model.encode_history(torch.cat([_history(0.4, 0.05, 0.3).float(),
                                             torch.zeros(1, 5, 2)], -1).repeat(3, 1, 1))
     out = model.rollout(state, actions, z)
-    assert out.shape == (3, 4, 6) and torch.all(torch.isfinite(out))
+    assert out.shape == (3, 4, 7) and torch.all(torch.isfinite(out))
     torch.testing.assert_close(out[..., 2:4].norm(dim=-1), torch.ones(3, 4))
 
 

@@ -10,7 +10,8 @@ import pytest
 from adnode_ros.hardware.sphero_commands import SpheroCommandMapper
 from adnode_ros.perception.blob_tracker import BlobTracker
 from adnode_ros.perception.camera import CameraIntrinsics
-from adnode_ros.robots.sphero import heading_deg_to_yaw, heading_of, read_layout
+from adnode_ros.robots.frames import wrap_angle
+from adnode_ros.robots.sphero import heading_of, read_layout, yaw_to_heading_deg
 from adnode_ros.settings import SettingsError, from_mapping
 from adnode_ros.sim.base import make_simulator
 from adnode_ros.sim.session import NS_PER_S, SimBridgeSettings, SimSession
@@ -28,8 +29,9 @@ def test_time_advances_exactly_four_sixtieths_per_step_in_the_sphero_layout():
     for _ in range(15):
         state = sim.step(np.array([0.3, 0.1]))
     assert sim.time == pytest.approx(1.0, abs=1e-12) and sim.step_index == 15
-    assert state.shape == (6,) and np.hypot(state[2], state[3]) == pytest.approx(1.0)
+    assert state.shape == (7,) and np.hypot(state[2], state[3]) == pytest.approx(1.0)
     assert heading_of(state) == pytest.approx(sim.inner.state[2])
+    assert state[6] == sim.inner.state[5]   # the yaw rate, rad/s
 
 
 def test_u_forward_is_a_fraction_of_the_one_metre_per_second_full_speed():
@@ -49,19 +51,23 @@ def test_u_forward_is_a_fraction_of_the_one_metre_per_second_full_speed():
     assert state[2] == pytest.approx(1.0, abs=1e-3)
 
 
-def test_u_turn_moves_the_sent_heading_and_the_robot_settles_on_it():
+def turn_to(state: np.ndarray, target: float) -> float:
+    """u_turn that steers toward world heading ``target`` (the remaining error, clipped)."""
+    return float(np.clip(wrap_angle(target - heading_of(state)), -math.pi / 4, math.pi / 4))
+
+
+def test_u_turn_steers_relative_to_the_robot_heading_at_the_command():
     sim = SpheroSim("bare_table")
-    sim.reset(0, np.array([0.0, 0.0, 0.5]))
-    mapper = SpheroCommandMapper(sim.mapper.heading_deg)
-    actions = [(0.0, math.pi / 8), (0.0, math.pi / 4)] + [(0.0, 0.0)] * 30
-    for a in actions:
-        mapper.command(*a)
-        state = sim.step(np.array(a))
-    assert sim.last_command.heading == mapper.heading_sent
-    target = heading_deg_to_yaw(mapper.heading_sent)   # the integer heading the robot got
-    assert target == pytest.approx(0.5 + 3 * math.pi / 8, abs=math.radians(0.5))
-    assert heading_of(state) == pytest.approx(target, abs=0.01)
+    state = sim.reset(0, np.array([0.0, 0.0, 0.5]))
+    for a in [(0.0, math.pi / 8), (0.0, math.pi / 4), (0.0, -0.1)] + [(0.0, 0.0)] * 30:
+        mapper = SpheroCommandMapper()
+        want = mapper.command(*a, yaw_to_heading_deg(heading_of(state))).heading
+        before, state = heading_of(state), sim.step(np.array(a))
+        assert sim.last_command.heading == want          # the shared mapping, at the measured
+    # zero steering holds whatever heading the robot has: it settles without turning back
+    assert abs(float(wrap_angle(heading_of(state) - before))) < 1e-3
     assert np.hypot(state[0], state[1]) < 0.02          # turned on the spot
+    assert abs(state[6]) < 1e-2                         # yaw rate settled
 
 
 def test_paper_is_slippery_and_the_label_is_the_assigned_coefficient():
@@ -120,7 +126,7 @@ def test_tracker_finds_the_two_led_patches_on_felt_and_paper():
 def test_session_stamps_stay_on_the_60_fps_frame_grid():
     settings = SimBridgeSettings(robot="sphero", camera_fps=60.0, camera_width=64,
                                  camera_height=48, episode_steps=2, episodes=2,
-                                 initial_state=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+                                 initial_state=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0))
     s = SimSession(settings)
     first = s.start()
     frame_ns = [round(k * NS_PER_S / 60) for k in range(200)]
@@ -162,10 +168,13 @@ def test_sphero_settings_errors_name_the_problem(tmp_path):
 
 
 def test_the_firmware_loop_turns_45_degrees_within_three_steps_without_overshoot():
+    """Steering toward a heading 45° away (u_turn = the remaining error each step)."""
     sim = SpheroSim("bare_table")
-    sim.reset(0, np.zeros(3))
-    headings = [heading_of(sim.step(np.array([0.0, math.pi / 4 if k == 0 else 0.0])))
-                for k in range(12)]
+    state = sim.reset(0, np.zeros(3))
+    headings = []
+    for _ in range(12):
+        state = sim.step(np.array([0.0, turn_to(state, math.pi / 4)]))
+        headings.append(heading_of(state))
     target = math.radians(45)   # sent heading 315° clockwise
     assert headings[2] > 0.8 * target                     # 60 Hz PID: most of it in 0.2 s
     assert max(headings) < 1.05 * target                  # and no overshoot
@@ -175,9 +184,9 @@ def test_the_firmware_loop_turns_45_degrees_within_three_steps_without_overshoot
         sim.step(np.zeros(2), render_frames=2)
 
 
-#: A turn-and-drive sequence from rest: 10 steps at 0.6, a 45° turn while driving, 8 more
-#: steps, then 6 steps of stop.
-TURN_AND_DRIVE = [(0.6, 0.0)] * 10 + [(0.6, math.pi / 4)] + [(0.6, 0.0)] * 8 + [(0.0, 0.0)] * 6
+#: A turn-and-drive sequence from rest: 10 steps at 0.6, then 9 steps at 0.6 steering toward
+#: a heading 45° to the left (None: u_turn = the remaining error), then 6 steps of stop.
+TURN_AND_DRIVE = [(0.6, 0.0)] * 10 + [(0.6, None)] * 9 + [(0.0, 0.0)] * 6
 
 
 def test_the_same_commands_on_table_and_on_paper_give_responses_that_differ():
@@ -188,7 +197,9 @@ def test_the_same_commands_on_table_and_on_paper_give_responses_that_differ():
     for layout in ("bare_table", "all_paper"):
         sim = SpheroSim(layout)
         xs = [sim.reset(0, np.array([-1.0, 0.0, 0.0]))]
-        xs += [sim.step(np.array(a)) for a in TURN_AND_DRIVE]
+        for forward, turn in TURN_AND_DRIVE:
+            u_turn = turn_to(xs[-1], math.pi / 4) if turn is None else turn
+            xs.append(sim.step(np.array([forward, u_turn])))
         runs[layout] = np.array(xs)
     table, paper = runs["bare_table"], runs["all_paper"]
     out = {k: float(np.linalg.norm(x[10, :2] - x[0, :2])) for k, x in runs.items()}
@@ -199,3 +210,21 @@ def test_the_same_commands_on_table_and_on_paper_give_responses_that_differ():
     speed = {k: float(np.linalg.norm(x[-1, 4:6])) for k, x in runs.items()}
     assert speed["all_paper"] > 3 * speed["bare_table"]        # measured 0.39 vs 0.07 m/s
     assert np.linalg.norm(table[-1, :2] - paper[-1, :2]) > 0.1  # measured 0.17 m
+
+
+def test_a_run_that_leaves_the_table_ends_there():
+    """With ``end_off_table`` the bridge ends the episode at the first state whose centre lies
+    off the layout's table (the stand-in has no walls); without it the robot drives on."""
+    table = read_layout("bare_table").table
+    start = (table.x_max - 0.05, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)   # 5 cm from the edge, facing it
+    for end in (True, False):
+        s = SimSession(SimBridgeSettings(robot="sphero", camera_enabled=False, episodes=1,
+                                         episode_steps=40, initial_state=start,
+                                         end_off_table=end))
+        out = s.start()
+        while not out.episode_done:
+            _, out = s.advance(np.array([0.8, 0.0]))
+        assert (out.state[0] > table.x_max) == end or not end
+        assert (out.episode_step < 40) == end
+    with pytest.raises(ValueError, match="end_off_table applies to the sphero"):
+        SimBridgeSettings(robot="diffdrive", end_off_table=True)

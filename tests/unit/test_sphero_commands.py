@@ -23,7 +23,8 @@ from fake_sphero import FakeBolt
 from spherov2.commands.drive import DriveFlags
 
 #: (u_forward, u_turn rad) -> (speed, heading deg, reverse), worked out by hand from
-#: speed = round(255·|u_f|), heading = (previous - degrees(u_turn)) mod 360, starting at 0.
+#: speed = round(255·|u_f|), heading = (previous - degrees(u_turn)) mod 360, starting at 0:
+#: the commands before any measured heading (relative to the last commanded one).
 SEQUENCE = [
     ((0.5, 0.0), (128, 0, False)),                        # 127.5 rounds to even
     ((1.0, math.radians(30.0)), (255, 330, False)),       # 0 - 30 = -30 -> 330
@@ -47,6 +48,53 @@ def test_the_mapping_gives_the_hand_computed_speed_heading_pairs():
     assert "non-finite" in got[6].note and got[6].applied == (0.0, 0.0)
     assert got[0].note == "" and got[0].applied == (128 / 255, 0.0)
     assert mapper.heading_deg == pytest.approx(330 + math.degrees(0.1))
+
+
+#: (u_turn rad, measured heading deg) -> heading sent, by hand: (measured - degrees(u_turn))
+#: mod 360, rounded.
+RELATIVE = [((0.0, 100.0), 100), ((math.radians(30.0), 100.0), 70),
+            ((-math.pi / 4, 350.0), 35), ((2.0, 10.0), 325),   # clipped to pi/4: 10 - 45
+            ((math.radians(10.0), 0.4), 350)]
+
+
+def test_u_turn_steers_relative_to_the_measured_heading():
+    mapper = SpheroCommandMapper(initial_heading_deg=200.0)
+    got = [mapper.command(0.5, turn, measured).heading for (turn, measured), _ in RELATIVE]
+    assert got == [want for _, want in RELATIVE]
+
+
+def test_the_commanded_heading_cannot_wind_up():
+    """A robot that does not turn (its measured heading stays at 90°) under a steady full
+    turn command: the commanded heading stays 45° from it, where an integrated one would
+    have run round the circle."""
+    mapper = SpheroCommandMapper(initial_heading_deg=90.0)
+    for _ in range(20):
+        command = mapper.command(1.0, U_TURN_MAX, measured_heading_deg=90.0)
+        gap = (command.heading - 90.0 + 180.0) % 360.0 - 180.0
+        assert abs(gap) <= 45.0
+    assert command.heading == 45
+
+
+def test_a_non_finite_measured_heading_stops_the_robot():
+    mapper = SpheroCommandMapper(initial_heading_deg=90.0)
+    command = mapper.command(0.8, 0.1, math.nan)
+    assert command.is_stop and command.heading == 90 and "measured heading" in command.note
+
+
+def test_odom_stamps_keep_the_newest_heading():
+    def quat(yaw):
+        return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+    stamps = OdomStamps()
+    assert stamps.latest_yaw is None and stamps.heading_deg(0.0) is None
+    stamps.odometry(10, quat(0.5))
+    stamps.odometry(5, quat(1.5))             # older: ignored
+    stamps.odometry(20, (0.0, 0.0, 0.0, 0.0))   # no valid orientation: the last heading kept
+    stamps.odometry(30, (math.nan, 0.0, 0.0, 1.0))
+    assert stamps.latest_ns == 30 and stamps.latest_yaw == pytest.approx(0.5)
+    # heading in the BOLT's frame: clockwise degrees from the yaw it faces at heading 0
+    assert stamps.heading_deg(0.0) == pytest.approx(360 - math.degrees(0.5))
+    assert stamps.heading_deg(0.5) == pytest.approx(0.0)
 
 
 def test_positive_turn_is_counter_clockwise_and_the_heading_stays_a_float():

@@ -11,6 +11,7 @@ sphero_driver:
     reconnect_max_s: 8.0
     command_timeout_s: 0.5    # node clock; the Sphero's control step is 4/60 s
     initial_heading_deg: 0.0
+    yaw_at_zero_rad: 0.0
     front_patch_rgb: [255, 0, 0]
     rear_patch_rgb: [0, 0, 255]
     front_patch_rect: [2, 0, 5, 1]

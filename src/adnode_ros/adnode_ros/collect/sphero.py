@@ -22,13 +22,9 @@ trajectory there) and the last action is held, as the bridge would wait for a co
 
 The random actions (ours; the paper says only "random actions") are the nominal action plus
 N(0, σ) with σ = (0.5, 0.15) (:data:`COLLECT_NOISE_SIGMA`), clipped and held 5 steps: u_turn
-mostly stays within the ±0.4 rad per step the robot's heading can follow (the stand-in turns at
-most about 0.4 rad per 4/60 s step). Uniform draws over the bounds (u_turn up to π/4, held 5
-steps) run the commanded heading, a state the Sphero state does not carry, up to 3.9 rad ahead
-of the robot; the robot then turns unpredictably and the models learnt to hedge (measured on the
-stand-in: the 20-step validation position RMSE fell from 0.19 m to 0.10 m with the same amount
-of data, and a straight run held its heading instead of drifting up to 60° in 20 steps;
-models/README.md).
+steers relative to the measured heading (hardware/sphero_commands.py), so a held u_turn is a
+steady turn, and σ 0.15 covers the ±0.3 rad per step the Sphero MPPI presets sample within
+(the stand-in turns at most about 0.4 rad per 4/60 s step).
 """
 
 from __future__ import annotations

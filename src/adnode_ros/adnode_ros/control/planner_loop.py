@@ -118,6 +118,8 @@ class Command:
         reason: why the safe action was chosen (empty otherwise).
         trajectory: MPPI's predicted states [H+1, nx] for a planned step, else None.
         compute_s: wall time spent computing it, s.
+        effective_samples: MPPI's effective sample size 1 / Σ w² of a planned step (1…N;
+            how many samples the update averaged over), else None.
     """
 
     action: np.ndarray
@@ -125,6 +127,7 @@ class Command:
     reason: str = ""
     trajectory: np.ndarray | None = None
     compute_s: float = 0.0
+    effective_samples: float | None = None
 
 
 class JumpGuard:
@@ -272,7 +275,8 @@ class PlannerCore:
             return self.safe(None, "the planner produced a non-finite action")
         return Command(np.clip(action, self.low, self.high), SOURCE_PLAN,
                        trajectory=result.trajectory.detach().cpu().double().numpy(),
-                       compute_s=time.perf_counter() - step.started_s)
+                       compute_s=time.perf_counter() - step.started_s,
+                       effective_samples=float(result.effective_samples))
 
 
 @dataclass(frozen=True)

@@ -211,6 +211,8 @@ class PlannerSession:
                   "action": np.round(command.action, 4).tolist()}
         if self.odom_to_cmd_s.samples:
             values["odom_to_cmd_ms"] = f"{1e3 * self.odom_to_cmd_s.samples[-1]:.2f}"
+        if command.effective_samples is not None:
+            values["effective_samples"] = f"{command.effective_samples:.1f}"
         return values
 
     def summary(self) -> dict[str, Any]:

@@ -4,7 +4,7 @@ without ROS.
 
 The paper collects its Sphero data "by commanding the robot with random actions from a randomly
 placed location on the pool table". Each control step the driver answers the state [x, y, cos θ,
-sin θ, ẋ, ẏ] with an action [u_forward, u_turn]:
+sin θ, ẋ, ẏ, ω] with an action [u_forward, u_turn]:
 
 * ``uniform``: u ~ U(action bounds); ``nominal_noise``: u = nominal + N(0, σ), clipped (the
   warm-up rule of docs/architecture.md). A drawn action is held for ``hold_steps`` steps (the
@@ -13,24 +13,18 @@ sin θ, ẋ, ẏ] with an action [u_forward, u_turn]:
   one action per trajectory, models/README.md).
 * Boundary rule: when the robot, or where it would be ``lookahead_s`` from now at its current
   velocity, is less than ``margin_m`` from a table edge, the random action is replaced by a
-  return action: the commanded heading is turned toward the table centre (at most π/4 per step,
-  u_turn being the heading increment of the Sphero mapping) and the robot drives at
+  return action: the robot is steered toward the table centre (u_turn = the heading error,
+  clipped to the bounds: the Sphero mapping's steering relative to the measured heading, the
+  diff-drive's turn input) and drives at
   ``return_speed`` only once its own heading is within ``drive_heading_tol`` of that direction
   (u_forward = 0 before, which also brakes it). The rule lets go once the robot is
   ``margin_m + release_m`` inside the edges and its look-ahead point ``margin_m`` inside.
 
-The commanded heading is the sum of the u_turns sent since the episode started from the
-robot's heading at its first state (the robot at rest faces its commanded heading), exactly as
-the driver's ``SpheroCommandMapper`` integrates it.
-
 ``robot: diffdrive`` (the ``--driver random`` of ``adnode graph sim_diffdrive``): the state is
 [x, y, θ, ẋ, ẏ, ω], the bounds are the diff-drive's (u_forward m/s, u_turn the PID's heading
-input), the table is the 2 m × 2 m arena (docs/architecture.md) and ``layout`` is not read; u_turn
-is a
-turn-rate input, so the return action turns by u_turn = clip(heading error in rad) instead of
-a heading increment. A stamp gap > 3·dt starts an episode (the
-hold counter and the commanded heading restart); a repeated stamp is not answered again (the
-lock-step rule "each node answers each stamp at most once").
+input), the table is the 2 m × 2 m arena (docs/architecture.md) and ``layout`` is not read. A
+stamp gap > 3·dt starts an episode (the hold counter restarts); a repeated stamp is not
+answered again (the lock-step rule "each node answers each stamp at most once").
 """
 
 from __future__ import annotations
@@ -139,7 +133,6 @@ class RandomDriver:
         self.rng = np.random.default_rng(s.seed)
         self.episodes = EpisodeTracker(self.spec.dt)
         self.low, self.high = np.array(self.spec.action_low), np.array(self.spec.action_high)
-        self.commanded_yaw = 0.0
         self.returning = False
         self.return_steps = 0
         self._held = np.zeros(self.spec.nu)
@@ -175,16 +168,13 @@ class RandomDriver:
         return self.returning
 
     def return_action(self, state: np.ndarray) -> np.ndarray:
-        """Turn the commanded heading toward the table centre; drive once facing it."""
+        """Steer toward the table centre; drive once facing it."""
         s = self.settings
         d = self.centre - state[:2]
         toward = math.atan2(d[1], d[0])
-        heading = self.heading(state)
-        # the Sphero turns its commanded heading by u_turn; the diff-drive's u_turn is a turn
-        # input (≈ rate), so it turns by the heading error itself
-        turn_from = heading if s.robot == "diffdrive" else self.commanded_yaw
-        u_turn = float(np.clip(wrap_angle(toward - turn_from), self.low[1], self.high[1]))
-        facing = abs(float(wrap_angle(toward - heading))) < s.drive_heading_tol
+        error = float(wrap_angle(toward - self.heading(state)))
+        u_turn = float(np.clip(error, self.low[1], self.high[1]))
+        facing = abs(error) < s.drive_heading_tol
         return np.array([s.return_speed if facing else 0.0, u_turn])
 
     def act(self, stamp_ns: int, state: np.ndarray) -> DriverStep | None:
@@ -195,7 +185,6 @@ class RandomDriver:
         self._last_stamp = int(stamp_ns)
         state = np.asarray(state, dtype=float)
         if self.episodes.observe(int(stamp_ns)):
-            self.commanded_yaw = self.heading(state)
             self._hold_left = 0
             self.returning = False
         if self.rule_active(state):
@@ -208,5 +197,4 @@ class RandomDriver:
                 self._hold_left = self.settings.hold_steps
             self._hold_left -= 1
             action = self._held.copy()
-        self.commanded_yaw = float(wrap_angle(self.commanded_yaw + action[1]))
         return DriverStep(action, self.returning)

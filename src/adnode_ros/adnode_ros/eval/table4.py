@@ -13,7 +13,7 @@ Protocol (paper Section 6; the sizes are ours, the paper gives none):
   stadium);
   score = the mean distance of the trajectory to the closest path point over the lap (mm).
   A lap not finished
-  within the step limit is a fail and enters the cell as :data:`PATH_FAIL_MM`
+  within the step limit is a fail and enters the cell as :data:`FAIL_MM`
   (docs/architecture.md's
   convention for path cells); its measured mean is kept in the record.
 * Two friction layouts (config/sphero_layouts): ``layout1`` starts on the table, ``layout2`` on
@@ -87,10 +87,12 @@ LAYOUTS = ("layout1", "layout2")
 START_TEXTURES = ("table", "paper")
 #: Runs per cell: seeds 0–9 (the paper's 3 runs are the first three).
 RUNS = 10
-#: Suffix of the stand-in's scenario names: the second stand-in (textures that change the
-#: robot's response, sim/sphero.py). The first one's records (``table4_<task>_<layout>``, 3 runs)
-#: stay in the raw files; its summary is results/table4_previous_standin.md.
-STANDIN_SUFFIX = "standin2"
+#: Suffix of the stand-in's scenario names: the third stand-in, which differs from the second
+#: (``standin2``: results/table4_standin2.md) only in the Sphero state (the yaw rate added), the
+#: command mapping (u_turn relative to the measured heading) and the table edges (a run that
+#: leaves the table ends there and is a fail). The first one's records (``table4_<task>_<layout>``,
+#: 3 runs) stay in the raw files too; its summary is results/table4_previous_standin.md.
+STANDIN_SUFFIX = "standin3"
 GOAL = (0.0, 0.0)
 #: Goal reaching: control steps per episode (10 s at 15 Hz; the warm-up's M steps included).
 GOAL_STEPS = 150
@@ -105,9 +107,9 @@ PATH_SPEED = MPPISettings.preset("sphero_path").path_speed
 PATH_STEPS = math.ceil(2.0 * 2.0 * math.pi * SPHERO_CIRCLE_RADIUS / PATH_SPEED / DT)
 PATH_START = (0.0, SPHERO_CIRCLE_RADIUS, math.pi)
 PATH_START_JITTER = (0.02, 0.1)
-#: A path run that does not finish its lap enters its cell as this error (1.0 m,
-#: docs/architecture.md).
-PATH_FAIL_MM = 1000.0
+#: A path run that does not finish its lap, and a run of either task that leaves the table,
+#: enters its cell as this error (1.0 m, docs/architecture.md's fail).
+FAIL_MM = 1000.0
 #: Preset and planner task of each task.
 PRESETS = {"goal": "sphero_goal", "path": "sphero_path"}
 PLANNER_TASKS = {"goal": "goal", "path": "sphero_circle"}
@@ -138,7 +140,7 @@ LAYOUT_LABEL = {"layout1": "Layout 1", "layout2": "Layout 2"}
 
 
 def scenario_name(task: str, layout: str, hardware: bool = False) -> str:
-    """Name of a cell's episodes in the raw records: ``table4_goal_layout1_standin2`` on the
+    """Name of a cell's episodes in the raw records: ``table4_goal_layout1_standin3`` on the
     stand-in, ``table4_goal_layout1`` on hardware."""
     return f"{TABLE}_{task}_{layout}" + ("" if hardware else f"_{STANDIN_SUFFIX}")
 
@@ -166,10 +168,13 @@ def table_spec(tasks: Sequence[str] = TASKS, layouts: Sequence[str] = LAYOUTS,
     notes = (
         ("The stand-in is the MuJoCo diff-drive robot driven through the Sphero command mapping "
         "(sim/sphero.py), not a Sphero: these numbers test the pipeline, not the paper's "
-        "hardware result. Its second texture model (scenarios *_standin2): loose paper slides "
-        "on the felt (wheel contact 0.1 against the felt's 0.5) under a stiff firmware speed "
-        "loop, so on paper the robot accelerates, turns and stops more slowly; the labels are "
-        "the assigned coefficients (table 0.5, paper 0.2). Layout 1 starts on the table, "
+        "hardware result. Its second texture model: loose paper slides on the felt (wheel "
+        "contact 0.1 against the felt's 0.5) under a stiff firmware speed loop, so on paper the "
+        "robot accelerates, turns and stops more slowly; the labels are the assigned "
+        "coefficients (table 0.5, paper 0.2). Scenarios *_standin3: u_turn steers relative to "
+        "the measured heading (no wind-up), the state carries the yaw rate, and a run that "
+        "leaves the table ends there as a fail (the *_standin2 table without these: "
+        "results/table4_standin2.md). Layout 1 starts on the table, "
         "Layout 2 on paper; the fixed NODE holds the label at its start location, AD-NODE "
         "(Phase 2) infers it from the last 5 state-action pairs. The first stand-in's 3-run "
         "table (textures as the labelled wheel friction): results/table4_previous_standin.md."),
@@ -178,8 +183,8 @@ def table_spec(tasks: Sequence[str] = TASKS, layouts: Sequence[str] = LAYOUTS,
         f"same start in both layouts). Path: mean distance to the closest point of the "
         f"{SPHERO_CIRCLE_RADIUS} m circle over one lap from its top (perturbed by "
         f"±{PATH_START_JITTER[0]} m, ±{PATH_START_JITTER[1]} rad), at most {PATH_STEPS} "
-        f"steps; an unfinished lap is a fail and enters as {PATH_FAIL_MM:.0f} mm. The paper "
-        "reports both as 'RMSE (mm)'."),
+        f"steps; an unfinished lap is a fail and enters as {FAIL_MM:.0f} mm, as does a run "
+        "of either task that leaves the table. The paper reports both as 'RMSE (mm)'."),
     )
     return TableSpec(TABLE, TITLE, tuple(cells), notes)
 
@@ -207,14 +212,14 @@ def start_pose(task: str, seed: int, layout: TextureLayout | None = None,
 
 
 def goal_metrics(states: np.ndarray, goal: Sequence[float] = GOAL) -> dict[str, Any]:
-    """Goal reaching from states [T, 6]: min and final distance to ``goal`` (mm)."""
+    """Goal reaching from states [T, nx]: min and final distance to ``goal`` (mm)."""
     d = goal_distance(states, goal)
     return {"min_distance_mm": 1e3 * float(np.min(d)), "final_distance_mm": 1e3 * float(d[-1]),
             "min_distance_step": int(np.argmin(d))}
 
 
 def path_metrics(states: np.ndarray) -> dict[str, Any]:
-    """Path tracking from states [T, 6]: the mean distance to the circle's closest point (mm)
+    """Path tracking from states [T, nx]: the mean distance to the circle's closest point (mm)
     over the lap (until the progress reaches its length; every state when it never does)."""
     path = sphero_circle_path()
     progress = LapProgress(path, states[0, :2])
@@ -229,6 +234,13 @@ def path_metrics(states: np.ndarray) -> dict[str, Any]:
             "lap_steps": end - 1, "progress_m": round(float(progress.progress), 4)}
 
 
+def left_table(states: np.ndarray, layout: TextureLayout) -> dict[str, Any]:
+    """Whether (and at which step) the positions of states [T, nx] left ``layout``'s table."""
+    off = ~np.asarray(layout.on_table(states[:, :2]), dtype=bool)
+    return {"left_table": bool(off.any()),
+            "left_table_step": int(np.argmax(off)) if off.any() else None}
+
+
 def path_failed(record: dict[str, Any]) -> bool:
     """Whether a path record is a fail: its lap unfinished, where a lap is asked for (not in a
     ``quick`` run, whose episodes are too short for one)."""
@@ -236,10 +248,13 @@ def path_failed(record: dict[str, Any]) -> bool:
 
 
 def metric_value(task: str, record: dict[str, Any]) -> float:
-    """A record's value in its cell (mm): a failed lap counts as :data:`PATH_FAIL_MM`."""
+    """A record's value in its cell (mm): a run that left the table and a failed lap count as
+    :data:`FAIL_MM`."""
+    if record.get("left_table"):
+        return FAIL_MM
     if task == "goal":
         return float(record["min_distance_mm"])
-    return PATH_FAIL_MM if path_failed(record) else float(record["mean_distance_mm"])
+    return FAIL_MM if path_failed(record) else float(record["mean_distance_mm"])
 
 
 # -- options --------------------------------------------------------------------------------
@@ -323,15 +338,16 @@ class Episode:
 
 @dataclass(frozen=True)
 class EpisodeRun:
-    """What the graph produced for one episode: states [T, 6] (ground truth, or /robot/odom on
-    hardware), their stamps [T] (ns), the planner's per-step compute times (ms), exit codes
-    and the wall time (s, start-up included)."""
+    """What the graph produced for one episode: states [T, nx] (ground truth, or /robot/odom on
+    hardware), their stamps [T] (ns), the planner's per-step compute times (ms) and effective
+    sample sizes (planned steps), exit codes and the wall time (s, start-up included)."""
 
     states: np.ndarray
     stamps_ns: np.ndarray
     planner_compute_ms: np.ndarray
     exit_codes: dict[str, int]
     wall_s: float
+    effective_samples: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 # -- one episode through the graph ------------------------------------------------------------
@@ -362,7 +378,8 @@ def graph_overrides(episode: Episode, model_dir: Path, settings: MPPISettings, s
     width, height = options.camera_size
     overrides["sim_bridge"] = {
         "layout": episode.layout, "random_start": False, "seed": episode.seed,
-        "initial_state": [x, y, math.cos(th), math.sin(th), 0.0, 0.0],
+        "initial_state": [x, y, math.cos(th), math.sin(th), 0.0, 0.0, 0.0],
+        "end_off_table": True,
         "episode_steps": steps, "episodes": 1, "lockstep_wait_s": LOCKSTEP_WAIT_S,
         "camera_width": width, "camera_height": height,
         "wait_for_subscribers": [*BRIDGE_WAITS, "goal_monitor"]}   # it sees the first state
@@ -401,9 +418,11 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
     record = log_dir / "monitor.npz"
     record.unlink(missing_ok=True)
     env = graph_env(options.env)
+    table = read_layout(episode.layout).table
     monitor_params = {"robot": ROBOT, "goal": list(GOAL), "tolerance_m": 0.0,
                       "max_steps": steps, "record_path": str(record),
-                      "topic": "/robot/odom" if options.hardware else "/sim/ground_truth"}
+                      "topic": "/robot/odom" if options.hardware else "/sim/ground_truth",
+                      "bounds": [table.x_min, table.x_max, table.y_min, table.y_max]}
     began = time.monotonic()
     overrides = graph_overrides(episode, model_dir, settings, steps, options)
     processes: list = []
@@ -431,9 +450,10 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
         states = run["states_0"]
         stamps = run["stamps_ns_0"]
         compute = run["planner_compute_ms"]
+        ess = run["planner_effective_samples"]
     # the monitor's record is complete; a node slow to exit after it (SIGKILL after
     # graph.STOP_TIMEOUT_S on a loaded machine) is reported with the record, not fatal
-    return EpisodeRun(states, stamps, compute, codes, time.monotonic() - began)
+    return EpisodeRun(states, stamps, compute, codes, time.monotonic() - began, ess)
 
 
 # -- the table --------------------------------------------------------------------------------
@@ -525,6 +545,7 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                                 Path(options.log_dir) / ep.scenario / f"{ep.model}_seed{ep.seed}")
         metrics = goal_metrics(run.states) if ep.task == "goal" else {
             **path_metrics(run.states), "lap_required": not options.quick}
+        metrics.update(left_table(run.states, read_layout(ep.layout)))
         record = {"table": TABLE, "scenario": ep.scenario, "task": ep.task,
                   "layout": LAYOUTS[ep.layout_index], "layout_file": ep.layout,
                   "model": ep.model, "seed": ep.seed, "steps": len(run.states) - 1,
@@ -534,7 +555,9 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
                   "start": np.round(ep.start, 4).tolist(),
                   "unclean_exits": {n: c for n, c in run.exit_codes.items() if c != 0},
                   "planner_compute_ms_median": float(np.median(run.planner_compute_ms))
-                  if len(run.planner_compute_ms) else None}
+                  if len(run.planner_compute_ms) else None,
+                  "effective_samples_median": float(np.median(run.effective_samples))
+                  if len(run.effective_samples) else None}
         store.append(ep.model, record)
         traj = raw_dir / "trajectories" / ep.scenario / f"{ep.model}_seed{ep.seed}.npz"
         traj.parent.mkdir(parents=True, exist_ok=True)

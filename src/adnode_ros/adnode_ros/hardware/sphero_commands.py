@@ -5,10 +5,15 @@ An action (u_forward, u_turn) becomes a roll command (speed, heading, reverse):
 
 * u_forward in [-1, 1] is a fraction of full speed: ``speed = round(255·|u_forward|)``, with the
   reverse flag when u_forward < 0;
-* the heading (degrees, clockwise, the BOLT's own convention) is integrated:
-  ``heading = (previous commanded heading - degrees(u_turn)) mod 360``, kept as a float and
-  rounded when sent; u_turn in [-pi/4, pi/4] rad, so a positive u_turn turns counter-clockwise
-  (REP-103).
+* u_turn in [-pi/4, pi/4] rad is a steering command *relative to the measured heading* (the
+  paper's "steering angle"): ``heading = (measured heading - degrees(u_turn)) mod 360``
+  (degrees, clockwise, the BOLT's own convention), kept as a float and rounded when sent; a
+  positive u_turn turns counter-clockwise (REP-103). The mapping keeps no memory: the gap
+  between the commanded and the measured heading is -u_turn, at most 45° by construction,
+  so it cannot wind up unseen (an integrated heading did: the gap grew to 150° and more under
+  MPPI and the wrap flipped the turn), and what the firmware tracks is a function of the state
+  and the action the model sees. Before the first measurement (no odometry yet) the command
+  is relative to the last commanded heading.
 
 "round" is Python's ``round`` (halves to even, as ``robots/sphero.py``'s ``sphero_command``
 for the simulated stand-in rounds), and a heading that rounds to 360 is sent as 0. The reverse
@@ -51,12 +56,12 @@ class RollCommand:
 
 
 class SpheroCommandMapper:
-    """Turns actions into roll commands, integrating the commanded heading (see module doc)."""
+    """Turns actions into roll commands relative to the measured heading (module doc)."""
 
     def __init__(self, initial_heading_deg: float = 0.0) -> None:
         if not math.isfinite(initial_heading_deg):
             raise ValueError(f"initial heading must be finite, got {initial_heading_deg}")
-        #: The commanded heading as a float, degrees clockwise in [0, 360).
+        #: The last commanded heading as a float, degrees clockwise in [0, 360).
         self.heading_deg = initial_heading_deg % DEGREES_PER_TURN
 
     @property
@@ -64,11 +69,16 @@ class SpheroCommandMapper:
         """The integer heading a command sends now, degrees in 0..359."""
         return round(self.heading_deg) % round(DEGREES_PER_TURN)
 
-    def command(self, u_forward: float, u_turn: float) -> RollCommand:
-        """The roll command of action (u_forward [-1, 1], u_turn [-pi/4, pi/4] rad); updates
-        the commanded heading (not for a non-finite action, which gives a stop)."""
+    def command(self, u_forward: float, u_turn: float,
+                measured_heading_deg: float | None = None) -> RollCommand:
+        """The roll command of action (u_forward [-1, 1], u_turn [-pi/4, pi/4] rad) at the
+        robot's ``measured_heading_deg`` (degrees clockwise, the BOLT's frame; None before any
+        measurement: the last commanded heading). A non-finite action, or a non-finite
+        measured heading, gives a stop (the heading held)."""
         if not (math.isfinite(u_forward) and math.isfinite(u_turn)):
             return self.stop(f"non-finite action ({u_forward}, {u_turn}): stop")
+        if measured_heading_deg is not None and not math.isfinite(measured_heading_deg):
+            return self.stop(f"non-finite measured heading {measured_heading_deg}: stop")
         notes = []
         forward = min(max(u_forward, -U_FORWARD_MAX), U_FORWARD_MAX)
         turn = min(max(u_turn, -U_TURN_MAX), U_TURN_MAX)
@@ -76,7 +86,8 @@ class SpheroCommandMapper:
             notes.append(f"u_forward {u_forward:g} clipped to {forward:g}")
         if turn != u_turn:
             notes.append(f"u_turn {u_turn:g} clipped to {turn:g}")
-        self.heading_deg = (self.heading_deg - math.degrees(turn)) % DEGREES_PER_TURN
+        base = self.heading_deg if measured_heading_deg is None else measured_heading_deg
+        self.heading_deg = (base - math.degrees(turn)) % DEGREES_PER_TURN
         speed = round(FULL_SPEED * abs(forward))
         reverse = forward < 0
         applied_forward = (-speed if reverse else speed) / FULL_SPEED

@@ -1,6 +1,8 @@
 """The ``sphero_driver`` node's logic without ROS: its settings and the stamp rule of
 ``/cmd_applied``.
 
+* u_turn steers relative to the heading of the latest ``/robot/odom`` (hardware/
+  sphero_commands.py), converted to the BOLT's heading frame with ``yaw_at_zero_rad``.
 * Commands older than ``command_timeout_s`` on the node clock (sim time with
   ``use_sim_time``) stop the robot once (stamps.StalenessWatchdog, shared with the bridge's
   realtime mode); the next command drives again.
@@ -12,9 +14,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from adnode_ros.hardware.sphero_link import BackOff, LedPatch
+from adnode_ros.robots.frames import quat_xyzw_to_yaw
+from adnode_ros.robots.sphero import yaw_to_heading_deg
 from adnode_ros.settings import setting
 
 
@@ -32,8 +39,12 @@ class SpheroDriverSettings:
     reconnect_max_s: float = setting(8.0, "longest delay between reconnection attempts, s")
     command_timeout_s: float = setting(0.5, "stop the robot (speed 0) when no /cmd_vel came "
                                        "for this long, s of the node clock")
-    initial_heading_deg: float = setting(0.0, "commanded heading at start, degrees clockwise in "
-                                         "the BOLT's frame (0 = its aim direction)")
+    initial_heading_deg: float = setting(0.0, "heading commands are relative to before the "
+                                         "first /robot/odom arrives, degrees clockwise in the "
+                                         "BOLT's frame (0 = its aim direction)")
+    yaw_at_zero_rad: float = setting(0.0, "odom yaw (rad) the BOLT faces at its heading 0 (its "
+                                     "aim direction): u_turn steers relative to the heading "
+                                     "measured in /robot/odom, converted with it")
     front_patch_rgb: tuple[int, ...] = setting((255, 0, 0), "front LED patch colour [r, g, b], "
                                                "0..255 (the tracker's front_hsv_* range)")
     rear_patch_rgb: tuple[int, ...] = setting((0, 0, 255), "rear LED patch colour [r, g, b], "
@@ -72,16 +83,31 @@ class SpheroDriverSettings:
 
 
 class OdomStamps:
-    """The latest odometry stamp, for stamping ``/cmd_applied`` (thread-safe by assignment)."""
+    """The latest odometry stamp and heading, for stamping ``/cmd_applied`` and steering
+    relative to the measured heading (thread-safe by assignment)."""
 
     def __init__(self) -> None:
         self.latest_ns: int | None = None
+        #: The odom yaw (rad) of the latest odometry, None before any.
+        self.latest_yaw: float | None = None
         self.unpaired = 0
 
-    def odometry(self, stamp_ns: int) -> None:
-        """An odometry message stamped ``stamp_ns`` arrived (older stamps are ignored)."""
+    def odometry(self, stamp_ns: int, quat_xyzw: Sequence[float] | None = None) -> None:
+        """An odometry message stamped ``stamp_ns`` with orientation ``quat_xyzw`` arrived
+        (older stamps are ignored; a non-finite or zero quaternion leaves the heading as it
+        was)."""
         if self.latest_ns is None or stamp_ns > self.latest_ns:
             self.latest_ns = stamp_ns
+            q = None if quat_xyzw is None else np.asarray(quat_xyzw, dtype=float)
+            if q is not None and np.all(np.isfinite(q)) and np.linalg.norm(q) > 0.5:
+                self.latest_yaw = float(quat_xyzw_to_yaw(q))
+
+    def heading_deg(self, yaw_at_zero_rad: float) -> float | None:
+        """The measured heading in the BOLT's frame (degrees clockwise) of the latest
+        odometry, None before any."""
+        if self.latest_yaw is None:
+            return None
+        return yaw_to_heading_deg(self.latest_yaw, yaw_at_zero_rad)
 
     def stamp(self, fallback_ns: int) -> int:
         """The stamp of an applied command sent now: the latest odometry stamp, else

@@ -6,8 +6,9 @@ next one; repeated stamps are lock-step re-publishes), decides each episode as s
 position within ``tolerance_m`` of ``goal`` at a step ≤ ``max_steps``) or failure (step
 ``max_steps`` passed), writes ``record_path`` (.npz: per episode ``stamps_ns_<e>``,
 ``states_<e>``; ``reached_step`` [episodes], −1 where not reached; and the planner's per-step
-timings from /diagnostics, ``planner_compute_ms`` and ``planner_odom_to_cmd_ms``) and exits 0
-after ``episodes`` episodes. What the demo and the system tests use instead of a scenario file;
+values from /diagnostics: ``planner_compute_ms``, ``planner_odom_to_cmd_ms`` and, for planned
+steps, ``planner_effective_samples``) and exits 0 after ``episodes`` episodes. What the
+demo and the system tests use instead of a scenario file;
 ``adnode eval sphero`` records its Table 4 episodes with it (``tolerance_m`` 0: every episode
 runs to ``max_steps``; on hardware ``topic`` /robot/odom, the camera's estimate, as there is no
 ground truth).
@@ -35,7 +36,8 @@ from adnode_ros.settings import setting
 NOT_REACHED = -1
 PLANNER = "mppi_planner"
 #: Per-step planner diagnostics recorded (value key -> npz name).
-PLANNER_TIMINGS = {"compute_ms": "planner_compute_ms", "odom_to_cmd_ms": "planner_odom_to_cmd_ms"}
+PLANNER_TIMINGS = {"compute_ms": "planner_compute_ms", "odom_to_cmd_ms": "planner_odom_to_cmd_ms",
+                   "effective_samples": "planner_effective_samples"}
 
 
 @dataclass(frozen=True)
@@ -52,11 +54,25 @@ class GoalMonitorSettings:
     max_steps: int = setting(150, "control steps per episode before it counts as failed")
     episodes: int = setting(1, "episodes to decide before exiting")
     record_path: str = setting("", "write the runs here (.npz) when done; empty = nowhere")
+    bounds: tuple[float, ...] = setting((), "[x_min, x_max, y_min, y_max] (m) of the surface the "
+                                        "robot must stay on: a position outside decides the "
+                                        "episode (left the table); empty = no bounds")
 
     def __post_init__(self) -> None:
         if self.tolerance_m < 0.0 or self.max_steps < 1 or self.episodes < 1:
             raise ValueError(f"tolerance_m must be >= 0, max_steps and episodes >= 1, got "
                              f"{self.tolerance_m}, {self.max_steps} and {self.episodes}")
+        if self.bounds and not (len(self.bounds) == 4 and self.bounds[0] < self.bounds[1]
+                                and self.bounds[2] < self.bounds[3]):
+            raise ValueError(f"bounds must be [x_min, x_max, y_min, y_max] with x_min < x_max "
+                             f"and y_min < y_max, got {list(self.bounds)}")
+
+    def outside(self, state: np.ndarray) -> bool:
+        """Whether the position of ``state`` lies outside ``bounds`` (never without them)."""
+        if not self.bounds:
+            return False
+        x0, x1, y0, y1 = self.bounds
+        return not (x0 <= state[0] <= x1 and y0 <= state[1] <= y1)
 
 
 class GoalMonitor(Node):
@@ -105,6 +121,8 @@ class GoalMonitor(Node):
         if goal_reached(goal_distance(state, self.goal), self.settings.tolerance_m):
             self.reached[episode] = step
             self._decide(episode, f"reached the goal at step {step}")
+        elif self.settings.outside(state):
+            self._decide(episode, f"left the table at step {step}")
         elif step >= self.settings.max_steps:
             self._decide(episode, f"step limit {self.settings.max_steps}, closest "
                          f"{1e3 * self._closest(episode):.1f} mm")

@@ -2,7 +2,7 @@
 for sim_bridge.
 
 Subscribes /cmd_vel (Twist: ``linear.x`` = u_forward in [-1, 1], ``angular.z`` = u_turn in
-[-pi/4, pi/4] rad) and /robot/odom (only its stamps); maps each command to a roll command
+[-pi/4, pi/4] rad) and /robot/odom (its stamps and headings); maps each command to a roll command
 (speed, heading) as docs/architecture.md "Sphero commands" fixes it (hardware/sphero_commands.py)
 and
 sends it through the link (hardware/sphero_link.py: worker thread, stop on loss, reconnect with
@@ -92,7 +92,8 @@ class SpheroDriver(Node):
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_odom(self, msg: Odometry) -> None:
-        self.stamps.odometry(conv.stamp_ns(msg.header.stamp))
+        o = msg.pose.pose.orientation
+        self.stamps.odometry(conv.stamp_ns(msg.header.stamp), (o.x, o.y, o.z, o.w))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         self.watchdog.heard(self.get_clock().now().nanoseconds)
@@ -101,7 +102,8 @@ class SpheroDriver(Node):
             self.get_logger().warn(f"command dropped: the link is {self.link.state.value}",
                                    throttle_duration_sec=LOG_THROTTLE_S)
             return
-        command = self.mapper.command(float(msg.linear.x), float(msg.angular.z))
+        command = self.mapper.command(float(msg.linear.x), float(msg.angular.z),
+                                      self.stamps.heading_deg(self.settings.yaw_at_zero_rad))
         self.counts["commands"] += 1
         if command.note:
             self.counts["clipped_or_rejected"] += 1

@@ -1,7 +1,10 @@
-"""Sphero BOLT (paper Section 6): state [x, y, cos θ, sin θ, ẋ, ẏ] (m, –, –, m/s, world frame),
-action [u_forward ∈ [−1, 1] (fraction of full speed), u_turn ∈ [−π/4, π/4] (rad, heading
-increment)] as ``/cmd_vel`` carries it (``linear.x``, ``angular.z``), dt = 4/60 s exactly
-(15 Hz control on a 60 fps overhead camera, a command every 4 frames), M = 5.
+"""Sphero BOLT (paper Section 6): state [x, y, cos θ, sin θ, ẋ, ẏ, ω] (m, –, –, m/s, rad/s,
+world frame), action [u_forward ∈ [−1, 1] (fraction of full speed), u_turn ∈ [−π/4, π/4] (rad,
+steering relative to the measured heading)] as ``/cmd_vel`` carries it (``linear.x``,
+``angular.z``), dt = 4/60 s exactly (15 Hz control on a 60 fps overhead camera, a command every
+4 frames), M = 5. The yaw rate ω is in the state because the firmware's heading loop responds
+to it (a turn under way continues): the state estimator measures it from the camera headings
+(``twist.angular.z`` of ``/robot/odom``), as it does for the diff-drive.
 
 The privileged factor is the friction coefficient *assigned* to the texture under the robot
 (the paper assigns "relatively accurate friction coefficients for each texture"; they are
@@ -10,11 +13,10 @@ labels, not measurements): :data:`ASSIGNED_FRICTION` = table 0.5, paper 0.2. A t
 ``texture_labeler`` publishes the coefficient under the robot and the sim stand-in
 (``sim/sphero.py``) sets its wheel friction from the same file.
 
-Command mapping (docs/architecture.md, "Sphero commands"): speed = round(255·|u_forward|) with the
-reverse
-flag when u_forward < 0; the Sphero heading (degrees, clockwise) = (previous commanded heading −
-degrees(u_turn)) mod 360, kept as a float and rounded when sent. The driver and the sim
-stand-in share one implementation, ``hardware.sphero_commands.SpheroCommandMapper``; this
+Command mapping (docs/architecture.md, "Sphero commands"): speed = round(255·|u_forward|) with
+the reverse flag when u_forward < 0; the Sphero heading (degrees, clockwise) = (measured
+heading − degrees(u_turn)) mod 360, kept as a float and rounded when sent. The driver and the
+sim stand-in share one implementation, ``hardware.sphero_commands.SpheroCommandMapper``; this
 module converts between Sphero headings and world yaw.
 """
 
@@ -48,31 +50,33 @@ LAYOUT_DIR = "sphero_layouts"
 
 
 def state_to_odom(state: np.ndarray):
-    """State [6] -> (position [3], quaternion xyzw [4], base_link linear [3], angular [3]);
-    the state carries no yaw rate, so angular is zero."""
-    x, y, c, s, vx, vy = np.asarray(state, dtype=float)
+    """State [7] -> (position [3], quaternion xyzw [4], base_link linear [3], angular [3]:
+    the yaw rate about z)."""
+    x, y, c, s, vx, vy, omega = np.asarray(state, dtype=float)
     th = math.atan2(s, c)
     cn, sn = math.cos(th), math.sin(th)
     lin = np.array([cn * vx + sn * vy, -sn * vx + cn * vy, 0.0])
-    return np.array([x, y, 0.0]), yaw_to_quat_xyzw(th), lin, np.zeros(3)
+    return np.array([x, y, 0.0]), yaw_to_quat_xyzw(th), lin, np.array([0.0, 0.0, omega])
 
 
 def odom_to_state(position, quat_xyzw, lin_body, ang_body) -> np.ndarray:
-    """Odometry fields -> state [6] (the inverse of :func:`state_to_odom`)."""
+    """Odometry fields -> state [7] (the inverse of :func:`state_to_odom`)."""
     th = quat_xyzw_to_yaw(np.asarray(quat_xyzw, dtype=float))
     c, s = math.cos(th), math.sin(th)
     vbx, vby = lin_body[0], lin_body[1]
-    return np.array([position[0], position[1], c, s, c * vbx - s * vby, s * vbx + c * vby])
+    return np.array([position[0], position[1], c, s, c * vbx - s * vby, s * vbx + c * vby,
+                     ang_body[2]])
 
 
-def state_from_pose_velocity(x: float, y: float, theta: float, vx: float, vy: float
-                             ) -> np.ndarray:
-    """The state [6] of a pose (m, m, rad) and a world-frame velocity (m/s)."""
-    return np.array([x, y, math.cos(theta), math.sin(theta), vx, vy], dtype=float)
+def state_from_pose_velocity(x: float, y: float, theta: float, vx: float, vy: float,
+                             omega: float = 0.0) -> np.ndarray:
+    """The state [7] of a pose (m, m, rad), a world-frame velocity (m/s) and a yaw rate
+    (rad/s)."""
+    return np.array([x, y, math.cos(theta), math.sin(theta), vx, vy, omega], dtype=float)
 
 
 def heading_of(state: np.ndarray) -> np.ndarray:
-    """Heading θ (rad, (−π, π]) of states [..., 6] from their (cos θ, sin θ)."""
+    """Heading θ (rad, (−π, π]) of states [..., 7] from their (cos θ, sin θ)."""
     s = np.asarray(state, dtype=float)
     return np.arctan2(s[..., 3], s[..., 2])
 
@@ -82,7 +86,7 @@ def heading_of(state: np.ndarray) -> np.ndarray:
 # reads whole in its own module.
 SPEC = RobotSpec(
     name="sphero",
-    state_labels=("x", "y", "cos_theta", "sin_theta", "vx", "vy"),
+    state_labels=("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega"),
     action_labels=("u_forward", "u_turn"),
     action_low=(-1.0, -U_TURN_MAX),
     action_high=(1.0, U_TURN_MAX),

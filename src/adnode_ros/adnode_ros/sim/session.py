@@ -73,6 +73,8 @@ class SimBridgeSettings:
     episode_steps: int = setting(0, "control steps per episode; 0 = one endless episode")
     episodes: int = setting(0, "number of episodes; 0 = no limit")
     episode_gap_s: float = setting(1.0, "sim time between one episode's end and the next start")
+    end_off_table: bool = setting(False, "sphero: end the episode when the robot's centre leaves "
+                                  "the layout's table (the stand-in has no walls)")
 
     def __post_init__(self) -> None:
         spec = get_robot(self.robot)
@@ -90,6 +92,8 @@ class SimBridgeSettings:
         if self.robot == "sphero":
             from adnode_ros.robots.sphero import read_layout
             read_layout(self.layout)  # a LayoutError names the file and the bad entry
+        elif self.end_off_table:
+            raise ValueError("end_off_table applies to the sphero stand-in (robot: sphero)")
         gap_frames = self.episode_gap_s * self.camera_fps
         if self.has_camera and abs(gap_frames - round(gap_frames)) > 1e-6:
             raise ValueError(f"episode_gap_s {self.episode_gap_s} must be a whole number of "
@@ -240,11 +244,13 @@ class SimSession:
 
     def _output(self, state: np.ndarray, frames: tuple[Frame, ...]) -> StepOutput:
         limit = self.settings.episode_steps
+        off_table = self.settings.end_off_table and not bool(
+            self.sim.layout.on_table(np.asarray(state, dtype=float)[:2]))
         return StepOutput(
             stamp_ns=self._step_stamp_ns(self.episode_step),
             state=np.array(state, dtype=float), env_factors=np.array(self.sim.env_factors()),
             frames=frames, episode=self.episode, episode_step=self.episode_step,
-            episode_done=bool(limit) and self.episode_step >= limit)
+            episode_done=(bool(limit) and self.episode_step >= limit) or off_table)
 
     # -- commands -------------------------------------------------------------------------
     def sanitize(self, command: np.ndarray) -> tuple[np.ndarray, str]:

@@ -5,19 +5,20 @@ fps
 overhead camera (a command every 4 frames, dt = 4/60 s), two LED patches (the diff-drive's red
 front and blue rear discs), a pool-table-sized surface with paper patches from a texture layout
 file (``robots.sphero.read_layout``), the Sphero command mapping and the Sphero state layout
-[x, y, cos θ, sin θ, ẋ, ẏ].
+[x, y, cos θ, sin θ, ẋ, ẏ, ω].
 
 Command path: the action [u_forward, u_turn] becomes a Sphero roll command exactly as the
 driver sends it (the driver's own ``hardware.sphero_commands.SpheroCommandMapper``: speed byte,
-integer heading from a float one, reverse flag); the stand-in turns it back into a velocity
+integer heading from a float one, reverse flag; u_turn relative to the robot's heading at the
+command, as the driver measures it from /robot/odom); the stand-in turns it back into a velocity
 set-point (speed/255 · ``FULL_SPEED_M_S``, negative when reversing) and the wrapped error
 between the sent heading and the robot's yaw (heading 0 faces +x of odom), which drive
 the diff-drive's low-level PID (the heading error, times ``HEADING_GAIN``, clipped to [−1, 1], is
 the input of its heading terms). Like the Sphero's firmware, it closes the heading loop itself,
 and faster than the 15 Hz commands: the PID runs once per camera frame (``FIRMWARE_STEPS`` = 4
-per control step, 60 Hz), so a 45° heading command is 89 % done after 3 steps (0.2 s) without
-overshoot on the table (faster PID gains overshot by half: the chassis' yaw inertia and wheel
-damping bound the turn rate, measured).
+per control step, 60 Hz), so steering toward a heading 45° away (u_turn = the remaining error
+each step) is 89 % done after 3 steps (0.2 s) without overshoot on the table (faster PID gains
+overshot by half: the chassis' yaw inertia and wheel damping bound the turn rate, measured).
 
 Textures (how a rolling robot on loose paper differs from one on the felt, chosen before any
 Table 4 run): the felt gives the drive grip (sliding friction 0.5); a paper sheet lies loose on
@@ -29,12 +30,12 @@ labels, not measurements, as in the paper); a texture the stand-in has no contac
 label. The firmware's speed loop is stiff, as the Sphero's own is (it reaches a commanded speed
 within a few frames on good grip): velocity gains kp 4, ki 8, wheel torque up to 6 N·m
 (``STANDIN_GAINS``), so a speed change asks for more traction than paper gives. Measured (one
-turn-and-drive sequence from rest at (−1, 0), facing +x; ``tests/unit/test_sim_sphero.py``):
-on the table the robot reaches 0.46 m/s in 2 steps and is 0.30 m from its start after 10, then
-turns 45° in 4 steps and stops within a few (0.07 m/s 6 steps after the stop command); on paper
-the wheels slip: 0.10 m/s after 2 steps, 0.17 m from the start after 10 (43 % less), the 45°
-turn takes 9 steps and overshoots (67° when stopped), and the robot slides on (0.39 m/s 6 steps
-after the stop); the end points lie 0.17 m apart after 0.7 m driven.
+turn-and-drive sequence from rest at (−1, 0), facing +x, steering toward 45° after 10 steps;
+``tests/unit/test_sim_sphero.py``): on the table the robot reaches 0.46 m/s in 2 steps and is
+0.30 m from its start after 10, then passes 40° in 3 steps (46° at most) and stops within a few
+(0.07 m/s 6 steps after the stop command); on paper the wheels slip: 0.10 m/s after 2 steps,
+0.17 m from the start after 10 (43 % less), 40° takes 10 steps and the heading overshoots to
+71°, and the robot slides on (0.37 m/s 6 steps after the stop); the end points lie 0.17 m apart.
 """
 
 from __future__ import annotations
@@ -176,18 +177,18 @@ class SpheroSim:
 
     # ----------------------------------------------------------------- episode
     def reset(self, seed: int, initial_state: np.ndarray | None = None) -> np.ndarray:
-        """Start an episode at a pose [x, y, θ] (m, rad) or a Sphero state [6]; without one
+        """Start an episode at a pose [x, y, θ] (m, rad) or a Sphero state [7]; without one
         at rest at the origin facing +x, or with ``random_start`` at :meth:`start_pose`. The
         commanded heading starts at the robot's own."""
         if initial_state is None:
             s = self.start_pose(seed) if self.random_start else np.zeros(3)
         else:
             s = np.asarray(initial_state, dtype=float)
-        if s.shape not in ((3,), (6,)) or not np.all(np.isfinite(s)):
-            raise ValueError(f"initial_state must be a finite [x, y, θ] or a Sphero state [6] "
-                             f"{SPEC.state_labels}, got {s}")
-        if s.shape == (6,):
-            inner = np.array([s[0], s[1], math.atan2(s[3], s[2]), s[4], s[5], 0.0])
+        if s.shape not in ((3,), (SPEC.nx,)) or not np.all(np.isfinite(s)):
+            raise ValueError(f"initial_state must be a finite [x, y, θ] or a Sphero state "
+                             f"[{SPEC.nx}] {SPEC.state_labels}, got {s}")
+        if s.shape == (SPEC.nx,):
+            inner = np.array([s[0], s[1], math.atan2(s[3], s[2]), s[4], s[5], s[6]])
         else:
             inner = s
         state = self.inner.reset(seed, inner)
@@ -207,9 +208,9 @@ class SpheroSim:
 
     @property
     def state(self) -> np.ndarray:
-        """[x, y, cos θ, sin θ, ẋ, ẏ] (m, –, –, m/s), world frame."""
-        x, y, th, vx, vy, _ = self.inner.state
-        return np.array([x, y, math.cos(th), math.sin(th), vx, vy])
+        """[x, y, cos θ, sin θ, ẋ, ẏ, ω] (m, –, –, m/s, rad/s), world frame."""
+        x, y, th, vx, vy, omega = self.inner.state
+        return np.array([x, y, math.cos(th), math.sin(th), vx, vy, omega])
 
     @property
     def time(self) -> float:
@@ -252,12 +253,13 @@ class SpheroSim:
         to the bounds; NaN/Inf raises ValueError): one roll command, tracked by the PID for
         ``FIRMWARE_STEPS`` firmware steps. With ``render_frames`` = n > 0 (a multiple of 4),
         renders n frames evenly, the last at the step's end, into ``last_frames``. Returns the
-        state [6]."""
+        state [7]."""
         a = self.spec.clip_action(action)
         if render_frames % FIRMWARE_STEPS:
             raise ValueError(f"render_frames must be a multiple of {FIRMWARE_STEPS}, got "
                              f"{render_frames}")
-        self.last_command = cmd = self.mapper.command(float(a[0]), float(a[1]))
+        measured = yaw_to_heading_deg(float(self.inner.state[2]))
+        self.last_command = cmd = self.mapper.command(float(a[0]), float(a[1]), measured)
         self._frames = []
         for _ in range(FIRMWARE_STEPS):
             self.inner.step(self.pid_input(cmd),
