@@ -19,8 +19,9 @@ from ros_domains import free_domain
 
 REPO = Path(__file__).resolve().parents[2]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
-#: Fenced blocks whose language is one of these hold no shell commands.
-NOT_SHELL = {"yaml", "json", "python", "text"}
+#: Fenced blocks whose language is one of these hold no shell commands (``floors``: the
+#: layering test's floors in docs/architecture.md).
+NOT_SHELL = {"yaml", "json", "python", "text", "floors"}
 #: Commands run here (by prefix): to their end, and exit 0 ...
 RUN = (
     ".venv/bin/adnode sim ",

@@ -83,12 +83,14 @@ def test_cuda_falls_back_to_cpu_with_a_warning():
         assert MPPISettings(device="cuda").torch_device == torch.device("cpu")
 
 
-@pytest.mark.parametrize("sphero, diffdrive, also", [("sphero_goal", "diffdrive_goal", set()),
+@pytest.mark.parametrize("sphero, diffdrive, also", [("sphero_goal", "diffdrive_goal",
+                                                       {"lambda_"}),
                                                       ("sphero_path", "diffdrive_path",
-                                                       {"noise_sigma"})])
+                                                       {"lambda_", "noise_sigma"})])
 def test_sphero_presets_are_the_diffdrive_ones_with_the_turn_bound(sphero, diffdrive, also):
     """The paper gives no Sphero MPPI values: ours are the diff-drive task's, on the Sphero,
-    with u_turn bounded to ±0.3 rad per step (and a smaller σ for the path)."""
+    with u_turn bounded to ±0.3 rad per step and the temperature (and the path's σ) chosen on
+    the in-process Table 4 loop (settings.py)."""
     s, d = MPPISettings.preset(sphero), MPPISettings.preset(diffdrive)
     assert s.bounds == ((-1.0, -SPHERO_TURN_LIMIT), (1.0, SPHERO_TURN_LIMIT))
     assert SPHERO_TURN_LIMIT < math.pi / 4   # inside the robot's own bound

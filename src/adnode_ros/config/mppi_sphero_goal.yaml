@@ -1,5 +1,7 @@
-# MPPI preset sphero_goal: Sphero BOLT goal reaching (Table 4; cost J1 on [x, y, cos θ, sin θ, ẋ, ẏ]):
-# the diff-drive goal preset with u_turn bounded to ±0.3 rad per step (control/mppi/settings.py says why).
+# MPPI preset sphero_goal: Sphero BOLT goal reaching (Table 4; cost J1 on [x, y, cos θ, sin θ, ẋ, ẏ, ω]):
+# the diff-drive goal preset with u_turn bounded to ±0.3 rad per step (control/mppi/settings.py says why)
+# and λ 0.1, chosen on the in-process Table 4 loop for both models (scripts/sphero_presets.py,
+# docs/sphero.md): the diff-drive's 0.01 left an effective sample size of 1-2.
 # Equal to MPPISettings.preset("sphero_goal") (tests/unit/test_mppi_settings.py checks it).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
@@ -7,7 +9,7 @@ mppi_planner:
     robot: sphero
     horizon: 20
     num_samples: 500
-    lambda_: 0.01
+    lambda_: 0.1
     noise_sigma: [0.1, 0.1]
     iterations: 1
     warm_start: true

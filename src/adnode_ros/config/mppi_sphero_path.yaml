@@ -1,5 +1,6 @@
-# MPPI preset sphero_path: Sphero BOLT path tracking (Table 4's circle; cost J2 on [x, y, cos θ, sin θ, ẋ, ẏ]):
-# the diff-drive path preset with σ (0.1, 0.05) and u_turn bounded to ±0.3 rad per step (settings.py says why).
+# MPPI preset sphero_path: Sphero BOLT path tracking (Table 4's circle; cost J2 on [x, y, cos θ, sin θ, ẋ, ẏ, ω]):
+# the diff-drive path preset with u_turn bounded to ±0.3 rad per step, λ 1 and σ (0.2, 0.1), chosen on
+# the in-process Table 4 loop for both models (control/mppi/settings.py says how).
 # Equal to MPPISettings.preset("sphero_path") (tests/unit/test_mppi_settings.py checks it).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
@@ -7,8 +8,8 @@ mppi_planner:
     robot: sphero
     horizon: 15
     num_samples: 800
-    lambda_: 0.0001
-    noise_sigma: [0.1, 0.05]
+    lambda_: 1.0
+    noise_sigma: [0.2, 0.1]
     iterations: 1
     warm_start: true
     seed: 0

@@ -51,17 +51,16 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
   costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
 * Sphero (Table 4; the paper says its costs are J1 and J2 and gives no MPPI values): the
   diff-drive presets on the Sphero state (the critics read its heading vector), with u_turn
-  bounded to ±``SPHERO_TURN_LIMIT`` = 0.3 rad per step (the robot accepts π/4) and, for the
-  path, σ = (0.1, 0.05) instead of (0.5, 0.3). u_turn moves the *commanded* heading, which the
-  robot follows at up to about 0.4 rad per step (the stand-in); beyond that the commanded
-  heading runs ahead, a lag the state does not carry, and the models, trained on data whose
-  u_turn mostly stays below that (collect/sphero.py), extrapolate. Chosen on the
-  stand-in with both models alike (in-process loop, ground-truth state, 4 goal starts and 3
-  path starts per layout, fixed NODE and AD-NODE P2 pooled, models trained on stand-in data
-  of the shipped policy; nothing chosen per model): goal mean min distance 6 mm with the bound
-  against 20 mm without (single misses up to 0.1 m); path mean distance 12 mm with σ
-  (0.1, 0.05) against 22 mm with (0.2, 0.1), and with the diff-drive's (0.5, 0.3) no lap
-  finished within 1.5 lap times.
+  bounded to ±``SPHERO_TURN_LIMIT`` = 0.3 rad per step (the robot accepts π/4; u_turn steers
+  relative to the measured heading, and the stand-in turns at most about 0.4 rad per step), and
+  the temperature and noise chosen once for both models on the in-process Table 4 loop
+  (eval/sphero_loop.py, ground-truth state, fixed NODE and AD-NODE P2 pooled, held-out seeds
+  10–13 in both layouts, nothing chosen per model; ``scripts/sphero_presets.py``, 2026-12-23,
+  AMD EPYC): the candidate with the lowest mean score over both models among those whose median
+  effective sample size 1 / Σ w² is at least 10. The diff-drive's λ (0.01 goal, 1e-4 path) left
+  MPPI averaging over 1–3 samples on these costs. Goal: λ 0.1, σ (0.1, 0.1) (median ESS 58,
+  17.8 mm; λ 0.02–0.2 and σ (0.2, 0.15) tried). Path: λ 1, σ (0.2, 0.1) (median ESS 368,
+  22.3 mm; λ 1e-3–1 and σ (0.1, 0.05) tried).
 """
 
 from __future__ import annotations
@@ -93,13 +92,13 @@ PRESETS: dict[str, dict[str, Any]] = {
         "horizon": 15, "num_samples": 800, "lambda_": 1e-4, "noise_sigma": (0.5, 0.3),
         "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
     },
-    "sphero_goal": {
-        "robot": "sphero", "action_low": (-1.0, -SPHERO_TURN_LIMIT),
+    "sphero_goal": {   # λ chosen on the in-process Table 4 loop (scripts/sphero_presets.py)
+        "robot": "sphero", "lambda_": 0.1, "action_low": (-1.0, -SPHERO_TURN_LIMIT),
         "action_high": (1.0, SPHERO_TURN_LIMIT),
     },
-    "sphero_path": {
-        "robot": "sphero", "horizon": 15, "num_samples": 800, "lambda_": 1e-4,
-        "noise_sigma": (0.1, 0.05), "action_low": (-1.0, -SPHERO_TURN_LIMIT),
+    "sphero_path": {   # λ and σ chosen on the in-process Table 4 loop (scripts/sphero_presets.py)
+        "robot": "sphero", "horizon": 15, "num_samples": 800, "lambda_": 1.0,
+        "noise_sigma": (0.2, 0.1), "action_low": (-1.0, -SPHERO_TURN_LIMIT),
         "action_high": (1.0, SPHERO_TURN_LIMIT), "w_position": 100.0, "w_velocity": 1.0,
         "w_heading": 0.5,
     },
