@@ -177,6 +177,18 @@ def test_kinds_runs_only_those_rows_and_a_last_run_summarises_all(tmp_path, mode
     assert "table1 has no row for boat" in capsys.readouterr().err
 
 
+def test_scenarios_runs_only_those_columns(tmp_path, models_dir, capsys):
+    out = tmp_path / "results"
+    common = ["--quick", "--models", str(models_dir), "--out", str(out), "--threads", "1",
+              "--kinds", "adnode_p2"]
+    assert main(["eval", "table1", *common, "--scenarios", "table1_goal_radial.yaml"]) == 0
+    records = [json.loads(line) for line in
+               (out / "raw" / "table1" / "adnode_p2.jsonl").read_text().splitlines()]
+    assert {r["scenario"] for r in records} == {"table1_goal_radial"} and len(records) == 2
+    assert main(["eval", "table1", *common, "--scenarios", "table3_hover_fan.yaml"]) == 1
+    assert "table1 has no column for table3_hover_fan.yaml" in capsys.readouterr().err
+
+
 def test_summary_only_summarises_the_records_and_runs_nothing(tmp_path, models_dir,
                                                              monkeypatch):
     out = tmp_path / "results"

@@ -308,7 +308,7 @@ def _cmd_eval_table(args: argparse.Namespace) -> int:
     options = _eval_options(args)
     return _print_report(run_table(args.eval_command, args.models, args.out, options,
                                    command=" ".join(["adnode", *sys.argv[1:]]),
-                                   kinds=args.kinds))
+                                   kinds=args.kinds, scenarios=args.scenarios))
 
 
 def _cmd_eval_sphero(args: argparse.Namespace) -> int:
@@ -559,6 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
         _add_batch_options(q)
         q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
                        "rows in parallel processes; a last run without it summarises them all)")
+        q.add_argument("--scenarios", nargs="+", help="only these columns, by scenario file "
+                       "(e.g. table3_hover_fan.yaml: cells whose scenario changed)")
         q.add_argument("--summary-only", action="store_true",
                        help="write the summary from the episodes already recorded and run "
                        "none (cells still missing runs say how many they have)")

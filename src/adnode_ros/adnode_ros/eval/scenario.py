@@ -51,7 +51,7 @@ from adnode_ros.eval.fields import Region, RegionField
 from adnode_ros.robots.registry import ROBOT_NAMES, get_robot
 from adnode_ros.settings import SettingsError, from_ros_params_file, read_yaml
 from adnode_ros.sim.friction_fields import FIELD_NAMES, FrictionField, make_field
-from adnode_ros.sim.wind_fields import WIND_NAMES, WindField, make_wind
+from adnode_ros.sim.wind_fields import FAN_NOISE_AXES, WIND_NAMES, WindField, make_wind
 
 #: Tasks and the robot each one runs on.
 TASK_ROBOTS = {"goal": "diffdrive", "path": "diffdrive", "hover": "quadrotor",
@@ -346,12 +346,14 @@ def _read_field(r: _Reader) -> FieldSpec:
 
 
 #: The keys each quadrotor wind takes in a scenario (README "Scenarios"): "number" (N, s or
-#: 1/s as the key says), "vector" ([x, y, z]), "integer", "number_or_null".
+#: 1/s as the key says), "vector" ([x, y, z]), "integer", "number_or_null", "fan_noise_axes"
+#: (fan | xyz: the fan's noise along its direction, the default, or on all three axes).
 WIND_KEYS: dict[str, dict[str, str]] = {
     "constant": {"d_x": "number_or_null", "force": "vector"},
     "sinusoidal": {"mean": "number", "amplitude": "number", "period": "positive",
                    "hold_steps": "integer", "direction": "vector"},
-    "fan": {"noise": "number", "direction": "vector", "position": "vector"},
+    "fan": {"noise": "number", "direction": "vector", "position": "vector",
+            "noise_axes": "fan_noise_axes"},
     "piecewise": {"direction": "vector"},
     "gust": {"force": "vector", "start_s": "number", "duration_s": "positive"},
     "step": {"before": "vector", "after": "vector", "at_s": "number"},
@@ -384,6 +386,8 @@ def _read_wind(w: _Reader) -> FieldSpec:
             w.number(key, positive=True)
         elif kind == "number_or_null" and w.mapping[key] is None:
             w.used.add(key)
+        elif kind == "fan_noise_axes":
+            w.choice(key, FAN_NOISE_AXES)
         else:
             w.number(key)
     options = {k: v for k, v in w.mapping.items() if k != "name"}

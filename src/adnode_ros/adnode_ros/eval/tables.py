@@ -926,13 +926,23 @@ def _without_missing_variants(spec: TableSpec, models_root: str | Path) -> Table
 
 def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path | None = None,
               options: RunOptions = RunOptions(), command: str = "",
-              kinds: Sequence[str] | None = None) -> TableReport:
+              kinds: Sequence[str] | None = None,
+              scenarios: Sequence[str] | None = None) -> TableReport:
     """Run the paper table ``name`` (``table1``, ``table2``, ``table3``, ``table5``,
     ``table6``, ``table7``) or the online-learning experiment (``online``); with ``kinds``,
-    only those model rows."""
+    only those model rows; with ``scenarios`` (file names, e.g. ``table3_hover_fan.yaml``),
+    only those columns (cells whose scenario changed; a last run without it summarises
+    them all)."""
     if name not in TABLES:
         raise ValueError(f"unknown table {name!r}; choose one of {', '.join(TABLES)}")
     spec = TABLES[name]
+    if scenarios:
+        columns = {c.scenario for c in spec.cells}
+        unknown = sorted(set(scenarios) - columns)
+        if unknown:
+            raise ValueError(f"{name} has no column for {', '.join(unknown)}; its scenarios "
+                             f"are {', '.join(sorted(columns))}")
+        spec = replace(spec, cells=tuple(c for c in spec.cells if c.scenario in scenarios))
     if kinds:
         rows = {c.model for c in spec.cells}
         unknown = sorted(set(kinds) - rows)

@@ -17,8 +17,10 @@ force acts along; ``fan`` a ``direction`` [3] it blows along and a ``position`` 
 ``gust`` is a step in time, ``force`` [3] (N) from ``start_s`` for ``duration_s``, zero outside;
 ``step`` blows ``before`` [3] (N) until ``at_s`` and ``after`` [3] from then on (the online
 switching experiment).
-A direction is any non-zero vector, normalised. Without these keys every field computes what it
-did before, number for number. The fan and the piecewise field with a direction or position are
+The fan's Brownian noise blows along the fan's direction by default (the paper's wind is a
+force along x); ``noise_axes: xyz`` puts it on all three axes (as every fan did before
+2026-12-23). A direction is any non-zero vector, normalised. Without these keys every field is
+the paper's x-axis one. The fan and the piecewise field with a direction or position are
 subclasses (:class:`DirectedFanWind`, :class:`DirectedPiecewiseWind`), so code that specialises
 the fixed geometry by exact type (the batched oracle) takes its generic path for them.
 """
@@ -48,6 +50,8 @@ FAN_LONGITUDINAL_DECAY = 0.6  # 1/m
 FAN_PEAK_AIR_SPEED = 10.0  # m/s
 FAN_DRAG = 0.2  # N·s/m, force per unit air speed
 FAN_NOISE = 0.5  # N/√s, Brownian noise intensity per axis
+#: Where the fan's noise blows: along the fan's direction (default) or on all three axes.
+FAN_NOISE_AXES = ("fan", "xyz")
 
 PIECEWISE_BOUNDARY_X = 0.0  # m
 PIECEWISE_LOW = 0.0  # N, for x < boundary
@@ -200,14 +204,29 @@ class FanWind(WindField):
     """A fan at (−1, 0, 0) m blowing along +x plus Brownian noise.
 
     d = 0.2 N·s/m · speed(p) · e + n, with ``speed`` from :func:`fan_air_speed` and n [3] (N) a
-    3-axis Brownian motion of intensity 0.5 N/√s: n = 0 at reset, and each control step
-    ``advance(dt)`` adds 0.5·√dt·ξ, ξ ~ N(0, I₃), drawn from the seed's generator.
+    Brownian motion of intensity 0.5 N/√s, n = 0 at reset, drawn from the seed's generator:
+
+    * ``noise_axes="fan"`` (the default; the paper's wind is "a disturbance force along the
+      x-direction"): along the fan's direction e only, each control step ``advance(dt)`` adds
+      0.5·√dt·ξ·e, ξ ~ N(0, 1);
+    * ``noise_axes="xyz"``: on all three axes, each step adds 0.5·√dt·ξ, ξ ~ N(0, I₃) (a
+      scenario key: winds from every direction).
     """
 
-    def __init__(self, noise: float = FAN_NOISE) -> None:
+    def __init__(self, noise: float = FAN_NOISE, noise_axes: str = "fan") -> None:
+        if noise_axes not in FAN_NOISE_AXES:
+            raise ValueError(f"fan noise_axes must be one of {', '.join(FAN_NOISE_AXES)}, got "
+                             f"{noise_axes!r}")
         self.noise_intensity = noise
+        self.noise_axes = noise_axes
         self.noise = np.zeros(3)
         self._rng = np.random.default_rng(0)
+
+    @property
+    def blowing_direction(self) -> np.ndarray:
+        """e [3], the unit vector the jet (and its noise, with ``noise_axes="fan"``) blows
+        along."""
+        return np.asarray(FAN_DIRECTION, dtype=float)
 
     def reset(self, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
@@ -218,7 +237,11 @@ class FanWind(WindField):
         return FAN_DRAG * speed[..., None] * np.asarray(FAN_DIRECTION) + self.noise
 
     def advance(self, dt: float) -> None:
-        self.noise = self.noise + self.noise_intensity * np.sqrt(dt) * self._rng.standard_normal(3)
+        if self.noise_axes == "xyz":
+            xi = self._rng.standard_normal(3)
+        else:
+            xi = self._rng.standard_normal() * self.blowing_direction
+        self.noise = self.noise + self.noise_intensity * np.sqrt(dt) * xi
 
 
 class DirectedFanWind(FanWind):
@@ -226,10 +249,14 @@ class DirectedFanWind(FanWind):
     (normalised): d = 0.2 N·s/m · speed(p) · e + n."""
 
     def __init__(self, noise: float = FAN_NOISE, direction=FAN_DIRECTION,
-                 position=FAN_POSITION) -> None:
-        super().__init__(noise)
+                 position=FAN_POSITION, noise_axes: str = "fan") -> None:
+        super().__init__(noise, noise_axes)
         self.direction = unit_direction("fan direction", direction)
         self.position = wind_vector("fan position", position)
+
+    @property
+    def blowing_direction(self) -> np.ndarray:
+        return self.direction
 
     def force(self, p: np.ndarray, t: float, step: int) -> np.ndarray:
         speed = fan_air_speed(p, self.position, self.direction)
