@@ -15,7 +15,7 @@ from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.paths import SPHERO_CIRCLE_RADIUS
 from adnode_ros.control.planner_loop import PlannerNodeSettings
 from adnode_ros.eval import table4
-from adnode_ros.eval.report import build_report, sphero_checks
+from adnode_ros.eval.report import build_report, sphero_checks, sphero_protocol_checks
 from adnode_ros.eval.tables import checkpoint_digest, resolve_checkpoint
 from adnode_ros.graph import GRAPHS, graph_nodes
 from adnode_ros.robots.sphero import read_layout
@@ -200,6 +200,38 @@ def test_the_criterion_is_checked_from_the_raw_records(tmp_path, three_runs):
     assert checks["Table 4 goal-reaching"].met is None
     assert checks["Table 4 path-tracking"].met is False
     assert "n 2 / 3" in checks["Table 4 goal-reaching"].detail
+
+
+def test_the_protocol_criteria_are_checked_from_the_raw_records(tmp_path, three_runs):
+    def checks(raw):
+        out = sphero_protocol_checks(raw, MODELS)
+        return {word: next(c for c in out if word in c.criterion)
+                for word in ("stays on the table", "interval", "paper", "effective")}
+
+    raw = tmp_path / "raw"
+    cells = all_cells(p2_goal=[[5, 6, 7], [3, 4, 5]], fixed_goal=[[20, 21, 22], [25, 26, 27]],
+                      p2_path=[[20, 21, 22], [30, 30, 30]], fixed_path=[[40, 45, 50], [30, 30, 30]])
+    write_records(raw, cells)
+    got = checks(raw)
+    assert got["stays on the table"].met is True          # no fail, no run off the table
+    assert got["interval"].met is True and "Layout 1: -15.0 mm" in got["interval"].detail
+    # P2 within 2x of the paper: 6 <= 15.3, 4 <= 7.4, 21 <= 41.5, 30 <= 48.3
+    assert got["paper"].met is True and "Goal-reaching Layout 2: 4.0 mm (≤ 7.4" in \
+        got["paper"].detail
+    assert got["effective"].met is False                  # records without the sample size
+    # a run off the table fails the first criterion; a P2 cell at 2.6x the paper the third
+    write_records(raw, {**cells, ("goal", "layout2", "adnode_p2"): [3, 4, 20]})
+    path = raw / table4.TABLE / "adnode_p2.jsonl"
+    records = [json.loads(line) for line in path.read_text().splitlines()]
+    records[0]["left_table"] = True
+    for r in records:
+        r["effective_samples_median"] = 50.0
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    got = checks(raw)
+    assert got["stays on the table"].met is False
+    assert f"{records[0]['scenario']} adnode_p2 seed 0" in got["stays on the table"].detail
+    assert got["paper"].met is False
+    assert got["effective"].met is False and "lowest 50.0" in got["effective"].detail
 
 
 def test_the_summary_is_written_from_the_records_beside_the_papers_numbers(tmp_path,

@@ -260,6 +260,75 @@ def sphero_checks(raw_root: Path, models_root: str | Path) -> list[Check]:
     return checks
 
 
+#: Table 4 (issue 26): P2 within this factor of the paper's real-robot mean in each cell, and
+#: MPPI's median effective sample size of every run at least this.
+SPHERO_PAPER_FACTOR = 2.0
+SPHERO_MIN_ESS = 10.0
+
+
+def sphero_protocol_checks(raw_root: Path, models_root: str | Path) -> list[Check]:
+    """Table 4's further criteria: every run of both models stays on the table and finishes
+    its lap; the goal cells' paired 95 % interval of P2 − fixed NODE below 0; P2 within 2× of
+    the paper's real-robot numbers per cell; the median effective sample size ≥ 10 per run
+    (decided once every cell has its runs)."""
+    from adnode_ros.eval import table4
+    from adnode_ros.eval.tables import paper_value, read_paper_results
+
+    cells = table4.cell_records(raw_root, models_root)
+    complete = all(len(v) >= table4.RUNS for v in cells.values())
+    runs = [r for v in cells.values() for r in v.values()]
+    failed = [f"{r['scenario']} {r['model']} seed {r['seed']}" for r in runs
+              if r.get("left_table") or (r["task"] == "path" and table4.path_failed(r))]
+    checks = [Check("Table 4 (Sphero stand-in): every run of both models stays on the table and "
+                    "every lap is finished", _verdict(complete, bool(failed), not failed),
+                    f"{len(runs)} runs; failed: {', '.join(failed) or 'none'}")]
+    parts, lost, met = [], False, True
+    for layout in table4.LAYOUTS:
+        ref = {s: table4.metric_value("goal", r)
+               for s, r in cells[("goal", layout, REFERENCE_MODEL)].items()}
+        fixed = {s: table4.metric_value("goal", r)
+                 for s, r in cells[("goal", layout, "fixed_node")].items()}
+        diff = paired_bootstrap(ref, fixed)
+        if diff is None:
+            parts.append(f"{table4.LAYOUT_LABEL[layout]}: no runs")
+            met = False
+            continue
+        ok = diff.high < 0.0
+        met &= ok
+        lost |= not ok and diff.n >= table4.RUNS
+        parts.append(f"{table4.LAYOUT_LABEL[layout]}: {diff.mean:+.1f} mm [{diff.low:+.1f}, "
+                     f"{diff.high:+.1f}] (n {diff.n})")
+    checks.append(Check("Table 4 goal: AD-NODE (Phase 2) − fixed NODE paired 95 % interval "
+                        "below 0 on both layouts", _verdict(complete, lost, met),
+                        "; ".join(parts)))
+    paper = read_paper_results()
+    parts, lost, met = [], False, True
+    for task in table4.TASKS:
+        for i, layout in enumerate(table4.LAYOUTS):
+            values = [table4.metric_value(task, r)
+                      for r in cells[(task, layout, REFERENCE_MODEL)].values()]
+            ref = paper[table4.PAPER_KEY][table4.PAPER_METRIC[task]][REFERENCE_MODEL][i][0]
+            bound = SPHERO_PAPER_FACTOR * ref
+            mean = summarize(values).mean if values else float("nan")
+            ok = bool(values) and mean <= bound
+            met &= ok
+            lost |= not ok and len(values) >= table4.RUNS
+            key = (table4.PAPER_KEY, table4.PAPER_METRIC[task], REFERENCE_MODEL, i)
+            parts.append(f"{table4.column(task, layout)}: {mean:.1f} mm (≤ {bound:.1f}; paper "
+                         f"{paper_value(paper, key, 1)})")
+    checks.append(Check(f"Table 4: AD-NODE (Phase 2) within {SPHERO_PAPER_FACTOR:g}× of the "
+                        "paper's real-robot mean in every cell", _verdict(complete, lost, met),
+                        "; ".join(parts)))
+    ess = [r.get("effective_samples_median") for r in runs]
+    low = [e for e in ess if e is None or e < SPHERO_MIN_ESS]
+    known = [e for e in ess if e is not None]
+    checks.append(Check(f"Table 4: MPPI's median effective sample size ≥ {SPHERO_MIN_ESS:g} in "
+                        "every run", _verdict(complete, bool(low), not low),
+                        f"{len(runs)} runs; lowest {min(known):.1f}, mean "
+                        f"{summarize(known).mean:.1f}" if known else "no runs"))
+    return checks
+
+
 def _verdict(complete: bool, lost: bool, met: bool) -> bool | None:
     """Decided when complete, or lost early; else undecided (module docstring)."""
     return met if complete else (False if lost else None)
@@ -431,7 +500,7 @@ def build_report(results_dir: str | Path = DEFAULT_OUT, models_root: str | Path 
     if "table7" in cells:
         checks += msd_checks(cells["table7"])
     if (raw / "table4").is_dir():
-        checks += sphero_checks(raw, models_root)
+        checks += sphero_checks(raw, models_root) + sphero_protocol_checks(raw, models_root)
     else:
         checks.append(Check("table4 has been run", None, "no raw results"))
     checks += quadrotor_checks(cells)

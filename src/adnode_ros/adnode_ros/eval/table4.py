@@ -600,20 +600,27 @@ def run_table4(models_root: str | Path = "models", out_dir: str | Path | None = 
 
 
 # -- results for the report -------------------------------------------------------------------
-def cell_values(raw_root: Path, models_root: str | Path, options: Table4Options | None = None
-                ) -> dict[tuple[str, str, str], dict[int, float]]:
-    """{(task, layout, model): {seed: value (mm)}} from ``raw_root/table4/`` for the shipped
+def cell_records(raw_root: Path, models_root: str | Path, options: Table4Options | None = None
+                 ) -> dict[tuple[str, str, str], dict[int, dict[str, Any]]]:
+    """{(task, layout, model): {seed: record}} from ``raw_root/table4/`` for the shipped
     checkpoints and the full protocol's step limits and sample counts."""
     options = options or Table4Options()
     store = RawStore(raw_root / TABLE)
     spec = table_spec(hardware=options.hardware)
     jobs = _jobs(spec, options)
     digests = {m: checkpoint_digest(resolve_checkpoint(models_root, ROBOT, m)) for m in MODELS}
-    out: dict[tuple[str, str, str], dict[int, float]] = {
+    out: dict[tuple[str, str, str], dict[int, dict[str, Any]]] = {
         (t, lay, m): {} for t in TASKS for lay in LAYOUTS for m in MODELS}
     for r in wanted_records(store, jobs, digests):
-        out[(r["task"], r["layout"], r["model"])][r["seed"]] = metric_value(r["task"], r)
+        out[(r["task"], r["layout"], r["model"])][r["seed"]] = r
     return out
+
+
+def cell_values(raw_root: Path, models_root: str | Path, options: Table4Options | None = None
+                ) -> dict[tuple[str, str, str], dict[int, float]]:
+    """{(task, layout, model): {seed: value (mm)}} of :func:`cell_records`."""
+    return {cell: {seed: metric_value(r["task"], r) for seed, r in records.items()}
+            for cell, records in cell_records(raw_root, models_root, options).items()}
 
 
 def mean_mm(values: dict[int, float]) -> float:
