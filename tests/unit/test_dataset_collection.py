@@ -209,3 +209,25 @@ def test_camera_collection_needs_a_rendering_policy(tmp_path):
                 policy=DiffDrivePolicy(steps=3).make(get_robot("diffdrive")))
     with pytest.raises(ValueError, match="diff-drive camera"):
         collect("msd", tmp_path / "msd", 1, seed=0, camera=True, progress=False)
+
+
+def test_quadrotor_collection_takes_a_wind_range_per_axis(tmp_path):
+    """``--wind-range`` per axis: every trajectory's constant wind lies in its axis' range;
+    the default policy keeps y and z at 0 (the paper's x-only training winds)."""
+    from adnode_ros.cli import main
+    from adnode_ros.data.dataset import read_trajectories
+
+    out = tmp_path / "xyz"
+    assert main(["collect", "quadrotor", "--out", str(out), "--trajectories", "6",
+                 "--wind-range", "x", "-1", "1", "--wind-range", "y", "-2", "2",
+                 "--wind-range", "z", "0.5", "1.5"]) == 0
+    winds = np.array([t.env[0] for t in read_trajectories([out], "quadrotor", progress=False)])
+    assert winds.shape == (6, 3) and np.all(np.abs(winds[:, 0]) <= 1.0)
+    assert np.all(np.abs(winds[:, 1]) <= 2.0) and np.any(np.abs(winds[:, 1]) > 1e-6)
+    assert np.all((winds[:, 2] >= 0.5) & (winds[:, 2] <= 1.5))
+    plain = tmp_path / "x"
+    assert main(["collect", "quadrotor", "--out", str(plain), "--trajectories", "3"]) == 0
+    env = np.array([t.env[0] for t in read_trajectories([plain], "quadrotor", progress=False)])
+    assert np.all(env[:, 1:] == 0.0)
+    assert main(["collect", "quadrotor", "--out", str(tmp_path / "bad"), "--trajectories", "1",
+                 "--wind-range", "w", "0", "1"]) == 1

@@ -116,6 +116,17 @@ def _cmd_collect(args: argparse.Namespace) -> int:
         base = POLICIES["diffdrive"][args.test_set]
         policy = replace(base, action_hold=args.action_hold or base.action_hold,
                          camera=args.camera).make(get_robot("diffdrive"))
+    if args.wind_range:
+        if args.robot != "quadrotor":
+            raise ValueError("--wind-range applies to the quadrotor policy")
+        ranges = {}
+        for axis, low, high in args.wind_range:
+            if axis not in ("x", "y", "z") or not float(low) <= float(high):
+                raise ValueError(f"--wind-range needs an axis x, y or z and LOW <= HIGH (N), "
+                                 f"got {axis} {low} {high}")
+            ranges[f"wind_{axis}_range"] = (float(low), float(high))
+        policy = replace(POLICIES["quadrotor"][args.test_set], **ranges).make(
+            get_robot("quadrotor"))
     out = collect(args.robot, args.out, args.trajectories or 200, args.seed,
                   test_set=args.test_set,
                   policy=policy, split_duration_s=args.split_s, camera=args.camera)
@@ -465,6 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="diffdrive: re-draw the random action every N steps (0: one action "
                         "held per trajectory, the paper's protocol); sphero: steps each "
                         "random action is held (0: 5)")
+    p.add_argument("--wind-range", nargs=3, action="append", metavar=("AXIS", "LOW", "HIGH"),
+                   help="quadrotor: constant training wind along AXIS (x, y, z) drawn from "
+                   "U[LOW, HIGH] N per trajectory; repeat per axis (default x -1 1 only)")
     p.add_argument("--camera", action="store_true",
                    help="diffdrive: also record /robot/odom estimated from the rendered camera "
                         "(blob tracker + state estimator, as the graph runs them)")

@@ -38,6 +38,7 @@ from adnode_ros.data.windows import Trajectory, WindowSet, make_windows
 from adnode_ros.robots import RobotSpec, get_robot
 from adnode_ros.robots.msd import TRAIN_MASS_RANGE
 from adnode_ros.sim.base import Simulator, make_simulator
+from adnode_ros.sim.wind_fields import make_wind
 from adnode_ros.stamps import EPISODE_GAP_S, NS_PER_S
 
 #: State-action pairs per trajectory (paper).
@@ -139,14 +140,18 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class QuadrotorPolicy:
-    """Random initial states near hover and random actions around hover under constant x-wind.
+    """Random initial states near hover and random actions around hover under a constant wind.
 
     Initial position U[±position_range] m per axis, velocity U[±velocity_range] m/s, roll and
     pitch U[±tilt_range] rad, yaw U[−π, π). Actions U[±(thrust_range, rate_range)] (N, rad/s;
-    u_f = 0 is hover) re-drawn every ``hold_steps``. Wind d_x ~ U[wind_x_range] N.
+    u_f = 0 is hover) re-drawn every ``hold_steps``. Wind d_x ~ U[wind_x_range] N (the paper's
+    training winds); d_y ~ U[wind_y_range], d_z ~ U[wind_z_range] N, drawn only when their
+    range is not the default (0, 0), so an x-only policy draws exactly what it always did.
     """
 
     wind_x_range: tuple[float, float] = (-1.0, 1.0)
+    wind_y_range: tuple[float, float] = (0.0, 0.0)
+    wind_z_range: tuple[float, float] = (0.0, 0.0)
     position_range: float = 0.5
     velocity_range: float = 0.5
     tilt_range: float = 0.2
@@ -159,14 +164,20 @@ class QuadrotorPolicy:
         high = np.array([self.thrust_range, *self.rate_range])
 
         def plan(index: int, rng: np.random.Generator) -> Plan:
-            wind_x = float(rng.uniform(*self.wind_x_range))
+            wind = [float(rng.uniform(*self.wind_x_range))]
+            wind += [float(rng.uniform(*r)) if r != (0.0, 0.0) else 0.0
+                     for r in (self.wind_y_range, self.wind_z_range)]
             q = quat_from_euler(*rng.uniform(-self.tilt_range, self.tilt_range, 2),
                                 rng.uniform(-np.pi, np.pi))
             state = np.concatenate([rng.uniform(-self.position_range, self.position_range, 3),
                                     rng.uniform(-self.velocity_range, self.velocity_range, 3),
                                     q])
             actions = _held_uniform(rng, self.steps, self.hold_steps, -high, high)
-            sim = make_simulator("quadrotor", wind="constant", wind_x=wind_x)
+            if wind[1:] == [0.0, 0.0]:
+                sim = make_simulator("quadrotor", wind="constant", wind_x=wind[0])
+            else:
+                sim = make_simulator("quadrotor", wind=make_wind("constant", force=wind),
+                                     wind_x=0.0)
             return Plan(sim, int(rng.integers(2**31)), state, actions)
         return plan
 
