@@ -63,7 +63,7 @@ def start_state(robot: str, dtype: torch.dtype) -> torch.Tensor:
     if robot == "diffdrive":
         values = [0.4, -0.3, 2.9, 0.25, -0.1, 0.8]
     elif robot == "sphero":
-        values = [0.5, 0.1, math.cos(2.2), math.sin(2.2), -0.2, 0.3]
+        values = [0.5, 0.1, math.cos(2.2), math.sin(2.2), -0.2, 0.3, 0.4]
     elif robot == "quadrotor":
         q = torch.tensor([0.95, 0.1, -0.2, 0.15])
         values = [0.1, -0.2, 0.3, 0.2, 0.0, -0.1, *(q / q.norm()).tolist()]
