@@ -95,10 +95,16 @@ def test_fan_force_and_brownian_noise():
     p = np.array([0.2, 0.0, 0.0])
     assert np.array_equal(noisy.force(p, 0.0, 0), quiet.force(p, 0.0, 0))  # n = 0 at reset
     assert np.array_equal(noisy.force(p, 0.0, 0), noisy.force(p, 0.0, 0))  # force is pure
-    # Increments over many steps: zero mean, std 0.5·√dt per axis.
+    # Increments over many steps: std 0.5·√dt along the fan's direction (x), none across it
+    # (the default noise_axes "fan"); 0.5·√dt per axis with noise_axes "xyz".
     noisy.reset(5)
     noise = series(noisy, 5000, p=p) - quiet.force(p, 0.0, 0)
     inc = np.diff(noise, axis=0)
+    np.testing.assert_allclose(inc[:, 0].std(), 0.5 * np.sqrt(DT), rtol=0.05)
+    assert np.all(inc[:, 1:] == 0.0)
+    everywhere = FanWind(noise_axes="xyz")
+    everywhere.reset(5)
+    inc = np.diff(series(everywhere, 5000, p=p) - quiet.force(p, 0.0, 0), axis=0)
     np.testing.assert_allclose(inc.std(axis=0), 0.5 * np.sqrt(DT), rtol=0.05)
 
 
