@@ -32,29 +32,28 @@ def test_a_default_fan_applies_no_y_or_z_force():
     assert np.ptp(winds[:, 0]) > 0.0   # the jet and its noise along x
 
 
+def noise_increments(fan, steps: int = 2000) -> np.ndarray:
+    """The fan's noise increments [steps, 3] (N) over ``steps`` control steps of DT."""
+    fan.reset(7)
+    out = []
+    for _ in range(steps):
+        before = fan.noise.copy()
+        fan.advance(DT)
+        out.append(fan.noise - before)
+    return np.array(out)
+
+
 def test_the_default_noise_is_a_brownian_motion_along_the_fan_direction():
     for direction in ((1.0, 0.0, 0.0), (0.0, 2.0, 0.0)):
         fan = make_wind("fan", direction=list(direction)) if direction[1] else make_wind("fan")
-        fan.reset(7)
-        steps = []
-        for _ in range(2000):
-            before = fan.noise.copy()
-            fan.advance(DT)
-            steps.append(fan.noise - before)
-        steps = np.array(steps)
+        steps = noise_increments(fan)
         e = np.asarray(direction) / np.linalg.norm(direction)
         np.testing.assert_allclose(steps - (steps @ e)[:, None] * e, 0.0, atol=1e-15)
         assert np.std(steps @ e) == pytest.approx(FAN_NOISE * np.sqrt(DT), rel=0.05)
 
 
 def test_noise_axes_xyz_blows_on_every_axis():
-    fan = make_wind("fan", noise_axes="xyz")
-    fan.reset(7)
-    steps = []
-    for _ in range(2000):
-        before = fan.noise.copy()
-        fan.advance(DT)
-        steps.append(fan.noise - before)
+    steps = noise_increments(make_wind("fan", noise_axes="xyz"))
     np.testing.assert_allclose(np.std(steps, axis=0), FAN_NOISE * np.sqrt(DT), rtol=0.06)
     with pytest.raises(ValueError, match="noise_axes must be one of fan, xyz"):
         make_wind("fan", noise_axes="z")

@@ -924,6 +924,18 @@ def _without_missing_variants(spec: TableSpec, models_root: str | Path) -> Table
                    notes=(*spec.notes, note))
 
 
+def _only_cells(spec: TableSpec, field: str, wanted: Sequence[str], what: str,
+                plural: str) -> TableSpec:
+    """``spec`` with only the cells whose ``field`` (``model``: rows, ``scenario``: columns)
+    is in ``wanted``; ValueError naming any ``wanted`` value the table does not have."""
+    present = {getattr(c, field) for c in spec.cells}
+    unknown = sorted(set(wanted) - present)
+    if unknown:
+        raise ValueError(f"{spec.name} has no {what} for {', '.join(unknown)}; its {plural} "
+                         f"are {', '.join(sorted(present))}")
+    return replace(spec, cells=tuple(c for c in spec.cells if getattr(c, field) in wanted))
+
+
 def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path | None = None,
               options: RunOptions = RunOptions(), command: str = "",
               kinds: Sequence[str] | None = None,
@@ -937,19 +949,9 @@ def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path
         raise ValueError(f"unknown table {name!r}; choose one of {', '.join(TABLES)}")
     spec = TABLES[name]
     if scenarios:
-        columns = {c.scenario for c in spec.cells}
-        unknown = sorted(set(scenarios) - columns)
-        if unknown:
-            raise ValueError(f"{name} has no column for {', '.join(unknown)}; its scenarios "
-                             f"are {', '.join(sorted(columns))}")
-        spec = replace(spec, cells=tuple(c for c in spec.cells if c.scenario in scenarios))
+        spec = _only_cells(spec, "scenario", scenarios, "column", "scenarios")
     if kinds:
-        rows = {c.model for c in spec.cells}
-        unknown = sorted(set(kinds) - rows)
-        if unknown:
-            raise ValueError(f"{name} has no row for {', '.join(unknown)}; its models are "
-                             f"{', '.join(sorted(rows))}")
-        spec = replace(spec, cells=tuple(c for c in spec.cells if c.model in kinds))
+        spec = _only_cells(spec, "model", kinds, "row", "models")
     spec = _without_missing_variants(spec, models_root)
     folder = scenario_dir()
     scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
