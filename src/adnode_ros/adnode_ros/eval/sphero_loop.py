@@ -118,10 +118,9 @@ class SpheroEpisodeRunner(EpisodeRunner):
                 ess.append(step.effective_samples)
             self.apply(run, step.action)
         states = np.array(run.states)
-        left = run.monitor.left_at
         metrics = table4.goal_metrics(states) if self.task == "goal" else \
             table4.path_metrics(states)
-        metrics.update(left_table=left is not None)
+        metrics.update(table4.left_table(states, self.layout))   # the graph table's rule
         return SpheroEpisode(states, np.array(run.actions).reshape(-1, SPEC.nu),
-                             np.array(ess, dtype=float), left, metrics,
+                             np.array(ess, dtype=float), metrics["left_table_step"], metrics,
                              table4.metric_value(self.task, metrics))
