@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import faulthandler
 import importlib
+import os
 import re
 import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
@@ -34,6 +36,17 @@ EXIT_ACK_TIMEOUT_S = 1.0
 #: A node still exiting this long after its stop began prints every thread's Python stack to
 #: its log (before graph.stop_graph's SIGTERM at 5 s): where a teardown hangs is then on record.
 STUCK_EXIT_DUMP_S = 3.0
+#: A teardown (rclpy's destroy_node / shutdown) still running this long after the node's own
+#: work ended is a middleware hang (seen once in 60 Ctrl-C runs: destroy_node never returned):
+#: the node then exits 0 itself, before graph.stop_graph's SIGTERM (5 s) and SIGKILL (10 s).
+STUCK_TEARDOWN_EXIT_S = 4.0
+
+
+def _exit_after_stuck_teardown() -> None:
+    print(f"warning: rclpy teardown did not finish in {STUCK_TEARDOWN_EXIT_S:g} s (stacks "
+          "above); exiting", file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    os._exit(0)
 
 
 def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
@@ -125,9 +138,13 @@ def run_node(factory: Callable[[], Node], args=None,
         return code
     finally:
         faulthandler.dump_traceback_later(STUCK_EXIT_DUMP_S)   # dies with the process
+        stuck = threading.Timer(STUCK_TEARDOWN_EXIT_S, _exit_after_stuck_teardown)
+        stuck.daemon = True
+        stuck.start()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        stuck.cancel()
     return 0
 
 
