@@ -42,9 +42,12 @@ def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
             turn = math.atan2(states[0, 3], states[0, 2]) - start[2]
             assert abs(math.remainder(turn, 2 * math.pi)) < 1e-3
             np.testing.assert_allclose(states[0, 4:], 0.0, atol=1e-6)
-            assert r["planner_compute_ms_median"] is not None
-            # the monitor hears the planner's per-step diagnostics over /diagnostics (keep-last
-            # 10 among every node's reports): a short quick run may miss all of its planned ones
+            # the monitor hears the planner's per-step diagnostics over /diagnostics, whose
+            # publisher no start gate waits for: a 30-step quick run on a loaded machine may
+            # be over before the planner's and the monitor's endpoints matched (CI, 2 cores:
+            # one record of eight had none)
+            compute = r["planner_compute_ms_median"]
+            assert compute is None or compute > 0.0
             ess = r["effective_samples_median"]
             assert (ess is None or ess >= 1.0) and not r["left_table"]
             if r["task"] == "goal":   # the planner drove it toward the table centre
@@ -54,8 +57,8 @@ def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
                 # sphero_path preset of 2026-12-23)
                 assert not r["lap_required"] and r["progress_m"] > 0.05
                 assert table4.metric_value("path", r) < 100.0, r
-    assert any(r["effective_samples_median"] is not None
-               for recs in records.values() for r in recs)
+    for key in ("planner_compute_ms_median", "effective_samples_median"):
+        assert any(r[key] is not None for recs in records.values() for r in recs), key
     text = (out / "table4.md").read_text()
     assert "Goal-reaching Layout 1 (paper)" in text and "(n 1)" in text
     assert "fail" not in text.split("Paired differences")[0].split("| Fixed NODE |")[1]
