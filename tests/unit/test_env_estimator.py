@@ -14,10 +14,12 @@ import pytest
 import torch
 from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.dynamics import load_model
-from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
+from adnode_ros.training.env_estimator import (CHANGE_TEST_FIELDS, EnvEstimator,
+                                               EnvEstimatorSettings)
 from adnode_ros.sim import make_simulator
 
 MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "adnode_p2"
+SCENARIOS = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config" / "scenarios"
 SETTINGS = EnvEstimatorSettings(low=(-5.0, 0.0, 0.0), high=(5.0, 0.0, 0.0))
 LEVEL = np.array([0, 0, 0, 0, 0, 0, 1.0, 0, 0, 0])
 
@@ -93,6 +95,7 @@ def test_beyond_the_training_range_it_predicts_better_than_the_adaptive_module(m
 
 
 def test_one_update_moves_at_most_max_step_and_the_guard_refuses_a_worse_one(model):
+    # the Kalman correction's bound (the change test, off here, jumps: the test below)
     settings = replace(SETTINGS, max_step=0.05, prior_std=10.0)
     est = EnvEstimator(model, settings)
     for x, u, x1 in transitions(3.5, 30, 4):
@@ -117,6 +120,52 @@ def test_one_update_moves_at_most_max_step_and_the_guard_refuses_a_worse_one(mod
     # judge it by, so the (bounded) update is kept and the guard starts afresh from it
     x, u, x1 = transitions(0.8, 1, 9)[0]
     assert est.observe(x, u, x1) and len(est._recent) == 1
+
+
+def switch_episode(model, change_threshold: float):
+    """One closed-loop episode of the online switching experiment (3.5 N → 0 N at step 100;
+    N 256), ê primed at 3.5 N: (record, ê after every step)."""
+    from adnode_ros.eval.episode import EpisodeRunner   # noqa: PLC0415
+    from adnode_ros.eval.scenario import load_scenario   # noqa: PLC0415
+
+    sc = load_scenario(SCENARIOS / "online_switch_to_0.yaml")
+    est = EnvEstimator(model, replace(SETTINGS, change_threshold=change_threshold),
+                       (np.array([3.5, 0.0, 0.0]), np.eye(1) * 0.05 ** 2))
+    runner = EpisodeRunner(sc, model, settings=replace(sc.settings, num_samples=256),
+                           estimator=est)
+    result = runner.run(0)
+    return result.record(), np.array(result.record()["estimate_per_step"])[:, 0]
+
+
+def test_the_change_test_jumps_to_a_stepped_wind_and_the_records_show_each_step(model):
+    """On: within 10 steps of the wind step ê jumps (a move beyond max_step) toward the new
+    wind; off (the default): every move is a bounded correction. The record carries ê per
+    step, the true factor's step and the steps until ê was within 0.3 N of it."""
+    on, est_on = switch_episode(model, 5.0)
+    off, est_off = switch_episode(model, 0.0)
+    for record, estimates in ((on, est_on), (off, est_off)):
+        assert len(estimates) == record["steps"] == 250
+        assert record["factor_steps"] == [100]   # the step at t = 2 s, 50 Hz
+        assert len(record["estimate_reconverged_steps"]) == 1
+        steps = record["estimate_reconverged_steps"][0]
+        assert steps is None or np.abs(estimates[100 + steps]) <= 0.3 + 1e-3
+    moves = np.abs(np.diff(est_on))
+    jumps = np.flatnonzero(moves > SETTINGS.max_step + 1e-3) + 1
+    assert on["estimator_changes"] >= 1 and any(100 <= k <= 110 for k in jumps), jumps
+    k = next(k for k in jumps if 100 <= k <= 110)
+    assert est_on[k] < est_on[k - 1] - SETTINGS.max_step   # toward 0 N
+    assert off["estimator_changes"] == 0
+    assert np.all(np.abs(np.diff(est_off)) <= SETTINGS.max_step + 1e-3)
+
+
+def test_the_change_test_off_leaves_the_settings_digest_as_before():
+    """Records made before the change test existed keep their key while it is off."""
+    assert not set(CHANGE_TEST_FIELDS) & set(SETTINGS.as_dict())
+    on = replace(SETTINGS, change_threshold=5.0)
+    assert set(CHANGE_TEST_FIELDS) <= set(on.as_dict())
+    assert EnvEstimatorSettings.from_dict(on.as_dict()) == on
+    with pytest.raises(ValueError, match="change_window"):
+        replace(SETTINGS, change_window=0)
 
 
 def test_adapted_state_round_trips_and_a_new_episode_starts_from_the_prior(model):

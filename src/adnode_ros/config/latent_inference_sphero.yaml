@@ -22,6 +22,9 @@ latent_inference:
       max_step: 0.25
       guard_window: 10
       guard_horizon: 5
+      change_threshold: 0.0   # the change test, off (docs/learning.md)
+      change_window: 4
+      change_baseline: 50
       explore_prob: 0.1
       output_path: ""
       queue_size: 256

@@ -246,7 +246,8 @@ class EpisodeRunner:
         monitor = self._monitor()
         monitor.update(0, state)
         return EpisodeRun(seed, start_ns, state, monitor, hook, record, started,
-                          states=[state], done=self.step_limit <= 0)
+                          states=[state], done=self.step_limit <= 0,
+                          changes_before=self.estimator.changes if self.estimator else 0)
 
     def latent(self, run: EpisodeRun) -> np.ndarray | None:
         """Step ``run.steps``'s latent from the latent core (fed the step's state and factors);
@@ -276,6 +277,7 @@ class EpisodeRunner:
         if hook is not None:
             before = self.latents.history(stamp)
             env = self.sim.env_factors()
+        factors = self.sim.env_factors() if self.estimator is not None else None
         state = run.state
         known = bool(np.all(np.isfinite(state)))
         if self.latents is not None:   # the applied action, as the bridge's /cmd_applied
@@ -285,6 +287,9 @@ class EpisodeRunner:
         seen = known and bool(np.all(np.isfinite(state)))   # a transition to learn from
         if self.estimator is not None and seen:
             self.estimator.observe(previous, action, state)
+        if self.estimator is not None:   # ê after this transition, beside the factors it saw
+            run.estimates.append(self.estimator.estimate)
+            run.factors.append(factors)
         if hook is not None and seen:
             with torch.enable_grad():
                 hook.observe(k, before, previous, np.asarray(action, dtype=float), state, env)
@@ -301,7 +306,9 @@ class EpisodeRunner:
             scenario=self.scenario.name, model=self.model_name, seed=run.seed, steps=run.steps,
             wall_s=(time.perf_counter() - run.started_s if run.wall_share_s is None
                     else run.wall_share_s),
-            metrics=run.monitor.result(),
+            metrics={**run.monitor.result(), **(estimate_metrics(
+                np.array(run.estimates), np.array(run.factors), self.estimator.changes
+                - run.changes_before) if self.estimator is not None else {})},
             states=np.array(run.states) if run.record else None,
             actions=np.array(run.actions).reshape(-1, self.spec.nu) if run.record else None)
 
@@ -326,6 +333,36 @@ class EpisodeRun:
     wall_share_s: float | None = None
     states: list[np.ndarray] = field(default_factory=list)
     actions: list[np.ndarray] = field(default_factory=list)
+    estimates: list[np.ndarray] = field(default_factory=list)
+    factors: list[np.ndarray] = field(default_factory=list)
+    changes_before: int = 0
+
+
+#: A change of a true factor larger than this between two steps is a step of the factor, after
+#: which the record counts the steps until ê is back within :data:`RECONVERGED_WITHIN` of it.
+FACTOR_STEP = 1.0
+RECONVERGED_WITHIN = 0.3
+
+
+def estimate_metrics(estimates: np.ndarray, factors: np.ndarray, changes: int
+                     ) -> dict[str, Any]:
+    """What an episode with form (b)'s estimator records of it: ê after every step
+    (``estimate_per_step`` [steps][ne], 3 decimals), the changes its test detected, and for
+    each step of a true factor (a change > :data:`FACTOR_STEP` between two steps) the control
+    steps after it until every factor of ê is within :data:`RECONVERGED_WITHIN` of the new
+    value (None: never in the episode)."""
+    if len(estimates) == 0:
+        return {"estimate_per_step": [], "estimator_changes": changes,
+                "factor_steps": [], "estimate_reconverged_steps": []}
+    jumps = np.flatnonzero(np.max(np.abs(np.diff(factors, axis=0)), axis=1) > FACTOR_STEP) + 1
+    close = np.max(np.abs(estimates - factors), axis=1) <= RECONVERGED_WITHIN
+    reconverged = []
+    for k in jumps:
+        later = np.flatnonzero(close[k:])
+        reconverged.append(int(later[0]) if later.size else None)
+    return {"estimate_per_step": np.round(estimates, 3).tolist(),
+            "estimator_changes": int(changes), "factor_steps": jumps.tolist(),
+            "estimate_reconverged_steps": reconverged}
 
 
 def quick_settings(settings: MPPISettings, num_samples: int) -> MPPISettings:

@@ -9,10 +9,18 @@ factors as the coefficients. Each observed transition (x_k, u_k, x_{k+1}):
 2. residual r = (x_{k+1} − f(x_k, u_k, g(ê))) / δ_std (the one-step state change's training
    spread, angles wrapped) and its linearisation J = ∂f/∂ê / δ_std by central differences
    through g and the state net (no autograd, so it runs inside ``torch.no_grad``);
-3. correction: K = P Jᵀ (J P Jᵀ + R)⁻¹ (R = ``residual_std``² I), Δ = K r, bounded to
+3. change test: the factor offset d = J⁺ r that would explain this residual alone is kept
+   for the last ``change_baseline`` + ``change_window`` steps; when the median of the last
+   ``change_window`` offsets of a factor lies more than ``change_threshold`` robust standard
+   deviations of it (1.4826 MAD / √window) from the median of the offsets before, and ê moved
+   by that median predicts the window's transitions one step ahead better than ê, the factors
+   changed: ê jumps by it (clipped to the range), P becomes its variance, the guard forgets
+   the old transitions and this step makes no further correction (a wind step is followed
+   within steps, not at ``max_step`` per step through a window of the old wind);
+4. correction: K = P Jᵀ (J P Jᵀ + R)⁻¹ (R = ``residual_std``² I), Δ = K r, bounded to
    ``max_step`` per factor and clipped to [``low``, ``high``] — a stated range that may reach
    beyond the training factors (online learning is for the conditions training did not see);
-4. guard: the candidate ê + Δ is kept only if its ``guard_horizon``-step prediction error on the
+5. guard: the candidate ê + Δ is kept only if its ``guard_horizon``-step prediction error on the
    ``guard_window`` transitions before the newest one (held back: the update did not use them)
    is not larger than the current ê's; otherwise ê and P stay (P keeps its prediction step).
    The guard reads only contiguous transitions: one whose x_k is not the last x_{k+1} starts
@@ -38,6 +46,11 @@ from adnode_ros.settings import setting
 
 #: Half-width of the central differences, in units of each factor's training spread (env_std).
 DIFFERENCE_STEP = 0.05
+#: Offsets the change test needs before the recent window, at least (a spread from fewer is
+#: noise).
+MIN_CHANGE_BASELINE = 10
+#: The change test's settings (left out of :meth:`EnvEstimatorSettings.as_dict` while it is off).
+CHANGE_TEST_FIELDS = ("change_window", "change_baseline", "change_threshold")
 #: Without a stated range, each factor may go this many training spans beyond the training
 #: factors (the checkpoint's latent anchors) on either side.
 RANGE_EXTENSION = 1.0
@@ -60,6 +73,12 @@ class EnvEstimatorSettings:
     max_step: float = setting(0.25, "largest change of a factor per update, factor units")
     guard_window: int = setting(10, "held-back recent transitions the guard scores on")
     guard_horizon: int = setting(5, "prediction steps of the guard's error")
+    change_window: int = setting(4, "recent factor offsets whose median the change test takes")
+    change_baseline: int = setting(50, "offsets before them whose median and spread are the "
+                                   "reference")
+    change_threshold: float = setting(0.0, "a change: the recent median offset this many robust "
+                                      "standard deviations from the reference (0: no change "
+                                      "test; 5 was measured: docs/learning.md)")
 
     def __post_init__(self) -> None:
         for name in ("prior_std", "process_std", "residual_std", "max_step"):
@@ -68,6 +87,12 @@ class EnvEstimatorSettings:
                 raise ValueError(f"estimator {name} must be > 0, got {value}")
         if self.guard_window < 0 or self.guard_horizon < 1:
             raise ValueError("estimator guard_window must be >= 0 and guard_horizon >= 1")
+        if self.change_window < 1 or self.change_baseline < MIN_CHANGE_BASELINE or not (
+                np.isfinite(self.change_threshold) and self.change_threshold >= 0):
+            raise ValueError(f"estimator change_window must be >= 1, change_baseline >= "
+                             f"{MIN_CHANGE_BASELINE} and change_threshold >= 0 (0: off), got "
+                             f"{self.change_window}, {self.change_baseline}, "
+                             f"{self.change_threshold}")
         if not self.low and not self.high:
             return   # the range comes from the model (:meth:`resolved`)
         low, high = np.asarray(self.low, float), np.asarray(self.high, float)
@@ -103,9 +128,15 @@ class EnvEstimatorSettings:
             "high": (hi + RANGE_EXTENSION * span).tolist()})
 
     def as_dict(self) -> dict[str, Any]:
-        """This class's fields (a subclass's extra ones left out), tuples as lists."""
-        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
-                for f in fields(EnvEstimatorSettings)}
+        """This class's fields (a subclass's extra ones left out), tuples as lists; with the
+        change test off its settings are left out, so a protocol without it keeps the digest
+        (and the records) it had before the test existed."""
+        values = {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+                  for f in fields(EnvEstimatorSettings)}
+        if not self.change_threshold:
+            for name in CHANGE_TEST_FIELDS:
+                values.pop(name)
+        return values
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> EnvEstimatorSettings:
@@ -146,6 +177,7 @@ class EnvEstimator:
         self._spread = model.norm.env_std.detach().cpu().double().numpy()[self.free]
         self.updates = 0
         self.rejected = 0
+        self.changes = 0
         self.start_episode()
 
     # -- the estimate ------------------------------------------------------------------------
@@ -160,6 +192,9 @@ class EnvEstimator:
         maxlen = self.settings.guard_window + self.settings.guard_horizon
         self._recent: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=max(maxlen, 1))
         self._last_state: np.ndarray | None = None
+        self._offsets: deque[np.ndarray] = deque(maxlen=self.settings.change_baseline
+                                                 + self.settings.change_window)
+        self.last_offset = np.full(self.free.size, np.nan)
 
     def adopt(self) -> None:
         """The current (ê, P) becomes the prior of every later episode."""
@@ -198,6 +233,7 @@ class EnvEstimator:
             self._recent.clear()   # not the continuation of the last one: a new run for the guard
             self._last_state = None
         self.cov = self.cov + np.eye(self.free.size) * s.process_std ** 2
+        self._pending_action = u
         # one batched step: ê and ê ± a small difference along each free factor
         step = DIFFERENCE_STEP * self._spread
         candidates = np.repeat(self.mean[None], 1 + 2 * self.free.size, axis=0)
@@ -210,6 +246,20 @@ class EnvEstimator:
         residual = self._scaled(x1[None], predicted[:1])[0]                    # [nx]
         jac = np.stack([(self._scaled(predicted[1 + 2 * i][None], predicted[2 + 2 * i][None])[0])
                         / (2.0 * step[i]) for i in range(self.free.size)], axis=1)  # [nx, nf]
+        # the factor offset that would explain this residual alone (least squares through J)
+        self.last_offset = np.linalg.lstsq(jac, residual, rcond=None)[0]
+        jump = self._changed(self.last_offset)
+        if jump is not None and self._explains_recent(jump[0], x1):
+            # re-start at the change: ê moves by the window's mean offset, P is its variance
+            shift, var = jump
+            self.mean[self.free] = np.clip(self.mean[self.free] + shift, self.low[self.free],
+                                           self.high[self.free])
+            self.cov = np.diag(np.maximum(var, s.process_std ** 2))
+            self._recent.clear()   # the old factor's transitions: the guard must not keep it
+            self._recent.append((x, u))
+            self._last_state = x1   # this residual went into the jump, not into a correction
+            self.changes += 1
+            return True
         innovation = jac @ self.cov @ jac.T + np.eye(spec.nx) * s.residual_std ** 2
         gain = self.cov @ jac.T @ np.linalg.inv(innovation)                      # [nf, nx]
         delta = np.clip(gain @ residual, -s.max_step, s.max_step)
@@ -226,6 +276,49 @@ class EnvEstimator:
         self._recent.append((x, u))
         self._last_state = x1
         return kept
+
+    def _changed(self, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Whether the recent factor offsets say the factors changed (module docstring, step
+        3): the median of the last ``change_window`` offsets of a factor lies more than
+        ``change_threshold`` robust standard deviations of the mean (1.4826 MAD / √window) from
+        the median of the up to ``change_baseline`` offsets before them."""
+        s = self.settings
+        self._offsets.append(offset)
+        w = s.change_window
+        if s.change_threshold == 0 or len(self._offsets) < w + max(w, MIN_CHANGE_BASELINE):
+            return None
+        offsets = np.array(self._offsets)
+        recent, before = np.median(offsets[-w:], axis=0), offsets[:-w]
+        centre = np.median(before, axis=0)
+        spread = 1.4826 * np.median(np.abs(before - centre), axis=0) / np.sqrt(w)
+        shift = np.abs(recent - centre) / np.maximum(spread, 1e-9)
+        if np.any(shift > s.change_threshold):
+            self._offsets.clear()
+            return recent - centre, spread ** 2
+        return None
+
+    def _explains_recent(self, shift: np.ndarray, x1: np.ndarray) -> bool:
+        """Whether ê moved by ``shift`` predicts the change window's transitions (the newest
+        ending in ``x1``) one step ahead better than ê (the median over them: one outlying
+        transition decides nothing), so a change the test saw in noise alone is not taken."""
+        w = self.settings.change_window
+        pairs = list(self._recent)[-(w - 1):] if w > 1 else []
+        if self._last_state is None or len(pairs) < w - 1:
+            return True
+        states = [p[0] for p in pairs] + [self._last_state]
+        targets = [p[0] for p in pairs[1:]] + [self._last_state, x1]
+        actions = [p[1] for p in pairs] + [self._pending_action]
+        moved = self.mean.copy()
+        moved[self.free] = np.clip(self.mean[self.free] + shift, self.low[self.free],
+                                   self.high[self.free])
+        n = len(states)
+        env = np.concatenate([np.repeat(self.mean[None], n, 0), np.repeat(moved[None], n, 0)])
+        x0 = np.tile(np.stack(states), (2, 1))
+        us = np.tile(np.stack(actions)[:, None], (2, 1, 1))
+        err = self._scaled(np.tile(np.stack(targets), (2, 1))[:, None],
+                           self._predict(x0, us, env)) ** 2
+        per_transition = err.reshape(2, n, -1).mean(axis=2)
+        return bool(np.median(per_transition[1]) < np.median(per_transition[0]))
 
     def _guard(self, proposal: np.ndarray) -> bool:
         """Whether ``proposal`` predicts the held-back transitions at least as well as ê."""
