@@ -246,9 +246,11 @@ class EnvEstimator:
         residual = self._scaled(x1[None], predicted[:1])[0]                    # [nx]
         jac = np.stack([(self._scaled(predicted[1 + 2 * i][None], predicted[2 + 2 * i][None])[0])
                         / (2.0 * step[i]) for i in range(self.free.size)], axis=1)  # [nx, nf]
-        # the factor offset that would explain this residual alone (least squares through J)
-        self.last_offset = np.linalg.lstsq(jac, residual, rcond=None)[0]
-        jump = self._changed(self.last_offset)
+        jump = None
+        if s.change_threshold:
+            # the factor offset that would explain this residual alone (least squares via J)
+            self.last_offset = np.linalg.lstsq(jac, residual, rcond=None)[0]
+            jump = self._changed(self.last_offset)
         if jump is not None and self._explains_recent(jump[0], x1):
             # re-start at the change: ê moves by the window's mean offset, P is its variance
             shift, var = jump
