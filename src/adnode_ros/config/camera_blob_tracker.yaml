@@ -14,3 +14,5 @@ camera_blob_tracker:
     separation_tolerance_m: 0.03
     camera_position: [0.0, 0.0, 2.5]
     camera_orientation: [1.0, 0.0, 0.0, 0.0]
+    search_margin_px: 24             # the window about the predicted patches (0: whole frames)
+    full_search_every: 30

@@ -88,7 +88,8 @@ class CameraBlobTracker(Node):
         level = DiagnosticStatus.WARN if failures else DiagnosticStatus.OK
         message = self.last_reason or "ok"
         values = dict(self.counts, last_reason=self.last_reason)
-        values.update(self.callback_s.values())
+        values.update(self.callback_s.values(), windowed_frames=self.tracker.windowed,
+                      whole_frames=self.tracker.whole)
         self.pub_diag.publish(diagnostic_array(self, level, message, values))
 
 

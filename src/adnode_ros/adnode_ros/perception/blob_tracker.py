@@ -2,7 +2,10 @@
 
 OpenCV HSV thresholding finds the front (red) and rear (blue) patch: per colour the largest
 8-connected blob of at least ``min_area_px`` pixels, its centre the blob's centroid (pixel
-moments). Each centre's camera ray is intersected with the plane z = ``patch_height_m`` (the
+moments). After a frame with a pose, only a window about both patches' predicted centres is
+converted and searched (``search_margin_px``), the whole frame when the window misses or may cut a
+patch and every ``full_search_every`` frames; a blob's centroid is computed from its own bounding
+box, so window and whole frame give the same floats. Each centre's camera ray is intersected with the plane z = ``patch_height_m`` (the
 patches' height above the floor, docs/architecture.md "Camera") using the camera pose and
 intrinsics; the
 robot's position is the mean of the two world points and its heading the direction from the rear
@@ -76,6 +79,12 @@ class BlobTrackerSettings:
     camera_orientation: tuple[float, ...] = setting(
         SIM_CAMERA_ORIENTATION, "world-from-camera-optical quaternion [x, y, z, w] (optical: "
         "z forward, x right, y down)")
+    search_margin_px: int = setting(
+        24, "search only a window this far around each patch's predicted centre (the last "
+        "frame's plus its last motion), px; the whole frame when a patch is not found inside "
+        "it, touches its edge, or the last frame gave no pose (0 = always the whole frame)")
+    full_search_every: int = setting(30, "search the whole frame at least every this many "
+                                     "frames (a larger blob elsewhere is found within them)")
 
     def __post_init__(self) -> None:
         for name in ("front_hsv_low", "front_hsv_high", "rear_hsv_low", "rear_hsv_high"):
@@ -91,6 +100,9 @@ class BlobTrackerSettings:
                                  "lower bounds must not exceed the upper ones")
         if self.min_area_px < 1:
             raise ValueError(f"min_area_px must be >= 1, got {self.min_area_px}")
+        if self.search_margin_px < 0 or self.full_search_every < 1:
+            raise ValueError(f"search_margin_px must be >= 0 and full_search_every >= 1, got "
+                             f"{self.search_margin_px} and {self.full_search_every}")
         if self.patch_separation_m <= 0 or self.separation_tolerance_m < 0:
             raise ValueError("patch_separation_m must be > 0 and separation_tolerance_m >= 0")
         CameraPose.from_position_quaternion(self.camera_position, self.camera_orientation)
@@ -155,26 +167,46 @@ def _hue_mask(hsv: np.ndarray, low: tuple[int, ...], high: tuple[int, ...]) -> n
     return cv2.bitwise_or(upper, lower)
 
 
-def largest_blob_centroid(mask: np.ndarray, min_area_px: int) -> tuple[float, float] | None:
-    """Centroid (u, v; px) of the largest 8-connected blob of ``mask`` [H, W] with at least
-    ``min_area_px`` pixels, or None.
+@dataclass(frozen=True)
+class Blob:
+    """A blob's centroid (u, v; px) and its bounding box [left, right) x [top, bottom) (px),
+    in the coordinates of the image the mask was cut from."""
+
+    u: float
+    v: float
+    left: int
+    top: int
+    right: int
+    bottom: int
+
+
+def largest_blob(mask: np.ndarray, min_area_px: int, origin: tuple[int, int] = (0, 0)
+                 ) -> Blob | None:
+    """The largest 8-connected blob of ``mask`` [H, W] with at least ``min_area_px`` pixels,
+    or None; ``origin`` (x, y) is the mask's top-left corner in the image.
 
     The labelling runs on the bounding box of the mask's pixels only (every blob lies inside
-    it, in the same scan order): a patch covers a few hundred of the frame's 300 000 pixels,
-    so this is most of the tracker's time saved."""
+    it, in the same scan order): a patch covers a few hundred of the frame's 300 000 pixels.
+    The centroid is the mean pixel offset from the blob's own bounding box corner (an exact
+    integer sum, one division) plus that corner, so it does not depend on where the mask was
+    cut: a search window around the blob gives the very same floats as the whole frame."""
     x0, y0, w, h = cv2.boundingRect(mask)
     if w == 0 or h == 0:
         return None
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask[y0:y0 + h, x0:x0 + w],
-                                                              connectivity=8)
+    crop = mask[y0:y0 + h, x0:x0 + w]
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
     if n <= 1:
         return None
     areas = stats[1:, cv2.CC_STAT_AREA]
     best = int(np.argmax(areas))
-    if areas[best] < min_area_px:
+    area = int(areas[best])
+    if area < min_area_px:
         return None
-    u, v = centroids[1 + best]
-    return float(u) + x0, float(v) + y0
+    left, top, bw, bh = (int(v) for v in stats[1 + best, :4])
+    ys, xs = np.nonzero(labels[top:top + bh, left:left + bw] == 1 + best)
+    left, top = left + x0 + origin[0], top + y0 + origin[1]
+    return Blob(float(xs.sum(dtype=np.int64) / area) + left,
+                float(ys.sum(dtype=np.int64) / area) + top, left, top, left + bw, top + bh)
 
 
 class BlobTracker:
@@ -187,10 +219,55 @@ class BlobTracker:
     def __init__(self, settings: BlobTrackerSettings | None = None) -> None:
         self.settings = settings or BlobTrackerSettings()
         self.camera_pose = self.settings.camera_pose
+        #: The last two poses' patch centres [[front u, v], [rear u, v]] (newest last), px.
+        self._centres: list[np.ndarray] = []
+        self._since_full = 0
+        #: Frames searched in a window / whole (a window that failed counts as whole).
+        self.windowed = 0
+        self.whole = 0
+
+    def _window(self, width: int, height: int) -> tuple[int, int, int, int] | None:
+        """(x0, y0, x1, y1) around both patches' predicted centres, or None: search whole."""
+        s = self.settings
+        if not s.search_margin_px or not self._centres or \
+                self._since_full + 1 >= s.full_search_every:
+            return None
+        last = self._centres[-1]
+        motion = last - self._centres[0] if len(self._centres) == 2 else np.zeros_like(last)
+        predicted = last + motion
+        reach = s.search_margin_px + float(np.abs(motion).max())
+        x0, y0 = np.floor(predicted.min(axis=0) - reach).astype(int)
+        x1, y1 = np.ceil(predicted.max(axis=0) + reach).astype(int) + 1
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width), min(y1, height)
+        return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+
+    def _find(self, img: np.ndarray, window: tuple[int, int, int, int] | None
+              ) -> tuple[Blob | None, Blob | None] | None:
+        """The front and rear blobs in ``window`` of ``img`` (None: the whole frame); None
+        when a window misses a patch or may cut a blob (a patch-coloured pixel on an edge of
+        the window that is not the frame's), so the caller searches the whole frame: every blob
+        a window shows then lies wholly inside it."""
+        s = self.settings
+        h, w = img.shape[:2]
+        x0, y0, x1, y1 = window or (0, 0, w, h)
+        hsv = cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+        blobs = []
+        for low, high in ((s.front_hsv_low, s.front_hsv_high),
+                          (s.rear_hsv_low, s.rear_hsv_high)):
+            mask = _hue_mask(hsv, low, high)
+            if window is not None and ((x0 > 0 and mask[:, 0].any()) or
+                                       (y0 > 0 and mask[0].any()) or
+                                       (x1 < w and mask[:, -1].any()) or
+                                       (y1 < h and mask[-1].any())):
+                return None
+            blob = largest_blob(mask, s.min_area_px, (x0, y0))
+            if blob is None and window is not None:
+                return None
+            blobs.append(blob)
+        return blobs[0], blobs[1]
 
     def track(self, image_bgr: np.ndarray, intrinsics: CameraIntrinsics | None) -> TrackResult:
         """Pose of the robot in a BGR uint8 image [H, W, 3] seen through ``intrinsics``."""
-        s = self.settings
         img = np.asarray(image_bgr)
         if img.ndim != 3 or img.shape[2] != CHANNELS or img.dtype != np.uint8 or img.size == 0:
             return _fail(REASON_BAD_IMAGE, f"expected a non-empty uint8 [H, W, 3] image, got "
@@ -202,11 +279,28 @@ class BlobTracker:
         if known_size and (intrinsics.width, intrinsics.height) != (w, h):
             return _fail(REASON_SIZE_MISMATCH, f"image {w}x{h}, camera_info "
                          f"{intrinsics.width}x{intrinsics.height}")
-        hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
-        front = largest_blob_centroid(_hue_mask(hsv, s.front_hsv_low, s.front_hsv_high),
-                                      s.min_area_px)
-        rear = largest_blob_centroid(_hue_mask(hsv, s.rear_hsv_low, s.rear_hsv_high),
-                                     s.min_area_px)
+        result = self._locate(img, intrinsics)
+        if result.ok:
+            centres = np.array([result.pose.front_uv, result.pose.rear_uv])
+            self._centres = [*self._centres[-1:], centres]
+        else:
+            self._centres = []
+        return result
+
+    def _locate(self, img: np.ndarray, intrinsics: CameraIntrinsics) -> TrackResult:
+        """The pose from the patches found in a window about their predicted centres or, if
+        that fails, in the whole frame (the same centroids either way: :func:`largest_blob`)."""
+        s = self.settings
+        window = self._window(img.shape[1], img.shape[0])
+        blobs = self._find(img, window) if window is not None else None
+        if blobs is None:
+            blobs = self._find(img, None)
+            self.whole += 1
+            self._since_full = 0
+        else:
+            self.windowed += 1
+            self._since_full += 1
+        front, rear = ((b.u, b.v) if b is not None else None for b in blobs)
         if front is None or rear is None:
             reason = REASON_BOTH_MISSING if front is None and rear is None else \
                 REASON_FRONT_MISSING if front is None else REASON_REAR_MISSING
