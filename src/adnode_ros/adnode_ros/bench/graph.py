@@ -13,8 +13,9 @@ For each profile (diff-drive: 50 fps camera, 25 Hz control, planner in lock-step
    node (with /clock) and records the wall time each frame is published and each
    /robot/planned_path is received, plus every node's /diagnostics;
 3. reports, per profile, latency = receipt of the path stamped s − publication of the frame
-   stamped s over every control step that got a path (p50 / p99 / max), how many control
-   steps did, each node's processing time (from its diagnostics) and its CPU share (its
+   stamped s over every control frame (one without a path of its own: until the next path
+   arrives), p50 / p99, the max and the stalls (> 100 ms) after the first second, how many
+   control frames got a path of their own, each node's processing time (from its diagnostics) and its CPU share (its
    process's CPU time over the playing time, from /proc).
 
 With ``--split`` every profile also runs as the graph split over two hosts
@@ -67,6 +68,10 @@ PIPELINE = ("camera_blob_tracker", "state_estimator", "latent_inference", "mppi_
 PROBE = "graph_bench_probe"
 #: Frame → command budget of issue 8 on top of the planner step, ms.
 BUDGET_MS = 20.0
+#: A frame whose path comes later than this is a stall, ms.
+STALL_MS = 100.0
+#: The first seconds of playback (discovery, first allocations) left out of max and stalls.
+STARTUP_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -291,17 +296,56 @@ def _check_alive(procs: list[NodeProcess], log_dir: Path, deadline: float) -> No
 
 
 # -- the report -----------------------------------------------------------------------------
-def latencies_ms(profile: Profile, record: dict) -> tuple[np.ndarray, int]:
-    """Latency (ms) of every control step that got a path, and the number of control frames
-    published (frames on the control-step grid)."""
+@dataclass(frozen=True)
+class Latencies:
+    """Frame → path latencies of one run (:func:`latencies_ms`).
+
+    Attributes:
+        ms: per control frame up to the last path, the wall ms from its publication to the
+            receipt of its own path or, without one, of the next path (the command the robot
+            then drives on), so dropped frames cannot lower the percentiles.
+        planned: control frames that got a path of their own.  control: control frames
+            published.
+        late_ms: ``ms`` of the frames published after the first :data:`STARTUP_S` s (start-up
+            left out of the max and the stall count).
+    """
+
+    ms: np.ndarray
+    planned: int
+    control: int
+    late_ms: np.ndarray
+
+    @property
+    def stalls(self) -> int:
+        """Frames after the start-up whose latency exceeds :data:`STALL_MS`."""
+        return int(np.sum(self.late_ms > STALL_MS))
+
+
+def latencies_ms(profile: Profile, record: dict) -> Latencies:
+    """The run's frame → path latencies (:class:`Latencies`)."""
     frames = {int(s): t for s, t in record["frames"]}
     paths: dict[int, float] = {}
     for s, t in record["paths"]:
         paths.setdefault(int(s), t)  # the first path for a stamp
-    lat = [1e3 * (t - frames[s]) for s, t in paths.items() if s in frames]
-    control = sum(1 for s in frames
-                  if round(s * profile.fps / NS_PER_S) % profile.frames_per_step == 0)
-    return np.asarray(lat), control
+    control = sorted(s for s in frames
+                     if round(s * profile.fps / NS_PER_S) % profile.frames_per_step == 0)
+    stamps = sorted(paths)
+    lat, late, planned = [], [], 0
+    first = min(frames.values()) if frames else 0.0
+    for s in control:
+        if s in paths:
+            planned += 1
+            arrival = paths[s]
+        else:   # the next path after this frame, if any
+            later = np.searchsorted(stamps, s)
+            if later == len(stamps):
+                continue
+            arrival = paths[stamps[later]]
+        ms = 1e3 * (arrival - frames[s])
+        lat.append(ms)
+        if frames[s] - first >= STARTUP_S:
+            late.append(ms)
+    return Latencies(np.asarray(lat), planned, len(control), np.asarray(late))
 
 
 def hop_latencies_ms(record: dict) -> dict[str, float]:
@@ -341,7 +385,7 @@ def node_timing(record: dict) -> dict[str, str]:
 
 def split_ratios(results: list[tuple[Profile, bool, dict]]) -> list[list[str]]:
     """Per profile run both ways: split / single of the p50 and p99 latency."""
-    lat = {(p.name, split): latencies_ms(p, rec)[0] for p, split, rec in results}
+    lat = {(p.name, split): latencies_ms(p, rec).ms for p, split, rec in results}
     rows = []
     for (name, split), split_lat in lat.items():
         single = lat.get((name, False))
@@ -353,7 +397,8 @@ def split_ratios(results: list[tuple[Profile, bool, dict]]) -> list[list[str]]:
 def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
     rows, node_rows, hop_rows = [], [], []
     for profile, split, rec in results:
-        lat, control = latencies_ms(profile, rec)
+        got = latencies_ms(profile, rec)
+        lat = got.ms
         name = f"{profile.name} split" if split else profile.name
         plan = [float(v["compute_ms"]) for v in rec["diagnostics"].get("mppi_planner", [])
                 if "compute_ms" in v and v.get("source") == "plan"]
@@ -361,9 +406,10 @@ def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
         bound = BUDGET_MS + step_ms
         verdict = "—" if not len(lat) else ("met" if p99(lat) <= bound else "MISSED")
         rows.append([name, f"{profile.fps:g}", f"{1 / profile.control_dt_s:g}",
-                     f"{len(lat)} / {control}",
-                     *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99, np.max)),
-                     f"{step_ms:.2f}", f"{bound:.1f}", verdict])
+                     f"{got.planned} / {got.control}",
+                     *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99)),
+                     f"{np.max(got.late_ms):.1f}" if len(got.late_ms) else "—",
+                     f"{got.stalls}", f"{step_ms:.2f}", f"{bound:.1f}", verdict])
         hops = hop_latencies_ms(rec)
         hop_rows.append([name, *(f"{hops.get(t, float('nan')):.1f}"
                                          for t in ("/robot/pose", "/robot/odom", "/robot/latent",
@@ -380,9 +426,12 @@ def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
     return "\n".join([
         header, "",
         "Frame → /robot/planned_path (bag_player publishes the frame stamped s → the bench "
-        "receives the path stamped s), wall ms:", "",
+        "receives the path stamped s; a control frame without a path of its own counts "
+        f"with the next path's arrival), wall ms; max and stalls (> {STALL_MS:g} ms) after "
+        f"the first {STARTUP_S:g} s:", "",
         table(["profile", "fps", "control Hz", "steps with a path / control frames", "p50",
-               "p99", "max", "planner step p50", "target p99 ≤ 20 + step", ""], rows), "",
+               "p99", f"max after {STARTUP_S:g} s", "stalls", "planner step p50",
+               "target p99 ≤ 20 + step", ""], rows), "",
         "Where the latency builds up (median ms from the frame's publication to the probe's "
         "receipt of each message of that stamp):", "",
         table(["profile", "/robot/pose (tracker)", "/robot/odom (estimator)",
