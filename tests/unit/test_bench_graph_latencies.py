@@ -1,7 +1,7 @@
 """``adnode bench graph``'s latency accounting (bench/graph.py ``latencies_ms``) on a made-up
 probe record: a control frame without a path counts until the next path arrives (dropping
-frames cannot lower the p99), frames after the last path are left out, and the max and the
-stall count leave out the first second."""
+frames cannot lower the p99), frames after the last path and in the first second (start-up,
+the planner's warm-up) are left out."""
 
 from __future__ import annotations
 
@@ -25,9 +25,9 @@ def test_a_frame_without_a_path_counts_until_the_next_one_and_start_up_is_left_o
         paths.append([s, publish[s] + (0.3 if i in (5, 50) else 0.01)])
     got = latencies_ms(profile, {"frames": frames, "paths": paths})
     assert got.control == 100 and got.planned == 96
-    assert len(got.ms) == 99   # the last control frame has no later path
-    np.testing.assert_allclose(got.ms[3], 1e3 * (paths[3][1] - publish[control[3]]))
+    # from 1 s on (control frame 25), up to the last path (frame 98): 74 frames
+    assert len(got.ms) == 74
     # control frames 60 and 61 wait for 62's path (control frames are 40 ms apart)
-    np.testing.assert_allclose(got.ms[60:62], [90.0, 50.0], atol=1e-6)
-    assert got.stalls == 1 and np.max(got.late_ms) > STALL_MS   # the one at 2 s
-    assert np.max(got.ms) > np.max(got.late_ms) - 1e-9 and len(got.late_ms) < len(got.ms)
+    np.testing.assert_allclose(got.ms[60 - 25:62 - 25], [90.0, 50.0], atol=1e-6)
+    assert got.stalls == 1 and np.max(got.ms) > STALL_MS   # the one at 2 s, not at 0.1 s
+    np.testing.assert_allclose(np.delete(got.ms, [50 - 25, 60 - 25, 61 - 25]), 10.0, atol=1e-6)
