@@ -249,3 +249,16 @@ def test_goal_runs_from_every_start_and_train_on_the_recording(model, tmp_path, 
     assert (tmp_path / "trained/adnode_p1/model.pt").is_file()
     failed = {s: describe(r) for s, r in outcomes.items() if not r.reached}
     assert not failed, failed
+
+
+def test_bag_plot_draws_the_recorded_run_with_its_latent(one_goal_run, tmp_path):
+    """``adnode bag plot`` on the graph's own bag (the demo's kind): both figures, the latent
+    panel from the latent node's /robot/latent."""
+    from adnode_ros.data.bag_plot import plot_bag, read_signals  # noqa: PLC0415
+
+    _, bag, _, _ = one_goal_run
+    signals = read_signals(bag)
+    assert signals.latent is not None and signals.env is not None
+    paths = plot_bag(bag, tmp_path / "plots")
+    assert [p.name for p in paths] == ["trajectory.png", "signals.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)

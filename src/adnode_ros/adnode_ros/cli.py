@@ -424,6 +424,14 @@ def _cmd_bag_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bag_plot(args: argparse.Namespace) -> int:
+    from adnode_ros.data.bag_plot import plot_bag
+
+    for path in plot_bag(args.bag, args.out):
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_bag_reindex(args: argparse.Namespace) -> int:
     from adnode_ros.data.bag_reindex import reindex_bag
 
@@ -630,6 +638,11 @@ def build_parser() -> argparse.ArgumentParser:
                            "is kept as <file>.damaged)")
     q.add_argument("bag")
     q.set_defaults(func=_cmd_bag_reindex)
+    q = bag_sub.add_parser("plot", help="PNG figures of a bag: the path coloured by the "
+                           "environment factor, and the latent, factors and commands over time")
+    q.add_argument("bag")
+    q.add_argument("--out", help="folder for the figures (default <bag>_plots beside it)")
+    q.set_defaults(func=_cmd_bag_plot)
 
     p = sub.add_parser("bench", help="benchmarks that print tables (benchmarks/README.md)")
     bench_sub = p.add_subparsers(dest="bench_command", required=True)
