@@ -370,6 +370,9 @@ def node_timing(record: dict) -> dict[str, str]:
             means = [float(v[f"{key}_mean_ms"]) for v in summaries]
             peak = max(float(v[f"{key}_max_ms"]) for v in summaries)
             out[node] = f"callback mean {np.mean(means):.2f} / max {peak:.2f} ms"
+            tracking = [float(v["track_mean_ms"]) for v in summaries if "track_mean_ms" in v]
+            if tracking:   # the tracker's own work inside its callback
+                out[node] += f" (tracking mean {np.mean(tracking):.2f} ms)"
     return out
 
 

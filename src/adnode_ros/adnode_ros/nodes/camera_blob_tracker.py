@@ -44,6 +44,8 @@ class CameraBlobTracker(Node):
         self.last_reason = ""
         #: Wall time of the latest image callbacks (tracking and publishing), s.
         self.callback_s = TimingWindow("callback")
+        #: Wall time of the tracking alone (decode, search, pose; not rclpy's or publishing), s.
+        self.track_s = TimingWindow("track")
         self.pub_pose = self.create_publisher(PoseStamped, "/robot/pose", LOCKSTEP_QOS)
         self.pub_diag = diagnostics_publisher(self, self._publish_diagnostics)
         self.create_subscription(CameraInfo, "/camera/camera_info", self._on_info, LOCKSTEP_QOS)
@@ -66,8 +68,9 @@ class CameraBlobTracker(Node):
 
     def _track(self, msg: Image) -> None:
         self.counts["frames"] += 1
-        result = self.tracker.track_buffer(msg.data, msg.width, msg.height, msg.step,
-                                           msg.encoding, self.intrinsics)
+        with self.track_s.timed():
+            result = self.tracker.track_buffer(msg.data, msg.width, msg.height, msg.step,
+                                               msg.encoding, self.intrinsics)
         if result.pose is None:
             self.counts[result.reason] += 1
             self.last_reason = f"{result.reason}: {result.detail}"
@@ -88,7 +91,8 @@ class CameraBlobTracker(Node):
         level = DiagnosticStatus.WARN if failures else DiagnosticStatus.OK
         message = self.last_reason or "ok"
         values = dict(self.counts, last_reason=self.last_reason)
-        values.update(self.callback_s.values(), windowed_frames=self.tracker.windowed,
+        values.update(self.callback_s.values(), **self.track_s.values(),
+                      windowed_frames=self.tracker.windowed,
                       whole_frames=self.tracker.whole)
         self.pub_diag.publish(diagnostic_array(self, level, message, values))
 
