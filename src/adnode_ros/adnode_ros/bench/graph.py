@@ -13,9 +13,9 @@ For each profile (diff-drive: 50 fps camera, 25 Hz control, planner in lock-step
    node (with /clock) and records the wall time each frame is published and each
    /robot/planned_path is received, plus every node's /diagnostics;
 3. reports, per profile, latency = receipt of the path stamped s − publication of the frame
-   stamped s over every control frame after the first second (one without a path of its own:
-   until the next path arrives), p50 / p99 / max and the stalls (> 100 ms), how many control
-   frames got a path of their own, each node's processing time (from its diagnostics) and its CPU share (its
+   stamped s over every control frame from the first path on (one without a path of its own:
+   until the next path arrives), p50 / p99, the max and the stalls (> 100 ms) after the first
+   second, how many control frames got a path of their own, each node's processing time (from its diagnostics) and its CPU share (its
    process's CPU time over the playing time, from /proc).
 
 With ``--split`` every profile also runs as the graph split over two hosts
@@ -301,22 +301,26 @@ class Latencies:
     """Frame → path latencies of one run (:func:`latencies_ms`).
 
     Attributes:
-        ms: per control frame published after the first :data:`STARTUP_S` s (discovery, the
-            planner's warm-up) and before the last path, the wall ms from its publication to
-            the receipt of its own path or, without one, of the next path (the command the
-            robot then drives on), so dropped frames cannot lower the percentiles.
+        ms: per control frame from the first path's on (the frames before it are the
+            planner's warm-up, answered without a path by design) up to the last path's, the
+            wall ms from its publication to the receipt of its own path or, without one, of the
+            next path (the command the robot then drives on), so dropped frames cannot lower
+            the percentiles.
+        late_ms: those of ``ms`` published after the first :data:`STARTUP_S` s of playback
+            (the max and the stall count leave out the start-up).
         planned: control frames that got a path of their own.  control: control frames
-            published (start-up included).
+            published.
     """
 
     ms: np.ndarray
+    late_ms: np.ndarray
     planned: int
     control: int
 
     @property
     def stalls(self) -> int:
-        """Frames whose latency exceeds :data:`STALL_MS`."""
-        return int(np.sum(self.ms > STALL_MS))
+        """Frames after the start-up whose latency exceeds :data:`STALL_MS`."""
+        return int(np.sum(self.late_ms > STALL_MS))
 
 
 def latencies_ms(profile: Profile, record: dict) -> Latencies:
@@ -329,13 +333,16 @@ def latencies_ms(profile: Profile, record: dict) -> Latencies:
                      if round(s * profile.fps / NS_PER_S) % profile.frames_per_step == 0)
     stamps = sorted(paths)
     first = min(frames.values()) if frames else 0.0
-    lat = []
+    lat, late = [], []
     for s in control:
         later = int(np.searchsorted(stamps, s))   # its own path, else the next one
-        if frames[s] - first < STARTUP_S or later == len(stamps):
+        if not stamps or s < stamps[0] or later == len(stamps):
             continue
         lat.append(1e3 * (paths[stamps[later]] - frames[s]))
-    return Latencies(np.asarray(lat), sum(1 for s in control if s in paths), len(control))
+        if frames[s] - first >= STARTUP_S:
+            late.append(lat[-1])
+    return Latencies(np.asarray(lat), np.asarray(late), sum(1 for s in control if s in paths),
+                     len(control))
 
 
 def hop_latencies_ms(record: dict) -> dict[str, float]:
@@ -400,8 +407,8 @@ def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
         verdict = "—" if not len(lat) else ("met" if p99(lat) <= bound else "MISSED")
         rows.append([name, f"{profile.fps:g}", f"{1 / profile.control_dt_s:g}",
                      f"{got.planned} / {got.control}",
-                     *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99, np.max)),
-                     f"{got.stalls}", f"{step_ms:.2f}", f"{bound:.1f}", verdict])
+                     *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99)),
+                     f"{np.max(got.late_ms):.1f}" if len(got.late_ms) else "—", f"{got.stalls}", f"{step_ms:.2f}", f"{bound:.1f}", verdict])
         hops = hop_latencies_ms(rec)
         hop_rows.append([name, *(f"{hops.get(t, float('nan')):.1f}"
                                          for t in ("/robot/pose", "/robot/odom", "/robot/latent",
@@ -419,11 +426,11 @@ def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
         header, "",
         "Frame → /robot/planned_path (bag_player publishes the frame stamped s → the bench "
         "receives the path stamped s; a control frame without a path of its own counts "
-        f"with the next path's arrival), wall ms, over the control frames after the first "
-        f"{STARTUP_S:g} s (start-up and the planner's warm-up); stalls: frames over "
-        f"{STALL_MS:g} ms:", "",
+        f"with the next path's arrival), wall ms, over the control frames from the first "
+        f"path on (before it: the planner's warm-up); max and stalls (> {STALL_MS:g} ms) "
+        f"after the first {STARTUP_S:g} s:", "",
         table(["profile", "fps", "control Hz", "steps with a path / control frames", "p50",
-               "p99", "max", "stalls", "planner step p50",
+               "p99", f"max after {STARTUP_S:g} s", "stalls", "planner step p50",
                "target p99 ≤ 20 + step", ""], rows), "",
         "Where the latency builds up (median ms from the frame's publication to the probe's "
         "receipt of each message of that stamp):", "",
