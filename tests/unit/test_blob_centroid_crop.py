@@ -1,5 +1,5 @@
-"""largest_blob labels only the bounding box of the mask's pixels: the same blob and centroid as
-labelling the whole frame (the reference below), ties and border blobs included."""
+"""largest_blob_centroid labels only the bounding box of the mask's pixels: the same blob and
+centroid as labelling the whole frame (the reference below), ties and border blobs included."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from adnode_ros.perception.blob_tracker import largest_blob
+from adnode_ros.perception.blob_tracker import largest_blob_centroid
 
 
 def full_frame_centroid(mask: np.ndarray, min_area_px: int) -> tuple[float, float] | None:
@@ -34,12 +34,12 @@ def test_cropped_labelling_matches_the_full_frame(seed):
             cv2.circle(mask, (int(x), int(y)), int(rng.integers(1, 8)), 255, -1)
     mask[rng.random(mask.shape) < 0.002] = 255  # speckle
     expected = full_frame_centroid(mask, 6)
-    got = largest_blob(mask, 6)
+    got = largest_blob_centroid(mask, 6)
     if expected is None:
         assert got is None
     else:
-        np.testing.assert_allclose((got.u, got.v), expected, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
 
 
 def test_an_empty_mask_has_no_blob():
-    assert largest_blob(np.zeros((10, 10), np.uint8), 1) is None
+    assert largest_blob_centroid(np.zeros((10, 10), np.uint8), 1) is None

@@ -3,13 +3,13 @@
 OpenCV HSV thresholding finds the front (red) and rear (blue) patch: per colour the largest
 8-connected blob of at least ``min_area_px`` pixels, its centre the blob's centroid (pixel
 moments). After a frame with a pose, only a window about both patches' predicted centres is
-converted and searched (``search_margin_px``), the whole frame when the window misses or may cut a
-patch and every ``full_search_every`` frames; a blob's centroid is computed from its own bounding
-box, so window and whole frame give the same floats. Each centre's camera ray is intersected with the plane z = ``patch_height_m`` (the
-patches' height above the floor, docs/architecture.md "Camera") using the camera pose and
-intrinsics; the
-robot's position is the mean of the two world points and its heading the direction from the rear
-to the front patch. A frame that gives no pose says why (a ``REASON_*`` key) and never raises.
+converted and searched (``search_margin_px``), the whole frame when the window misses or may
+cut a patch and every ``full_search_every`` frames; a blob's centroid is computed from its own
+bounding box, so window and whole frame give the same floats. Each centre's camera ray is
+intersected with the plane z = ``patch_height_m`` (the patches' height above the floor,
+docs/architecture.md "Camera") using the camera pose and intrinsics; the robot's position is
+the mean of the two world points and its heading the direction from the rear to the front
+patch. A frame that gives no pose says why (a ``REASON_*`` key) and never raises.
 
 The defaults match the simulated diff-drive (sim/diffdrive.py, sim/assets/diffdrive.xml): pure
 red and blue emissive discs 0.1 m apart whose top faces sit 0.082 m above the floor, seen by
@@ -167,23 +167,11 @@ def _hue_mask(hsv: np.ndarray, low: tuple[int, ...], high: tuple[int, ...]) -> n
     return cv2.bitwise_or(upper, lower)
 
 
-@dataclass(frozen=True)
-class Blob:
-    """A blob's centroid (u, v; px) and its bounding box [left, right) x [top, bottom) (px),
-    in the coordinates of the image the mask was cut from."""
-
-    u: float
-    v: float
-    left: int
-    top: int
-    right: int
-    bottom: int
-
-
-def largest_blob(mask: np.ndarray, min_area_px: int, origin: tuple[int, int] = (0, 0)
-                 ) -> Blob | None:
-    """The largest 8-connected blob of ``mask`` [H, W] with at least ``min_area_px`` pixels,
-    or None; ``origin`` (x, y) is the mask's top-left corner in the image.
+def largest_blob_centroid(mask: np.ndarray, min_area_px: int,
+                          origin: tuple[int, int] = (0, 0)) -> tuple[float, float] | None:
+    """Centroid (u, v; px, in the image) of the largest 8-connected blob of ``mask`` [H, W]
+    with at least ``min_area_px`` pixels, or None; ``origin`` (x, y) is the mask's top-left
+    corner in the image.
 
     The labelling runs on the bounding box of the mask's pixels only (every blob lies inside
     it, in the same scan order): a patch covers a few hundred of the frame's 300 000 pixels.
@@ -205,8 +193,7 @@ def largest_blob(mask: np.ndarray, min_area_px: int, origin: tuple[int, int] = (
     left, top, bw, bh = (int(v) for v in stats[1 + best, :4])
     ys, xs = np.nonzero(labels[top:top + bh, left:left + bw] == 1 + best)
     left, top = left + x0 + origin[0], top + y0 + origin[1]
-    return Blob(float(xs.sum(dtype=np.int64) / area) + left,
-                float(ys.sum(dtype=np.int64) / area) + top, left, top, left + bw, top + bh)
+    return float(xs.sum(dtype=np.int64) / area) + left, float(ys.sum(dtype=np.int64) / area) + top
 
 
 class BlobTracker:
@@ -242,8 +229,8 @@ class BlobTracker:
         return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
     def _find(self, img: np.ndarray, window: tuple[int, int, int, int] | None
-              ) -> tuple[Blob | None, Blob | None] | None:
-        """The front and rear blobs in ``window`` of ``img`` (None: the whole frame); None
+              ) -> tuple[tuple[float, float] | None, tuple[float, float] | None] | None:
+        """The front and rear centroids in ``window`` of ``img`` (None: the whole frame); None
         when a window misses a patch or may cut a blob (a patch-coloured pixel on an edge of
         the window that is not the frame's), so the caller searches the whole frame: every blob
         a window shows then lies wholly inside it."""
@@ -260,10 +247,10 @@ class BlobTracker:
                                        (x1 < w and mask[:, -1].any()) or
                                        (y1 < h and mask[-1].any())):
                 return None
-            blob = largest_blob(mask, s.min_area_px, (x0, y0))
-            if blob is None and window is not None:
+            centre = largest_blob_centroid(mask, s.min_area_px, (x0, y0))
+            if centre is None and window is not None:
                 return None
-            blobs.append(blob)
+            blobs.append(centre)
         return blobs[0], blobs[1]
 
     def track(self, image_bgr: np.ndarray, intrinsics: CameraIntrinsics | None) -> TrackResult:
@@ -300,7 +287,7 @@ class BlobTracker:
         else:
             self.windowed += 1
             self._since_full += 1
-        front, rear = ((b.u, b.v) if b is not None else None for b in blobs)
+        front, rear = blobs
         if front is None or rear is None:
             reason = REASON_BOTH_MISSING if front is None and rear is None else \
                 REASON_FRONT_MISSING if front is None else REASON_REAR_MISSING

@@ -233,7 +233,6 @@ class EnvEstimator:
             self._recent.clear()   # not the continuation of the last one: a new run for the guard
             self._last_state = None
         self.cov = self.cov + np.eye(self.free.size) * s.process_std ** 2
-        self._pending_action = u
         # one batched step: ê and ê ± a small difference along each free factor
         step = DIFFERENCE_STEP * self._spread
         candidates = np.repeat(self.mean[None], 1 + 2 * self.free.size, axis=0)
@@ -251,7 +250,7 @@ class EnvEstimator:
             # the factor offset that would explain this residual alone (least squares via J)
             self.last_offset = np.linalg.lstsq(jac, residual, rcond=None)[0]
             jump = self._changed(self.last_offset)
-        if jump is not None and self._explains_recent(jump[0], x1):
+        if jump is not None and self._explains_recent(jump[0], u, x1):
             # re-start at the change: ê moves by the window's mean offset, P is its variance
             shift, var = jump
             self.mean[self.free] = np.clip(self.mean[self.free] + shift, self.low[self.free],
@@ -299,9 +298,9 @@ class EnvEstimator:
             return recent - centre, spread ** 2
         return None
 
-    def _explains_recent(self, shift: np.ndarray, x1: np.ndarray) -> bool:
-        """Whether ê moved by ``shift`` predicts the change window's transitions (the newest
-        ending in ``x1``) one step ahead better than ê (the median over them: one outlying
+    def _explains_recent(self, shift: np.ndarray, u: np.ndarray, x1: np.ndarray) -> bool:
+        """Whether ê moved by ``shift`` predicts the change window's transitions (the newest:
+        action ``u`` to ``x1``) one step ahead better than ê (the median over them: one outlying
         transition decides nothing), so a change the test saw in noise alone is not taken."""
         w = self.settings.change_window
         pairs = list(self._recent)[-(w - 1):] if w > 1 else []
@@ -309,7 +308,7 @@ class EnvEstimator:
             return True
         states = [p[0] for p in pairs] + [self._last_state]
         targets = [p[0] for p in pairs[1:]] + [self._last_state, x1]
-        actions = [p[1] for p in pairs] + [self._pending_action]
+        actions = [p[1] for p in pairs] + [u]
         moved = self.mean.copy()
         moved[self.free] = np.clip(self.mean[self.free] + shift, self.low[self.free],
                                    self.high[self.free])
