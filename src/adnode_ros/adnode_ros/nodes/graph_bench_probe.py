@@ -6,8 +6,9 @@ every camera frame (keyed by the frame's header stamp), the wall time at which e
 /robot/planned_path arrives (keyed by its stamp) and, for the hops in between, each
 /robot/pose, /robot/odom and /robot/latent, and every /diagnostics status. It also
 subscribes to /cmd_vel, the command a lock-step planner waits to have a consumer for. It waits
-for the pipeline's publishers, writes ``<output>.playing`` when playback starts, plays the bag,
-listens ``settle_s`` more, writes the JSON record to ``output`` and exits 0.
+for the pipeline's publishers and subscriptions, writes ``<output>.playing`` when playback
+starts, plays the bag, listens ``settle_s`` more, writes the JSON record to ``output`` and
+exits 0.
 """
 
 from __future__ import annotations
@@ -40,6 +41,11 @@ PIPELINE_TOPICS = ("/robot/pose", "/robot/odom", "/robot/latent", "/robot/planne
 POLL_S = 0.05
 #: The hops between the frame and the plan whose arrival is recorded too.
 HOPS = {"/robot/pose": PoseStamped, "/robot/odom": Odometry, "/robot/latent": JointState}
+#: The pipeline's own subscriptions that must exist too (topic: how many, the probe's aside):
+#: a node announces its publishers before its model is loaded, and a run that starts before
+#: the planner subscribes plans nothing (a fresh clone's first start compiles every module).
+PIPELINE_INPUTS = {"/camera/image_raw": 1, "/robot/pose": 1, "/robot/odom": 2,
+                   "/robot/latent": 1}
 
 
 def cdr_header_stamp_ns(data: bytes) -> int:
@@ -97,7 +103,8 @@ class GraphBenchProbe(Node):
                 {kv.key: kv.value for kv in status.values})
 
     def _pipeline_up(self) -> bool:
-        return all(self.count_publishers(t) > 0 for t in PIPELINE_TOPICS)
+        return all(self.count_publishers(t) > 0 for t in PIPELINE_TOPICS) and all(
+            self.count_subscribers(t) >= n + (t in HOPS) for t, n in PIPELINE_INPUTS.items())
 
     def run(self) -> None:
         s = self.settings
@@ -113,7 +120,8 @@ class GraphBenchProbe(Node):
             while not self._pipeline_up():
                 if time.monotonic() > deadline:
                     raise SettingsError(f"node {self.get_name()}: the pipeline's publishers "
-                                        f"({', '.join(PIPELINE_TOPICS)}) did not all appear "
+                                        f"({', '.join(PIPELINE_TOPICS)}) and subscriptions "
+                                        f"({', '.join(PIPELINE_INPUTS)}) did not all appear "
                                         f"within {s.startup_timeout_s} s")
                 time.sleep(POLL_S)
             time.sleep(s.start_delay_s)
