@@ -40,7 +40,6 @@ from adnode_ros.dynamics import KINDS, DynamicsModel, load_model
 from adnode_ros.eval.batch import BatchRunner, default_batch
 from adnode_ros.eval.episode import EpisodeResult, EpisodeRunner
 from adnode_ros.eval.scenario import Scenario, load_scenario, scenario_dir
-from adnode_ros.sim.base import make_simulator
 
 #: cell -> scenario file.
 CELLS = {"goal": "table1_goal_radial.yaml", "quadrotor": "table3_hover_sinusoidal.yaml"}
@@ -92,10 +91,7 @@ def _floor_per_step(model: DynamicsModel, settings, batch: int, reps: int) -> fl
 
 def _sim_step(scenario: Scenario, steps: int, seed: int = 0) -> float:
     """Median time of one control step of the cell's simulator under random actions."""
-    if scenario.robot == "diffdrive":
-        sim = make_simulator("diffdrive", field=scenario.friction_field(seed))
-    else:
-        sim = make_simulator("quadrotor", wind=scenario.wind_field(), wind_x=0.0)
+    sim = scenario.simulator(seed)
     sim.reset(seed, scenario.start_state(seed))
     low, high = (np.asarray(b, dtype=float) for b in scenario.settings.bounds)
     rng = np.random.default_rng(seed)

@@ -1,5 +1,5 @@
-"""Batched episodes: B episodes of one (scenario, model) at once, through the runner's own
-step code (eval/episode.py) and the graph's cores.
+"""Batched episodes: B episodes of one (scenario, model) at once, through the one episode loop
+(``eval.episode.run_episodes``) and the graph's cores.
 
 B slots, each an :class:`~adnode_ros.eval.episode.EpisodeRunner` with its own simulator,
 planner core (warm start, MPPI noise, warm-up and exploration streams, guards), latent core
@@ -17,10 +17,10 @@ is, and has its own step limit. Per batched step, for the episodes in the batch:
 Each episode's records are what a serial run gives, up to float rounding: in float64 the
 trajectories agree to ~1e-12 m (tests/unit/test_eval_batch.py); in float32 the different
 summation order of the batched matmuls can flip a marginal episode. A table's ``--batch 1``
-runs :meth:`EpisodeRunner.run` itself (the serial code path, eval/tables.run_block); a
-BatchRunner of one slot gives the same records (tests/unit/test_eval_batch.py). A record's ``wall_s`` in a batch is
-the episode's share of the batch's time (each step's time divided among the episodes in it),
-so the shares of a run add up to its wall time.
+runs :meth:`EpisodeRunner.run` (the same loop with one slot and the core's own encoder,
+eval/tables.run_block); a BatchRunner of one slot gives the same records
+(tests/unit/test_eval_batch.py). A record's ``wall_s`` is the episode's share of the loop's
+time.
 
 Only a learned :class:`~adnode_ros.dynamics.DynamicsModel` without an online estimator is
 batched: a plain motion model (the quadrotor oracle reads its own simulator's wind) or an
@@ -29,15 +29,12 @@ online row (whose model and estimator are adapted episode by episode) runs seria
 
 from __future__ import annotations
 
-import time
-from collections import deque
 from collections.abc import Iterator, Sequence
 
 from adnode_ros.control.latent_loop import LatentBatch
 from adnode_ros.control.mppi import DynamicsMotionModel, MPPISettings
-from adnode_ros.control.planner_loop import PlanStep, plan_steps
 from adnode_ros.dynamics import DynamicsModel
-from adnode_ros.eval.episode import EpisodeResult, EpisodeRun, EpisodeRunner
+from adnode_ros.eval.episode import EpisodeResult, EpisodeRunner, run_episodes
 from adnode_ros.eval.scenario import Scenario
 
 #: ``--batch``'s default per robot, measured on the project's 2-core machine
@@ -79,38 +76,5 @@ class BatchRunner:
 
     def run(self, seeds: Sequence[int], record: Sequence[int] = ()) -> Iterator[EpisodeResult]:
         """The episodes of ``seeds`` (trajectories kept for the seeds in ``record``), yielded
-        as they finish (not in seed order)."""
-        queue = deque(seeds)
-        active: list[tuple[EpisodeRunner, EpisodeRun]] = []
-
-        def start(runner: EpisodeRunner) -> None:
-            tick, seed = time.perf_counter(), queue.popleft()
-            run = runner.start(seed, record=seed in record)
-            run.wall_share_s = time.perf_counter() - tick
-            active.append((runner, run))
-
-        for runner in self.runners[:len(queue)]:
-            start(runner)
-        while active:
-            tick = time.perf_counter()
-            latents = [runner.latent(run) for runner, run in active]
-            self.latents.run()   # fills the latents computed above
-            steps = [runner.decide(run, z) for (runner, run), z in zip(active, latents,
-                                                                        strict=True)]
-            planned = [i for i, s in enumerate(steps) if isinstance(s, PlanStep)]
-            if planned:
-                commands = plan_steps([active[i][0].core for i in planned],
-                                      [steps[i] for i in planned])
-                for i, command in zip(planned, commands, strict=True):
-                    steps[i] = command
-            finished = [runner.apply(run, step.action)
-                        for (runner, run), step in zip(active, steps, strict=True)]
-            share = (time.perf_counter() - tick) / len(active)
-            for _, run in active:
-                run.wall_share_s += share
-            done = [a for a, f in zip(active, finished, strict=True) if f]
-            active = [a for a, f in zip(active, finished, strict=True) if not f]
-            for runner, run in done:
-                yield runner.result(run)
-                if queue:
-                    start(runner)
+        as they finish (not in seed order): the episode loop with these slots."""
+        return run_episodes(self.runners, seeds, record, latent_batch=self.latents)

@@ -13,30 +13,40 @@ MPPI noise and warm-up actions are seeded by s and the history is cleared. Per c
    kind reads them) and answers z̃ as it does in the graph: ``model.latent`` of the last M
    pairs (zeros before M came), of e_k, or of e₀ once per episode (the fixed NODE), or g(ê) of
    an ``estimator`` (online form (b)) while planning;
-2. k < M (``scenario.warmup_steps``, the robot's history length): the core's warm-up action
-   (nominal + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`), the
-   same for every model of a seed, privileged ones included; else the planner core plans (MPPI
-   at t = the step's time since the episode start);
+2. while the latent core says the history is incomplete (fewer than the model's M pairs
+   precede the step, as the graph's planner hears it in each latent): the core's warm-up
+   action (nominal + N(0, σ_MPPI), clipped; :class:`~adnode_ros.control.history.WarmupActions`),
+   the same for every model of a seed, privileged ones included; else the planner core plans
+   (MPPI at t = the step's time since the episode start);
 3. the action is applied and given to the latent core (as ``/cmd_applied``), and the new
    ground-truth state is fed to the estimator (if any) and the task monitor, which may end the
    episode (goal reached, lap finished); otherwise it ends at the step limit (warm-up steps
    count toward it).
 
 A plain :class:`~adnode_ros.control.mppi.MotionModel` (an analytic or oracle model with no
-latent) can stand in for a learned model: it gets z = None and the same warm-up.
+latent) can stand in for a learned model: it gets z = None and the same warm-up (the robot's
+M steps; no latent core counts pairs for it).
+
+The episode loop is written once, :func:`run_episodes`: B slots (runners) each running one
+episode at a time, their latents computed in one batched call when the slots share a
+:class:`~adnode_ros.control.latent_loop.LatentBatch` and their planned steps in one batched
+MPPI step (``plan_steps``). A serial run is one slot (:meth:`EpisodeRunner.run`); the batched
+evaluation (eval/batch.py) and Table 4's in-process loop (eval/sphero_loop.py) use the same
+loop.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 
-from adnode_ros.control.latent_loop import LatentCore
+from adnode_ros.control.latent_loop import Latent, LatentBatch, LatentCore
 from adnode_ros.control.mppi import MotionModel, MPPISettings
 from adnode_ros.control.planner_loop import (
     SOURCE_EXPLORE,
@@ -57,7 +67,7 @@ from adnode_ros.eval.metrics import (
 )
 from adnode_ros.eval.scenario import Scenario
 from adnode_ros.robots.registry import get_robot
-from adnode_ros.sim.base import Simulator, make_simulator
+from adnode_ros.sim.base import Simulator
 from adnode_ros.stamps import EPISODE_GAP_STEPS
 from adnode_ros.training.env_estimator import EnvEstimator
 
@@ -75,6 +85,7 @@ class EpisodeResult:
         scenario, model, seed: what ran.  steps: control steps applied (warm-up included).
         wall_s: wall-clock time of the episode (s).  metrics: the task monitor's result.
         states: ground truth [steps+1, nx] and actions [steps, nu], when recorded.
+        effective_samples: MPPI's effective sample size of each planned step, when recorded.
     """
 
     scenario: str
@@ -85,6 +96,7 @@ class EpisodeResult:
     metrics: dict[str, Any]
     states: np.ndarray | None = None
     actions: np.ndarray | None = None
+    effective_samples: np.ndarray | None = None
 
     def record(self) -> dict[str, Any]:
         """A JSON-able dict (no trajectory)."""
@@ -143,10 +155,6 @@ class EpisodeRunner:
             if model.robot != scenario.robot:
                 raise ValueError(f"{scenario.source}: a {model.robot} model cannot run a "
                                  f"{scenario.robot} scenario")
-            if model.history_len > scenario.warmup_steps:   # (every kind warms up M steps)
-                raise ValueError(f"{scenario.source}: {model.kind} warms up for "
-                                 f"{model.history_len} history pairs but warmup_steps is "
-                                 f"{scenario.warmup_steps}")
             model.eval()
             self.model: DynamicsModel | None = model
             self.model_name = model.kind
@@ -162,7 +170,7 @@ class EpisodeRunner:
         # the latent node's core: pairs, history and z̃ per stamp, as in the graph
         self.latents = LatentCore(self.model, encode=latent_encode) \
             if self.model is not None else None
-        self.sim = sim if sim is not None else self._build_sim()
+        self.sim = sim if sim is not None else scenario.simulator()
         self.step_ns = self.core.episodes.step_ns   # the core's control period, ns
 
     # -- construction ---------------------------------------------------------------------
@@ -171,14 +179,6 @@ class EpisodeRunner:
         return make_critic(self.settings, sc.task, sc.goal,
                            path=sc.path() if sc.task == "path" else None,
                            reference=sc.position_reference() if sc.robot == "quadrotor" else None)
-
-    def _build_sim(self) -> Simulator:
-        sc = self.scenario
-        if sc.robot == "diffdrive":
-            return make_simulator("diffdrive", field=sc.friction_field(sc.seeds[0]))
-        if sc.robot == "quadrotor":
-            return make_simulator("quadrotor", wind=sc.wind_field(), wind_x=0.0)
-        return make_simulator("msd", **sc.mass)
 
     def _monitor(self) -> Monitor:
         sc = self.scenario
@@ -195,42 +195,41 @@ class EpisodeRunner:
         return QuadrotorMonitor(sc.position_reference(), self.spec.dt, sc.window_s, duration)
 
     # -- the latent -------------------------------------------------------------------------
-    def _latent(self, stamp_ns: int, state: np.ndarray, planning: bool) -> np.ndarray | None:
-        """z [nz] of the step stamped ``stamp_ns`` from the latent node's core (fed this
-        step's factors and state; the previous applied action went in after its step), or None
-        for a plain motion model."""
+    def _latent(self, stamp_ns: int, state: np.ndarray, step: int) -> Latent:
+        """The latent of the step stamped ``stamp_ns`` from the latent node's core (fed this
+        step's factors and state; the previous applied action went in after its step): z [nz]
+        and whether the history is complete, the warm-up gate the graph's planner takes from
+        the latent node. With an estimator, z = g(ê) once the history is complete (form (b)).
+        A plain motion model has no latent core: z None, complete after the robot's M
+        steps."""
         if self.latents is None:
-            return None
+            return Latent(stamp_ns, None, step >= self.spec.history_len)
         self.latents.add_env(stamp_ns, self.sim.env_factors(), 0.0)
-        if self.estimator is not None and planning:
-            self.latents.use_latent(self.estimator.latent()[0].detach().cpu().double().numpy())
         out = [z for z in self.latents.add_odometry(stamp_ns, state, 0.0)
                if z.stamp_ns == stamp_ns]
         if not out:   # every input is there: the core answers at once
             raise RuntimeError(f"{self.model_name}: no latent for step {stamp_ns} ns "
                                f"({self.latents.counts})")
-        return out[0].z
+        latent = out[0]
+        if self.estimator is not None and latent.history_complete:
+            estimate = self.estimator.latent()[0].detach().cpu().double().numpy()
+            self.latents.use_latent(estimate)
+            latent = Latent(stamp_ns, estimate.copy(), True)
+        return latent
 
     # -- one episode ------------------------------------------------------------------------
-    @torch.no_grad()
     def run(self, seed: int, record: bool = False,
             hook: EpisodeHook | None = None) -> EpisodeResult:
-        """One episode with ``seed`` (module docstring); ``record`` keeps the trajectory;
-        ``hook`` (online learning) may replace planned actions and sees every transition."""
-        run = self.start(seed, record, hook)
-        while not run.done:
-            step = self.decide(run, self.latent(run))
-            if isinstance(step, PlanStep):
-                step = plan_steps([self.core], [step])[0]
-            self.apply(run, step.action)
-        return self.result(run)
+        """One episode with ``seed`` (module docstring): :func:`run_episodes` with this runner
+        as its one slot; ``record`` keeps the trajectory; ``hook`` (online learning) may
+        replace planned actions and sees every transition."""
+        return next(run_episodes([self], [seed], record=[seed] if record else [], hook=hook))
 
-    # -- the episode's parts, step by step (run() above; eval/batch.py interleaves several) --
+    # -- the episode's parts, step by step (run_episodes interleaves its slots') ------------
     def start(self, seed: int, record: bool = False,
               hook: EpisodeHook | None = None) -> EpisodeRun:
         """Reset the simulator and the cores for the episode ``seed``."""
         sc = self.scenario
-        started = time.perf_counter()
         if sc.robot == "diffdrive":
             self.sim.field = sc.friction_field(seed)
         state = self.sim.reset(seed, sc.start_state(seed))
@@ -245,27 +244,27 @@ class EpisodeRunner:
             self.estimator.start_episode()
         monitor = self._monitor()
         monitor.update(0, state)
-        return EpisodeRun(seed, start_ns, state, monitor, hook, record, started,
-                          states=[state], done=self.step_limit <= 0,
+        return EpisodeRun(seed, start_ns, state, monitor, hook, record, states=[state], done=self.step_limit <= 0,
                           changes_before=self.estimator.changes if self.estimator else 0)
 
-    def latent(self, run: EpisodeRun) -> np.ndarray | None:
-        """Step ``run.steps``'s latent from the latent core (fed the step's state and factors);
-        with a deferred encoder (eval/batch.py) an array filled by the batch's one call."""
+    def latent(self, run: EpisodeRun) -> Latent:
+        """Step ``run.steps``'s latent from the latent core (fed the step's state and factors)
+        with its warm-up gate; with a deferred encoder (eval/batch.py) z is an array filled by
+        the batch's one call."""
         k = run.steps
-        return self._latent(run.start_ns + k * self.step_ns, run.state,
-                            planning=k >= self.scenario.warmup_steps)
+        return self._latent(run.start_ns + k * self.step_ns, run.state, k)
 
-    def decide(self, run: EpisodeRun, z: np.ndarray | None) -> Command | PlanStep:
-        """Step ``run.steps`` with its latent ``z``: the command (warm-up, exploration, a
-        guard's safe action) or the :class:`PlanStep` MPPI must plan."""
+    def decide(self, run: EpisodeRun, latent: Latent) -> Command | PlanStep:
+        """Step ``run.steps`` with its ``latent``: the command (warm-up while the history is
+        incomplete, exploration, a guard's safe action) or the :class:`PlanStep` MPPI must
+        plan."""
         k = run.steps
         stamp = run.start_ns + k * self.step_ns
-        warm = k < self.scenario.warmup_steps
-        explore = run.hook.explore(k) if run.hook is not None and not warm else None
+        complete = latent.history_complete
+        explore = run.hook.explore(k) if run.hook is not None and complete else None
         if explore is not None:
             return Command(np.asarray(explore, dtype=float), SOURCE_EXPLORE)
-        return self.core.prepare(stamp, run.state, z, history_complete=not warm)
+        return self.core.prepare(stamp, run.state, latent.z, history_complete=complete)
 
     def apply(self, run: EpisodeRun, action: np.ndarray) -> bool:
         """Apply ``action`` at step ``run.steps``: the simulator steps, the latent core, the
@@ -304,22 +303,74 @@ class EpisodeRunner:
         """The finished episode's result."""
         return EpisodeResult(
             scenario=self.scenario.name, model=self.model_name, seed=run.seed, steps=run.steps,
-            wall_s=(time.perf_counter() - run.started_s if run.wall_share_s is None
-                    else run.wall_share_s),
+            wall_s=run.wall_share_s,
             metrics={**run.monitor.result(), **(estimate_metrics(
                 np.array(run.estimates), np.array(run.factors), self.estimator.changes
                 - run.changes_before) if self.estimator is not None else {})},
             states=np.array(run.states) if run.record else None,
-            actions=np.array(run.actions).reshape(-1, self.spec.nu) if run.record else None)
+            actions=np.array(run.actions).reshape(-1, self.spec.nu) if run.record else None,
+            effective_samples=np.array(run.effective_samples, dtype=float) if run.record
+            else None)
+
+
+@torch.no_grad()
+def run_episodes(runners: Sequence[EpisodeRunner], seeds: Sequence[int],
+                 record: Sequence[int] = (), hook: EpisodeHook | None = None,
+                 latent_batch: LatentBatch | None = None) -> Iterator[EpisodeResult]:
+    """The episode loop (module docstring): the episodes of ``seeds``, up to one per runner
+    (slot) at a time, yielded as they finish (not in seed order); trajectories kept for the
+    seeds in ``record``; ``hook`` (online learning) in every episode. Per step, for the
+    episodes running: every latent (one batched ``model.latent`` call through
+    ``latent_batch`` when the slots defer to it), every decision, the steps that need MPPI as
+    one batched step (the slots must then plan on one motion model), every action applied.
+    A finished episode leaves and, while seeds remain, the next one starts in its slot. A
+    record's ``wall_s`` is the episode's share of the loop's time (each step's time divided
+    among the episodes in it), so the shares of a run add up to its wall time."""
+    queue = deque(seeds)
+    active: list[tuple[EpisodeRunner, EpisodeRun]] = []
+
+    def start(runner: EpisodeRunner) -> None:
+        tick, seed = time.perf_counter(), queue.popleft()
+        run = runner.start(seed, record=seed in record, hook=hook)
+        run.wall_share_s = time.perf_counter() - tick
+        active.append((runner, run))
+
+    for runner in runners[:len(queue)]:
+        start(runner)
+    while active:
+        tick = time.perf_counter()
+        latents = [runner.latent(run) for runner, run in active]
+        if latent_batch is not None:
+            latent_batch.run()   # fills the latents deferred above
+        steps = [runner.decide(run, z) for (runner, run), z in zip(active, latents, strict=True)]
+        planned = [i for i, s in enumerate(steps) if isinstance(s, PlanStep)]
+        if planned:
+            commands = plan_steps([active[i][0].core for i in planned],
+                                  [steps[i] for i in planned])
+            for i, command in zip(planned, commands, strict=True):
+                steps[i] = command
+                _, run = active[i]
+                if run.record:
+                    run.effective_samples.append(command.effective_samples)
+        finished = [runner.apply(run, step.action)
+                    for (runner, run), step in zip(active, steps, strict=True)]
+        share = (time.perf_counter() - tick) / len(active)
+        for _, run in active:
+            run.wall_share_s += share
+        done = [a for a, f in zip(active, finished, strict=True) if f]
+        active = [a for a, f in zip(active, finished, strict=True) if not f]
+        for runner, run in done:
+            yield runner.result(run)
+            if queue:
+                start(runner)
 
 
 @dataclass
 class EpisodeRun:
     """A running episode (:meth:`EpisodeRunner.start`): its seed, stamp origin (ns), current
-    state, monitor, hook, whether its trajectory is kept, when it started
-    (``time.perf_counter``), steps applied, whether it is over and, recorded, its states and
-    actions. ``wall_share_s``: in a batch, the episode's share of the batch's wall time (each
-    batched step's time divided among the episodes in it; eval/batch.py), else None."""
+    state, monitor, hook, whether its trajectory is kept, steps applied, whether it is over
+    and, recorded, its states, actions and planned steps' effective sample sizes.
+    ``wall_share_s``: the episode's share of the loop's wall time (:func:`run_episodes`)."""
 
     seed: int
     start_ns: int
@@ -327,12 +378,12 @@ class EpisodeRun:
     monitor: Monitor
     hook: EpisodeHook | None
     record: bool
-    started_s: float
     steps: int = 0
     done: bool = False
-    wall_share_s: float | None = None
+    wall_share_s: float = 0.0
     states: list[np.ndarray] = field(default_factory=list)
     actions: list[np.ndarray] = field(default_factory=list)
+    effective_samples: list[float | None] = field(default_factory=list)
     estimates: list[np.ndarray] = field(default_factory=list)
     factors: list[np.ndarray] = field(default_factory=list)
     changes_before: int = 0

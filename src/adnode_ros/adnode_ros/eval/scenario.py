@@ -50,6 +50,7 @@ from adnode_ros.control.paths import (
 from adnode_ros.eval.fields import Region, RegionField
 from adnode_ros.robots.registry import ROBOT_NAMES, get_robot
 from adnode_ros.settings import SettingsError, from_ros_params_file, read_yaml
+from adnode_ros.sim.base import Simulator, make_simulator
 from adnode_ros.sim.friction_fields import FIELD_NAMES, FrictionField, make_field
 from adnode_ros.sim.wind_fields import FAN_NOISE_AXES, WIND_NAMES, WindField, make_wind
 
@@ -119,9 +120,30 @@ class Scenario:
     velocity_tolerance_m_s: float = MSD_VELOCITY_TOLERANCE_M_S
     fail_rmse_m: float = FAIL_RMSE_M
     window_s: float = QUAD_WINDOW_S
-    warmup_steps: int = 0
 
     # -- what an episode needs ------------------------------------------------------------
+    @property
+    def warmup_steps(self) -> int:
+        """Warm-up steps of an episode: the robot's history length M (the latent core's gate:
+        a model plans once M pairs precede the step)."""
+        return get_robot(self.robot).history_len
+
+    def simulator(self, seed: int | None = None) -> Simulator:
+        """The simulator of this scenario, the one factory the evaluation and the benchmarks
+        build from: the diff-drive on the friction field of ``seed`` (default the first
+        seed; an episode sets the field of its own seed), the quadrotor in the wind field, the
+        mass-spring-damper with the scenario's mass. The Sphero's layouts are Table 4's
+        (eval/sphero_loop.py passes its simulator)."""
+        if self.robot == "diffdrive":
+            return make_simulator("diffdrive", field=self.friction_field(
+                self.seeds[0] if seed is None else seed))
+        if self.robot == "quadrotor":
+            return make_simulator("quadrotor", wind=self.wind_field(), wind_x=0.0)
+        if self.robot == "msd":
+            return make_simulator("msd", **self.mass)
+        raise ValueError(f"{self.source}: no simulator for a {self.robot} scenario here; pass "
+                         "one (Table 4's layouts: eval/sphero_loop.py)")
+
     def seeds_for(self, runs: int | None = None) -> tuple[int, ...]:
         """The first ``runs`` seeds; beyond the listed ones the count continues
         (docs/architecture.md)."""
@@ -532,14 +554,14 @@ def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path("."
     else:
         limit_default = DEFAULT_STEP_LIMITS[task]
     step_limit = r.integer("step_limit", limit_default, minimum=1)
-    warmup = r.integer("warmup_steps", spec.history_len, minimum=0)
-    if warmup >= step_limit:
-        raise r.error("warmup_steps", f"fewer than step_limit ({step_limit}) steps", warmup)
+    if step_limit <= spec.history_len:
+        raise r.error("step_limit", f"more than the {spec.history_len} warm-up steps (the "
+                      f"{robot}'s history length)", step_limit)
     scenario = Scenario(
         name=r.string("name", Path(source).stem), robot=robot, task=task,
         planner_file=planner_file, settings=settings, starts=starts,
         start_options=start_options, seeds=_read_seeds(r), step_limit=step_limit,
-        source=source, description=r.string("description", ""), warmup_steps=warmup,
+        source=source, description=r.string("description", ""),
         **values)
     r.finish()
     _try(r, "starts", "start states valid for the robot", lambda: scenario.start_state(0))

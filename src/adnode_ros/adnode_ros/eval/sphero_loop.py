@@ -18,7 +18,6 @@ import numpy as np
 import torch
 
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import PlanStep, plan_steps
 from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval import table4
@@ -64,8 +63,8 @@ class SpheroEpisode:
 
 def table4_scenario(task: str, layout: str, settings: MPPISettings, model: DynamicsModel,
                     steps: int | None = None) -> Scenario:
-    """A Scenario holding a Table 4 cell's starts (seed s at index s), step limit, preset and
-    warm-up (the model's history length, as the graph's planner waits for a full history)."""
+    """A Scenario holding a Table 4 cell's starts (seed s at index s), step limit and preset
+    (the warm-up is the latent core's, as in the graph)."""
     starts = [state_from_pose_velocity(*table4.start_pose(task, s)[:3], 0.0, 0.0).tolist()
               for s in range(MAX_SEEDS)]
     limit = steps or (table4.GOAL_STEPS if task == "goal" else table4.PATH_STEPS)
@@ -74,8 +73,7 @@ def table4_scenario(task: str, layout: str, settings: MPPISettings, model: Dynam
                     settings=settings,
                     starts="explicit", start_options={"states": starts},
                     seeds=tuple(range(table4.RUNS)), step_limit=limit,
-                    source=f"table4 {task} {layout} (in-process)", goal=table4.GOAL,
-                    warmup_steps=model.history_len)
+                    source=f"table4 {task} {layout} (in-process)", goal=table4.GOAL)
 
 
 class SpheroEpisodeRunner(EpisodeRunner):
@@ -109,18 +107,11 @@ class SpheroEpisodeRunner(EpisodeRunner):
         graph), to the step limit or the table's edge."""
         if not 0 <= seed < MAX_SEEDS:
             raise ValueError(f"seed must be in [0, {MAX_SEEDS}), got {seed}")
-        run = self.start(seed, record=True)
-        ess = []
-        while not run.done:
-            step = self.decide(run, self.latent(run))
-            if isinstance(step, PlanStep):
-                step = plan_steps([self.core], [step])[0]
-                ess.append(step.effective_samples)
-            self.apply(run, step.action)
-        states = np.array(run.states)
+        run = self.run(seed, record=True)
+        states = run.states
         metrics = table4.goal_metrics(states) if self.task == "goal" else \
             table4.path_metrics(states)
         metrics.update(table4.left_table(states, self.layout))   # the graph table's rule
-        return SpheroEpisode(states, np.array(run.actions).reshape(-1, SPEC.nu),
-                             np.array(ess, dtype=float), metrics["left_table_step"], metrics,
+        return SpheroEpisode(states, run.actions, run.effective_samples,
+                             metrics["left_table_step"], metrics,
                              table4.metric_value(self.task, metrics))

@@ -58,7 +58,6 @@ from adnode_ros.eval.stats import paired_bootstrap, summarize
 from adnode_ros.robots.quadrotor import QuadrotorParams
 from adnode_ros.robots.registry import get_robot
 from adnode_ros.settings import read_yaml
-from adnode_ros.sim.base import make_simulator
 from adnode_ros.sim.quadrotor_torch import ORACLE_KIND, QuadrotorOracle
 
 MODEL_LABELS = {"mlp_p1": "MLP (Phase 1)", "mlp_p2": "MLP (Phase 2)", "cadm": "CaDM",
@@ -532,7 +531,7 @@ def _serial_runner(job: Job, model: DynamicsModel | None, compile_oracle: bool,
                    estimator=None) -> EpisodeRunner:
     sim = None
     if job.model == ORACLE_KIND:
-        sim = make_simulator("quadrotor", wind=job.scenario.wind_field(), wind_x=0.0)
+        sim = job.scenario.simulator()   # the oracle reads this simulator's wind
         model = QuadrotorOracle(sim, job.settings.torch_dtype, job.settings.torch_device,
                                 compile=compile_oracle)
     return EpisodeRunner(job.scenario, model, settings=job.settings, step_limit=job.step_limit,

@@ -11,11 +11,11 @@ then the first action of μ is returned (clipped), with μ's predicted trajector
 shifted one step for the next call (the last action repeated). The caller computes z once per
 step (``encode_history`` / ``encode_env``) and that z conditions every rollout.
 
-:func:`plan_batch` does one such step for B planners at once (B episodes of one task and one
-model, each with its own state, z, time, warm start, noise stream and critic references): one
-rollout of B × N samples, one cost call on [B, N] (``critics.stack_critics``), B softmaxes
-and mean updates as one batched matmul. Each planner's result is what its own ``plan`` gives,
-up to float rounding.
+The step is written once, :func:`plan_batch`: B planners at once (B episodes of one task and
+one model, each with its own state, z, time, warm start, noise stream and critic references):
+one rollout of B × N samples, one cost call on [B, N] (``critics.stack_critics``), B softmaxes
+and mean updates as one batched matmul. ``MPPI.plan`` is a batch of one. A planner's result in
+a batch is what it gets alone, up to float rounding.
 """
 
 from __future__ import annotations
@@ -119,53 +119,29 @@ class MPPI:
              time: float = 0.0) -> PlanResult:
         """One control step from ``state`` [nx] with latent ``z`` [1, nz] (or [N, nz], whose
         row 0 then also predicts ``trajectory``; None for a motion model without one) at
-        ``time`` (s since the episode start, for time-indexed references). Raises ValueError
-        on a non-finite state."""
+        ``time`` (s since the episode start, for time-indexed references): :func:`plan_batch`
+        of this planner alone. Raises ValueError on a non-finite state."""
         x0 = torch.as_tensor(state, dtype=self.dtype)
         if x0.dim() != 1 or not bool(torch.isfinite(x0).all()):
             raise ValueError(f"MPPI state must be a finite vector [nx], got {x0.tolist()}")
-        with torch.no_grad():  # not inference_mode: callers may train on the results
-            x0 = x0.to(self.device)
-            if not self.settings.warm_start:
-                self._mean.copy_(self.nominal.expand_as(self._mean))
-            self.critic.prepare(x0, time)
-            for _ in range(self.settings.iterations):
-                min_cost, weights = self._iterate(x0, z)
-            sequence = self._mean.clone()
-            z_mean = z[:1] if z is not None else None
-            trajectory = self.motion_model.rollout(x0, sequence[None], z_mean)[0].clone()
-            if self.settings.warm_start:
-                self._mean[:-1] = sequence[1:]
-            return PlanResult(
-                action=torch.clamp(sequence[0], self.low, self.high),
-                sequence=sequence,
-                trajectory=trajectory,
-                min_cost=min_cost,
-                effective_samples=1.0 / (weights ** 2).sum(),
-            )
-
-    def _iterate(self, x0: torch.Tensor,
-                 z: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
-        """One MPPI iteration in place on the mean; returns (min cost, weights [N])."""
-        torch.add(self._mean, self.noise.sample(), out=self._samples)
-        torch.clamp(self._samples, self.low, self.high, out=self._samples)
-        states = self.motion_model.rollout(x0, self._samples, z)
-        cost = self.critic(states, self._samples)
-        min_cost = cost.min()
-        weights = torch.softmax((min_cost - cost) / self.settings.lambda_, dim=0)
-        torch.mv(self._flat_samples.t(), weights, out=self._mean.view(-1))
-        return min_cost, weights
+        return plan_batch([self], x0[None], z, [time])[0]
 
 
 def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
                z: torch.Tensor | None, times: Sequence[float]) -> list[PlanResult]:
-    """One control step of every planner at once (module docstring): ``states`` [B, nx],
-    ``z`` [B, nz] (None for a motion model without a latent), ``times`` [B] (s since each
-    episode's start). The planners must share one motion model and equal settings; each keeps
-    its own warm start, noise and critic. Raises ValueError on a non-finite state."""
+    """One control step of every planner at once: the MPPI step (module docstring), written
+    once; a single planner is a batch of one. ``states`` [B, nx], ``z`` [B, nz] (for one
+    planner also [N, nz], a latent per sample; None for a motion model without a latent),
+    ``times`` [B] (s since each episode's start). The planners must share one motion model and
+    equal settings; each keeps its own warm start, noise and critic. Raises ValueError on a
+    non-finite state.
+
+    A batch of one keeps the single planner's shapes (state [nx], z as given, its own critic
+    on [N] costs, the mean updated by one matrix-vector product), so its result is bit for bit
+    what it was before batching existed; B > 1 rolls out B × N samples with the states and
+    latents repeated per sample, costs [B, N] through ``critics.stack_critics`` and the means
+    by one batched matmul."""
     first = planners[0]
-    if len(planners) == 1:
-        return [first.plan(states[0], None if z is None else z[:1], times[0])]
     s = first.settings
     if any(p.motion_model is not first.motion_model or p.settings != s for p in planners):
         raise ValueError("batched planners must share one motion model and equal settings")
@@ -173,34 +149,48 @@ def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
     x0 = torch.as_tensor(states, dtype=first.dtype)
     if x0.dim() != 2 or x0.shape[0] != b or not bool(torch.isfinite(x0).all()):
         raise ValueError(f"MPPI states must be finite [{b}, nx], got {x0.tolist()}")
-    with torch.no_grad():
+    with torch.no_grad():  # not inference_mode: callers may train on the results
         x0 = x0.to(first.device)
         for p, x, t in zip(planners, x0, times, strict=True):
             if not s.warm_start:
                 p._mean.copy_(p.nominal.expand_as(p._mean))
             p.critic.prepare(x, t)
-        critic = stack_critics([p.critic for p in planners])
-        nu = first._mean.shape[-1]
-        samples = torch.empty(b, n, h, nu, device=first.device, dtype=first.dtype)
-        flat = samples.view(b * n, h, nu)
-        means = torch.stack([p._mean for p in planners])   # [B, H, nu]
-        x_samples = x0.repeat_interleave(n, dim=0)          # [B·N, nx]
-        z_samples = None if z is None else z.repeat_interleave(n, dim=0)
+        if b == 1:   # the single planner's own buffers, shapes and critic
+            samples, means = first._samples[None], first._mean[None]
+            x_samples, z_samples, z_mean = x0[0], z, (None if z is None else z[:1])
+            critic = first.critic
+        else:
+            nu = first._mean.shape[-1]
+            samples = torch.empty(b, n, h, nu, device=first.device, dtype=first.dtype)
+            means = torch.stack([p._mean for p in planners])   # [B, H, nu]
+            x_samples = x0.repeat_interleave(n, dim=0)          # [B·N, nx]
+            z_samples = z_mean = None if z is None else z
+            if z is not None:
+                z_samples = z.repeat_interleave(n, dim=0)
+            critic = stack_critics([p.critic for p in planners])
+        flat = samples.view(b * n, h, -1)
         for _ in range(s.iterations):
-            for i, p in enumerate(planners):
+            for i, p in enumerate(planners):   # ε ~ N(0, σ²) per planner; U = clip(μ + ε)
                 torch.add(means[i], p.noise.sample(), out=samples[i])
             torch.clamp(samples, first.low, first.high, out=samples)
             rolled = first.motion_model.rollout(x_samples, flat, z_samples)
-            cost = critic(rolled.unflatten(0, (b, n)), samples)   # [B, N]
+            cost = critic(rolled, flat) if b == 1 else critic(rolled.unflatten(0, (b, n)),
+                                                              samples)
+            cost = cost.view(b, n)                                   # J [B, N]
             min_cost = cost.min(dim=1, keepdim=True).values
             weights = torch.softmax((min_cost - cost) / s.lambda_, dim=1)
-            means = torch.bmm(weights[:, None], samples.view(b, n, h * nu)).view(b, h, nu)
-        trajectories = first.motion_model.rollout(x0, means, z).clone()   # [B, H+1, nx]
+            if b == 1:   # μ ← Σₙ wₙ Uₙ
+                torch.mv(first._flat_samples.t(), weights[0], out=first._mean.view(-1))
+            else:
+                means = torch.bmm(weights[:, None], samples.view(b, n, h * samples.shape[-1])
+                                  ).view(b, h, -1)
+        trajectories = first.motion_model.rollout(x0[0] if b == 1 else x0, means, z_mean)
+        trajectories = trajectories.clone()   # [B, H+1, nx]: states predicted under μ
         results = []
         for i, p in enumerate(planners):
             sequence = means[i].clone()
             p._mean.copy_(sequence)
-            if s.warm_start:
+            if s.warm_start:   # shifted one step for the next call, the last action repeated
                 p._mean[:-1] = sequence[1:]
             results.append(PlanResult(
                 action=torch.clamp(sequence[0], first.low, first.high), sequence=sequence,
