@@ -49,7 +49,7 @@ def render_bag(path: Path, seconds: float, width: int, height: int) -> Path:
     /camera/image_raw and /camera/camera_info per frame, /cmd_applied per step (log time =
     sim stamp)."""
     from adnode_ros.data.bag_io import BagWriter
-    from adnode_ros.nodes import conversions as conv
+    from adnode_ros.node_support import rclpy_messages as conv
     from adnode_ros.sim.session import SimBridgeSettings, SimSession
     from rclpy.serialization import serialize_message
 

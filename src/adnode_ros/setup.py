@@ -18,7 +18,7 @@ CHECKPOINT_FILES = ("model.pt", "config.json")
 def shipped_data() -> list[tuple[str, list[str]]]:
     """The shipped checkpoints (models/<robot>/<kind>/) and sample bags (bags/*_sample/) as
     data_files under share/adnode_ros/, so the installed params files' relative
-    ``models/<robot>/<kind>`` and ``bags/<name>`` resolve there (nodes/params.py) from any
+    ``models/<robot>/<kind>`` and ``bags/<name>`` resolve there (node_support/parameters.py) from any
     directory. Nothing when the checkout has no models/ or bags/ (a bare package copy).
     Sources are relative to this folder, as colcon requires (setup.py runs in it)."""
     def rel(path: Path) -> str:
@@ -51,6 +51,7 @@ NODES = {
     "sphero_driver": "adnode_ros.nodes.sphero_driver:main",
     "random_driver": "adnode_ros.nodes.random_driver:main",
     "texture_labeler": "adnode_ros.nodes.texture_labeler:main",
+    "graph_bench_probe": "adnode_ros.nodes.graph_bench_probe:main",
 }
 
 setup(

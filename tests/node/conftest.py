@@ -12,7 +12,7 @@ import pytest
 import rclpy
 import torch
 from adnode_ros.dynamics import create_model, save_model
-from adnode_ros.nodes.common import LOCKSTEP_QOS
+from adnode_ros.node_support.runtime import LOCKSTEP_QOS
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor

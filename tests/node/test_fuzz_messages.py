@@ -1,4 +1,4 @@
-"""Fuzzing the rclpy side with hypothesis: nodes/conversions.py and the callbacks of the running
+"""Fuzzing the rclpy side with hypothesis: node_support/rclpy_messages.py and the callbacks of the running
 planner, tracker and estimator nodes fed generated messages (any floats, NaN/Inf, any stamps,
 labels, image sizes and encodings). A callback never raises (an exception there would end the
 node's spin), and what the planner publishes is always a finite command within its bounds; the
@@ -14,7 +14,7 @@ import pytest
 import torch
 from adnode_ros.control.planner_loop import StepMatcher
 from adnode_ros.dynamics import create_model, save_model
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.camera_blob_tracker import CameraBlobTracker
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.nodes.state_estimator import StateEstimatorNode

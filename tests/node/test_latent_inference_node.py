@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from adnode_ros.data.bag_io import BagReader
 from adnode_ros.collect.simulated import QuadrotorPolicy, collect
+from adnode_ros.data.bag_io import BagReader
 from adnode_ros.data.messages import (
     CMD_APPLIED_TOPIC,
     ENV_TOPIC,
@@ -22,9 +22,9 @@ from adnode_ros.data.messages import (
     odometry_to_state,
     twist_to_action,
 )
-from adnode_ros.dynamics.checkpoint import read_config
 from adnode_ros.dynamics import load_model
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.dynamics.checkpoint import read_config
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.latent_inference import LatentInference
 from adnode_ros.robots import get_robot
 from geometry_msgs.msg import TwistStamped

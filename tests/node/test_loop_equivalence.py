@@ -13,7 +13,7 @@ import torch
 from adnode_ros.dynamics import load_model
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import load_scenario
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.latent_inference import LatentInference
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.nodes.sim_bridge import SimBridge

@@ -8,10 +8,10 @@ from __future__ import annotations
 import pytest
 import torch
 from adnode_ros.dynamics import create_model, save_model
+from adnode_ros.node_support.model_location import SOURCE_ROOT, resolve_shipped_path
 from adnode_ros.nodes.bag_player import BagPlayer
 from adnode_ros.nodes.latent_inference import LatentInference
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
-from adnode_ros.nodes.model_location import SOURCE_ROOT, resolve_shipped_path
 from adnode_ros.settings import SettingsError
 from rclpy.parameter import Parameter
 

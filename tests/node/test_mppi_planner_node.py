@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 from adnode_ros.data.messages import latent_labels
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.robots import get_robot
 from diagnostic_msgs.msg import DiagnosticArray

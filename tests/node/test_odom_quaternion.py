@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 from adnode_ros.data.messages import latent_labels
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.latent_inference import LatentInference
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.nodes.state_estimator import StateEstimatorNode

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.camera_blob_tracker import CameraBlobTracker
 from adnode_ros.nodes.state_estimator import StateEstimatorNode
 from adnode_ros.perception.blob_tracker import REASON_FRONT_MISSING

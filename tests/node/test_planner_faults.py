@@ -23,7 +23,7 @@ from adnode_ros.control.planner_loop import (
     SOURCE_WARMUP,
 )
 from adnode_ros.data.messages import latent_labels
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.mppi_planner import MPPIPlanner
 from adnode_ros.robots import get_robot
 from geometry_msgs.msg import PoseStamped, Twist

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.sim_bridge import SimBridge
 from adnode_ros.robots import get_robot
 from diagnostic_msgs.msg import DiagnosticArray

@@ -5,7 +5,7 @@ stand-in's sim_bridge."""
 from __future__ import annotations
 
 import numpy as np
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.random_driver import RandomDriverNode
 from adnode_ros.nodes.sim_bridge import SimBridge
 from adnode_ros.nodes.texture_labeler import TextureLabelerNode

@@ -12,7 +12,7 @@ import sys
 
 import pytest
 from adnode_ros.hardware.sphero_link import SpheroConnectionError
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.sphero_driver import EXIT_NO_TOY, SpheroDriver
 from adnode_ros.settings import SettingsError
 from diagnostic_msgs.msg import DiagnosticArray

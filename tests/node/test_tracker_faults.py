@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.camera_blob_tracker import BAD_CAMERA_INFO, CameraBlobTracker
 from adnode_ros.nodes.state_estimator import StateEstimatorNode
 from adnode_ros.perception import blob_tracker as bt

@@ -18,8 +18,8 @@ from adnode_ros.cli import main as cli_main
 from adnode_ros.data.bag_io import BagReader
 from adnode_ros.data.messages import jazzy_typestore
 from adnode_ros.launching import NodeProcess
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.runtime import LOCKSTEP_QOS
 from adnode_ros.robots import get_robot
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped

@@ -28,7 +28,7 @@ from adnode_ros.demo import GoalRun, run_goal_episode
 from adnode_ros.dynamics import CheckpointError, load_model
 from adnode_ros.graph import config_dir, graph_env
 from adnode_ros.launching import NodeProcess
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor

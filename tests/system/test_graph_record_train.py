@@ -16,7 +16,7 @@ from pathlib import Path
 import rclpy
 import yaml
 from adnode_ros.data.bag_io import BagReader
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy

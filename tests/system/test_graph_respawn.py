@@ -26,13 +26,13 @@ import rclpy
 import rclpy.context
 import yaml
 from adnode_ros.dynamics import CheckpointError, load_model
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from ros_domains import free_domain
+from rosgraph_msgs.msg import Clock
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = REPO / "models/diffdrive/adnode_p2"

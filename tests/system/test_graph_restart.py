@@ -17,10 +17,17 @@ import numpy as np
 import pytest
 import rclpy
 from adnode_ros.dynamics import CheckpointError, load_model
-from adnode_ros.graph import (FASTDDS_PROFILE_ENV, FASTDDS_UDP_LOOPBACK_PROFILE, GRAPHS,
-                              config_dir, graph_env, start_graph, stop_graph)
+from adnode_ros.graph import (
+    FASTDDS_PROFILE_ENV,
+    FASTDDS_UDP_LOOPBACK_PROFILE,
+    GRAPHS,
+    config_dir,
+    graph_env,
+    start_graph,
+    stop_graph,
+)
 from adnode_ros.launching import NodeProcess
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor

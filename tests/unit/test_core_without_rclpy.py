@@ -1,4 +1,5 @@
-"""The core (everything but adnode_ros.nodes) imports with rclpy absent."""
+"""The core (everything but adnode_ros.nodes and adnode_ros.node_support) imports with rclpy
+absent."""
 
 import subprocess
 import sys
@@ -15,7 +16,7 @@ class BlockRos:
 sys.meta_path.insert(0, BlockRos())
 import adnode_ros
 names = [m.name for m in pkgutil.walk_packages(adnode_ros.__path__, "adnode_ros.")
-         if not m.name.startswith("adnode_ros.nodes")]
+         if not m.name.startswith(("adnode_ros.nodes", "adnode_ros.node_support"))]
 for name in names:
     importlib.import_module(name)
 assert "rclpy" not in sys.modules

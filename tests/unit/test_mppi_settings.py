@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 import torch
 from adnode_ros.control.mppi import NODE_NAME, PRESETS, MPPISettings
-from adnode_ros.control.mppi.settings import SPHERO_TURN_LIMIT
 from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_file
 
 CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
@@ -41,10 +40,17 @@ def test_defaults_are_the_goal_preset_and_bounds_come_from_the_spec():
     assert s.bounds == ((-5.0,), (5.0,))
 
 
-@pytest.mark.parametrize("name", sorted(PRESETS))
-def test_params_file_equals_preset(name):
-    path = CONFIG / f"mppi_{name}.yaml"
-    assert from_ros_params_file(MPPISettings, path, NODE_NAME) == MPPISettings.preset(name)
+def test_a_preset_is_its_params_file(tmp_path, monkeypatch):
+    """The preset is read from its file (one definition): a changed file changes the preset."""
+    import adnode_ros.control.mppi.settings as mppi_settings
+    (tmp_path / "mppi_msd.yaml").write_text((CONFIG / "mppi_msd.yaml").read_text().replace(
+        "num_samples: 500", "num_samples: 77"))
+    monkeypatch.setattr(mppi_settings, "package_config_dir", lambda: tmp_path)
+    mppi_settings._preset_file.cache_clear()
+    try:
+        assert MPPISettings.preset("msd").num_samples == 77
+    finally:
+        mppi_settings._preset_file.cache_clear()
 
 
 def test_every_params_file_is_a_preset():
@@ -92,7 +98,7 @@ def test_sphero_presets_are_the_diffdrive_ones_with_the_turn_bound(sphero, diffd
     with u_turn bounded to ±0.3 rad per step and the temperature (and the path's σ) chosen on
     the in-process Table 4 loop (settings.py)."""
     s, d = MPPISettings.preset(sphero), MPPISettings.preset(diffdrive)
-    assert s.bounds == ((-1.0, -SPHERO_TURN_LIMIT), (1.0, SPHERO_TURN_LIMIT))
-    assert SPHERO_TURN_LIMIT < math.pi / 4   # inside the robot's own bound
+    assert s.bounds == ((-1.0, -0.3), (1.0, 0.3))
+    assert 0.3 < math.pi / 4   # inside the robot's own bound
     differs = {f.name for f in dataclasses.fields(s) if getattr(s, f.name) != getattr(d, f.name)}
     assert differs == {"robot", "action_low", "action_high"} | also

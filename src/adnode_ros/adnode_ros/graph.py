@@ -36,10 +36,10 @@ from pathlib import Path
 from typing import Any
 
 from adnode_ros.launching import NodeProcess
+from adnode_ros.settings import package_config_dir
 
 PACKAGE = "adnode_ros"
 #: The source tree's config/ (editable installs and the repository).
-SOURCE_CONFIG = Path(__file__).resolve().parents[1] / "config"
 #: Wall seconds a stopped node gets to exit after SIGINT before SIGKILL.
 STOP_TIMEOUT_S = 10.0
 #: ... and the recorder, which writes out its queue and closes the last split.
@@ -215,10 +215,7 @@ def parse_node_params(items: Sequence[str]) -> dict[str, list[str]]:
 
 def config_dir() -> Path:
     """config/ of the source tree, else share/adnode_ros/config of an installed package."""
-    if SOURCE_CONFIG.is_dir():
-        return SOURCE_CONFIG
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory(PACKAGE)) / "config"
+    return package_config_dir()
 
 
 def graph_env(env: Mapping[str, str] | None = None) -> dict[str, str]:

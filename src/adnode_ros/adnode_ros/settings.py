@@ -2,8 +2,8 @@
 
 Every settings class is a frozen dataclass whose fields carry a ``doc`` in their metadata
 (``setting(default, "what it is, units")``). The same class is filled from a ROS params file
-(``{node: {ros__parameters: {...}}}``), from declared ROS parameters (nodes/params.py) or from
-keyword arguments, and an unknown key or a value of the wrong type is an error naming the
+(``{node: {ros__parameters: {...}}}``), from declared ROS parameters
+(node_support/parameters.py) or from keyword arguments, and an unknown key or a value of the wrong type is an error naming the
 source and the key.
 """
 
@@ -125,3 +125,16 @@ def read_ros_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
 def from_ros_params_file(cls: type[T], path: str | Path, node_name: str) -> T:
     """Build ``cls`` from the params file's section for ``node_name`` (ROS layout)."""
     return from_mapping(cls, read_ros_params_file(path, node_name), source=str(path))
+
+
+#: config/ of the source tree (beside the package).
+SOURCE_CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+def package_config_dir() -> Path:
+    """config/ of the source tree, else share/adnode_ros/config of an installed package (the
+    params files, presets, scenarios and layouts)."""
+    if SOURCE_CONFIG.is_dir():
+        return SOURCE_CONFIG
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory("adnode_ros")) / "config"

@@ -1,5 +1,5 @@
 # MPPI preset diffdrive_goal: diff-drive goal reaching (paper: H 20, N 500, λ 1e-2, σ [0.1, 0.1]; cost J1).
-# Equal to MPPISettings.preset("diffdrive_goal") (tests/unit/test_mppi_settings.py checks it).
+# The one definition of MPPISettings.preset("diffdrive_goal") (control/mppi/settings.py reads this file).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
   ros__parameters:

@@ -1,5 +1,5 @@
 # MPPI preset diffdrive_path: diff-drive path tracking (paper: H 15, N 800, λ 1e-4, σ [0.5, 0.3]; cost J2).
-# Equal to MPPISettings.preset("diffdrive_path") (tests/unit/test_mppi_settings.py checks it).
+# The one definition of MPPISettings.preset("diffdrive_path") (control/mppi/settings.py reads this file).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
   ros__parameters:

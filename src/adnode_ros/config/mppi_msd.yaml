@@ -1,5 +1,5 @@
 # MPPI preset msd: mass-spring-damper (docs/architecture.md: H 20, N 500, λ 1e-2, σ 5 N; cost Σ w_p x² + w_v ẋ²).
-# Equal to MPPISettings.preset("msd") (tests/unit/test_mppi_settings.py checks it).
+# The one definition of MPPISettings.preset("msd") (control/mppi/settings.py reads this file).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
   ros__parameters:

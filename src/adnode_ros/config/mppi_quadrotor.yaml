@@ -1,7 +1,7 @@
 # MPPI preset quadrotor: quadrotor hover and circle (paper: H 40, N 4096, λ 0.05, σ [0.25, 0.7, 0.7, 0.7]; cost J3).
 # Ours (control/mppi/settings.py says why, with the measurements): λ 0.3, σ_yaw 0.1, actions bounded
 # to the training data's range, w_q 5 and a velocity term w_v 0.3 (the paper's values do not hover).
-# Equal to MPPISettings.preset("quadrotor") (tests/unit/test_mppi_settings.py checks it).
+# The one definition of MPPISettings.preset("quadrotor") (control/mppi/settings.py reads this file).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
   ros__parameters:

@@ -2,7 +2,7 @@
 # the diff-drive goal preset with u_turn bounded to ±0.3 rad per step (control/mppi/settings.py says why)
 # and λ 0.1, chosen on the in-process Table 4 loop for both models (scripts/sphero_presets.py,
 # docs/sphero.md): the diff-drive's 0.01 left an effective sample size of 1-2.
-# Equal to MPPISettings.preset("sphero_goal") (tests/unit/test_mppi_settings.py checks it).
+# The one definition of MPPISettings.preset("sphero_goal") (control/mppi/settings.py reads this file).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
   ros__parameters:

@@ -1,7 +1,7 @@
 # MPPI preset sphero_path: Sphero BOLT path tracking (Table 4's circle; cost J2 on [x, y, cos θ, sin θ, ẋ, ẏ, ω]):
 # the diff-drive path preset with u_turn bounded to ±0.3 rad per step, λ 1 and σ (0.2, 0.1), chosen on
 # the in-process Table 4 loop for both models (control/mppi/settings.py says how).
-# Equal to MPPISettings.preset("sphero_path") (tests/unit/test_mppi_settings.py checks it).
+# The one definition of MPPISettings.preset("sphero_path") (control/mppi/settings.py reads this file).
 # ros2 run adnode_ros mppi_planner --ros-args --params-file <this file>
 mppi_planner:
   ros__parameters:

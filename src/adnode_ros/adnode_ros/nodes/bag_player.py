@@ -22,10 +22,10 @@ from rosgraph_msgs.msg import Clock
 
 from adnode_ros.data.bag_io import BagError, BagReader
 from adnode_ros.data.record_replay import CLOCK_TOPIC, BagPlayerSettings, Playback
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import message_class, run_node
-from adnode_ros.nodes.model_location import find_shipped_path
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.model_location import find_shipped_path
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import message_class, run_node
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import NS_PER_S
 

@@ -40,12 +40,18 @@ from adnode_ros.data.record_replay import (
     BagRecorderSettings,
     default_bag_name,
 )
-from adnode_ros.nodes.bag_qos import offered_qos, subscription_qos
-from adnode_ros.nodes.common import (diagnostic_array, diagnostics_publisher, message_class,
-                                     run_node, wall_now_s, wall_timer)
-from adnode_ros.nodes.orderly_stop import StopFlag, spin_until_signal
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
-from adnode_ros.nodes.start_gate import READY_QOS
+from adnode_ros.node_support.bag_qos import offered_qos, subscription_qos
+from adnode_ros.node_support.orderly_stop import StopFlag, spin_until_signal
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    diagnostic_array,
+    diagnostics_publisher,
+    message_class,
+    run_node,
+    wall_now_s,
+    wall_timer,
+)
+from adnode_ros.node_support.start_gate import READY_QOS
 from adnode_ros.settings import SettingsError
 
 #: How often the recorder checks that every topic has a matched publisher, wall s.

@@ -16,8 +16,13 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+)
 from adnode_ros.perception.blob_tracker import REASONS, BlobTracker, BlobTrackerSettings
 from adnode_ros.perception.camera import CalibrationError, CameraIntrinsics
 from adnode_ros.robots.frames import yaw_to_quat_xyzw

@@ -18,9 +18,9 @@ from ament_index_python.packages import PackageNotFoundError, get_package_share_
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, run_node, wall_timer
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import LOCKSTEP_QOS, run_node, wall_timer
 from adnode_ros.perception.camera import CalibrationError, CameraIntrinsics, read_calibration_yaml
 from adnode_ros.perception.video_source import CameraDriverSettings, VideoSource, VideoSourceError
 from adnode_ros.settings import SettingsError

@@ -27,9 +27,9 @@ from rclpy.node import Node
 
 from adnode_ros.control.episodes import EpisodeTracker
 from adnode_ros.control.tasks import goal_distance, goal_reached
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import LOCKSTEP_QOS, run_node
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 

@@ -14,26 +14,25 @@ exits 0.
 from __future__ import annotations
 
 import json
+import pathlib
 import struct
 import sys
 import threading
 import time
-from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
-from nav_msgs.msg import Odometry
-from nav_msgs.msg import Path as PathMsg
-from sensor_msgs.msg import JointState
+from nav_msgs.msg import Odometry, Path
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 
 from adnode_ros.bench.graph import IMAGE_TOPIC, GraphProbeSettings
-from adnode_ros.nodes import conversions as conv
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import LOCKSTEP_QOS, run_node
 from adnode_ros.nodes.bag_player import BagPlayer
-from adnode_ros.nodes.common import LOCKSTEP_QOS, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
 from adnode_ros.settings import SettingsError
 
 #: Topics whose publishers must exist before playing: the pipeline is up.
@@ -85,7 +84,7 @@ class GraphBenchProbe(Node):
         for topic, msgtype in HOPS.items():
             self.create_subscription(msgtype, topic, self._hop(self.hops[topic]), LOCKSTEP_QOS)
         self.diagnostics: dict[str, list[dict[str, str]]] = {}
-        self.create_subscription(PathMsg, "/robot/planned_path", self._on_path, LOCKSTEP_QOS)
+        self.create_subscription(Path, "/robot/planned_path", self._on_path, LOCKSTEP_QOS)
         self.create_subscription(Twist, "/cmd_vel", lambda _msg: None, LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
                                  LOCKSTEP_QOS)
@@ -94,7 +93,7 @@ class GraphBenchProbe(Node):
     def _hop(record: list):
         return lambda msg: record.append((conv.stamp_ns(msg.header.stamp), time.monotonic()))
 
-    def _on_path(self, msg: PathMsg) -> None:
+    def _on_path(self, msg: Path) -> None:
         self.paths.append((conv.stamp_ns(msg.header.stamp), time.monotonic()))
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -127,7 +126,7 @@ class GraphBenchProbe(Node):
             time.sleep(s.start_delay_s)
             player.publishers_by_topic[IMAGE_TOPIC] = _TimedPublisher(
                 player.publishers_by_topic[IMAGE_TOPIC], self.frames)
-            Path(s.output + ".playing").write_text("playing\n")
+            pathlib.Path(s.output + ".playing").write_text("playing\n")
             cpu0, wall0 = time.process_time(), time.monotonic()
             player.play()
             time.sleep(s.settle_s)
@@ -138,7 +137,7 @@ class GraphBenchProbe(Node):
         record = {"frames": self.frames, "paths": list(self.paths), "hops": self.hops,
                   "diagnostics": self.diagnostics, "probe_cpu_s": cpu, "probe_wall_s": wall,
                   "published": player.published}
-        tmp = Path(s.output + ".tmp")
+        tmp = pathlib.Path(s.output + ".tmp")
         tmp.write_text(json.dumps(record))
         tmp.replace(s.output)
 

@@ -23,15 +23,28 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from adnode_ros.control.latent_loop import (EVENT_NO_ENV, EVENT_NON_FINITE, EVENT_OUT_OF_ORDER,
-                                            Latent, LatentCore, LatentNodeSettings, OnlineSample)
+from adnode_ros.control.latent_loop import (
+    EVENT_NO_ENV,
+    EVENT_NON_FINITE,
+    EVENT_OUT_OF_ORDER,
+    Latent,
+    LatentCore,
+    LatentNodeSettings,
+    OnlineSample,
+)
 from adnode_ros.data.messages import joint_fields_to_env, latent_labels
 from adnode_ros.dynamics import CheckpointError, MissingEncoderError, load_model, read_config
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher,
-                                     run_node, wall_now_s, wall_timer)
-from adnode_ros.nodes.model_location import ModelLocation, node_checkpoint
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.model_location import ModelLocation, node_checkpoint
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+    wall_now_s,
+    wall_timer,
+)
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import TimingWindow
 from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker

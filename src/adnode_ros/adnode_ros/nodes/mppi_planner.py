@@ -30,11 +30,17 @@ from adnode_ros.control.planner_session import LOG_THROTTLE_S, Answer, PlannerSe
 from adnode_ros.control.tasks import goal_pose_task, make_critic
 from adnode_ros.data.messages import joint_fields_to_latent
 from adnode_ros.dynamics import CheckpointError, load_model
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher,
-                                     run_node, wall_now_s, wall_timer)
-from adnode_ros.nodes.model_location import ModelLocation, node_checkpoint
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.model_location import ModelLocation, node_checkpoint
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+    wall_now_s,
+    wall_timer,
+)
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import SettingsError
 

@@ -8,7 +8,7 @@ control/random_driver.py). Works in lock-step (one command per step; a re-publis
 not answered twice) and in realtime (one command per odometry message; with no odometry it
 sends nothing and the sphero_driver's command timeout stops the robot). /diagnostics counts the
 steps, the steps the boundary rule drove and the repeated stamps; at shutdown it prints what it
-sent. Ctrl-C and SIGTERM let the running callback finish (nodes/orderly_stop.py).
+sent. Ctrl-C and SIGTERM let the running callback finish (node_support/orderly_stop.py).
 """
 
 from __future__ import annotations
@@ -22,10 +22,15 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
-from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.orderly_stop import spin_until_signal, wait_for_acks
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+)
 from adnode_ros.robots import get_robot
 
 

@@ -10,8 +10,8 @@ sim/session.py.
 
 With ``wait_for_recorder`` (``adnode graph --record`` sets it) and ``wait_for_subscribers`` (the
 latent node, a goal_monitor) the first state waits until the recorder and those nodes are
-matched, so they see every step (nodes/start_gate.py). Ctrl-C and SIGTERM let the running
-callback finish (nodes/orderly_stop.py); at shutdown the bridge prints what it published.
+matched, so they see every step (node_support/start_gate.py). Ctrl-C and SIGTERM let the running
+callback finish (node_support/orderly_stop.py); at shutdown the bridge prints what it published.
 """
 
 from __future__ import annotations
@@ -26,12 +26,19 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import (LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher,
-                                     run_node, wall_now_ns, wall_now_s, wall_timer)
-from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
-from adnode_ros.nodes.start_gate import StartGate
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.orderly_stop import spin_until_signal, wait_for_acks
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+    wall_now_ns,
+    wall_now_s,
+    wall_timer,
+)
+from adnode_ros.node_support.start_gate import StartGate
 from adnode_ros.sim.session import AppliedCommand, SimBridgeSettings, SimSession, StepOutput
 
 #: How often a bridge waiting to start checks the matches, and names what it waits for.

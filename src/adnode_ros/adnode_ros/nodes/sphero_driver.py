@@ -32,11 +32,21 @@ from sensor_msgs.msg import BatteryState
 
 from adnode_ros.hardware.sphero_commands import RollCommand, SpheroCommandMapper
 from adnode_ros.hardware.sphero_driver_core import OdomStamps, SpheroDriverSettings
-from adnode_ros.hardware.sphero_link import (BatteryReading, LinkState, SpheroConnectionError,
-                                             SpheroLink, find_bolt)
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.hardware.sphero_link import (
+    BatteryReading,
+    LinkState,
+    SpheroConnectionError,
+    SpheroLink,
+    find_bolt,
+)
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+)
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import StalenessWatchdog
 

@@ -18,9 +18,14 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+)
 from adnode_ros.perception.state_estimator import (
     EVENT_NON_FINITE,
     EVENT_OUT_OF_ORDER,

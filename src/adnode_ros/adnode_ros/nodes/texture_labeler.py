@@ -19,9 +19,14 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from adnode_ros.nodes import conversions as conv
-from adnode_ros.nodes.common import LOCKSTEP_QOS, diagnostic_array, diagnostics_publisher, run_node
-from adnode_ros.nodes.params import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support import rclpy_messages as conv
+from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
+from adnode_ros.node_support.runtime import (
+    LOCKSTEP_QOS,
+    diagnostic_array,
+    diagnostics_publisher,
+    run_node,
+)
 from adnode_ros.perception.texture_labeler import TextureLabeler, TextureLabelerSettings
 
 LOG_THROTTLE_S = 5.0

@@ -2,8 +2,9 @@
 presets (appendix "Implementation Details of MPC"; the mass-spring-damper values are
 docs/architecture.md's).
 
-The same values live in ``config/mppi_<preset>.yaml`` (node ``mppi_planner``) so the ROS planner
-node loads exactly what the tests check.
+Each preset is defined once, in ``config/mppi_<preset>.yaml`` (node ``mppi_planner``): the ROS
+planner node loads that file and :meth:`MPPISettings.preset` reads it; the reasons for the values
+are below.
 
 Cost weights (the paper gives none; the same for every dynamics model of a task):
 
@@ -51,7 +52,7 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
   costs what 0.1 m/s of velocity costs, so the mass settles on the goal without ringing.
 * Sphero (Table 4; the paper says its costs are J1 and J2 and gives no MPPI values): the
   diff-drive presets on the Sphero state (the critics read its heading vector), with u_turn
-  bounded to ±``SPHERO_TURN_LIMIT`` = 0.3 rad per step (the robot accepts π/4; u_turn steers
+  bounded to ±0.3 rad per step (the robot accepts π/4; u_turn steers
   relative to the measured heading, and the stand-in turns at most about 0.4 rad per step), and
   the temperature and noise chosen once for both models on the in-process Table 4 loop
   (eval/sphero_loop.py, ground-truth state, fixed NODE and AD-NODE P2 pooled, held-out seeds
@@ -66,6 +67,7 @@ Cost weights (the paper gives none; the same for every dynamics model of a task)
 from __future__ import annotations
 
 import dataclasses
+import functools
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -73,46 +75,15 @@ from typing import Any
 import torch
 
 from adnode_ros.robots.registry import get_robot
-from adnode_ros.settings import setting
+from adnode_ros.settings import from_ros_params_file, package_config_dir, setting
 
-#: The Sphero presets' bound on u_turn (rad per control step; the robot's bound is π/4).
-SPHERO_TURN_LIMIT = 0.3
-#: The quadrotor preset's action bounds [u_f (N), ω_roll, ω_pitch, ω_yaw (rad/s)]: the range of
-#: the training data (the robot accepts [−9.8, 30] N and ±20 / ±20 / ±2 rad/s).
-QUADROTOR_ACTION_LOW = (-2.0, -2.0, -2.0, -0.5)
-QUADROTOR_ACTION_HIGH = (2.0, 2.0, 2.0, 0.5)
 #: The ROS node that loads these settings (``config/mppi_<preset>.yaml``).
 NODE_NAME = "mppi_planner"
 DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
-#: Preset name -> field values differing from the class defaults (the diff-drive goal preset).
-PRESETS: dict[str, dict[str, Any]] = {
-    "diffdrive_goal": {},
-    "diffdrive_path": {
-        "horizon": 15, "num_samples": 800, "lambda_": 1e-4, "noise_sigma": (0.5, 0.3),
-        "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.5,
-    },
-    "sphero_goal": {   # λ chosen on the in-process Table 4 loop (scripts/sphero_presets.py)
-        "robot": "sphero", "lambda_": 0.1, "action_low": (-1.0, -SPHERO_TURN_LIMIT),
-        "action_high": (1.0, SPHERO_TURN_LIMIT),
-    },
-    "sphero_path": {   # λ and σ chosen on the in-process Table 4 loop (scripts/sphero_presets.py)
-        "robot": "sphero", "horizon": 15, "num_samples": 800, "lambda_": 1.0,
-        "noise_sigma": (0.2, 0.1), "action_low": (-1.0, -SPHERO_TURN_LIMIT),
-        "action_high": (1.0, SPHERO_TURN_LIMIT), "w_position": 100.0, "w_velocity": 1.0,
-        "w_heading": 0.5,
-    },
-    "quadrotor": {
-        "robot": "quadrotor", "horizon": 40, "num_samples": 4096, "lambda_": 0.3,
-        "noise_sigma": (0.25, 0.7, 0.7, 0.1), "action_low": QUADROTOR_ACTION_LOW,
-        "action_high": QUADROTOR_ACTION_HIGH, "w_position": 10.0, "w_velocity": 0.3,
-        "w_heading": 0.0, "w_quaternion": 5.0,
-    },
-    "msd": {
-        "robot": "msd", "horizon": 20, "num_samples": 500, "lambda_": 1e-2, "noise_sigma": (5.0,),
-        "w_position": 100.0, "w_velocity": 1.0, "w_heading": 0.0,
-    },
-}
+#: The presets, each defined once: ``config/mppi_<name>.yaml`` (the ``mppi_planner`` params file
+#: the node loads; :meth:`MPPISettings.preset` reads the same file).
+PRESETS = ("diffdrive_goal", "diffdrive_path", "sphero_goal", "sphero_path", "quadrotor", "msd")
 
 
 @dataclass(frozen=True)
@@ -193,12 +164,21 @@ class MPPISettings:
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> MPPISettings:
-        """The paper's settings ``name`` (a key of :data:`PRESETS`) with ``overrides``."""
+        """The preset ``name`` (one of :data:`PRESETS`: ``config/mppi_<name>.yaml``) with
+        ``overrides``."""
         if name not in PRESETS:
             raise ValueError(f"unknown MPPI preset {name!r}; choose one of {', '.join(PRESETS)}")
-        return cls(**{**PRESETS[name], **overrides})
+        base = _preset_file(name)
+        return dataclasses.replace(base, **overrides) if overrides else base
 
     def as_params(self) -> dict[str, Any]:
         """Field values as ROS parameters (tuples as lists), e.g. to write a params file."""
         return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
                 for f in dataclasses.fields(self)}
+
+
+@functools.cache
+def _preset_file(name: str) -> MPPISettings:
+    """The preset's params file, read once per process."""
+    return from_ros_params_file(MPPISettings, package_config_dir() / f"mppi_{name}.yaml",
+                                NODE_NAME)

@@ -19,8 +19,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from adnode_ros.nodes.orderly_stop import spin_until_signal, wait_for_acks
-from adnode_ros.nodes.params import check_params_files, use_command_line
+from adnode_ros.node_support.orderly_stop import spin_until_signal, wait_for_acks
+from adnode_ros.node_support.parameters import check_params_files, use_command_line
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import NS_PER_S
 
@@ -93,10 +93,10 @@ def run_node(factory: Callable[[], Node], args=None,
              run: Callable[[Node], None] | None = None,
              exit_codes: dict[type[Exception], int] | None = None) -> int:
     """The ros2/examples ``main()`` idiom: ``run(node)`` (default
-    :func:`~adnode_ros.nodes.orderly_stop.spin_until_signal`: SIGINT / SIGTERM end the spin
+    :func:`~adnode_ros.node_support.orderly_stop.spin_until_signal`: SIGINT / SIGTERM end the spin
     between two callbacks, never inside one) until it returns, Ctrl-C or external shutdown,
     then what the node published last is given time to be acknowledged
-    (:func:`~adnode_ros.nodes.orderly_stop.wait_for_acks`), exit 0; a settings error (an
+    (:func:`~adnode_ros.node_support.orderly_stop.wait_for_acks`), exit 0; a settings error (an
     unreadable params file
     included) prints one line naming the problem and exits 2, an exception of a type in
     ``exit_codes`` one line and its code."""

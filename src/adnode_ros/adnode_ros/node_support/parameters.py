@@ -1,6 +1,6 @@
 """Declare a settings dataclass as ROS parameters (with descriptors) and read it back, naming
 the params file a bad parameter came from (the shipped models and bags a params file names:
-nodes/model_location.py)."""
+node_support/model_location.py)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,7 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from adnode_ros.settings import (SettingsError, coerce, field_types, read_ros_params_file,
-                                 read_yaml)
+from adnode_ros.settings import SettingsError, coerce, field_types, read_ros_params_file, read_yaml
 
 T = TypeVar("T")
 

@@ -8,12 +8,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from adnode_ros.nodes.params import origin
+from adnode_ros.node_support.parameters import origin
 from adnode_ros.settings import SettingsError, setting
 
 PACKAGE = "adnode_ros"
 #: The checkout's root when running from the source tree (an editable install): models/ and
-#: bags/ live there (this file is src/adnode_ros/adnode_ros/nodes/model_location.py).
+#: bags/ live there (this file is src/adnode_ros/adnode_ros/node_support/model_location.py).
 SOURCE_ROOT = Path(__file__).resolve().parents[4]
 #: The folder that relative model paths of the shipped params files start with.
 MODELS_FOLDER = "models"
