@@ -11,7 +11,7 @@ import torch
 from adnode_ros.data.windows import WindowSet
 from adnode_ros.dynamics import KINDS, DynamicsModel, MissingEncoderError, create_model
 from adnode_ros.dynamics.config import default_config
-from adnode_ros.eval.tables import read_paper_results
+from adnode_ros.eval.table_summary import read_paper_results
 from adnode_ros.robots.registry import get_robot
 
 ROBOTS = ("diffdrive", "quadrotor", "msd")

@@ -7,8 +7,10 @@ from pathlib import Path
 
 from adnode_ros.cli import main
 from adnode_ros.eval.batch_check import check_table, report
-from adnode_ros.eval.tables import TABLES, RunOptions, _jobs, row_digests
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
+from adnode_ros.eval.table_records import row_digests
+from adnode_ros.eval.table_specs import TABLES
+from adnode_ros.eval.tables import RunOptions, _jobs
 
 REPO = Path(__file__).resolve().parents[2]
 MODELS = REPO / "models"

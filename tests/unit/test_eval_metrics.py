@@ -10,7 +10,7 @@ import pytest
 from adnode_ros.control.paths import stadium_path, stadium_point
 from adnode_ros.eval.metrics import GoalMonitor, MSDMonitor, PathMonitor, evaluate_trajectory
 from adnode_ros.eval.stats import paired_bootstrap, summarize
-from adnode_ros.eval.tables import format_cell, paper_value
+from adnode_ros.eval.table_summary import format_cell, paper_value
 
 OFFSET = 0.02  # m, inside the stadium (less than its 0.4 m radius)
 

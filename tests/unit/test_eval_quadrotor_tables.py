@@ -14,13 +14,15 @@ import pytest
 import torch
 from adnode_ros.cli import main
 from adnode_ros.dynamics import KINDS, load_model, read_config
-from adnode_ros.eval import online, tables
+from adnode_ros.eval import online, table_summary, tables
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
-from adnode_ros.eval.tables import TABLES, RunOptions, paper_value, run_table
+from adnode_ros.eval.table_specs import TABLES
+from adnode_ros.eval.table_summary import paper_value
+from adnode_ros.eval.tables import RunOptions, run_table
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-PAPER = tables.read_paper_results()
+PAPER = table_summary.read_paper_results()
 
 
 @pytest.fixture(autouse=True)

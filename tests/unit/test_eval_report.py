@@ -8,7 +8,8 @@ from pathlib import Path
 from adnode_ros.dynamics import KINDS
 from adnode_ros.eval.report import build_report, diffdrive_checks, table_cells
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
-from adnode_ros.eval.tables import TABLES, checkpoint_digest, resolve_checkpoint
+from adnode_ros.eval.table_records import checkpoint_digest, resolve_checkpoint
+from adnode_ros.eval.table_specs import TABLES
 
 REPO = Path(__file__).resolve().parents[2]
 MODELS = REPO / "models"
@@ -97,7 +98,7 @@ def _quadrotor_cells(means: dict[str, float], n: int = 16) -> dict:
     """cells[table][(column, row)] with ``n`` runs of ``means[row]`` in every RMSE cell of
     Tables 3 and 6 (rows not named: 1.0 m)."""
     from adnode_ros.eval.report import CellValues
-    from adnode_ros.eval.tables import QUADROTOR_ROWS
+    from adnode_ros.eval.table_specs import QUADROTOR_ROWS
 
     return {t: {(c.column, m): CellValues({s: means.get(m, 1.0) for s in range(n)}, 16, 0)
                 for c in TABLES[t].cells for m in QUADROTOR_ROWS if c.model == m}

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from adnode_ros.eval.fields import RegionField
 from adnode_ros.eval.scenario import ScenarioError, load_scenario, scenario_dir
-from adnode_ros.eval.tables import TABLES
+from adnode_ros.eval.table_specs import TABLES
+from adnode_ros.sim.region_fields import RegionField
 
 CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
 GOAL = {

@@ -14,9 +14,9 @@ import pytest
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.paths import SPHERO_CIRCLE_RADIUS
 from adnode_ros.control.planner_loop import PlannerNodeSettings
-from adnode_ros.eval import table4
+from adnode_ros.eval import table4, table4_run
 from adnode_ros.eval.report import build_report, sphero_checks, sphero_protocol_checks
-from adnode_ros.eval.tables import checkpoint_digest, resolve_checkpoint
+from adnode_ros.eval.table_records import checkpoint_digest, resolve_checkpoint
 from adnode_ros.graph import GRAPHS, graph_nodes
 from adnode_ros.robots.sphero import read_layout
 from adnode_ros.settings import from_mapping
@@ -239,7 +239,7 @@ def test_the_summary_is_written_from_the_records_beside_the_papers_numbers(tmp_p
     write_records(tmp_path / "raw", all_cells([[5, 6, 7], [3, 4, 5]], [[20, 21, 22], [25, 26, 27]],
                                               [[20, 21, 22], [20, 20, None]],
                                               [[40, 45, 50], [30, 30, 30]]))
-    report = table4.run_table4(MODELS, tmp_path, table4.Table4Options(resume=True,
+    report = table4_run.run_table4(MODELS, tmp_path, table4.Table4Options(resume=True,
                                                                       progress=False),
                                command="adnode eval sphero --resume")
     assert report.episodes == 24 and report.path == tmp_path / "table4.md"

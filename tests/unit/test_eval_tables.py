@@ -11,7 +11,7 @@ import torch
 import yaml
 from adnode_ros.cli import main
 from adnode_ros.dynamics import KINDS, create_model, save_model, save_with_decoding
-from adnode_ros.eval import tables
+from adnode_ros.eval import table_records, table_specs
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.tables import RunOptions, run_scenario_file, run_table
 
@@ -86,18 +86,18 @@ def test_a_batched_run_records_its_batch_and_resumes_after_an_interruption(
     scenario, out = small_scenario(tmp_path), tmp_path / "out"
     raw = out / "raw" / "tiny" / "adnode_p2.jsonl"
     written: list[int] = []
-    append = tables.RawStore.append
+    append = table_records.RawStore.append
 
     def interrupted(self, model, record):
         if len(written) == 2:
             raise KeyboardInterrupt   # while the batch's other episodes still run
         written.append(record["seed"])
         append(self, model, record)
-    monkeypatch.setattr(tables.RawStore, "append", interrupted)
+    monkeypatch.setattr(table_records.RawStore, "append", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_scenario_file(scenario, ["adnode_p2"], models_dir, out,
                           RunOptions(runs=4, quick=True, progress=False, batch=3))
-    monkeypatch.setattr(tables.RawStore, "append", append)
+    monkeypatch.setattr(table_records.RawStore, "append", append)
     seeds = count_runs(monkeypatch)
     options = RunOptions(runs=4, resume=True, quick=True, progress=False, batch=3)
     run_scenario_file(scenario, ["adnode_p2"], models_dir, out, options)
@@ -134,7 +134,7 @@ def test_table1_quick_end_to_end_through_the_cli(tmp_path, models_dir, capsys):
                  "--threads", "1"]) == 0
     text = (out / "table1.md").read_text()
     assert capsys.readouterr().out.startswith("# Table 1")
-    for label in tables.MODEL_LABELS.values():
+    for label in table_specs.MODEL_LABELS.values():
         assert f"| {label} |" in text
     assert "| AD-NODE (Phase 2), raw z̃ | 0 ± 0 (n 2, 2 fail) | 98 |" in text
     # the seed rows have no checkpoint here: skipped and named

@@ -8,7 +8,6 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from adnode_ros.dynamics import (
     CheckpointError,
     create_model,
@@ -18,7 +17,7 @@ from adnode_ros.dynamics import (
     save_with_decoding,
 )
 from adnode_ros.dynamics.config import ModelConfig
-from adnode_ros.eval.tables import checkpoint_digest
+from adnode_ros.eval.table_records import checkpoint_digest
 from adnode_ros.robots.diffdrive import NON_SLIPPERY, SLIPPERY
 from adnode_ros.training.phase2 import GRID_ANCHORS, latent_anchors
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 import torch
-from adnode_ros.control.mppi import NODE_NAME, PRESETS, MPPISettings
-from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_file
+from adnode_ros.control.mppi import PRESETS, MPPISettings
+from adnode_ros.settings import SettingsError, from_mapping
 
 CONFIG = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config"
 

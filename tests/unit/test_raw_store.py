@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from adnode_ros.eval.tables import RawStore
+from adnode_ros.eval.table_records import RawStore
 
 
 def test_drop_removes_only_the_named_scenarios_and_keeps_a_torn_line(tmp_path):

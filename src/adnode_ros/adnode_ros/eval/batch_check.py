@@ -19,15 +19,9 @@ from typing import Any
 
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
 from adnode_ros.eval.stats import paired_bootstrap, summarize
-from adnode_ros.eval.tables import (
-    METRICS,
-    TABLES,
-    RawStore,
-    RunOptions,
-    _jobs,
-    row_digests,
-    settings_key,
-)
+from adnode_ros.eval.table_records import RawStore, row_digests, settings_key
+from adnode_ros.eval.table_specs import METRICS, TABLES
+from adnode_ros.eval.tables import RunOptions, _jobs
 
 #: Per metric: the record field that flips and the closest-approach fields listed with a flip.
 FLIPS = {"success_pct": ("success", ("min_distance_m", "steps")),

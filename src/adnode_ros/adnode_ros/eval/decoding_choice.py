@@ -16,9 +16,9 @@ from adnode_ros.data.dataset import read_trajectories, split_for_training
 from adnode_ros.data.windows import make_windows
 from adnode_ros.dynamics import derive_model, load_model, read_config
 from adnode_ros.dynamics.config import DECODINGS
-from adnode_ros.training.prediction import prediction_errors
 from adnode_ros.eval.switching import HORIZON, switching_windows
 from adnode_ros.robots import get_robot
+from adnode_ros.training.prediction import prediction_errors
 
 PHASE1_REFERENCE = {"adnode_p2": "adnode_p1", "mlp_p2": "mlp_p1"}
 

@@ -244,7 +244,8 @@ class EpisodeRunner:
             self.estimator.start_episode()
         monitor = self._monitor()
         monitor.update(0, state)
-        return EpisodeRun(seed, start_ns, state, monitor, hook, record, states=[state], done=self.step_limit <= 0,
+        return EpisodeRun(seed, start_ns, state, monitor, hook, record, states=[state],
+                          done=self.step_limit <= 0,
                           changes_before=self.estimator.changes if self.estimator else 0)
 
     def latent(self, run: EpisodeRun) -> Latent:

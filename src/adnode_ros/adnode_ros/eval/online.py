@@ -46,8 +46,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.collect.simulated import training_policy_windows
+from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.dynamics import CheckpointError, DynamicsModel, load_model, save_model
 from adnode_ros.dynamics.checkpoint import read_config
 from adnode_ros.eval.episode import EpisodeRunner

@@ -43,22 +43,18 @@ from pathlib import Path
 from adnode_ros.eval.online import BASE_KIND, FORMS, online_kind
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
 from adnode_ros.eval.stats import paired_bootstrap, summarize
-from adnode_ros.eval.tables import (
-    DEFAULT_OUT,
+from adnode_ros.eval.table_records import RawStore, row_digests, settings_key
+from adnode_ros.eval.table_specs import (
     METRICS,
     MODEL_LABELS,
     QUADROTOR_ROWS,
     REFERENCE_MODEL,
     ROW_LABELS,
-    TABLES,
-    RawStore,
     SEED_ROWS,
-    RunOptions,
+    TABLES,
     TableSpec,
-    _jobs,
-    settings_key,
-    row_digests,
 )
+from adnode_ros.eval.tables import DEFAULT_OUT, RunOptions, _jobs
 from adnode_ros.sim.quadrotor_torch import ORACLE_KIND
 
 #: Tables in RESULTS.md, in this order (those of :data:`TABLES`, and Table 4: eval/table4.py).
@@ -233,9 +229,9 @@ def msd_checks(cells: dict[tuple[str, str], CellValues]) -> list[Check]:
 def sphero_checks(raw_root: Path, models_root: str | Path) -> list[Check]:
     """Table 4: per task, AD-NODE (Phase 2)'s mean error below the fixed NODE's on both
     layouts (decided once every cell has its runs; already lost once one layout has)."""
-    from adnode_ros.eval import table4
+    from adnode_ros.eval import table4, table4_run
 
-    cells = table4.cell_values(raw_root, models_root)
+    cells = table4_run.cell_values(raw_root, models_root)
     runs = table4.RUNS
     checks = []
     for task in table4.TASKS:
@@ -248,11 +244,11 @@ def sphero_checks(raw_root: Path, models_root: str | Path) -> list[Check]:
             if not ref or not fixed:
                 parts.append(f"{table4.LAYOUT_LABEL[layout]}: no runs")
                 continue
-            wins = table4.mean_mm(ref) < table4.mean_mm(fixed)
+            wins = table4_run.mean_mm(ref) < table4_run.mean_mm(fixed)
             below += wins
             lost |= done and not wins
-            parts.append(f"{table4.LAYOUT_LABEL[layout]}: P2 {table4.mean_mm(ref):.1f} mm vs "
-                         f"fixed {table4.mean_mm(fixed):.1f} mm (n {len(ref)} / {len(fixed)})")
+            parts.append(f"{table4.LAYOUT_LABEL[layout]}: P2 {table4_run.mean_mm(ref):.1f} mm vs "
+                         f"fixed {table4_run.mean_mm(fixed):.1f} mm (n {len(ref)} / {len(fixed)})")
         met = (below == len(table4.LAYOUTS)) if complete else (False if lost else None)
         checks.append(Check(f"Table 4 {table4.COLUMN_LABEL[task].lower()} (Sphero stand-in): "
                             "AD-NODE (Phase 2) mean error below the fixed NODE's on both "
@@ -271,10 +267,10 @@ def sphero_protocol_checks(raw_root: Path, models_root: str | Path) -> list[Chec
     its lap; the goal cells' paired 95 % interval of P2 − fixed NODE below 0; P2 within 2× of
     the paper's real-robot numbers per cell; the median effective sample size ≥ 10 per run
     (decided once every cell has its runs)."""
-    from adnode_ros.eval import table4
-    from adnode_ros.eval.tables import paper_value, read_paper_results
+    from adnode_ros.eval import table4, table4_run
+    from adnode_ros.eval.table_summary import paper_value, read_paper_results
 
-    cells = table4.cell_records(raw_root, models_root)
+    cells = table4_run.cell_records(raw_root, models_root)
     complete = all(len(v) >= table4.RUNS for v in cells.values())
     runs = [r for v in cells.values() for r in v.values()]
     failed = [f"{r['scenario']} {r['model']} seed {r['seed']}" for r in runs

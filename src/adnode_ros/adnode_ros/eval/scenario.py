@@ -32,7 +32,6 @@ A malformed file raises :class:`ScenarioError` naming the file, the key and what
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,11 +46,17 @@ from adnode_ros.control.paths import (
     stadium_path,
     waypoint_path,
 )
-from adnode_ros.eval.fields import Region, RegionField
+from adnode_ros.eval.scenario_keys import KeyReader, ScenarioError, check_value
 from adnode_ros.robots.registry import ROBOT_NAMES, get_robot
-from adnode_ros.settings import SettingsError, from_ros_params_file, read_yaml
+from adnode_ros.settings import (
+    SettingsError,
+    from_ros_params_file,
+    package_config_dir,
+    read_yaml,
+)
 from adnode_ros.sim.base import Simulator, make_simulator
 from adnode_ros.sim.friction_fields import FIELD_NAMES, FrictionField, make_field
+from adnode_ros.sim.region_fields import Region, RegionField
 from adnode_ros.sim.wind_fields import FAN_NOISE_AXES, WIND_NAMES, WindField, make_wind
 
 #: Tasks and the robot each one runs on.
@@ -80,10 +85,6 @@ STADIUM_HEADING_JITTER = 0.3  # rad
 CUBE_EDGE = 0.4  # m
 LEVEL_AT_REST = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)  # v [3], q [w, x, y, z]
 PACKAGE_CONFIG = Path(__file__).resolve().parents[2] / "config"
-
-
-class ScenarioError(SettingsError):
-    """A scenario file is missing a key, has an unknown one or a value of the wrong kind."""
 
 
 @dataclass(frozen=True)
@@ -228,119 +229,7 @@ def resolve_planner_file(name: str, scenario_dir: Path) -> Path:
     return local if local.exists() else PACKAGE_CONFIG / path.name
 
 
-# -- parsing ------------------------------------------------------------------------------
-class _Reader:
-    """Typed access to one YAML mapping with errors that name the file and the key."""
-
-    def __init__(self, source: str, mapping: Any, prefix: str = "") -> None:
-        self.source = source
-        self.prefix = prefix
-        if not isinstance(mapping, dict):
-            raise self.error("", "a mapping of keys to values", mapping)
-        self.mapping = mapping
-        self.used: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.prefix}{name}" if name else self.prefix.rstrip(".") or "(top level)"
-
-    def error(self, name: str, expected: str, got: Any) -> ScenarioError:
-        return ScenarioError(f"{self.source}: key {self.key(name)!r}: expected {expected}, "
-                             f"got {got!r}")
-
-    def has(self, name: str) -> bool:
-        return name in self.mapping
-
-    def raw(self, name: str, default: Any = ..., expected: str = "a value") -> Any:
-        self.used.add(name)
-        if name not in self.mapping:
-            if default is ...:
-                raise ScenarioError(f"{self.source}: missing key {self.key(name)!r} "
-                                    f"({expected})")
-            return default
-        return self.mapping[name]
-
-    def choice(self, name: str, choices: Sequence[str], default: Any = ...) -> str:
-        value = self.raw(name, default, f"one of {', '.join(choices)}")
-        if value not in choices:
-            raise self.error(name, f"one of {', '.join(choices)}", value)
-        return value
-
-    def string(self, name: str, default: Any = ...) -> str:
-        value = self.raw(name, default, "a string")
-        if not isinstance(value, str):
-            raise self.error(name, "a string", value)
-        return value
-
-    def number(self, name: str, default: Any = ..., positive: bool = False) -> float:
-        expected = "a positive number" if positive else "a number"
-        value = self.raw(name, default, expected)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                not math.isfinite(value) or (positive and value <= 0):
-            raise self.error(name, expected, value)
-        return float(value)
-
-    def integer(self, name: str, default: Any = ..., minimum: int = 0) -> int:
-        expected = f"an integer >= {minimum}"
-        value = self.raw(name, default, expected)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.error(name, expected, value)
-        return value
-
-    def boolean(self, name: str, default: Any = ...) -> bool:
-        value = self.raw(name, default, "true or false")
-        if not isinstance(value, bool):
-            raise self.error(name, "true or false", value)
-        return value
-
-    def vector(self, name: str, length: int | None = None, default: Any = ...) -> tuple:
-        expected = f"a list of {length} numbers" if length else "a list of numbers"
-        value = self.raw(name, default, expected)
-        ok = isinstance(value, (list, tuple)) and (length is None or len(value) == length) \
-            and all(not isinstance(v, bool) and isinstance(v, (int, float)) for v in value)
-        if not ok:
-            raise self.error(name, expected, value)
-        return tuple(float(v) for v in value)
-
-    def matrix(self, name: str, width: int | Sequence[int]) -> tuple[tuple[float, ...], ...]:
-        widths = (width,) if isinstance(width, int) else tuple(width)
-        expected = f"a list of [{' or '.join(map(str, widths))} numbers] rows"
-        value = self.raw(name, expected=expected)
-        if not isinstance(value, list) or not value:
-            raise self.error(name, expected, value)
-        rows = []
-        for i, row in enumerate(value):
-            ok = isinstance(row, (list, tuple)) and len(row) in widths and all(
-                not isinstance(v, bool) and isinstance(v, (int, float)) for v in row)
-            if not ok:
-                raise self.error(f"{name}[{i}]", f"a list of {' or '.join(map(str, widths))} "
-                                 "numbers", row)
-            rows.append(tuple(float(v) for v in row))
-        return tuple(rows)
-
-    def sub(self, name: str, default: Any = ...) -> _Reader:
-        return _Reader(self.source, self.raw(name, default, "a mapping"),
-                       f"{self.prefix}{name}.")
-
-    def finish(self) -> None:
-        """Raise on keys nobody read (typos)."""
-        unknown = sorted(set(self.mapping) - self.used)
-        if unknown:
-            raise ScenarioError(f"{self.source}: unknown key(s) "
-                                f"{', '.join(repr(self.key(k)) for k in unknown)}; known here: "
-                                f"{', '.join(sorted(self.used))}")
-
-
-def _try(reader: _Reader, name: str, expected: str, build, *args, **kwargs) -> Any:
-    """``build(*args, **kwargs)``; a ValueError / TypeError becomes a ScenarioError on key
-    ``name``."""
-    try:
-        return build(*args, **kwargs)
-    except (ValueError, TypeError) as exc:
-        raise ScenarioError(f"{reader.source}: key {reader.key(name)!r}: expected {expected}: "
-                            f"{exc}") from exc
-
-
-def _read_field(r: _Reader) -> FieldSpec:
+def _read_field(r: KeyReader) -> FieldSpec:
     """``{name: ..., <options>}`` for a friction field (``regions`` with its region list)."""
     names = (*FIELD_NAMES, "regions")
     kind = r.choice("name", names)
@@ -351,19 +240,19 @@ def _read_field(r: _Reader) -> FieldSpec:
             raise r.error("regions", "a non-empty list of regions", items)
         parsed = []
         for i, item in enumerate(items):
-            rr = _Reader(r.source, item, f"{r.prefix}regions[{i}].")
+            rr = KeyReader(r.source, item, f"{r.prefix}regions[{i}].")
             shape = next((s for s in ("rect", "circle") if rr.has(s)), None)
             if shape is None:
                 raise rr.error("", "a region with a 'rect' or a 'circle' key", item)
             bounds = rr.vector(shape)
             t = rr.number("t")
             rr.finish()
-            parsed.append(_try(rr, shape, f"a valid {shape}", Region, shape, bounds, t))
+            parsed.append(check_value(rr, shape, f"a valid {shape}", Region, shape, bounds, t))
         regions = tuple(parsed)
     options = {k: v for k, v in r.mapping.items() if k not in ("name", "regions")}
     r.used.update(options)
     spec = FieldSpec(kind, options, regions)
-    _try(r, "", f"options of friction field {kind!r}", lambda: build_field(spec))
+    check_value(r, "", f"options of friction field {kind!r}", lambda: build_field(spec))
     return spec
 
 
@@ -384,7 +273,7 @@ WIND_KEYS: dict[str, dict[str, str]] = {
 WIND_REQUIRED = {"gust": ("force", "start_s", "duration_s"), "step": ("before", "after", "at_s")}
 
 
-def _read_wind(w: _Reader) -> FieldSpec:
+def _read_wind(w: KeyReader) -> FieldSpec:
     """``{name: ..., <options>}`` of a quadrotor wind: each key checked by its kind
     (:data:`WIND_KEYS`), unknown ones refused; the options are kept as written (the online
     experiment names its adaptation scenario after them)."""
@@ -414,11 +303,11 @@ def _read_wind(w: _Reader) -> FieldSpec:
             w.number(key)
     options = {k: v for k, v in w.mapping.items() if k != "name"}
     w.finish()
-    _try(w, "", f"options of wind {name!r}", lambda: make_wind(name, **options))
+    check_value(w, "", f"options of wind {name!r}", lambda: make_wind(name, **options))
     return FieldSpec(name, options)
 
 
-def _read_reference(r: _Reader, task: str) -> dict[str, Any]:
+def _read_reference(r: KeyReader, task: str) -> dict[str, Any]:
     """``path`` (diff-drive: stadium | waypoints) or ``circle`` (quadrotor) reference."""
     if task == "circle":
         ref = r.sub("reference", {})
@@ -433,13 +322,13 @@ def _read_reference(r: _Reader, task: str) -> dict[str, Any]:
         if kind == "waypoints":
             out["points"] = ref.matrix("points", 2)
             out["closed"] = ref.boolean("closed", False)
-            _try(ref, "points", "at least 2 distinct waypoints",
+            check_value(ref, "points", "at least 2 distinct waypoints",
                  lambda: waypoint_path(out["points"], out["closed"]))
     ref.finish()
     return out
 
 
-def _read_starts(r: _Reader, robot: str, nx: int) -> tuple[str, dict[str, Any]]:
+def _read_starts(r: KeyReader, robot: str, nx: int) -> tuple[str, dict[str, Any]]:
     s = r.sub("starts")
     choices = [g for g, rb in START_GENERATORS.items() if rb in (None, robot)]
     gen = s.choice("generator", choices)
@@ -467,7 +356,7 @@ def _read_starts(r: _Reader, robot: str, nx: int) -> tuple[str, dict[str, Any]]:
     return gen, opts
 
 
-def _read_seeds(r: _Reader) -> tuple[int, ...]:
+def _read_seeds(r: KeyReader) -> tuple[int, ...]:
     value = r.raw("seeds", expected="a list of integers or {first: int, count: int}")
     if isinstance(value, dict):
         s = r.sub("seeds")
@@ -482,10 +371,59 @@ def _read_seeds(r: _Reader) -> tuple[int, ...]:
     return tuple(value)
 
 
+def _read_environment(r: KeyReader, robot: str, source: str) -> dict[str, Any]:
+    """The robot's environment keys: the diff-drive's friction field(s), the quadrotor's wind
+    (and adaptation wind), the mass-spring-damper's mass."""
+    values: dict[str, Any] = {}
+    if robot == "diffdrive":
+        fr = r.raw("field", expected="a friction field mapping")
+        if isinstance(fr, dict) and "per_seed" in fr:
+            f = r.sub("field")
+            items = f.raw("per_seed")
+            if not isinstance(items, list) or not items:
+                raise f.error("per_seed", "a non-empty list of friction fields", items)
+            values["fields"] = tuple(_read_field(KeyReader(source, item, f"field.per_seed[{i}]."))
+                                     for i, item in enumerate(items))
+            f.finish()
+        else:
+            values["fields"] = (_read_field(r.sub("field")),)
+    elif robot == "quadrotor":
+        values["wind"] = _read_wind(r.sub("wind", {"name": "constant"}))
+        if r.has("adaptation_wind"):
+            values["adaptation_wind"] = _read_wind(r.sub("adaptation_wind"))
+    else:
+        m = r.sub("mass", {"value": 5.0})
+        if m.has("regime"):
+            values["mass"] = {"regime": m.choice("regime", ("standard", "moderate", "extreme")),
+                              "changing": m.boolean("changing", False)}
+        else:
+            values["mass"] = {"mass": m.number("value", positive=True),
+                              "changing": m.boolean("changing", False)}
+        m.finish()
+    return values
+
+
+def _read_success(r: KeyReader, task: str) -> dict[str, Any]:
+    """The task's success keys (tolerances, the path's fail bound, the quadrotor's window)."""
+    values: dict[str, Any] = {}
+    success = r.sub("success", {})
+    if task in ("goal", "msd_goal"):
+        values["tolerance_m"] = success.number("tolerance_m", GOAL_TOLERANCE_M, positive=True)
+    if task == "msd_goal":
+        values["velocity_tolerance_m_s"] = success.number(
+            "velocity_tolerance_m_s", MSD_VELOCITY_TOLERANCE_M_S, positive=True)
+    if task == "path":
+        values["fail_rmse_m"] = success.number("fail_rmse_m", FAIL_RMSE_M, positive=True)
+    if task in ("hover", "circle"):
+        values["window_s"] = success.number("window_s", QUAD_WINDOW_S, positive=True)
+    success.finish()
+    return values
+
+
 def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path(".")) -> Scenario:
     """A :class:`Scenario` from a parsed YAML document; ``base_dir`` resolves the planner
     file. Raises :class:`ScenarioError` naming ``source`` and the key on any problem."""
-    r = _Reader(source, doc)
+    r = KeyReader(source, doc)
     robot = r.choice("robot", ROBOT_NAMES)
     spec = get_robot(robot)
     tasks = [t for t, rb in TASK_ROBOTS.items() if rb == robot]
@@ -510,42 +448,8 @@ def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path("."
     starts, start_options = _read_starts(r, robot, spec.nx)
     if starts == "stadium" and task != "path":
         raise r.error("starts.generator", "'stadium' only with task: path", starts)
-    if robot == "diffdrive":
-        fr = r.raw("field", expected="a friction field mapping")
-        if isinstance(fr, dict) and "per_seed" in fr:
-            f = r.sub("field")
-            items = f.raw("per_seed")
-            if not isinstance(items, list) or not items:
-                raise f.error("per_seed", "a non-empty list of friction fields", items)
-            values["fields"] = tuple(_read_field(_Reader(source, item, f"field.per_seed[{i}]."))
-                                     for i, item in enumerate(items))
-            f.finish()
-        else:
-            values["fields"] = (_read_field(r.sub("field")),)
-    elif robot == "quadrotor":
-        values["wind"] = _read_wind(r.sub("wind", {"name": "constant"}))
-        if r.has("adaptation_wind"):
-            values["adaptation_wind"] = _read_wind(r.sub("adaptation_wind"))
-    else:
-        m = r.sub("mass", {"value": 5.0})
-        if m.has("regime"):
-            values["mass"] = {"regime": m.choice("regime", ("standard", "moderate", "extreme")),
-                              "changing": m.boolean("changing", False)}
-        else:
-            values["mass"] = {"mass": m.number("value", positive=True),
-                              "changing": m.boolean("changing", False)}
-        m.finish()
-    success = r.sub("success", {})
-    if task in ("goal", "msd_goal"):
-        values["tolerance_m"] = success.number("tolerance_m", GOAL_TOLERANCE_M, positive=True)
-    if task == "msd_goal":
-        values["velocity_tolerance_m_s"] = success.number(
-            "velocity_tolerance_m_s", MSD_VELOCITY_TOLERANCE_M_S, positive=True)
-    if task == "path":
-        values["fail_rmse_m"] = success.number("fail_rmse_m", FAIL_RMSE_M, positive=True)
-    if task in ("hover", "circle"):
-        values["window_s"] = success.number("window_s", QUAD_WINDOW_S, positive=True)
-    success.finish()
+    values.update(_read_environment(r, robot, source))
+    values.update(_read_success(r, task))
     if task == "path":
         ref = values["reference"]
         path = stadium_path() if ref["type"] == "stadium" else \
@@ -564,7 +468,7 @@ def parse_scenario(doc: Any, source: str = "scenario", base_dir: Path = Path("."
         source=source, description=r.string("description", ""),
         **values)
     r.finish()
-    _try(r, "starts", "start states valid for the robot", lambda: scenario.start_state(0))
+    check_value(r, "starts", "start states valid for the robot", lambda: scenario.start_state(0))
     return scenario
 
 
@@ -577,11 +481,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def scenario_dir() -> Path:
     """The package's ``config/scenarios`` folder (source tree or colcon share/)."""
-    local = PACKAGE_CONFIG / "scenarios"
-    if local.is_dir():
-        return local
     try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory("adnode_ros")) / "config" / "scenarios"
+        return package_config_dir() / "scenarios"
     except Exception:  # noqa: BLE001 - ament index absent or package not installed
-        return local
+        return PACKAGE_CONFIG / "scenarios"
