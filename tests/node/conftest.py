@@ -18,6 +18,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from ros_testing import spin_until
 
 DIAGNOSTICS = "/diagnostics"
 
@@ -30,19 +31,6 @@ def model_dir(tmp_path_factory):
     torch.manual_seed(0)
     save_model(create_model("diffdrive", "adnode_p2"), path)
     return path
-
-
-def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,
-               poll_s: float = 0.01) -> bool:
-    """Spin ``executor`` in steps of ``poll_s`` (wall s) until ``predicate()`` is true or
-    ``timeout`` (wall s) passes; returns the predicate's last value. An exception escaping a
-    callback raises here."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=poll_s)
-    return bool(predicate())
 
 
 class Probe(Node):

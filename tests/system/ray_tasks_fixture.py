@@ -69,7 +69,6 @@ def _stop_early() -> int:
     iterating, and report how long until both CPUs are free again (the two long tasks
     cancelled) and whether Ray is still up (this driver, not map_unordered, started it)."""
     import ray
-
     from adnode_ros.cluster import map_unordered
 
     ray.init(address="local", num_cpus=2, log_to_driver=False, include_dashboard=False,

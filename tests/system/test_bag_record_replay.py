@@ -6,7 +6,6 @@ opens the bag and `adnode bag reindex` adds what the unfinished split holds."""
 from __future__ import annotations
 
 import os
-import random
 import signal
 import time
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from ros_testing import spin_until
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
@@ -51,12 +51,6 @@ PLAYER = {"wait_for_subscribers_s": DISCOVERY_TIMEOUT_S, "start_delay_s": 0.5,
 #: The timing check replays at half speed and looks at the second half of the bag, after any
 #: first samples a late-matching subscription had to recover.
 TIMING_RATE = 0.5
-
-
-@pytest.fixture()
-def domain(request) -> int:
-    """A ROS domain of this test alone (conftest's per-run domains use 1..100)."""
-    return random.Random(f"{os.getpid()}-{request.node.name}").randint(101, 200)
 
 
 @dataclass
@@ -86,12 +80,7 @@ class Probe:
                 self.diag_counts = {kv.key: kv.value for kv in status.values}
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.02)
-            if predicate():
-                return True
-        return False
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
 
     def newest_stamp(self) -> int:
         return conv.stamp_ns(self.truth[-1][1].header.stamp) if self.truth else -1

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from adnode_ros.cli import main
 from adnode_ros.dynamics import load_model
 

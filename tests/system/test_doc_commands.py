@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_domains import free_domain
+from ros_testing import free_domain
 
 REPO = Path(__file__).resolve().parents[2]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]

@@ -29,8 +29,8 @@ import pytest
 import yaml
 from adnode_ros.data.messages import jazzy_typestore
 from mcap_ros2.reader import read_ros2_messages
+from ros_testing import free_domain, wait_for_log
 from rosbags.highlevel import AnyReader
-from ros_domains import free_domain
 
 #: The issue asks for 20; ADNODE_CTRL_C_RUNS may ask for more (a soak) or fewer (development).
 RUNS = int(os.environ.get("ADNODE_CTRL_C_RUNS", "20"))
@@ -86,16 +86,6 @@ def bag_counts(bag: Path) -> tuple[dict[str, int], Counter, Counter, dict[str, i
     return listed, rosbags_counts, mcap_counts, first
 
 
-def wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: float) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.is_file() and needle in path.read_text(errors="replace"):
-            return
-        assert proc.poll() is None, f"the graph exited early: {proc.returncode}"
-        time.sleep(0.05)
-    raise AssertionError(f"no {needle!r} in {path} within {timeout} s")
-
-
 def bridge_files(tmp_path: Path) -> dict[str, Path]:
     """The bridge's params file per mode (small frames, a short lock-step wait)."""
     files = {}
@@ -122,7 +112,10 @@ def interrupted_run(tmp_path: Path, run: int, bridge: Path, delay: float, domain
             stdout=stdout, stderr=subprocess.STDOUT, env=env,
             preexec_fn=lambda: signal.signal(signal.SIGINT, sigint))
     try:
-        wait_for_line(logs / "sim_bridge.log", "recorder ready", proc, START_TIMEOUT_S)
+        assert wait_for_log(logs / "sim_bridge.log", "recorder ready", START_TIMEOUT_S,
+                            exited=lambda: "" if proc.poll() is None
+                            else f"the graph exited early: {proc.returncode}"), \
+            f"no 'recorder ready' in {logs / 'sim_bridge.log'} within {START_TIMEOUT_S} s"
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)   # Ctrl-C
         rc = proc.wait(STOP_TIMEOUT_S)

@@ -17,7 +17,6 @@ import os
 import random
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +32,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from ros_testing import free_domain, spin_until
 
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED_MODEL = REPO / "models/diffdrive/adnode_p2"
@@ -63,12 +63,6 @@ RECORDER_JOIN_STEPS = 0
 NEAR_GOAL_M = 0.02
 #: Wall seconds the replay may take (the bag holds 6 s of sim time, played at a quarter speed).
 REPLAY_TIMEOUT_S = 90.0
-
-
-@pytest.fixture()
-def domain(request) -> str:
-    """A ROS domain of this test alone (conftest's per-run domains use 1..100)."""
-    return str(random.Random(f"{os.getpid()}-{request.node.name}").randint(201, 232))
 
 
 @pytest.fixture(scope="module")
@@ -128,19 +122,14 @@ class ReplayProbe:
                                                        msg.pose.position.y)
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.02)
-            if predicate():
-                return True
-        return False
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
 
     def subscribed(self, topics: list[str], node_names: set[str]) -> bool:
         return all(node_names <= {i.node_name for i in self.node.get_subscriptions_info_by_topic(t)}
                    for t in topics)
 
 
-def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
+def replay_camera(bag: Path, out_dir: Path, domain: int) -> None:
     """Replay only the camera and /clock through a fresh tracker and estimator: the poses
     match the recorded ones by stamp and the odometry has every recorded stamp."""
     with BagReader(bag) as reader:
@@ -151,7 +140,7 @@ def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
                                 for _, _, m in reader.messages(["/robot/odom"])})
         recorded_images = {conv.NS_PER_S * m.header.stamp.sec + m.header.stamp.nanosec
                            for _, _, m in reader.messages(["/camera/image_raw"])}
-    env = graph_env({"ROS_DOMAIN_ID": domain})
+    env = graph_env({"ROS_DOMAIN_ID": str(domain)})
     os.environ.update(env)   # the probe's participant too (before rclpy.init)
     rclpy.init()
     probe = ReplayProbe()
@@ -199,10 +188,10 @@ def replay_camera(bag: Path, out_dir: Path, domain: str) -> None:
 def one_goal_run(model, tmp_path_factory):
     """One lock-step goal run of the whole graph from the first start, with its bag."""
     tmp_path = tmp_path_factory.mktemp("goal_run")
-    domain = str(random.Random(f"{os.getpid()}-one_goal_run").randint(201, 232))
+    domain = free_domain(random.Random(f"{os.getpid()}-one_goal_run"))
     bag = tmp_path / "bag"
     run = run_goal_episode(STARTS[0], tmp_path, model=model, steps=STEP_LIMIT, bag=bag,
-                           env={"ROS_DOMAIN_ID": domain})
+                           env={"ROS_DOMAIN_ID": str(domain)})
     print(f"start {STARTS[0]}: {describe(run)}; planner compute median "
           f"{np.median(run.planner_compute_ms):.1f} ms, odometry -> command median "
           f"{np.median(run.planner_odom_to_cmd_ms):.1f} ms, {run.wall_s:.1f} s wall")
@@ -234,7 +223,7 @@ def test_goal_runs_from_every_start_and_train_on_the_recording(model, tmp_path, 
         # two recorded episodes: training holds one out for validation
         bag = tmp_path / f"bag{i}" if i < TRAIN_BAGS else None
         run = run_goal_episode(start, tmp_path / f"run{i}", model=model, seed=i,
-                               steps=STEP_LIMIT, bag=bag, env={"ROS_DOMAIN_ID": domain})
+                               steps=STEP_LIMIT, bag=bag, env={"ROS_DOMAIN_ID": str(domain)})
         check_plumbing(run, bag)
         outcomes[start] = run
         bags += [str(bag)] if bag else []

@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import os
-import random
 import re
 import signal
 import subprocess
@@ -31,7 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_domains import free_domain
+from ros_testing import spin_until
 from rosgraph_msgs.msg import Clock
 
 REPO = Path(__file__).resolve().parents[2]
@@ -47,12 +46,6 @@ RESTART_TIMEOUT_S = 120.0
 DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 PID = r"{node} \(pid (\d+)"
-
-
-@pytest.fixture()
-def domain(request) -> int:
-    """A ROS domain of this test alone (conftest's per-run domains use 1..100)."""
-    return free_domain(random.Random(f"{os.getpid()}-{request.node.name}"))
 
 
 class Probe:
@@ -82,12 +75,7 @@ class Probe:
                 self.sources.append((time.monotonic(), values["source"]))
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.02)
-            if predicate():
-                return True
-        return False
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
 
     def steps_after(self, t: float) -> int:
         return sum(1 for at, _, _ in self.applied if at > t)

@@ -8,7 +8,6 @@ exactly once, 40 ms apart. Recovery times (wall s) are printed (docs/reliability
 from __future__ import annotations
 
 import os
-import random
 import signal
 import time
 from pathlib import Path
@@ -32,6 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from ros_testing import spin_until
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = REPO / "models/diffdrive/adnode_p2"
@@ -51,12 +51,6 @@ OVERRIDES = {
     "mppi_planner": {"model_path": str(MODEL), "lockstep_wait_s": LOCKSTEP_WAIT_S,
                      "num_samples": 128, "publish_planned_path": False},
 }
-
-
-@pytest.fixture()
-def domain(request) -> str:
-    """A ROS domain of this test alone (conftest's per-run domains use 1..100)."""
-    return str(random.Random(f"{os.getpid()}-{request.node.name}").randint(201, 232))
 
 
 class Probe:
@@ -82,12 +76,7 @@ class Probe:
                 self.sources.append((time.monotonic(), values["source"]))
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.02)
-            if predicate():
-                return True
-        return False
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
 
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
@@ -114,7 +103,7 @@ def test_killing_and_restarting_the_planner_and_the_latent_node(tmp_path, domain
     # memory segments and port locks behind (eProsima/Fast-DDS#1144, #5469); in one CI run a
     # node started after such a kill then hung in its teardown. The faults tested here are the
     # nodes', over the transport a split graph uses between hosts.
-    env = graph_env({"ROS_DOMAIN_ID": domain, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+    env = graph_env({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
                      FASTDDS_PROFILE_ENV: str(config_dir() / FASTDDS_UDP_LOOPBACK_PROFILE)})
     os.environ.update(env)   # the probe's participant too (before rclpy.init)
     rclpy.init()

@@ -6,7 +6,6 @@ ground truth, and it trains with ``adnode train sphero --state-topic /robot/odom
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +13,7 @@ from adnode_ros.cli import main as adnode
 from adnode_ros.data.bag_io import BagReader
 from adnode_ros.data.dataset import read_trajectories
 from adnode_ros.graph import graph_nodes, start_graph, stop_graph
+from ros_testing import wait_for_log
 
 EPISODE_STEPS = 50
 EPISODES = 4
@@ -21,15 +21,9 @@ EPISODES = 4
 RUN_TIMEOUT_S = 240.0
 
 
-def wait_for_log(path: Path, text: str, processes, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.is_file() and text in path.read_text(errors="replace"):
-            return True
-        dead = [p.node for p in processes if p.proc.poll() is not None]
-        assert not dead, f"node(s) exited early: {dead}"
-        time.sleep(0.5)
-    return False
+def exited(processes) -> str:
+    dead = [p.node for p in processes if p.proc.poll() is not None]
+    return f"node(s) exited early: {dead}" if dead else ""
 
 
 def test_the_collection_graph_records_a_bag_that_trains(tmp_path):
@@ -44,8 +38,8 @@ def test_the_collection_graph_records_a_bag_that_trains(tmp_path):
         "texture_labeler": {"layout": "layout1"}, "random_driver": {"layout": "layout1"},
         "bag_recorder": {"output": str(bag)}}, record=True)
     try:
-        done = wait_for_log(logs / "sim_bridge.log", "all episodes done", processes,
-                            RUN_TIMEOUT_S)
+        done = wait_for_log(logs / "sim_bridge.log", "all episodes done", RUN_TIMEOUT_S,
+                            exited=lambda: exited(processes))
         time.sleep(2.0)   # the recorder's last split
     finally:
         codes = stop_graph(processes)

@@ -35,7 +35,7 @@ import yaml
 from adnode_ros.data.bag_io import BagReader
 from adnode_ros.graph import FASTDDS_UDP_LOOPBACK_PROFILE, config_dir
 from adnode_ros.launching import ros_value
-from ros_domains import free_domain
+from ros_testing import free_domain
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = str(REPO / "models/diffdrive/adnode_p2")

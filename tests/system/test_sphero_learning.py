@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 import torch
 from adnode_ros.cli import main as adnode
-from adnode_ros.data.dataset import read_trajectories
 from adnode_ros.collect.sphero import SpheroCollectSettings, collect_sphero
+from adnode_ros.data.dataset import read_trajectories
 from adnode_ros.data.windows import WindowSet, make_windows
 from adnode_ros.dynamics import load_model
-from adnode_ros.training.prediction import predict_windows
 from adnode_ros.robots.sphero import DT
+from adnode_ros.training.prediction import predict_windows
 
 REPO = Path(__file__).resolve().parents[2]
 MODELS = REPO / "models" / "sphero"

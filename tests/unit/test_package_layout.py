@@ -43,3 +43,14 @@ def test_no_long_functions_or_modules():
                 if n > MAX_FUNCTION_LINES:
                     long.append(f"{rel}:{node.lineno} {node.name}: {n} lines")
     assert not long, long
+
+
+def test_one_ros_domain_fixture_in_the_tests():
+    """tests/conftest.py's ``domain`` is the only fixture handing out a ROS domain."""
+    found = []
+    for path in sorted((REPO / "tests").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef) and "domain" in node.name and any(
+                    "fixture" in ast.unparse(d) for d in node.decorator_list):
+                found.append(f"{path.relative_to(REPO)}:{node.name}")
+    assert found == ["tests/conftest.py:domain"], found
