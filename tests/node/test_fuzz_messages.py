@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from adnode_ros.control.planner_loop import StepMatcher
+from adnode_ros.control.planner_core import StepMatcher
 from adnode_ros.dynamics import create_model, save_model
 from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.nodes.camera_blob_tracker import CameraBlobTracker

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from adnode_ros.control.planner_loop import (
+from adnode_ros.control.planner_core import (
     SOURCE_EXPLORE,
     SOURCE_PLAN,
     SOURCE_SAFE,

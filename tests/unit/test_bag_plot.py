@@ -14,7 +14,6 @@ from adnode_ros.data import messages as m
 from adnode_ros.data.bag_io import BagError, BagWriter
 from adnode_ros.data.bag_plot import plot_bag, read_signals
 from adnode_ros.robots import get_robot
-
 from test_bag_io import write_bag
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"

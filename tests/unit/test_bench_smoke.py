@@ -8,10 +8,10 @@ import sys
 
 import pytest
 import torch
-
-from adnode_ros import cli
 from adnode_ros.bench.planner import StepCost, case_critic
 from adnode_ros.control.mppi import MPPISettings
+
+from adnode_ros import cli
 
 TINY = ["--steps", "2", "--warmup", "1", "--samples", "8", "--horizon", "3", "--threads", "1",
         "--floor-reps", "1"]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-
 from adnode_ros.perception.blob_tracker import largest_blob_centroid
 
 

@@ -10,8 +10,9 @@ import sys
 import time
 
 import pytest
-from adnode_ros import cluster
 from adnode_ros.cluster import TaskFailed, map_unordered, ray_missing
+
+from adnode_ros import cluster
 
 
 def square(x: int) -> int:

@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from adnode_ros.collect import simulated as collection
-from adnode_ros.data import messages as m
-from adnode_ros.data.bag_io import BagReader
 from adnode_ros.collect.simulated import (
     STEPS_PER_TRAJECTORY,
     DiffDrivePolicy,
     collect,
 )
+from adnode_ros.data import messages as m
+from adnode_ros.data.bag_io import BagReader
 from adnode_ros.data.dataset import read_trajectories
 from adnode_ros.robots import get_robot
 from adnode_ros.robots.diffdrive import NON_SLIPPERY, SLIPPERY

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from adnode_ros import demo
 from adnode_ros.cli import main
+
+from adnode_ros import demo
 
 
 def outcome(reached_step: int, codes: dict[str, int] | None = None) -> demo.GoalRun:

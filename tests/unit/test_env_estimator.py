@@ -14,9 +14,12 @@ import pytest
 import torch
 from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.dynamics import load_model
-from adnode_ros.training.env_estimator import (CHANGE_TEST_FIELDS, EnvEstimator,
-                                               EnvEstimatorSettings)
 from adnode_ros.sim import make_simulator
+from adnode_ros.training.env_estimator import (
+    CHANGE_TEST_FIELDS,
+    EnvEstimator,
+    EnvEstimatorSettings,
+)
 
 MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "adnode_p2"
 SCENARIOS = Path(__file__).resolve().parents[2] / "src" / "adnode_ros" / "config" / "scenarios"
@@ -125,8 +128,8 @@ def test_one_update_moves_at_most_max_step_and_the_guard_refuses_a_worse_one(mod
 def switch_episode(model, change_threshold: float):
     """One closed-loop episode of the online switching experiment (3.5 N → 0 N at step 100;
     N 256), ê primed at 3.5 N: (record, ê after every step)."""
-    from adnode_ros.eval.episode import EpisodeRunner   # noqa: PLC0415
-    from adnode_ros.eval.scenario import load_scenario   # noqa: PLC0415
+    from adnode_ros.eval.episode import EpisodeRunner  # noqa: PLC0415
+    from adnode_ros.eval.scenario import load_scenario  # noqa: PLC0415
 
     sc = load_scenario(SCENARIOS / "online_switch_to_0.yaml")
     est = EnvEstimator(model, replace(SETTINGS, change_threshold=change_threshold),

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from adnode_ros.control.latent_loop import LatentBatch
+from adnode_ros.control.latent_core import LatentBatch
 from adnode_ros.control.mppi import DynamicsMotionModel, GoalCritic, MPPISettings, PathCritic
 from adnode_ros.control.mppi.critics import stack_critics
 from adnode_ros.control.paths import stadium_path
-from adnode_ros.control.planner_loop import SOURCE_PLAN, SOURCE_SAFE, PlannerCore, plan_steps
+from adnode_ros.control.planner_core import SOURCE_PLAN, SOURCE_SAFE, PlannerCore, plan_steps
 from adnode_ros.dynamics import load_model
 from adnode_ros.eval.batch import BatchRunner
 from adnode_ros.eval.episode import EpisodeRunner

@@ -17,11 +17,11 @@ from adnode_ros.dynamics import load_model
 from adnode_ros.eval.episode import EpisodeRunner, quick_settings
 from adnode_ros.eval.online import (
     QUICK_PROTOCOL,
+    AdaptedModels,
     OnlineLearningHook,
     OnlineProtocol,
     adapt,
     adaptation_scenario,
-    AdaptedModels,
     make_updater,
     online_kind,
 )

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.paths import SPHERO_CIRCLE_RADIUS
-from adnode_ros.control.planner_loop import PlannerNodeSettings
+from adnode_ros.control.planner_core import PlannerNodeSettings
 from adnode_ros.eval import table4, table4_run
 from adnode_ros.eval.report import build_report, sphero_checks, sphero_protocol_checks
 from adnode_ros.eval.table_records import checkpoint_digest, resolve_checkpoint

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from adnode_ros.control.latent_loop import LatentNodeSettings
+from adnode_ros.control.latent_core import LatentNodeSettings
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import PlannerNodeSettings
+from adnode_ros.control.planner_core import PlannerNodeSettings
 from adnode_ros.data import messages as m
 from adnode_ros.data.bag_io import BagError, BagReader
 from adnode_ros.data.bag_reindex import reindex_bag

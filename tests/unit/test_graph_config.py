@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from adnode_ros.control.latent_loop import LatentNodeSettings
+from adnode_ros.control.latent_core import LatentNodeSettings
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import PlannerNodeSettings
+from adnode_ros.control.planner_core import PlannerNodeSettings
 from adnode_ros.graph import (
     BRIDGE_WAITS,
     FASTDDS_PROFILE_ENV,

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from adnode_ros.control.latent_loop import LatentCore
+from adnode_ros.control.latent_core import LatentCore
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import PlannerCore, StepMatcher
+from adnode_ros.control.planner_core import PlannerCore, StepMatcher
 from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import create_model
 

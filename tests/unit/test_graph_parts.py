@@ -9,7 +9,6 @@ import re
 from pathlib import Path
 
 import pytest
-from adnode_ros import cli
 from adnode_ros.graph import (
     CROSSING_TOPICS,
     GRAPHS,
@@ -18,6 +17,8 @@ from adnode_ros.graph import (
     graph_nodes,
     start_graph,
 )
+
+from adnode_ros import cli
 
 NODES_DIR = Path(__file__).resolve().parents[2] / "src/adnode_ros/adnode_ros/nodes"
 SPLIT = [("sim_diffdrive", None), ("sim_quadrotor", None), ("sim_sphero", "mppi"),

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import torch
-
 from adnode_ros.control.history import HistoryBuffer, WarmupActions
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.robots import get_robot

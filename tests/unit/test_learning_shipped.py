@@ -14,11 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from adnode_ros.dynamics import load_model
-from adnode_ros.training.prediction import latent_for_windows, prediction_errors
 from adnode_ros.eval.switching import constant_windows as make_constant_windows
 from adnode_ros.eval.switching import switching_windows as make_switching_windows
+from adnode_ros.training.prediction import latent_for_windows, prediction_errors
 
 MODELS = Path(os.environ.get("ADNODE_TEST_MODELS", Path(__file__).resolve().parents[2] / "models")) / "diffdrive"
 

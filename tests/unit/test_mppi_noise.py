@@ -1,7 +1,6 @@
 """Gaussian MPPI noise: shape [N, H, nu], per-dimension σ, seeded draws."""
 
 import torch
-
 from adnode_ros.control.mppi import GaussianNoise
 
 

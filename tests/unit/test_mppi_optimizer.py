@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 import torch
-
 from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.control.mppi import (
     MPPI,

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import (
+from adnode_ros.control.planner_core import (
     JumpGuard,
     PlannerCore,
     PlannerNodeSettings,

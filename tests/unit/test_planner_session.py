@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import SOURCE_SAFE, PlannerNodeSettings
+from adnode_ros.control.planner_core import SOURCE_SAFE, PlannerNodeSettings
 from adnode_ros.control.planner_session import PlannerSession
 from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics import create_model

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
+from adnode_ros.collect.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.collect.sphero import COLLECT_NOISE_SIGMA
 from adnode_ros.perception.texture_labeler import TextureLabeler, TextureLabelerSettings
 from adnode_ros.robots.sphero import DT, state_from_pose_velocity

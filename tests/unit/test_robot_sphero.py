@@ -11,7 +11,6 @@ import torch
 from adnode_ros.dynamics import create_model
 from adnode_ros.dynamics.config import KINDS
 from adnode_ros.dynamics.features import StateLayout
-from adnode_ros.training.prediction import step_errors
 from adnode_ros.hardware.sphero_commands import SpheroCommandMapper
 from adnode_ros.robots import ROBOT_NAMES, get_robot
 from adnode_ros.robots.sphero import (
@@ -23,6 +22,7 @@ from adnode_ros.robots.sphero import (
     state_from_pose_velocity,
     yaw_to_heading_deg,
 )
+from adnode_ros.training.prediction import step_errors
 from adnode_ros.training.settings import TrainSettings
 
 SPEC = get_robot("sphero")

@@ -1,7 +1,6 @@
 """Settings dataclasses from mappings and ROS params files: values, unknown keys, bad types."""
 
 import pytest
-
 from adnode_ros.settings import SettingsError, from_mapping, from_ros_params_file
 from adnode_ros.sim.session import SimBridgeSettings
 

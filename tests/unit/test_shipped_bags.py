@@ -4,17 +4,15 @@
 from __future__ import annotations
 
 import dataclasses
-
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from adnode_ros.data.dataset import read_trajectories
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
-
-from adnode_ros.data.dataset import read_trajectories
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 SAMPLES = {"diffdrive": "diffdrive_sample", "quadrotor": "quadrotor_sample", "msd": "msd_sample"}

@@ -1,11 +1,13 @@
+from dataclasses import dataclass
+
 """MuJoCo diff-drive: the paper's friction effect, per-wheel friction, goal reaching, seeding,
 the overhead camera (no ROS)."""
 
 import numpy as np
 import pytest
-from adnode_ros.control.scripted import TurnThenDrive
 from adnode_ros.robots.diffdrive import NON_SLIPPERY, SLIPPERY, SPEC
 from adnode_ros.robots.frames import wrap_angle
+from adnode_ros.settings import setting
 from adnode_ros.sim import make_simulator
 from adnode_ros.sim.diffdrive import (
     PATCH_DIAMETER,
@@ -79,7 +81,7 @@ def test_wheels_straddling_a_boundary_see_different_frictions(field, start, left
 def test_scripted_controller_reaches_the_centre_on_slippery_ground():
     sim = DiffDriveSim(field="slippery")
     state = sim.reset(0, [1.0, 0.8, 0.0])
-    controller = TurnThenDrive()  # the demo's controller (control/scripted.py)
+    controller = TurnThenDrive()  # scripted, on ground truth (below)
     for step in range(1, GOAL_STEP_LIMIT + 1):
         state = sim.step(controller(state))
         if np.hypot(state[0], state[1]) < GOAL_TOLERANCE:
@@ -205,3 +207,38 @@ def test_plot_trajectory_writes_pngs(tmp_path):
     assert png.stat().st_size > 1000 and other.stat().st_size > 1000
     with pytest.raises(ValueError, match="states must be"):
         plot_trajectory(np.zeros((5, 2)), SPEC, tmp_path / "bad.png")
+
+
+# A scripted turn-then-drive controller on ground truth: turns on the spot toward the goal, then
+# drives with heading correction and slows down linearly inside ``slow_radius`` (the goal task's
+# feasibility on the simulator, independent of any learned model).
+@dataclass(frozen=True)
+class TurnThenDriveSettings:
+    """Gains of the scripted controller (state [x, y, θ, ẋ, ẏ, ω] in, [u_forward, u_turn] out)."""
+
+    goal: tuple[float, float] = setting((0.0, 0.0), "goal position, m")
+    turn_gain: float = setting(2.0, "u_turn per rad of heading error")
+    align_tol: float = setting(0.3, "heading error (rad) below which the robot drives")
+    cruise_speed: float = setting(0.6, "forward speed set-point far from the goal, m/s")
+    slow_radius: float = setting(0.3, "distance (m) inside which the speed falls linearly")
+    min_speed: float = setting(0.03, "forward speed set-point at the goal, m/s")
+
+
+class TurnThenDrive:
+    """Turn toward the goal, then drive to it (see module docstring)."""
+
+    def __init__(self, settings: TurnThenDriveSettings = TurnThenDriveSettings()) -> None:
+        self.s = settings
+
+    def __call__(self, state: np.ndarray) -> np.ndarray:
+        """Action [u_forward, u_turn] for the diff-drive state [6]."""
+        x, y, th = state[0], state[1], state[2]
+        dx, dy = self.s.goal[0] - x, self.s.goal[1] - y
+        dist = float(np.hypot(dx, dy))
+        err = float(wrap_angle(np.arctan2(dy, dx) - th))
+        u_turn = float(np.clip(self.s.turn_gain * err, -1.0, 1.0))
+        if abs(err) > self.s.align_tol:
+            return np.array([0.0, u_turn])
+        speed = self.s.min_speed + (self.s.cruise_speed - self.s.min_speed) \
+            * min(dist / self.s.slow_radius, 1.0)
+        return np.array([speed * np.cos(err), u_turn])

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from adnode_ros.sim.session import NS_PER_S, SimBridgeSettings, SimSession
 
 

@@ -15,7 +15,7 @@ from adnode_ros.robots.sphero import heading_of, read_layout, yaw_to_heading_deg
 from adnode_ros.settings import SettingsError, from_mapping
 from adnode_ros.sim.base import make_simulator
 from adnode_ros.sim.session import NS_PER_S, SimBridgeSettings, SimSession
-from adnode_ros.sim.sphero import START_MARGIN_M, STANDIN_SLIDING, SpheroSim
+from adnode_ros.sim.sphero import STANDIN_SLIDING, START_MARGIN_M, SpheroSim
 
 
 def forward_speed(state: np.ndarray) -> float:

@@ -19,8 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from adnode_ros.control.tasks import goal_distance
-from adnode_ros.graph import (BRIDGE_WAITS, graph_env, start_graph, stop_graph,
-                              wait_for_monitor)
+from adnode_ros.graph import BRIDGE_WAITS, graph_env, start_graph, stop_graph, wait_for_monitor
 from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 

@@ -76,8 +76,9 @@ class CaseResult:
 def pytorch_mppi_module():
     """The installed ``pytorch_mppi`` module and its version, or (None, reason)."""
     try:
-        import pytorch_mppi  # noqa: PLC0415
         from importlib.metadata import version  # noqa: PLC0415
+
+        import pytorch_mppi  # noqa: PLC0415
     except ImportError:
         return None, ("pytorch_mppi is NOT installed: its column is empty. Install the "
                       f"benchmark extra: pip install pytorch-mppi=={PYTORCH_MPPI_VERSION}")

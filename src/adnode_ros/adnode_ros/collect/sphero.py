@@ -10,7 +10,7 @@ loop exactly as the graph does:
     stand-in frames (60 fps) -> blob tracker -> state estimator (a state every 4 frames)
       -> random_driver's core -> the Sphero command mapping -> the stand-in
 
-with the graph's classes (``perception.pipeline.CameraPipeline``, ``control.random_driver``,
+with the graph's classes (``perception.pipeline.CameraPipeline``, ``collect.random_driver``,
 ``perception.texture_labeler``). Topics, stamped with sim time on the 60 fps frame grid:
 ``/robot/odom`` (the estimated state, as ``state_estimator`` publishes it), ``/sim/env_factors``
 (``texture_labeler``'s label of the tracked position), ``/cmd_vel`` and ``/cmd_applied`` (the
@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from adnode_ros.collect.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.collect.step_writer import StepWriter
-from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.data.bag_io import BagWriter
 from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.perception.texture_labeler import TextureLabeler

@@ -2,7 +2,7 @@
 messages; as sim/session.py is to ``sim_bridge``):
 
 * lock-step: a command only for a step not yet answered, once its odometry and latent are
-  matched (:class:`~adnode_ros.control.planner_loop.StepMatcher`); a watchdog on the wall clock
+  matched (:class:`~adnode_ros.control.planner_core.StepMatcher`); a watchdog on the wall clock
   answers a step whose odometry or latent is still missing after 2·``lockstep_wait_s`` with the
   safe command, once the first latent has arrived (a node still loading is not a fault); no
   step is answered while nothing subscribes the command (the bridge re-publishes the step until
@@ -27,7 +27,7 @@ import numpy as np
 
 from adnode_ros.control.mppi import Critic, MPPISettings
 from adnode_ros.control.mppi.motion_model import StepModel
-from adnode_ros.control.planner_loop import (
+from adnode_ros.control.planner_core import (
     SOURCE_SAFE,
     Command,
     MissedStep,

@@ -7,9 +7,9 @@ planner core (warm start, MPPI noise, warm-up and exploration streams, guards), 
 is, and has its own step limit. Per batched step, for the episodes in the batch:
 
 1. each latent core is fed the step's state and factors; the latents they compute go into one
-   ``model.latent`` call (:class:`~adnode_ros.control.latent_loop.LatentBatch`);
+   ``model.latent`` call (:class:`~adnode_ros.control.latent_core.LatentBatch`);
 2. each planner core decides (warm-up, guards); the steps that need MPPI are planned together
-   by :func:`~adnode_ros.control.planner_loop.plan_steps`: one batched MPPI over B × N samples
+   by :func:`~adnode_ros.control.planner_core.plan_steps`: one batched MPPI over B × N samples
    through the fused rollout (``mppi.plan_batch``);
 3. each action is applied to its own simulator and the monitors decide; a finished episode
    leaves the batch and, while seeds remain, the next seed starts in its slot.
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 
-from adnode_ros.control.latent_loop import LatentBatch
+from adnode_ros.control.latent_core import LatentBatch
 from adnode_ros.control.mppi import DynamicsMotionModel, MPPISettings
 from adnode_ros.dynamics import DynamicsModel
 from adnode_ros.eval.episode import EpisodeResult, EpisodeRunner, run_episodes

@@ -1,14 +1,14 @@
 """One closed-loop episode without ROS: simulator + latent + the planner node's loop + the
 task's metrics.
 
-The planning is the graph's: :class:`~adnode_ros.control.planner_loop.PlannerCore`, the core
+The planning is the graph's: :class:`~adnode_ros.control.planner_core.PlannerCore`, the core
 of the ``mppi_planner`` node, with its guards (a NaN/Inf state or latent, or a position jump,
 gets the safe command) on stamps k·dt from the episode's start (episodes follow each other on
 one stamp axis with a gap, as in the graph). Per episode (seed s): the simulator is reset with
 s at the scenario's start state for s (and, for a per-seed layout, field s mod n), the core's
 MPPI noise and warm-up actions are seeded by s and the history is cleared. Per control step k:
 
-1. the latent node's core (:class:`~adnode_ros.control.latent_loop.LatentCore`) gets the
+1. the latent node's core (:class:`~adnode_ros.control.latent_core.LatentCore`) gets the
    step's state and environment factors (the bridge's ``/sim/env_factors``; only a privileged
    kind reads them) and answers z̃ as it does in the graph: ``model.latent`` of the last M
    pairs (zeros before M came), of e_k, or of e₀ once per episode (the fixed NODE), or g(ê) of
@@ -29,7 +29,7 @@ M steps; no latent core counts pairs for it).
 
 The episode loop is written once, :func:`run_episodes`: B slots (runners) each running one
 episode at a time, their latents computed in one batched call when the slots share a
-:class:`~adnode_ros.control.latent_loop.LatentBatch` and their planned steps in one batched
+:class:`~adnode_ros.control.latent_core.LatentBatch` and their planned steps in one batched
 MPPI step (``plan_steps``). A serial run is one slot (:meth:`EpisodeRunner.run`); the batched
 evaluation (eval/batch.py) and Table 4's in-process loop (eval/sphero_loop.py) use the same
 loop.
@@ -46,9 +46,9 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from adnode_ros.control.latent_loop import Latent, LatentBatch, LatentCore
+from adnode_ros.control.latent_core import Latent, LatentBatch, LatentCore
 from adnode_ros.control.mppi import MotionModel, MPPISettings
-from adnode_ros.control.planner_loop import (
+from adnode_ros.control.planner_core import (
     SOURCE_EXPLORE,
     Command,
     PlannerCore,

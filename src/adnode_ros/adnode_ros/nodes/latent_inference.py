@@ -5,7 +5,7 @@ One sensor_msgs/JointState per odometry stamp, stamped with it (``name`` z0 … 
 applied
 action) pairs, the encoder of /sim/env_factors (Phase 1 kinds) or e₀ held (fixed NODE). The
 pairing, episodes, re-publishes and rejections (NaN/Inf, not a unit quaternion: counted by
-reason) are control/latent_loop.py's. Online learning form (b) (``online_learning.enabled``)
+reason) are control/latent_core.py's. Online learning form (b) (``online_learning.enabled``)
 estimates the factors ê from the transitions in a background thread
 (training/online_worker.py), publishes z̃ = g(ê) and saves the adapted estimate with the
 checkpoint on shutdown (the next run starts from it)."""
@@ -23,7 +23,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from adnode_ros.control.latent_loop import (
+from adnode_ros.control.latent_core import (
     EVENT_NO_ENV,
     EVENT_NON_FINITE,
     EVENT_OUT_OF_ORDER,

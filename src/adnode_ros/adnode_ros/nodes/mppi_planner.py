@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from adnode_ros.control.mppi import MPPISettings
-from adnode_ros.control.planner_loop import SOURCE_SAFE, PlannerNodeSettings, check_goal
+from adnode_ros.control.planner_core import SOURCE_SAFE, PlannerNodeSettings, check_goal
 from adnode_ros.control.planner_session import LOG_THROTTLE_S, Answer, PlannerSession
 from adnode_ros.control.tasks import goal_pose_task, make_critic
 from adnode_ros.data.messages import joint_fields_to_latent

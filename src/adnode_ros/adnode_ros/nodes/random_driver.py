@@ -4,7 +4,7 @@ Answers every new odometry stamp once with a random Sphero (``robot: sphero``) o
 (``robot: diffdrive``, kept in the arena) action (``linear.x`` = u_forward,
 ``angular.z`` = u_turn), uniform in the bounds or nominal + noise, held a few steps, and replaced
 by a return-to-centre action whenever the robot comes near a table edge (logic in
-control/random_driver.py). Works in lock-step (one command per step; a re-published stamp is
+collect/random_driver.py). Works in lock-step (one command per step; a re-published stamp is
 not answered twice) and in realtime (one command per odometry message; with no odometry it
 sends nothing and the sphero_driver's command timeout stops the robot). /diagnostics counts the
 steps, the steps the boundary rule drove and the repeated stamps; at shutdown it prints what it
@@ -21,7 +21,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from adnode_ros.control.random_driver import RandomDriver, RandomDriverSettings
+from adnode_ros.collect.random_driver import RandomDriver, RandomDriverSettings
 from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.node_support.orderly_stop import spin_until_signal, wait_for_acks
 from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters

@@ -19,7 +19,7 @@ import torch
 
 from adnode_ros.data.dataset import read_trajectories, split_for_training
 from adnode_ros.data.windows import make_windows
-from adnode_ros.dynamics import DynamicsModel, KINDS, load_model, save_model, windows_digest
+from adnode_ros.dynamics import KINDS, DynamicsModel, load_model, save_model, windows_digest
 from adnode_ros.robots import get_robot
 from adnode_ros.training.plots import plot_losses
 from adnode_ros.training.settings import TrainSettings

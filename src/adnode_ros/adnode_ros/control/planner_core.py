@@ -24,8 +24,15 @@ import torch
 
 from adnode_ros.control.episodes import EpisodeTracker
 from adnode_ros.control.history import WarmupActions
-from adnode_ros.control.mppi import (MPPI, Critic, DynamicsMotionModel, MotionModel,
-                                    MPPISettings, PlanResult, plan_batch)
+from adnode_ros.control.mppi import (
+    MPPI,
+    Critic,
+    DynamicsMotionModel,
+    MotionModel,
+    MPPISettings,
+    PlanResult,
+    plan_batch,
+)
 from adnode_ros.control.mppi.motion_model import StepModel
 from adnode_ros.control.tasks import GOAL_SIZES, TASK_ROBOTS
 from adnode_ros.robots.registry import get_robot
