@@ -77,12 +77,24 @@ def _finite_vector(name: str, values: Any, size: int | None = None) -> np.ndarra
 # stamps
 
 
+#: The latest stamp builtin_interfaces/Time holds (sec is an int32), ns.
+MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
+
+
 def stamp_to_sec_nanosec(stamp_ns: int) -> tuple[int, int]:
-    """Split a stamp in ns (≥ 0) into (sec, nanosec) as in ``builtin_interfaces/Time``."""
+    """Split a stamp in ns into (sec, nanosec) as in ``builtin_interfaces/Time``; ValueError
+    outside [0, :data:`MAX_STAMP_NS`]."""
     stamp_ns = int(stamp_ns)
-    if stamp_ns < 0:
-        raise ValueError(f"stamp must be >= 0 ns, got {stamp_ns}")
+    if not 0 <= stamp_ns <= MAX_STAMP_NS:
+        raise ValueError(f"stamp must be >= 0 and <= {MAX_STAMP_NS} ns (builtin_interfaces/"
+                         f"Time's range), got {stamp_ns}")
     return stamp_ns // NS_PER_S, stamp_ns % NS_PER_S
+
+
+def valid_sec_nanosec(sec: int, nanosec: int) -> bool:
+    """Whether a received (sec, nanosec) is a time (sec >= 0, nanosec < 1e9) that can be
+    stamped back onto messages."""
+    return sec >= 0 and nanosec < NS_PER_S
 
 
 def sec_nanosec_to_stamp(sec: int, nanosec: int) -> int:
@@ -166,7 +178,7 @@ def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linea
     return state
 
 
-def _twist_slots(spec: RobotSpec) -> list[int]:
+def twist_slots(spec: RobotSpec) -> list[int]:
     """Indices into ``TWIST_FIELDS`` of the action components (from ``spec.command_fields``)."""
     fields = spec.command_fields
     if len(fields) != spec.nu or not set(fields) <= set(TWIST_FIELDS):
@@ -179,7 +191,7 @@ def action_to_twist_fields(spec: RobotSpec, action: Any) -> tuple[np.ndarray, np
     """(linear [3], angular [3]) of the Twist carrying an action [nu] (unused components 0)."""
     a = _finite_vector(f"{spec.name} action {spec.action_labels}", action, spec.nu)
     twist = np.zeros(len(TWIST_FIELDS))
-    twist[_twist_slots(spec)] = a
+    twist[twist_slots(spec)] = a
     return twist[:3], twist[3:]
 
 
@@ -187,7 +199,7 @@ def twist_fields_to_action(spec: RobotSpec, linear: Any, angular: Any) -> np.nda
     """Action [nu] from a Twist's linear [3] and angular [3] components."""
     twist = np.concatenate([_finite_vector("twist linear", linear, 3),
                             _finite_vector("twist angular", angular, 3)])
-    return twist[_twist_slots(spec)]
+    return twist[twist_slots(spec)]
 
 
 def env_to_joint_fields(spec: RobotSpec, env: Any) -> tuple[list[str], np.ndarray]:

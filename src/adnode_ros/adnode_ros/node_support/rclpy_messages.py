@@ -1,5 +1,10 @@
-"""Arrays <-> rclpy messages. The layouts come from ``robots/`` (REP-105 odometry, the
-``command_fields`` of each platform, the JointState labels of docs/architecture.md)."""
+"""Arrays <-> rclpy messages: the rclpy side of the one message layer. The mapping itself (stamps
+and their range, frame names, which Twist field carries which action component, the checked
+odometry fields, quaternion checks) is data/messages.py's, which the bags use too; this module
+only builds and reads the rclpy objects through it. Odometry is written as the state gives it
+(the receivers check: a NaN state reaches the planner, which answers with the safe command).
+The layouts come from ``robots/`` (REP-105 odometry, the ``command_fields`` of each platform, the
+JointState labels of docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -9,33 +14,39 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import CameraInfo, Image, JointState
 
-from adnode_ros.data.messages import QuaternionError, odom_fields_to_state, unit_quaternion
+from adnode_ros.data.messages import (
+    BASE_FRAME,
+    MAX_STAMP_NS,
+    ODOM_FRAME,
+    TWIST_FIELDS,
+    QuaternionError,
+    odom_fields_to_state,
+    sec_nanosec_to_stamp,
+    stamp_to_sec_nanosec,
+    twist_slots,
+    unit_quaternion,
+    valid_sec_nanosec,
+)
 from adnode_ros.robots import RobotSpec
 from adnode_ros.stamps import NS_PER_S
-
-#: The latest stamp builtin_interfaces/Time holds (sec is an int32), ns.
-MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
 
 
 def stamp_msg(stamp_ns: int) -> Time:
     """builtin_interfaces/Time of a stamp in integer nanoseconds (ValueError outside
     [0, MAX_STAMP_NS])."""
-    stamp_ns = int(stamp_ns)
-    if not 0 <= stamp_ns <= MAX_STAMP_NS:
-        raise ValueError(f"stamp {stamp_ns} ns is outside builtin_interfaces/Time's "
-                         f"[0, {MAX_STAMP_NS}] ns")
-    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
+    sec, nanosec = stamp_to_sec_nanosec(stamp_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def valid_stamp(stamp: Time) -> bool:
-    """Whether a received stamp is a time (sec >= 0, nanosec < 1e9) that can be stamped back
-    onto messages; a node drops (and counts) a message that is not."""
-    return stamp.sec >= 0 and stamp.nanosec < NS_PER_S
+    """Whether a received stamp is a time that can be stamped back onto messages; a node drops
+    (and counts) a message that is not."""
+    return valid_sec_nanosec(stamp.sec, stamp.nanosec)
 
 
 def stamp_ns(stamp: Time) -> int:
     """Integer nanoseconds of a builtin_interfaces/Time."""
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+    return sec_nanosec_to_stamp(stamp.sec, stamp.nanosec)
 
 
 def odometry(spec: RobotSpec, state: np.ndarray, stamp: int) -> Odometry:
@@ -43,8 +54,8 @@ def odometry(spec: RobotSpec, state: np.ndarray, stamp: int) -> Odometry:
     pos, quat, lin, ang = spec.state_to_odom(state)
     msg = Odometry()
     msg.header.stamp = stamp_msg(stamp)
-    msg.header.frame_id = "odom"
-    msg.child_frame_id = "base_link"
+    msg.header.frame_id = ODOM_FRAME
+    msg.child_frame_id = BASE_FRAME
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     p.x, p.y, p.z = (float(v) for v in pos)
     o.x, o.y, o.z, o.w = (float(v) for v in quat)
@@ -91,21 +102,26 @@ def check_pose_quaternion(o) -> np.ndarray:
     return unit_quaternion("pose orientation (x, y, z, w)", [o.x, o.y, o.z, o.w])
 
 
+def _twist_values(twist: Twist) -> np.ndarray:
+    """The six Twist components in data/messages.py's ``TWIST_FIELDS`` order."""
+    lin, ang = twist.linear, twist.angular
+    return np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z], dtype=float)
+
+
 def action_from_twist(spec: RobotSpec, twist: Twist) -> np.ndarray:
-    """The action [nu] a Twist carries in the platform's ``command_fields``."""
-    out = []
-    for path in spec.command_fields:
-        group, axis = path.split(".")
-        out.append(getattr(getattr(twist, group), axis))
-    return np.array(out, dtype=float)
+    """The action [nu] a Twist carries in the platform's ``command_fields`` (the mapping of
+    data/messages.twist_slots; values as received: the receivers check them)."""
+    return _twist_values(twist)[twist_slots(spec)]
 
 
 def twist_from_action(spec: RobotSpec, action: np.ndarray) -> Twist:
     """A Twist with ``action`` [nu] in the platform's ``command_fields`` (others zero)."""
+    a = np.atleast_1d(np.asarray(action, dtype=float))[:spec.nu]
+    values = np.zeros(len(TWIST_FIELDS))
+    values[twist_slots(spec)[:len(a)]] = a
     twist = Twist()
-    for path, value in zip(spec.command_fields, np.asarray(action, dtype=float)):
-        group, axis = path.split(".")
-        setattr(getattr(twist, group), axis, float(value))
+    lin, ang = twist.linear, twist.angular
+    lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = (float(v) for v in values)
     return twist
 
 
@@ -113,7 +129,7 @@ def twist_stamped(spec: RobotSpec, action: np.ndarray, stamp: int) -> TwistStamp
     """geometry_msgs/TwistStamped of an action [nu] stamped ``stamp`` ns."""
     msg = TwistStamped()
     msg.header.stamp = stamp_msg(stamp)
-    msg.header.frame_id = "base_link"
+    msg.header.frame_id = BASE_FRAME
     msg.twist = twist_from_action(spec, action)
     return msg
 
