@@ -6,13 +6,13 @@ held-back transitions worse, and the adapted state round-trips."""
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.dynamics import load_model
 from adnode_ros.sim import make_simulator
 from adnode_ros.training.env_estimator import (
@@ -78,13 +78,14 @@ def test_beyond_the_training_range_it_predicts_better_than_the_adaptive_module(m
         est.observe(x, u, x1)
     assert est.estimate[0] > 1.5, est.estimate
     held_out = transitions(3.5, 80, 3)
-    history = HistoryBuffer(model.spec.nx, model.spec.nu, model.history_len)
+    history: deque = deque(maxlen=model.history_len)   # the last M (x, u) pairs
     err_h, err_e = [], []
     for x, u, x1 in held_out:
-        if history.complete:
+        if len(history) == model.history_len:
+            pairs = torch.as_tensor(np.stack(history), dtype=torch.float32,
+                                    device=model.device)[None]   # [1, M, nx+nu]
             with torch.no_grad():
-                zs = {"h": model.latent(history=history.tensor(model.device)),
-                      "e": est.latent()}
+                zs = {"h": model.latent(history=pairs), "e": est.latent()}
                 for name, z in zs.items():
                     pred = model.step(torch.as_tensor(x[None], dtype=torch.float32),
                                       torch.as_tensor(u[None], dtype=torch.float32), z)
@@ -93,7 +94,7 @@ def test_beyond_the_training_range_it_predicts_better_than_the_adaptive_module(m
                     # the velocity: what the wind changes within one step
                     err = float((diff / model.norm.delta_std)[:, 3:6].square().mean())
                     (err_h if name == "h" else err_e).append(err)
-        history.push(x, u)
+        history.append(np.concatenate([x, u]))
     assert np.mean(err_e) < 0.8 * np.mean(err_h), (np.mean(err_e), np.mean(err_h))
 
 

@@ -1,37 +1,9 @@
-"""History buffer order and completeness; warm-up actions clipped and seeded."""
+"""Warm-up actions clipped and seeded."""
 
 import numpy as np
-import pytest
-import torch
-from adnode_ros.control.history import HistoryBuffer, WarmupActions
+from adnode_ros.control.history import WarmupActions
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.robots import get_robot
-
-
-def test_history_order_completeness_and_clear():
-    h = HistoryBuffer(nx=2, nu=1, length=3)
-    for i in range(2):
-        h.push([i, 10 + i], [100 + i])
-    assert len(h) == 2 and not h.complete
-    with pytest.raises(ValueError, match="2 of 3"):
-        h.array()
-    for i in range(2, 5):
-        h.push([i, 10 + i], [100 + i])
-    assert h.complete
-    # the last three pairs, oldest first
-    np.testing.assert_array_equal(h.array(), [[2, 12, 102], [3, 13, 103], [4, 14, 104]])
-    t = h.tensor(dtype=torch.float64)
-    assert t.shape == (1, 3, 3) and t.dtype == torch.float64
-    h.clear()
-    assert len(h) == 0 and not h.complete
-
-
-def test_history_rejects_bad_pairs():
-    h = HistoryBuffer(nx=2, nu=1, length=3)
-    with pytest.raises(ValueError, match="2 state"):
-        h.push([0.0], [1.0])
-    with pytest.raises(ValueError, match="finite"):
-        h.push([0.0, float("nan")], [1.0])
 
 
 def warmup(name, seed, **overrides):

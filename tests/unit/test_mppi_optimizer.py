@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.control.mppi import (
     MPPI,
     DynamicsMotionModel,
@@ -213,11 +212,10 @@ def test_non_finite_state_is_rejected():
 
 def test_one_z_conditions_every_rollout_of_a_learned_model():
     model = create_model("diffdrive", "adnode_p2")
-    history = HistoryBuffer(6, 2, model.history_len)
-    for k in range(model.history_len):
-        history.push([0.01 * k, 0.0, 0.0, 0.1, 0.0, 0.0], [0.1, 0.0])
+    history = torch.tensor([[0.01 * k, 0.0, 0.0, 0.1, 0.0, 0.0, 0.1, 0.0]
+                            for k in range(model.history_len)])[None]   # [1, M, nx+nu]
     with torch.no_grad():
-        z = model.encode_history(history.tensor())
+        z = model.encode_history(history)
     assert z.shape == (1, model.nz)
     motion = DynamicsMotionModel(model)
     actions = torch.zeros(8, 3, 2)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,7 +36,6 @@ import numpy as np
 import torch
 
 from adnode_ros.bench.common import Timer, machine_line, median, p99, set_threads, table
-from adnode_ros.control.history import HistoryBuffer
 from adnode_ros.control.mppi import MPPI, DynamicsMotionModel, MPPISettings
 from adnode_ros.control.tasks import make_critic
 from adnode_ros.dynamics.base import DynamicsModel
@@ -139,12 +139,13 @@ class Case:
         self.critic = case_critic(self.settings, name)
         self.motion = DynamicsMotionModel(self.model)
         self.planner = MPPI(self.settings, self.motion, self.critic)
-        self.history = HistoryBuffer(self.spec.nx, self.spec.nu, self.model.history_len)
+        #: the last M (state, action) pairs, oldest first
+        self.history: deque[np.ndarray] = deque(maxlen=self.model.history_len)
         self.state = np.asarray(START_STATES[robot], dtype=float)
         self.time = 0.0
         self.z = torch.zeros(1, self.model.nz, device=dev)
         for _ in range(self.model.history_len):
-            self.history.push(self.state, self.spec.safe_action)
+            self.history.append(np.concatenate([self.state, self.spec.safe_action]))
         n, h = self.settings.num_samples, self.settings.horizon
         self.linears = [m for m in self.model.euler_transition()[0]
                         if isinstance(m, torch.nn.Linear)]
@@ -189,7 +190,7 @@ class Case:
 
     def snapshot(self) -> tuple[np.ndarray, float, np.ndarray]:
         """(state, time, history pairs [M, nx+nu]) of the current step."""
-        return self.state.copy(), self.time, self.history.array()
+        return self.state.copy(), self.time, np.stack(self.history)
 
     def ours(self, step: tuple[np.ndarray, float, np.ndarray]) -> np.ndarray:
         """One control step of our planner (the adaptive module, then MPPI); the action on
@@ -227,7 +228,7 @@ class Case:
             nxt = self.model.step(x, u, self.z).cpu().double().numpy()[0]
         if not np.all(np.isfinite(nxt)):
             nxt = np.asarray(START_STATES[self.model.robot], dtype=float)
-        self.history.push(self.state, action)
+        self.history.append(np.concatenate([self.state, action]))
         self.state = nxt
         self.time += self.spec.dt
 
