@@ -5,7 +5,6 @@ prediction-error table that `adnode eval model` wrote.
 """
 
 import json
-import re
 import sys
 from pathlib import Path
 

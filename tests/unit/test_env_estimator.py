@@ -15,7 +15,7 @@ import pytest
 import torch
 from adnode_ros.dynamics import load_model
 from adnode_ros.sim import make_simulator
-from adnode_ros.training.env_estimator import (
+from adnode_ros.training.online.env_estimator import (
     CHANGE_TEST_FIELDS,
     EnvEstimator,
     EnvEstimatorSettings,

@@ -26,7 +26,7 @@ from adnode_ros.eval.online import (
     online_kind,
 )
 from adnode_ros.eval.scenario import load_scenario, scenario_dir
-from adnode_ros.training.online import OnlineSettings
+from adnode_ros.training.online.latent_regression import OnlineSettings
 
 MODELS = Path(__file__).resolve().parents[2] / "models" / "quadrotor"
 FEW_SAMPLES = 32

@@ -37,7 +37,7 @@ from adnode_ros.settings import (
     from_ros_params_file,
 )
 from adnode_ros.sim.session import SimBridgeSettings
-from adnode_ros.training.online_worker import OnlineLearningSettings
+from adnode_ros.training.online.worker import OnlineLearningSettings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

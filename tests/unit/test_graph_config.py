@@ -29,7 +29,7 @@ from adnode_ros.graph import (
 from adnode_ros.hardware.sphero_driver_core import SpheroDriverSettings
 from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.settings import from_mapping
-from adnode_ros.training.online_worker import OnlineLearningSettings
+from adnode_ros.training.online.worker import OnlineLearningSettings
 
 LAUNCH_DIR = Path(__file__).resolve().parents[2] / "src/adnode_ros/launch"
 #: Node -> the settings classes its parameters fill, with their name prefixes.

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from adnode_ros.dynamics import load_model
-from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
+from adnode_ros.training.online.worker import OnlineLearningSettings, OnlineWorker
 
 MODEL = Path(__file__).resolve().parents[2] / "models" / "quadrotor" / "adnode_p2"
 QUEUE = 8

@@ -69,7 +69,7 @@ from adnode_ros.eval.scenario import Scenario
 from adnode_ros.robots.registry import get_robot
 from adnode_ros.sim.base import Simulator
 from adnode_ros.stamps import EPISODE_GAP_STEPS
-from adnode_ros.training.env_estimator import EnvEstimator
+from adnode_ros.training.online.env_estimator import EnvEstimator
 
 #: Name recorded for a plain motion model without a ``kind``.
 ANALYTIC_MODEL = "analytic"

@@ -15,13 +15,13 @@ action (nominal + N(0, σ_MPPI), clipped: docs/architecture.md's exploration act
 planned
 one, and every transition with a complete history goes to the updater:
 
-- form (a), :class:`~adnode_ros.training.online.LatentRegressionUpdater` (Algorithm 1): (the M
-  pairs before step k, e_k), regressing h(history) onto g(e_k); needs the privileged e_k. Each
+- form (a), :class:`~adnode_ros.training.online.latent_regression.LatentRegressionUpdater`
+  (Algorithm 1): (the M pairs before step k, e_k), regressing h(history) onto g(e_k); needs the privileged e_k. Each
   mini-batch is joined by as many replayed windows of the training distribution
   (``prior_trajectories`` runs of the robot's collection policy, factors in the training range,
   simulated afresh per online seed), so h keeps answering the factors it was trained on instead
   of collapsing onto the adaptation's one wind;
-- form (b), :class:`~adnode_ros.training.env_estimator.EnvEstimator`: no privileged data; a
+- form (b), :class:`~adnode_ros.training.online.env_estimator.EnvEstimator`: no privileged data; a
   Kalman-filter estimate ê of the factors from every observed transition through the frozen g
   and state net, z̃ = g(ê) (on g's image), with a bounded step and a guard on held-back recent
   transitions. Each adaptation episode starts from the estimate the previous one ended with; the
@@ -53,8 +53,8 @@ from adnode_ros.dynamics.checkpoint import read_config
 from adnode_ros.eval.episode import EpisodeRunner
 from adnode_ros.eval.scenario import CUBE_EDGE, LEVEL_AT_REST, Scenario
 from adnode_ros.robots.registry import get_robot
-from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
-from adnode_ros.training.online import LatentRegressionUpdater, OnlineSettings
+from adnode_ros.training.online.env_estimator import EnvEstimator, EnvEstimatorSettings
+from adnode_ros.training.online.latent_regression import LatentRegressionUpdater, OnlineSettings
 
 #: The model adapted online and the two forms.
 BASE_KIND = "adnode_p2"

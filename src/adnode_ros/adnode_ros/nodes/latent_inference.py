@@ -7,7 +7,7 @@ action) pairs, the encoder of /sim/env_factors (Phase 1 kinds) or e₀ held (fix
 pairing, episodes, re-publishes and rejections (NaN/Inf, not a unit quaternion: counted by
 reason) are control/latent_core.py's. Online learning form (b) (``online_learning.enabled``)
 estimates the factors ê from the transitions in a background thread
-(training/online_worker.py), publishes z̃ = g(ê) and saves the adapted estimate with the
+(training/online/worker.py), publishes z̃ = g(ê) and saves the adapted estimate with the
 checkpoint on shutdown (the next run starts from it)."""
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ from adnode_ros.node_support.runtime import (
 )
 from adnode_ros.settings import SettingsError
 from adnode_ros.stamps import TimingWindow
-from adnode_ros.training.online_worker import OnlineLearningSettings, OnlineWorker
+from adnode_ros.training.online.worker import OnlineLearningSettings, OnlineWorker
 
 #: Counter key of a message whose stamp is not a time (negative, nanosec >= 1e9): dropped.
 INVALID_STAMP = "invalid_stamp"

@@ -6,7 +6,7 @@
     plot_losses(history, "losses.png")
 """
 
-from adnode_ros.training.online import (
+from adnode_ros.training.online.latent_regression import (
     LatentRegressionUpdater,
     OnlineSettings,
     ReplayBuffer,

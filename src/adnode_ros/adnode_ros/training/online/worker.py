@@ -1,6 +1,6 @@
 """Online learning form (b) in a background thread, for a node that must keep answering.
 
-The worker runs :class:`~adnode_ros.training.env_estimator.EnvEstimator` (the estimate ê of
+The worker runs :class:`~adnode_ros.training.online.env_estimator.EnvEstimator` (the estimate ê of
 the environment factors through the frozen g and state net, one torch thread) on a private copy
 of the model, fed the transitions the node submits (no privileged topic); after each kept update
 it offers z̃ = g(ê), which the node publishes from then on (:meth:`OnlineWorker.take_latent`).
@@ -25,7 +25,7 @@ import torch
 from adnode_ros.dynamics.base import DynamicsModel
 from adnode_ros.dynamics.checkpoint import save_model
 from adnode_ros.settings import setting
-from adnode_ros.training.env_estimator import EnvEstimator, EnvEstimatorSettings
+from adnode_ros.training.online.env_estimator import EnvEstimator, EnvEstimatorSettings
 
 #: How long the worker blocks on an empty queue before checking for stop, s.
 POLL_S = 0.1

@@ -3,7 +3,7 @@
 (a) :class:`LatentRegressionUpdater` — Algorithm 1 (Appendix "Online Dynamics Learning"): a
     replay buffer of (history, e_k) pairs; an update moves the adaptive module φ so that
     h(history) regresses to z_k = g(e_k), g frozen. Needs privileged e_k (simulation).
-(b) Section 4.3, no privileged information, lives in :mod:`adnode_ros.training.env_estimator`
+(b) Section 4.3, no privileged information, lives in :mod:`adnode_ros.training.online.env_estimator`
     (an estimate ê of the factors through the frozen g and state net, z̃ = g(ê)): updating
     h's weights on the prediction error let its latents leave g's image, where the state net
     was never trained, and the quadrotor flew off.
