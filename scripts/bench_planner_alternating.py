@@ -48,6 +48,7 @@ def main() -> int:
     ap.add_argument("--pairs", type=int, default=3)
     ap.add_argument("bench_args", nargs="*", help="more bench planner options (after --)")
     args = ap.parse_args()
+    args.work = args.work.resolve()
     before, before_commit, _ = side_tree("before", args.before, args.work)
     after, after_commit, dirty = side_tree("after", args.before, args.work)
     runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "after": []}

@@ -34,8 +34,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 #: The last commit before the one-step / one-episode-driver renovation (issue 29).
 BEFORE = "8f64e78"
-#: Record fields that measure time, not behaviour: not compared.
-TIMING_FIELDS = ("wall_s", "planner_compute_ms_median")
+#: Record fields that measure time, not behaviour: not compared. ``effective_samples_median``
+#: (Table 4 through the graph) is the median of the per-step values the goal monitor hears over
+#: /diagnostics, so which steps it holds depends on timing: two runs of the code before gave
+#: 60.1 and 58.6 for one episode whose trajectory was the same bit for bit.
+TIMING_FIELDS = ("wall_s", "planner_compute_ms_median", "effective_samples_median")
 KINDS7 = ["adnode_p2", "adnode_p1", "fixed_node", "mlp_p1", "mlp_p2", "cadm", "meta"]
 #: name -> the ``adnode`` arguments of one part (``--out`` is added per side).
 PARTS: dict[str, list[str]] = {
@@ -163,6 +166,7 @@ def main() -> int:
     ap.add_argument("--only", choices=("before", "after"), help="run one side, write no report")
     ap.add_argument("--parts", nargs="+", choices=list(PARTS), default=list(PARTS))
     args = ap.parse_args()
+    args.work = args.work.resolve()   # the sides run in their own trees
     sides = [args.only] if args.only else ["before", "after"]
     folders = {side: run_side(side, args.before, args.work, args.parts) for side in sides}
     if args.only:
