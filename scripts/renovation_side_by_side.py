@@ -9,15 +9,18 @@ The "before" code is a detached git worktree of ``--before`` under ``--work``; t
 is this checkout (its HEAD and whether it has uncommitted changes go into the report). Each
 side runs the same ``adnode eval`` commands (:data:`PARTS`) as subprocesses with the side's
 package first on PYTHONPATH and the side's tree as the working directory, one torch thread, and
-keeps its raw records under ``--work/<side>-<commit>/<part>/``; a part whose records exist is
-not run again (delete its folder to re-run it). The report compares the records episode by
+keeps its raw records under ``--work/<side>-src<package tree>/<part>/`` (the git tree of
+src/adnode_ros, so a commit of docs or scripts keeps them); a part whose records exist is not run
+again (delete its folder to re-run it). The report compares the records episode by
 episode: the key is (table file, scenario, model, seed); every field but
 :data:`TIMING_FIELDS` must be equal, floats bit for bit (the JSON text of a float is its
 shortest repr, so equal text is equal bits).
 
 Float32 results are only comparable on one CPU: run both sides on the same machine (the report
 names its CPU). The Table 4 part runs through the ROS graph, whose lock-step waits are wall
-time: run it on a quiet machine (``--parts table4``).
+time: run it on a quiet machine (``--parts table4_goal_graph``). Seen on 2026-12-23: in one of
+three runs of that part on the code after, one episode's trajectory differed (a lock-step wait
+ran out); its re-runs, and two runs of the code before, were equal to each other.
 """
 
 from __future__ import annotations
@@ -78,9 +81,10 @@ def cpu_name() -> str:
 
 
 def side_tree(side: str, before: str, work: Path) -> tuple[Path, str, bool]:
-    """(source tree, commit, dirty) of ``side``: a worktree of ``before`` or this checkout."""
+    """(source tree, commit, dirty) of ``side``: a worktree of ``before`` or this checkout
+    (dirty: uncommitted changes under src/)."""
     if side == "after":
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", "src"))
         return REPO, git("rev-parse", "--short", "HEAD"), dirty
     commit = git("rev-parse", "--short", before)
     tree = work / "trees" / commit
@@ -90,9 +94,18 @@ def side_tree(side: str, before: str, work: Path) -> tuple[Path, str, bool]:
     return tree, commit, False
 
 
+def package_tree(commit: str) -> str:
+    """The git tree of the package at ``commit``: the records' folder is keyed by it, so a
+    commit that changes only docs or scripts keeps them."""
+    return git("rev-parse", "--short", f"{commit}:src/adnode_ros")
+
+
 def run_side(side: str, before: str, work: Path, parts: list[str]) -> Path:
-    tree, commit, _ = side_tree(side, before, work)
-    out = work / f"{side}-{commit}"
+    tree, commit, dirty = side_tree(side, before, work)
+    if dirty:
+        raise SystemExit("uncommitted changes under src/: commit them first (the records are "
+                         "keyed by the package's git tree)")
+    out = work / f"{side}-src{package_tree(commit)}"
     env = {**os.environ, "PYTHONPATH": f"{tree / 'src' / 'adnode_ros'}"
            + (os.pathsep + os.environ["PYTHONPATH"] if os.environ.get("PYTHONPATH") else ""),
            "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "77")}
@@ -173,12 +186,13 @@ def main() -> int:
         return 0
     lines, equal, total = compare(folders["before"], folders["after"], args.parts)
     _, before_commit, _ = side_tree("before", args.before, args.work)
-    _, after_commit, dirty = side_tree("after", args.before, args.work)
+    _, after_commit, _ = side_tree("after", args.before, args.work)
     head = ["# Renovation side by side: the evaluation's records before and after", "",
             f"Made by `python scripts/renovation_side_by_side.py` on "
             f"{datetime.date.today().isoformat()}, one machine: **{cpu_name()}**, "
-            f"{os.cpu_count()} cores, one torch thread per run. Before: `{before_commit}`; "
-            f"after: `{after_commit}`{' (with uncommitted changes)' if dirty else ''}.", "",
+            f"{os.cpu_count()} cores, one torch thread per run. Before: `{before_commit}` "
+            f"(package tree `{package_tree(before_commit)}`); after: `{after_commit}` (package "
+            f"tree `{package_tree(after_commit)}`).", "",
             "Each episode's record is compared field by field; every field but "
             f"{', '.join(f'`{f}`' for f in TIMING_FIELDS)} must be equal (floats bit for bit).",
             "", f"**{equal} of {total} episodes equal.**"]
