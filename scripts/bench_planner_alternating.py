@@ -23,19 +23,24 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from renovation_side_by_side import BEFORE, REPO, cpu_name, side_tree  # noqa: E402
 
-#: A row of bench planner's targets table: | case | ours/floor <= 2.0 | wall | cpu | …
-ROW = re.compile(r"^\| (\w+) +\| ours/floor <= [\d.]+ +\| ([\d.]+) +\| ([\d.]+) +\|")
+#: A row of bench planner's wall-clock table: | case | N | H | floor | ours med | ours p99 |
+#: ours/floor | …
+ROW = re.compile(r"^\| (\w+) +\| \d+ +\| \d+ +\| ([\d.]+) +\| ([\d.]+) +\| [\d.]+ +\| "
+                 r"([\d.]+) +\|")
 
 
-def run(tree: Path, extra: list[str]) -> dict[str, tuple[float, float]]:
-    """One bench run of the code in ``tree``: {case: ours/floor (wall, thread CPU)}."""
+def run(tree: Path, extra: list[str]) -> dict[str, tuple[float, float, float]]:
+    """One bench run of the code in ``tree``: {case: (floor, ours median, ours/floor)}, wall
+    clock, ms."""
     env = {**os.environ, "PYTHONPATH": str(tree / "src" / "adnode_ros")}
     cmd = [sys.executable, "-c", "import sys; from adnode_ros.cli import main; sys.exit(main())",
            "bench", "planner", "--threads", "1", "--no-pytorch-mppi", *extra]
     out = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=True)
     print(out.stdout, flush=True)
-    ratios = {m.group(1): (float(m.group(2)), float(m.group(3)))
-              for line in out.stdout.splitlines() if (m := ROW.match(line))}
+    ratios = {}
+    for line in out.stdout.splitlines():   # the wall-clock table comes first
+        if (m := ROW.match(line)) and m.group(1) not in ratios:
+            ratios[m.group(1)] = tuple(float(m.group(i)) for i in (2, 3, 4))
     if not ratios:
         raise SystemExit(f"no table rows in the output of {' '.join(cmd)}:\n{out.stdout}")
     return ratios
@@ -51,21 +56,22 @@ def main() -> int:
     args.work = args.work.resolve()
     before, before_commit, _ = side_tree("before", args.before, args.work)
     after, after_commit, dirty = side_tree("after", args.before, args.work)
-    runs: dict[str, list[dict[str, tuple[float, float]]]] = {"before": [], "after": []}
+    runs: dict[str, list[dict[str, tuple[float, float, float]]]] = {"before": [], "after": []}
     for i in range(args.pairs):
         for side, tree in (("before", before), ("after", after)):
             print(f"== pair {i + 1}, {side}", flush=True)
             runs[side].append(run(tree, args.bench_args))
     print(f"\n{cpu_name()}, {os.cpu_count()} cores; before {before_commit}, after "
           f"{after_commit}{' (uncommitted changes)' if dirty else ''}; {args.pairs} alternating "
-          "pairs, ours/floor, median of the runs")
-    print("| case | before wall / CPU | after wall / CPU | after / before wall / CPU |")
-    print("|---|---|---|---|")
+          "pairs, wall clock, medians over the runs")
+    print("| case | floor ms before / after | ours ms before / after | ours/floor before / "
+          "after | after / before: ours/floor, ours ms |")
+    print("|---|---|---|---|---|")
     for case in runs["before"][0]:
-        b = [statistics.median(r[case][i] for r in runs["before"]) for i in (0, 1)]
-        a = [statistics.median(r[case][i] for r in runs["after"]) for i in (0, 1)]
-        print(f"| {case} | {b[0]:.2f} / {b[1]:.2f} | {a[0]:.2f} / {a[1]:.2f} | "
-              f"{a[0] / b[0]:.3f} / {a[1] / b[1]:.3f} |")
+        b = [statistics.median(r[case][i] for r in runs["before"]) for i in (0, 1, 2)]
+        a = [statistics.median(r[case][i] for r in runs["after"]) for i in (0, 1, 2)]
+        print(f"| {case} | {b[0]:.2f} / {a[0]:.2f} | {b[1]:.2f} / {a[1]:.2f} | {b[2]:.2f} / "
+              f"{a[2]:.2f} | {a[2] / b[2]:.3f}, {a[1] / b[1]:.3f} |")
     return 0
 
 
