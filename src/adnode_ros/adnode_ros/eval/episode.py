@@ -213,7 +213,8 @@ class EpisodeRunner:
         latent = out[0]
         if self.estimator is not None and latent.history_complete:
             estimate = self.estimator.latent()[0].detach().cpu().double().numpy()
-            self.latents.use_latent(estimate)
+            self.latents.use_latent(estimate)   # as the graph's worker offers it: the core
+            # then answers later stamps without encoding a history nobody reads
             latent = Latent(stamp_ns, estimate.copy(), True)
         return latent
 

@@ -122,7 +122,7 @@ class MPPI:
         ``time`` (s since the episode start, for time-indexed references): :func:`plan_batch`
         of this planner alone. Raises ValueError on a non-finite state."""
         x0 = torch.as_tensor(state, dtype=self.dtype)
-        if x0.dim() != 1 or not bool(torch.isfinite(x0).all()):
+        if x0.dim() != 1:   # (plan_batch checks that it is finite)
             raise ValueError(f"MPPI state must be a finite vector [nx], got {x0.tolist()}")
         return plan_batch([self], x0[None], z, [time])[0]
 
@@ -143,7 +143,8 @@ def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
     by one batched matmul."""
     first = planners[0]
     s = first.settings
-    if any(p.motion_model is not first.motion_model or p.settings != s for p in planners):
+    if len(planners) > 1 and any(p.motion_model is not first.motion_model or p.settings != s
+                                 for p in planners):
         raise ValueError("batched planners must share one motion model and equal settings")
     b, n, h = len(planners), s.num_samples, s.horizon
     x0 = torch.as_tensor(states, dtype=first.dtype)
@@ -164,9 +165,8 @@ def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
             samples = torch.empty(b, n, h, nu, device=first.device, dtype=first.dtype)
             means = torch.stack([p._mean for p in planners])   # [B, H, nu]
             x_samples = x0.repeat_interleave(n, dim=0)          # [B·N, nx]
-            z_samples = z_mean = None if z is None else z
-            if z is not None:
-                z_samples = z.repeat_interleave(n, dim=0)
+            z_mean = z
+            z_samples = None if z is None else z.repeat_interleave(n, dim=0)
             critic = stack_critics([p.critic for p in planners])
         flat = samples.view(b * n, h, -1)
         for _ in range(s.iterations):
