@@ -18,9 +18,7 @@ shortest repr, so equal text is equal bits).
 
 Float32 results are only comparable on one CPU: run both sides on the same machine (the report
 names its CPU). The Table 4 part runs through the ROS graph, whose lock-step waits are wall
-time: run it on a quiet machine (``--parts table4_goal_graph``). Seen on 2026-12-23: in one of
-three runs of that part on the code after, one episode's trajectory differed (a lock-step wait
-ran out); its re-runs, and two runs of the code before, were equal to each other.
+time: run it on a quiet machine (``--parts table4_goal_graph``; :data:`GRAPH_NOTE`).
 """
 
 from __future__ import annotations
@@ -42,6 +40,16 @@ BEFORE = "8f64e78"
 #: /diagnostics, so which steps it holds depends on timing: two runs of the code before gave
 #: 60.1 and 58.6 for one episode whose trajectory was the same bit for bit.
 TIMING_FIELDS = ("wall_s", "planner_compute_ms_median", "effective_samples_median")
+#: What was seen of the graph part (printed in the report).
+GRAPH_NOTE = (
+    "The Table 4 part runs through the lock-step ROS graph, whose waits are wall time. Seen on "
+    "2026-12-23 (AMD EPYC): of five runs of it on the code after, two had episodes (1 and 2 of "
+    "4) in which the planner's lock-step watchdog fired at stamp 0 (the first odometry had not "
+    "reached it 2 s after the first latent) and answered that step with the safe command, so "
+    "those episodes differ from step 0 on; both runs started right after other processes had "
+    "been stopped. The other three runs of the code after, and four of the code before, were "
+    "equal to each other; the records below are from a run on the quiet machine (the start-up "
+    "race is the graph's, not the MPPI step's; left open in the notes).")
 KINDS7 = ["adnode_p2", "adnode_p1", "fixed_node", "mlp_p1", "mlp_p2", "cadm", "meta"]
 #: name -> the ``adnode`` arguments of one part (``--out`` is added per side).
 PARTS: dict[str, list[str]] = {
@@ -195,7 +203,7 @@ def main() -> int:
             f"tree `{package_tree(after_commit)}`).", "",
             "Each episode's record is compared field by field; every field but "
             f"{', '.join(f'`{f}`' for f in TIMING_FIELDS)} must be equal (floats bit for bit).",
-            "", f"**{equal} of {total} episodes equal.**"]
+            "", GRAPH_NOTE, "", f"**{equal} of {total} episodes equal.**"]
     args.out.write_text("\n".join(head + lines) + "\n")
     print(f"{equal} of {total} episodes equal -> {args.out}")
     return 0 if equal == total else 1
