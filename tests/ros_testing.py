@@ -40,11 +40,15 @@ def free_domain(rng: random.Random, low: int = 201, high: int = 232) -> int:
 
 
 def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,
-               poll_s: float = 0.01) -> bool:
+               poll_s: float = 0.01, spin_first: bool = False) -> bool:
     """Spin ``executor`` in steps of ``poll_s`` (wall s) until ``predicate()`` is true or
     ``timeout`` (wall s) passes; returns the predicate's last value. An exception escaping a
-    callback raises here."""
+    callback raises here. ``spin_first``: spin once before the first check, so a process test
+    whose condition already holds still lets discovery and pending messages move on (the
+    system tests' probes)."""
     end = time.monotonic() + timeout
+    if spin_first:
+        executor.spin_once(timeout_sec=poll_s)
     while time.monotonic() < end:
         if predicate():
             return True

@@ -80,7 +80,7 @@ class Probe:
                 self.diag_counts = {kv.key: kv.value for kv in status.values}
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
 
     def newest_stamp(self) -> int:
         return conv.stamp_ns(self.truth[-1][1].header.stamp) if self.truth else -1

@@ -122,7 +122,7 @@ class ReplayProbe:
                                                        msg.pose.position.y)
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
 
     def subscribed(self, topics: list[str], node_names: set[str]) -> bool:
         return all(node_names <= {i.node_name for i in self.node.get_subscriptions_info_by_topic(t)}
@@ -153,7 +153,11 @@ def replay_camera(bag: Path, out_dir: Path, domain: int) -> None:
     try:
         assert probe.spin_until(lambda: probe.subscribed(["/camera/image_raw"],
                                                          {"camera_blob_tracker"})
-                                and probe.subscribed(["/robot/pose"], {"state_estimator"}),
+                                and probe.subscribed(["/robot/pose"], {"state_estimator"})
+                                # the probe's own subscriptions see their publishers: the
+                                # first frame's pose is not lost to discovery
+                                and probe.node.count_publishers("/robot/pose") > 0
+                                and probe.node.count_publishers("/robot/odom") > 0,
                                 timeout=30.0)
         player = NodeProcess("bag_player", {"bag": str(bag), "topics": REPLAYED, **PLAYER},
                              log_dir=logs, env=env)

@@ -75,7 +75,7 @@ class Probe:
                 self.sources.append((time.monotonic(), values["source"]))
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
 
     def steps_after(self, t: float) -> int:
         return sum(1 for at, _, _ in self.applied if at > t)

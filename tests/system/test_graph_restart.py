@@ -76,7 +76,7 @@ class Probe:
                 self.sources.append((time.monotonic(), values["source"]))
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02)
+        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
 
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
