@@ -12,6 +12,13 @@ closed splits, so a killed recorder loses at most its open split. The metadata m
 
 The reader wraps ``rosbags.highlevel.AnyReader``; every problem with a bag is a
 :class:`BagError` naming the path and the problem.
+
+Why this module is longer than the package's 600-line bound (tests/unit/test_package_layout.py
+exempts it by name): the writer, the queued writer the recorder node uses and the reader share
+the bag's on-disk contract — the split naming, the metadata.yaml layout and its atomic rewrite,
+the per-topic QoS strings and the error type — and keeping them in one file keeps that contract
+in one place, so a change to the layout cannot update the writer and miss the reader. Every
+function in it is under the 80-line bound.
 """
 
 from __future__ import annotations

@@ -125,8 +125,15 @@ class OdomFields:
     angular: np.ndarray
 
 
-def state_to_odom_fields(spec: RobotSpec, state: Any) -> OdomFields:
-    """Odometry fields of a state [nx] (via ``spec.state_to_odom``)."""
+def state_to_odom_fields(spec: RobotSpec, state: Any, checked: bool = True) -> OdomFields:
+    """Odometry fields of a state [nx] (via ``spec.state_to_odom``). ``checked``: ValueError
+    on a state or fields that are not finite and QuaternionError on an orientation that is not
+    a unit quaternion (the bags); unchecked, the fields are the state's as they are (the live
+    graph's odometry: its receivers check, so a NaN state reaches the planner, which answers
+    with the safe command)."""
+    if not checked:
+        return OdomFields(*(np.asarray(v, dtype=np.float64)
+                            for v in spec.state_to_odom(np.asarray(state, dtype=np.float64))))
     s = _finite_vector(f"{spec.name} state {spec.state_labels}", state, spec.nx)
     with np.errstate(all="ignore"):   # overflow shows as non-finite fields, checked below
         fields = OdomFields(*(np.asarray(v, dtype=np.float64)
@@ -164,10 +171,14 @@ def unit_quaternion(name: str, values: Any) -> np.ndarray:
 
 
 def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linear: Any,
-                         angular: Any) -> np.ndarray:
+                         angular: Any, checked: bool = True) -> np.ndarray:
     """State [nx] from odometry fields (position [3], quaternion xyzw [4], twist in base_link
     [3] + [3]); ValueError on NaN/Inf or wrong sizes, QuaternionError (a ValueError) on an
-    orientation that is not a unit quaternion (see :func:`unit_quaternion`)."""
+    orientation that is not a unit quaternion (see :func:`unit_quaternion`). Unchecked
+    (``checked=False``, for nodes that only observe), NaN and Inf pass through."""
+    if not checked:
+        return np.asarray(spec.odom_to_state(*(np.asarray(v, dtype=np.float64) for v in (
+            position, orientation, linear, angular))), dtype=np.float64)
     q = unit_quaternion("odometry orientation (x, y, z, w)", orientation)
     p = _finite_vector("odometry position", position, 3)
     lin = _finite_vector("odometry linear velocity", linear, 3)

@@ -23,6 +23,7 @@ from adnode_ros.data.messages import (
     odom_fields_to_state,
     sec_nanosec_to_stamp,
     stamp_to_sec_nanosec,
+    state_to_odom_fields,
     twist_slots,
     unit_quaternion,
     valid_sec_nanosec,
@@ -50,8 +51,10 @@ def stamp_ns(stamp: Time) -> int:
 
 
 def odometry(spec: RobotSpec, state: np.ndarray, stamp: int) -> Odometry:
-    """nav_msgs/Odometry of a state [nx] (frame ``odom``, child ``base_link``)."""
-    pos, quat, lin, ang = spec.state_to_odom(state)
+    """nav_msgs/Odometry of a state [nx] (frame ``odom``, child ``base_link``), its fields
+    unchecked (data/messages.state_to_odom_fields says why)."""
+    f = state_to_odom_fields(spec, state, checked=False)
+    pos, quat, lin, ang = f.position, f.orientation, f.linear, f.angular
     msg = Odometry()
     msg.header.stamp = stamp_msg(stamp)
     msg.header.frame_id = ODOM_FRAME
@@ -81,7 +84,7 @@ def _odom_fields(msg: Odometry) -> tuple[np.ndarray, ...]:
 def state_from_odometry(spec: RobotSpec, msg: Odometry) -> np.ndarray:
     """The state [nx] an Odometry message carries, unchecked (NaN/Inf pass through; for nodes
     that only observe). Nodes that act on it use :func:`checked_state_from_odometry`."""
-    return spec.odom_to_state(*_odom_fields(msg))
+    return odom_fields_to_state(spec, *_odom_fields(msg), checked=False)
 
 
 def checked_state_from_odometry(spec: RobotSpec, msg: Odometry) -> np.ndarray:
@@ -192,7 +195,8 @@ def planned_path(spec: RobotSpec, trajectory: np.ndarray, stamp: int, frame_id: 
     msg.header.frame_id = frame_id
     step_ns = round(spec.dt * NS_PER_S)
     for k, state in enumerate(trajectory):
-        pos, quat, _, _ = spec.state_to_odom(state)
+        f = state_to_odom_fields(spec, state, checked=False)
+        pos, quat = f.position, f.orientation
         ps = PoseStamped()
         ps.header.stamp = stamp_msg(min(stamp + k * step_ns, MAX_STAMP_NS))
         ps.header.frame_id = frame_id
