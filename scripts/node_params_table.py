@@ -8,11 +8,12 @@ tests/node/test_readme_nodes.py checks that docs/nodes.md holds every row.
 from __future__ import annotations
 
 import ast
-import dataclasses
 import importlib
 import sys
 import typing
 from pathlib import Path
+
+from adnode_ros.settings import flat_fields
 
 REPO = Path(__file__).resolve().parents[1]
 NODES_DIR = REPO / "src/adnode_ros/adnode_ros/nodes"
@@ -66,10 +67,8 @@ def param_rows(node: str) -> list[tuple[str, str, str, str]]:
     """(name, type, default, description) of every parameter the node declares."""
     rows = []
     for cls, prefix in declared_settings(node):
-        hints = typing.get_type_hints(cls)
-        for f in dataclasses.fields(cls):
-            rows.append((prefix + f.name, type_name(hints[f.name]), default_text(f.default),
-                         f.metadata.get("doc", "")))
+        for name, tp, default, doc in flat_fields(cls):   # a section's as <section>.<field>
+            rows.append((prefix + name, type_name(tp), default_text(default), doc))
     return rows
 
 

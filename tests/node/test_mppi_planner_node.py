@@ -203,3 +203,20 @@ def test_commands_stay_within_the_bounds(make_graph, ros):
     path = probe.got[PATH][-1]
     assert len(path.poses) == FAST_MPPI["horizon"] + 1 and path.header.frame_id == "odom"
     assert conv.stamp_ns(path.poses[1].header.stamp) - conv.stamp_ns(path.header.stamp) == STEP_NS
+
+
+def test_each_critics_weights_are_parameters_of_their_own(ros, model_dir):
+    """``<critic>.<weight>`` parameters reach that critic's section only; a weight the critic
+    does not have is an unknown parameter."""
+    from adnode_ros.control.mppi import MPPISettings
+    from adnode_ros.settings import SettingsError
+
+    base = {"model_path": str(model_dir), **FAST_MPPI}
+    planner = ros.add(MPPIPlanner(parameter_overrides=[
+        Parameter(k, value=v) for k, v in {**base, "path_critic.w_position": 7.0}.items()]))
+    assert planner.mppi_settings.path_critic.w_position == 7.0
+    assert planner.mppi_settings.goal_critic == MPPISettings().goal_critic
+    assert planner.get_parameter("goal_critic.w_heading").value == 0.5
+    with pytest.raises(SettingsError, match="path_critic.w_quaternion"):
+        MPPIPlanner(parameter_overrides=[
+            Parameter(k, value=v) for k, v in {**base, "path_critic.w_quaternion": 1.0}.items()])

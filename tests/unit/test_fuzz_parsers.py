@@ -32,7 +32,8 @@ from adnode_ros.perception.state_estimator import StateEstimatorSettings
 from adnode_ros.robots import ROBOT_NAMES, get_robot
 from adnode_ros.settings import (
     SettingsError,
-    field_types,
+    as_flat_params,
+    flat_fields,
     from_mapping,
     from_ros_params_file,
 )
@@ -148,7 +149,7 @@ def typed_value(tp):
 @settings(max_examples=300, **FUZZ)
 @given(cls=st.sampled_from(SETTINGS_CLASSES), data=st.data())
 def test_from_mapping_gives_settings_or_a_settings_error(cls, data):
-    types = field_types(cls)
+    types = {name: tp for name, tp, _, _ in flat_fields(cls)}   # a section's as <section>.<f>
     names = list(types)
     keys = data.draw(st.lists(st.one_of(st.sampled_from(names), st.text(max_size=8)),
                               max_size=6, unique=True))
@@ -161,8 +162,7 @@ def test_from_mapping_gives_settings_or_a_settings_error(cls, data):
         assert "fuzz.yaml" in str(exc)
     else:
         assert isinstance(made, cls)
-        assert all(getattr(made, k) == (tuple(v) if isinstance(v, list) else v)
-                   for k, v in mapping.items())
+        assert all(as_flat_params(made)[k] == v for k, v in mapping.items())
 
 
 yaml_text = st.one_of(

@@ -5,7 +5,6 @@ files build the graphs :data:`GRAPHS` describes."""
 from __future__ import annotations
 
 import ast
-import dataclasses
 import importlib.util
 from pathlib import Path
 
@@ -28,7 +27,7 @@ from adnode_ros.graph import (
 )
 from adnode_ros.hardware.sphero_driver_core import SpheroDriverSettings
 from adnode_ros.perception.state_estimator import StateEstimatorSettings
-from adnode_ros.settings import from_mapping
+from adnode_ros.settings import flat_fields, from_mapping
 from adnode_ros.training.online.worker import OnlineLearningSettings
 
 LAUNCH_DIR = Path(__file__).resolve().parents[2] / "src/adnode_ros/launch"
@@ -70,7 +69,7 @@ def test_every_node_exists_and_its_params_files_fill_its_settings(graph):
             continue
         left = dict(params)
         for cls, prefix in NODE_SETTINGS[node.executable]:
-            names = {prefix + f.name for f in dataclasses.fields(cls)}
+            names = {prefix + name for name, _, _, _ in flat_fields(cls)}
             mine = {k[len(prefix):]: left.pop(k) for k in list(left) if k in names}
             from_mapping(cls, mine, source=f"{graph}/{node.executable}")
         assert not left, f"{node.executable}: parameters no settings class declares: {left}"
@@ -133,7 +132,7 @@ def test_the_sphero_graphs_drive_by_random_driver_or_by_the_planner(graph):
     assert planner["mode"] == ("realtime" if graph == "sphero" else "lockstep")
     assert MPPISettings.preset("sphero_goal") == from_mapping(
         MPPISettings, {k: v for k, v in planner.items()
-                       if k in {f.name for f in dataclasses.fields(MPPISettings)}})
+                       if k in {name for name, _, _, _ in flat_fields(MPPISettings)}})
 
 
 def test_only_the_diffdrive_and_sphero_graphs_have_a_driver_choice():

@@ -68,7 +68,11 @@ def test_every_params_file_is_a_preset():
     ({"device": "tpu"}, ["device"]),
     ({"action_low": [0.0]}, ["action_low"]),
     ({"action_low": [1.0, 1.0], "action_high": [0.0, 0.0]}, ["exceeds"]),
-    ({"w_heading": -1.0}, ["weights"]),
+    ({"goal_critic.w_heading": -1.0}, ["weights", "w_heading"]),
+    ({"goal_critic": {"slow_radius": 0.0}}, ["slow_radius", "> 0"]),
+    ({"path_critic.w_quaternion": 1.0}, ["path_critic.w_quaternion", "path_critic.w_position"]),
+    ({"w_heading": 0.5}, ["unknown", "w_heading"]),
+    ({"quadrotor_critic": 5.0}, ["quadrotor_critic", "mapping"]),
     ({"robot": "tank"}, ["tank"]),
 ])
 def test_bad_settings_name_the_parameter(mapping, words):

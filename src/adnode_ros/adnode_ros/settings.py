@@ -57,6 +57,41 @@ def field_types(cls) -> dict[str, Any]:
     return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
 
 
+def is_section(tp: Any) -> bool:
+    """Whether the field type ``tp`` is a settings class of its own (a section: its fields are
+    the parameters ``<field>.<name>``, e.g. one critic's weights)."""
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def flat_fields(cls, prefix: str = "") -> list[tuple[str, Any, Any, str]]:
+    """(parameter name, type, default, doc) of every parameter of ``cls``, a section's fields
+    named ``<section>.<field>`` (as ROS names nested parameters), in field order."""
+    out = []
+    types = field_types(cls)
+    for f in dataclasses.fields(cls):
+        if is_section(types[f.name]):
+            out += flat_fields(types[f.name], f"{prefix}{f.name}.")
+        else:
+            out.append((prefix + f.name, types[f.name], f.default, f.metadata.get("doc", "")))
+    return out
+
+
+def _nested(mapping: dict[Any, Any], sections: set[str]) -> dict[Any, Any]:
+    """``mapping`` with each dotted key of a section (``goal_critic.w_velocity``: a ``-p``
+    override, a declared ROS parameter) folded into that section's mapping
+    (``{goal_critic: {w_velocity: …}}``: a params file's layout); other keys as they are."""
+    out: dict[Any, Any] = {}
+    for key, value in mapping.items():
+        head, _, rest = key.partition(".") if isinstance(key, str) else (key, "", "")
+        if rest and head in sections and isinstance(out.get(head, {}), dict):
+            out[head] = {**out.get(head, {}), rest: value}
+        elif key in sections and isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**value, **out[key]}
+        else:
+            out[key] = value
+    return out
+
+
 def coerce(value: Any, tp: Any, where: str) -> Any:
     """Check ``value`` against the field type ``tp`` (bool, int, float, str, tuple[float, ...],
     tuple[int, ...], tuple[str, ...]) and return it converted; SettingsError otherwise."""
@@ -87,22 +122,42 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
     raise SettingsError(f"{where}: unsupported settings type {tp!r}")
 
 
-def from_mapping(cls: type[T], mapping: dict[str, Any], source: str = "settings") -> T:
-    """Build ``cls`` from ``mapping``; unknown keys and ill-typed values raise SettingsError."""
+def from_mapping(cls: type[T], mapping: dict[str, Any], source: str = "settings",
+                 prefix: str = "") -> T:
+    """Build ``cls`` from ``mapping``; unknown keys and ill-typed values raise SettingsError.
+    A section field (:func:`is_section`) takes a mapping of its own or dotted keys
+    (``goal.w_velocity``); ``prefix`` names the section being read in errors."""
     types = field_types(cls)
     if not isinstance(mapping, dict):
-        raise SettingsError(f"{source}: expected a mapping of parameters, got {mapping!r}")
+        what = f"section {prefix.rstrip('.')!r}" if prefix else "parameters"
+        raise SettingsError(f"{source}: expected a mapping of {what}, got {mapping!r}")
+    mapping = _nested(mapping, {k for k, tp in types.items() if is_section(tp)})
     unknown = sorted((k for k in mapping if k not in types), key=str)
     if unknown:
-        names = ", ".join(k if isinstance(k, str) and k.isprintable() and k else repr(k)
+        names = ", ".join(prefix + k if isinstance(k, str) and k.isprintable() and k else repr(k)
                           for k in unknown)
         raise SettingsError(f"{source}: unknown parameter(s) {names}; "
-                            f"known: {', '.join(types)}")
-    values = {k: coerce(v, types[k], f"{source}: parameter {k!r}") for k, v in mapping.items()}
+                            f"known: {', '.join(prefix + k for k in types)}")
+    values = {k: from_mapping(types[k], v, source, f"{prefix}{k}.") if is_section(types[k])
+              else coerce(v, types[k], f"{source}: parameter {prefix + k!r}")
+              for k, v in mapping.items()}
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:
         raise SettingsError(f"{source}: {exc}") from exc
+
+
+def as_flat_params(settings: Any) -> dict[str, Any]:
+    """The parameters of a settings object by their ROS names (a section's fields as
+    ``<section>.<field>``; tuples as lists), e.g. as ``-p`` overrides or a params file."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        if is_section(type(value)):
+            out.update({f"{f.name}.{k}": v for k, v in as_flat_params(value).items()})
+        else:
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+    return out
 
 
 def read_ros_params_file(path: str | Path, node_name: str) -> dict[str, Any]:

@@ -17,11 +17,7 @@ mppi_planner:
     dtype: float32
     action_low: [-2.0, -2.0, -2.0, -0.5]
     action_high: [2.0, 2.0, 2.0, 0.5]
-    w_position: 10.0
-    w_velocity: 0.3
-    w_heading: 0.0
-    w_quaternion: 5.0
-    goal_speed: 0.6
-    slow_radius: 0.3
-    heading_fade_radius: 0.05
-    path_speed: 0.3
+    quadrotor_critic:  # this task's critic (control/mppi/cost_weights.py)
+      w_position: 10.0
+      w_quaternion: 5.0
+      w_velocity: 0.3

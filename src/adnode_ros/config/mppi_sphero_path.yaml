@@ -17,11 +17,8 @@ mppi_planner:
     dtype: float32
     action_low: [-1.0, -0.3]
     action_high: [1.0, 0.3]
-    w_position: 100.0
-    w_velocity: 1.0
-    w_heading: 0.5
-    w_quaternion: 0.0
-    goal_speed: 0.6
-    slow_radius: 0.3
-    heading_fade_radius: 0.05
-    path_speed: 0.3
+    path_critic:  # this task's critic (control/mppi/cost_weights.py)
+      w_position: 100.0
+      w_velocity: 1.0
+      w_heading: 0.5
+      path_speed: 0.3

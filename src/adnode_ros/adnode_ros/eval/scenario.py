@@ -210,7 +210,7 @@ class Scenario:
     @staticmethod
     def default_path_limit(path: PolylinePath, settings: MPPISettings) -> int:
         """2·L / (v_ref·dt) control steps (about 750 for the stadium at 0.3 m/s)."""
-        return math.ceil(2.0 * path.length / (settings.path_speed * get_robot("diffdrive").dt))
+        return math.ceil(2.0 * path.length / (settings.path_critic.path_speed * get_robot("diffdrive").dt))
 
 
 def build_field(spec: FieldSpec) -> FrictionField:

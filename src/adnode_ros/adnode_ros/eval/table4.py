@@ -86,7 +86,7 @@ GOAL_START_Y = 0.35
 #: Path tracking: the planner's reference speed (the sphero_path preset's path_speed, m/s), the
 #: lap's step limit (2 × the lap time, as docs/architecture.md's) and the start perturbation (m,
 #: rad).
-PATH_SPEED = MPPISettings.preset("sphero_path").path_speed
+PATH_SPEED = MPPISettings.preset("sphero_path").path_critic.path_speed
 PATH_STEPS = math.ceil(2.0 * 2.0 * math.pi * SPHERO_CIRCLE_RADIUS / PATH_SPEED / DT)
 PATH_START = (0.0, SPHERO_CIRCLE_RADIUS, math.pi)
 PATH_START_JITTER = (0.02, 0.1)

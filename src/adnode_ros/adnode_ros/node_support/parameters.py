@@ -4,7 +4,6 @@ node_support/model_location.py)."""
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import typing
 from typing import TypeVar
@@ -14,7 +13,14 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from adnode_ros.settings import SettingsError, coerce, field_types, read_ros_params_file, read_yaml
+from adnode_ros.settings import (
+    SettingsError,
+    coerce,
+    flat_fields,
+    from_mapping,
+    read_ros_params_file,
+    read_yaml,
+)
 
 T = TypeVar("T")
 
@@ -92,20 +98,18 @@ def _ros_type(tp) -> int:
 
 
 def declare_settings(node: Node, cls: type[T], prefix: str = "") -> T:
-    """Declare every field of ``cls`` as parameter ``prefix + name`` with its doc as the
-    descriptor, and return ``cls`` filled from the parameters.
+    """Declare every parameter of ``cls`` (a section's fields as ``<section>.<field>``,
+    settings.flat_fields) as parameter ``prefix + name`` with its doc as the descriptor, and
+    return ``cls`` filled from the parameters.
 
     Raises SettingsError naming the parameter when an override has the wrong type, when the
     values are invalid for ``cls``, or when an override names no declared parameter.
     """
-    types = field_types(cls)
     values = {}
-    for f in dataclasses.fields(cls):
-        name = prefix + f.name
-        tp = types[f.name]
-        descriptor = ParameterDescriptor(name=name, type=_ros_type(tp),
-                                         description=f.metadata.get("doc", ""))
-        default = list(f.default) if isinstance(f.default, tuple) else f.default
+    for field_name, tp, field_default, doc in flat_fields(cls):
+        name = prefix + field_name
+        descriptor = ParameterDescriptor(name=name, type=_ros_type(tp), description=doc)
+        default = list(field_default) if isinstance(field_default, tuple) else field_default
         if default == []:  # an empty list cannot tell rclpy its element type
             default = Parameter.Type(descriptor.type)
         try:
@@ -116,12 +120,9 @@ def declare_settings(node: Node, cls: type[T], prefix: str = "") -> T:
         value = param.value
         if typing.get_origin(tp) is tuple:
             value = [] if value is None else list(value)
-        values[f.name] = coerce(value, tp, f"{origin(node, [name])}node {node.get_name()}: "
-                                f"parameter {name!r}")
-    try:
-        return cls(**values)
-    except (TypeError, ValueError) as exc:
-        raise SettingsError(f"node {node.get_name()}: {exc}") from exc
+        values[field_name] = coerce(value, tp, f"{origin(node, [name])}node "
+                                    f"{node.get_name()}: parameter {name!r}")
+    return from_mapping(cls, values, source=f"node {node.get_name()}")
 
 
 def reject_unknown_parameters(node: Node) -> None:

@@ -206,10 +206,11 @@ class GoalCritic:
 
     @classmethod
     def from_settings(cls, settings: MPPISettings, goal: Sequence[float]) -> GoalCritic:
-        """J1 with the weights, device and dtype of ``settings``."""
-        return cls(goal, settings.w_velocity, settings.w_heading, settings.goal_speed,
-                   settings.slow_radius, settings.heading_fade_radius, settings.torch_device,
-                   settings.torch_dtype, PlanarLayout.for_robot(settings.robot))
+        """J1 with ``settings.goal_critic``'s weights and the device and dtype of ``settings``."""
+        w = settings.goal_critic
+        return cls(goal, w.w_velocity, w.w_heading, w.goal_speed, w.slow_radius,
+                   w.heading_fade_radius, settings.torch_device, settings.torch_dtype,
+                   PlanarLayout.for_robot(settings.robot))
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
         """Nothing to prepare: the goal is fixed."""
@@ -249,7 +250,6 @@ class PathCritic:
                  w_velocity: float, w_heading: float, path_speed: float,
                  device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32,
                  layout: PlanarLayout = DIFFDRIVE_LAYOUT) -> None:
-        # (the goal critic's attribute assignments again: the two critics share weights' names)
         self.path = path
         self.layout = layout
         self.w_position = w_position
@@ -262,11 +262,12 @@ class PathCritic:
 
     @classmethod
     def from_settings(cls, settings: MPPISettings, path: PolylinePath) -> PathCritic:
-        """J2 with the horizon, weights, device and dtype of ``settings``."""
-        return cls(path, settings.horizon, get_robot(settings.robot).dt, settings.w_position,
-                   settings.w_velocity, settings.w_heading, settings.path_speed,
-                   settings.torch_device, settings.torch_dtype,
-                   PlanarLayout.for_robot(settings.robot))
+        """J2 with ``settings.path_critic``'s weights and the horizon, device and dtype of
+        ``settings``."""
+        w = settings.path_critic
+        return cls(path, settings.horizon, get_robot(settings.robot).dt, w.w_position,
+                   w.w_velocity, w.w_heading, w.path_speed, settings.torch_device,
+                   settings.torch_dtype, PlanarLayout.for_robot(settings.robot))
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
         """References [H+1] ahead of the path point closest to ``state`` [nx]."""
@@ -333,10 +334,12 @@ class QuadrotorCritic:
     @classmethod
     def from_settings(cls, settings: MPPISettings,
                       reference: PositionReference) -> QuadrotorCritic:
-        """J3 with the horizon, weights, device and dtype of ``settings``."""
-        return cls(reference, settings.horizon, get_robot(settings.robot).dt,
-                   settings.w_position, settings.w_quaternion, device=settings.torch_device,
-                   dtype=settings.torch_dtype, w_velocity=settings.w_velocity)
+        """J3 with ``settings.quadrotor_critic``'s weights and the horizon, device and dtype of
+        ``settings``."""
+        w = settings.quadrotor_critic
+        return cls(reference, settings.horizon, get_robot(settings.robot).dt, w.w_position,
+                   w.w_quaternion, device=settings.torch_device, dtype=settings.torch_dtype,
+                   w_velocity=w.w_velocity)
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
         """Reference positions (and, with w_v > 0, velocities) at ``time`` + k·dt, k = 0..H."""
@@ -379,8 +382,8 @@ class MSDCritic:
 
     @classmethod
     def from_settings(cls, settings: MPPISettings, goal: float = 0.0) -> MSDCritic:
-        """The mass-spring-damper cost with the weights of ``settings``."""
-        return cls(settings.w_position, settings.w_velocity, goal)
+        """The mass-spring-damper cost with ``settings.msd_critic``'s weights."""
+        return cls(settings.msd_critic.w_position, settings.msd_critic.w_velocity, goal)
 
     def prepare(self, state: torch.Tensor, time: float) -> None:
         """Nothing to prepare: the goal is fixed."""

@@ -6,7 +6,9 @@ Each preset is defined once, in ``config/mppi_<preset>.yaml`` (node ``mppi_plann
 planner node loads that file and :meth:`MPPISettings.preset` reads it; the reasons for the values
 are below.
 
-Cost weights (the paper gives none; the same for every dynamics model of a task):
+Cost weights (the paper gives none; the same for every dynamics model of a task), each critic's
+own section of the settings (control/mppi/cost_weights.py: ``goal_critic.*``, ``path_critic.*``,
+``quadrotor_critic.*``, ``msd_critic.*``):
 
 * Diff-drive goal (J1): ``w_velocity`` = 1 s²/m², ``w_heading`` = 0.5 1/rad². A heading error of
   0.3 rad costs what a speed error of 0.2 m/s costs, so the robot turns toward the goal before it
@@ -74,8 +76,19 @@ from typing import Any
 
 import torch
 
+from adnode_ros.control.mppi.cost_weights import (
+    GoalWeights,
+    MSDWeights,
+    PathWeights,
+    QuadrotorWeights,
+)
 from adnode_ros.robots.registry import get_robot
-from adnode_ros.settings import from_ros_params_file, package_config_dir, setting
+from adnode_ros.settings import (
+    as_flat_params,
+    from_ros_params_file,
+    package_config_dir,
+    setting,
+)
 
 #: The ROS node that loads these settings (``config/mppi_<preset>.yaml``).
 NODE_NAME = "mppi_planner"
@@ -105,16 +118,10 @@ class MPPISettings:
     dtype: str = setting("float32", "tensor dtype: float32 | float64")
     action_low: tuple[float, ...] = setting((), "lower action bounds [nu]; empty = robot spec")
     action_high: tuple[float, ...] = setting((), "upper action bounds [nu]; empty = robot spec")
-    w_position: float = setting(0.0, "w_p, weight of the squared position error (1/m²)")
-    w_velocity: float = setting(1.0, "w_v, weight of the squared speed error (s²/m²)")
-    w_heading: float = setting(0.5, "w_θ, weight of the squared wrapped heading error (1/rad²)")
-    w_quaternion: float = setting(0.0, "w_q, weight of 1 − (qᵀq_ref)² (quadrotor)")
-    goal_speed: float = setting(0.6, "goal reaching: reference speed far from the goal, m/s")
-    slow_radius: float = setting(0.3, "goal reaching: distance (m) inside which the reference "
-                                 "speed falls linearly to zero at the goal")
-    heading_fade_radius: float = setting(0.05, "goal reaching: distance (m) inside which the "
-                                         "heading weight falls linearly to zero at the goal")
-    path_speed: float = setting(0.3, "path tracking: reference speed v_ref along the path, m/s")
+    goal_critic: GoalWeights = setting(GoalWeights(), "J1's weights (goal reaching)")
+    path_critic: PathWeights = setting(PathWeights(), "J2's weights (path tracking)")
+    quadrotor_critic: QuadrotorWeights = setting(QuadrotorWeights(), "J3's weights (hover, circle)")
+    msd_critic: MSDWeights = setting(MSDWeights(), "the mass-spring-damper's cost weights")
 
     def __post_init__(self) -> None:
         spec = get_robot(self.robot)
@@ -137,11 +144,6 @@ class MPPISettings:
         low, high = self.bounds
         if any(lo > hi for lo, hi in zip(low, high)):
             raise ValueError(f"action_low {low} exceeds action_high {high}")
-        weights = (self.w_position, self.w_velocity, self.w_heading, self.w_quaternion)
-        if min(weights) < 0.0:
-            raise ValueError(f"cost weights must be >= 0, got {weights}")
-        if min(self.slow_radius, self.heading_fade_radius) <= 0.0:
-            raise ValueError("slow_radius and heading_fade_radius must be > 0")
 
     @property
     def bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -172,9 +174,9 @@ class MPPISettings:
         return dataclasses.replace(base, **overrides) if overrides else base
 
     def as_params(self) -> dict[str, Any]:
-        """Field values as ROS parameters (tuples as lists), e.g. to write a params file."""
-        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
-                for f in dataclasses.fields(self)}
+        """The settings as ROS parameters by name (each critic's weights ``<critic>.<name>``,
+        tuples as lists), e.g. as ``-p`` overrides or to write a params file."""
+        return as_flat_params(self)
 
 
 @functools.cache
