@@ -122,11 +122,14 @@ class RawStore:
             os.fsync(f.fileno())
 
 
+#: The record fields of :func:`settings_key`, in order.
+SETTINGS_KEY = ("scenario", "seed", "step_limit", "num_samples", "checkpoint")
+
+
 def settings_key(record: dict[str, Any]) -> tuple:
     """What makes two records the same episode of the same settings: (scenario, seed, step
     limit, sample count, checkpoint digest)."""
-    return (record["scenario"], record["seed"], record["step_limit"], record["num_samples"],
-            record["checkpoint"])
+    return tuple(record[name] for name in SETTINGS_KEY)
 
 
 def episode_key(record: dict[str, Any]) -> tuple:

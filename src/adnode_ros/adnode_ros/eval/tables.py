@@ -48,6 +48,7 @@ from adnode_ros.eval.online import (
 from adnode_ros.eval.scenario import Scenario, load_scenario, scenario_dir
 from adnode_ros.eval.table_records import (
     CHECKPOINT_FILES,
+    SETTINGS_KEY,
     Job,
     RawStore,
     episode_key,
@@ -344,14 +345,18 @@ class JobRunner:
         return self.records()
 
     def records(self) -> list[dict[str, Any]]:
-        """The newest record of every (model, episode key) the jobs want."""
-        wanted = {job.key(seed, self._digest(job), self.threads)
+        """The newest record of every (model, episode key) the jobs want. With
+        ``summary_only`` the batch and thread count an episode ran under do not matter (the
+        summary is of what is recorded, e.g. episodes from before the thread count was
+        recorded): the newest record of each (model, :func:`settings_key`)."""
+        n = len(SETTINGS_KEY) if self.options.summary_only else None
+        wanted = {job.key(seed, self._digest(job), self.threads)[:n]
                   for job in self.jobs for seed in job.seeds}
         latest: dict[tuple, dict[str, Any]] = {}
         for model in self.done:
             for record in self.store.load(model):
-                if episode_key(record) in wanted:
-                    latest[(record["model"], *episode_key(record))] = record
+                if episode_key(record)[:n] in wanted:
+                    latest[(record["model"], *episode_key(record)[:n])] = record
         return list(latest.values())
 
 
