@@ -33,6 +33,7 @@ from pathlib import Path
 
 import pytest
 from adnode_ros.cluster import ray_missing
+from ros_testing import wait_for_log
 
 HERE = Path(__file__).resolve().parent
 #: The venv's ``ray`` command (next to the test's Python).
@@ -180,13 +181,10 @@ def _log_tail(path: Path, lines: int = 20) -> str:
 
 def _wait_started(proc: subprocess.Popen, log: Path, what: str) -> None:
     """Until ``ray start --block`` says the node runs (or it exited: a failure)."""
-    deadline = time.monotonic() + UP_TIMEOUT_S
-    while "Ray runtime started" not in (log.read_text(errors="replace") if log.exists()
-                                        else ""):
-        assert proc.poll() is None, f"{what} exited {proc.returncode}:\n{_log_tail(log)}"
-        assert time.monotonic() < deadline, f"{what} not up in {UP_TIMEOUT_S} s:\n" \
-            f"{_log_tail(log)}"
-        time.sleep(0.2)
+    exited = lambda: "" if proc.poll() is None else \
+        f"{what} exited {proc.returncode}:\n{_log_tail(log)}"   # noqa: E731
+    assert wait_for_log(log, "Ray runtime started", UP_TIMEOUT_S, exited, poll_s=0.2), \
+        f"{what} not up in {UP_TIMEOUT_S} s:\n{_log_tail(log)}"
 
 
 @contextmanager

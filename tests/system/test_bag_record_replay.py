@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import signal
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
@@ -23,9 +22,7 @@ from adnode_ros.robots import get_robot
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_testing import spin_until
+from ros_testing import ProbeNode
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
@@ -44,8 +41,6 @@ DRIVE_BEFORE_KILL_S = 2.6
 MAX_LOST_S = 1.5
 DISCOVERY_TIMEOUT_S = 30.0
 #: Replayed bursts must not overflow a queue on a loaded machine: deep reliable queues.
-DEEP_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
 PLAYER = {"wait_for_subscribers_s": DISCOVERY_TIMEOUT_S, "start_delay_s": 0.5,
           "queue_depth": 200}
 #: The timing check replays at half speed and looks at the second half of the bag, after any
@@ -53,34 +48,26 @@ PLAYER = {"wait_for_subscribers_s": DISCOVERY_TIMEOUT_S, "start_delay_s": 0.5,
 TIMING_RATE = 0.5
 
 
-@dataclass
-class Probe:
+class Probe(ProbeNode):
     """The test's node: drives the bridge and records what it hears."""
 
-    node: object
-    ex: SingleThreadedExecutor
-    truth: list[tuple[float, Odometry]] = field(default_factory=list)
-    applied: list[TwistStamped] = field(default_factory=list)
-    clock: list[int] = field(default_factory=list)
-    diag_counts: dict[str, str] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        n = self.node
-        n.create_subscription(Odometry, "/sim/ground_truth",
-                              lambda m: self.truth.append((time.monotonic(), m)), DEEP_QOS)
-        n.create_subscription(TwistStamped, "/cmd_applied", self.applied.append, DEEP_QOS)
-        n.create_subscription(Clock, "/clock",
-                              lambda m: self.clock.append(conv.stamp_ns(m.clock)), DEEP_QOS)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, LOCKSTEP_QOS)
-        self.cmd = n.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
+    def __init__(self) -> None:
+        super().__init__("record_replay_probe")
+        self.truth: list[tuple[float, Odometry]] = []
+        self.applied: list[TwistStamped] = []
+        self.clock: list[int] = []
+        self.diag_counts: dict[str, str] = {}
+        self.listen(Odometry, "/sim/ground_truth",
+                    lambda m: self.truth.append((time.monotonic(), m)))
+        self.listen(TwistStamped, "/cmd_applied", self.applied.append)
+        self.listen(Clock, "/clock", lambda m: self.clock.append(conv.stamp_ns(m.clock)))
+        self.listen(DiagnosticArray, "/diagnostics", self._on_diag, LOCKSTEP_QOS)
+        self.cmd = self.node.create_publisher(Twist, "/cmd_vel", LOCKSTEP_QOS)
 
     def _on_diag(self, msg) -> None:
         for status in msg.status:
             if status.name == "bag_recorder":
                 self.diag_counts = {kv.key: kv.value for kv in status.values}
-
-    def spin_until(self, predicate, timeout: float = 10.0) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
 
     def newest_stamp(self) -> int:
         return conv.stamp_ns(self.truth[-1][1].header.stamp) if self.truth else -1
@@ -93,19 +80,15 @@ class Probe:
         return self.newest_stamp()
 
     def recorder_subscribed(self, topics) -> bool:
-        return all(any(i.node_name == "bag_recorder"
-                       for i in self.node.get_subscriptions_info_by_topic(t)) for t in topics)
+        return self.subscribed(topics, {"bag_recorder"})
 
 
 @pytest.fixture()
 def probe(domain):
     rclpy.init(domain_id=domain)
-    node = rclpy.create_node("record_replay_probe")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    yield Probe(node, ex)
-    ex.shutdown()
-    node.destroy_node()
+    probe = Probe()
+    yield probe
+    probe.close()
     rclpy.try_shutdown()
 
 

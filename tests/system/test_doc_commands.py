@@ -6,16 +6,14 @@ docs has to be sorted into one."""
 from __future__ import annotations
 
 import os
-import random
 import re
 import shlex
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
-from ros_testing import free_domain
+from ros_testing import wait_for_log
 
 REPO = Path(__file__).resolve().parents[2]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -104,12 +102,11 @@ def test_every_doc_command_is_run_or_has_a_reason():
 
 @pytest.mark.parametrize("doc,command", [(f, c) for f, c in COMMANDS if c.startswith(RUN)],
                          ids=lambda v: v if v.endswith(".md") else v.split()[0].split("/")[-1])
-def test_the_doc_command_runs(doc, command, tmp_path):
+def test_the_doc_command_runs(doc, command, tmp_path, domain):
     line = command.split("  #")[0].strip()
     if "out/demo/bag" in line and not (REPO / "out/demo/bag/metadata.yaml").is_file():
         pytest.skip("needs the demo's bag (the README's first command records out/demo/bag)")
-    env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(random.Random(f"{os.getpid()}-{line}"))),
-           "ROS_LOG_DIR": str(tmp_path / "ros_log")}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_LOG_DIR": str(tmp_path / "ros_log")}
     up = next((text for prefix, text in UNTIL_CTRL_C.items() if line.startswith(prefix)), None)
     log = tmp_path / "out.log"
     with open(log, "w") as out:
@@ -117,10 +114,10 @@ def test_the_doc_command_runs(doc, command, tmp_path):
                                 stderr=subprocess.STDOUT)
     try:
         if up is not None:
-            deadline = time.monotonic() + RUN_TIMEOUT_S
-            while up not in log.read_text() and proc.poll() is None:
-                assert time.monotonic() < deadline, f"{line}: not up in {RUN_TIMEOUT_S} s"
-                time.sleep(0.2)
+            assert wait_for_log(log, up, RUN_TIMEOUT_S, poll_s=0.2, exited=lambda: "" if proc.poll()
+                                is None else f"{line}: exited {proc.returncode} before "
+                                f"{up!r}\n{log.read_text()[-3000:]}"), \
+                f"{line}: not up in {RUN_TIMEOUT_S} s"
             proc.send_signal(signal.SIGINT)
         code = proc.wait(RUN_TIMEOUT_S)
     finally:

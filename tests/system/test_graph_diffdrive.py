@@ -30,9 +30,7 @@ from adnode_ros.launching import NodeProcess
 from adnode_ros.node_support import rclpy_messages as conv
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_testing import free_domain, spin_until
+from ros_testing import ProbeNode, free_domain
 
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED_MODEL = REPO / "models/diffdrive/adnode_p2"
@@ -47,8 +45,6 @@ POSE_TOLERANCE_M = 1e-6
 REPLAYED = ["/camera/image_raw", "/camera/camera_info", "/clock"]
 #: Frames that may be between the tracker and the estimator when Ctrl-C reaches both at once.
 IN_FLIGHT_FRAMES = 2
-DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
 #: Quarter speed: the tracker's keep-last-10 queue must not overflow on a loaded 2-core
 #: machine (at half speed one frame of 252 was dropped once with the load average at 5).
 PLAYER = {"wait_for_subscribers_s": 30.0, "start_delay_s": 0.5, "queue_depth": 200,
@@ -103,30 +99,20 @@ def check_plumbing(run: GoalRun, bag: Path | None) -> None:
         steps, {t: len(v) for t, v in stamps.items()})
 
 
-class ReplayProbe:
+class ReplayProbe(ProbeNode):
     """Listens to the fresh tracker and estimator during the replay."""
 
     def __init__(self) -> None:
-        self.node = rclpy.create_node("graph_replay_probe")
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
+        super().__init__("graph_replay_probe")
         self.poses: dict[int, tuple[float, float]] = {}
         self.odom: list[int] = []
-        self.node.create_subscription(PoseStamped, "/robot/pose", self._on_pose, DEEP_QOS)
-        self.node.create_subscription(
-            Odometry, "/robot/odom",
-            lambda m: self.odom.append(conv.stamp_ns(m.header.stamp)), DEEP_QOS)
+        self.listen(PoseStamped, "/robot/pose", self._on_pose)
+        self.listen(Odometry, "/robot/odom",
+                    lambda m: self.odom.append(conv.stamp_ns(m.header.stamp)))
 
     def _on_pose(self, msg: PoseStamped) -> None:
         self.poses[conv.stamp_ns(msg.header.stamp)] = (msg.pose.position.x,
                                                        msg.pose.position.y)
-
-    def spin_until(self, predicate, timeout: float) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
-
-    def subscribed(self, topics: list[str], node_names: set[str]) -> bool:
-        return all(node_names <= {i.node_name for i in self.node.get_subscriptions_info_by_topic(t)}
-                   for t in topics)
 
 
 def replay_camera(bag: Path, out_dir: Path, domain: int) -> None:
@@ -168,7 +154,7 @@ def replay_camera(bag: Path, out_dir: Path, domain: int) -> None:
     finally:
         for proc in procs:
             proc.stop()
-        probe.node.destroy_node()
+        probe.close()
         rclpy.try_shutdown()
     common = sorted(set(recorded_poses) & set(probe.poses))
     assert len(common) == len(recorded_poses), \

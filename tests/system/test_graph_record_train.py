@@ -6,41 +6,28 @@ trains on that bag (issue 15). The bag is one trajectory (one endless episode)."
 from __future__ import annotations
 
 import os
-import random
 import signal
 import subprocess
 import sys
-import time
 
 import rclpy
 import yaml
 from adnode_ros.data.bag_io import BagReader
-from adnode_ros.node_support import rclpy_messages as conv
-from geometry_msgs.msg import TwistStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from ros_testing import CommandProbe
 
 #: Steps recorded: a few hundred, so a held-out time segment still holds whole windows of
 #: history 5 + horizon 20.
 STEPS = 250
 START_TIMEOUT_S = 300.0
-DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
 
 
-def test_a_bag_recorded_by_the_random_driver_graph_trains(tmp_path):
-    domain = random.Random(f"{os.getpid()}-record_train").randint(201, 232)
+def test_a_bag_recorded_by_the_random_driver_graph_trains(tmp_path, domain):
     bridge = tmp_path / "bridge.yaml"
     bridge.write_text(yaml.safe_dump({"sim_bridge": {"ros__parameters": {
         "camera_width": 320, "camera_height": 240, "lockstep_wait_s": 0.25}}}))
     bag = tmp_path / "bag"
     rclpy.init(domain_id=domain)
-    node = rclpy.create_node("record_train_probe")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    applied: list[int] = []
-    node.create_subscription(TwistStamped, "/cmd_applied",
-                             lambda m: applied.append(conv.stamp_ns(m.header.stamp)), DEEP_QOS)
+    probe = CommandProbe("record_train_probe")
     out = tmp_path / "graph.out"
     with out.open("w") as stdout:
         graph = subprocess.Popen(
@@ -51,16 +38,15 @@ def test_a_bag_recorded_by_the_random_driver_graph_trains(tmp_path):
             env={**os.environ, "ROS_DOMAIN_ID": str(domain)},
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        end = time.monotonic() + START_TIMEOUT_S
-        while len(applied) < STEPS and time.monotonic() < end and graph.poll() is None:
-            ex.spin_once(timeout_sec=0.05)
-        assert len(applied) >= STEPS, out.read_text()
+        probe.spin_until(lambda: len(probe.applied) >= STEPS or graph.poll() is not None,
+                         START_TIMEOUT_S)
+        assert len(probe.applied) >= STEPS, out.read_text()
         graph.send_signal(signal.SIGINT)
         assert graph.wait(90) == 0, out.read_text()
     finally:
         if graph.poll() is None:
             graph.kill()
-        node.destroy_node()
+        probe.close()
         rclpy.try_shutdown()
     with BagReader(bag) as reader:
         topics = reader.topics

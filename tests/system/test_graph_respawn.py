@@ -22,16 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-import rclpy.context
 import yaml
 from adnode_ros.dynamics import CheckpointError, load_model
-from adnode_ros.node_support import rclpy_messages as conv
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_testing import spin_until
-from rosgraph_msgs.msg import Clock
+from ros_testing import CommandProbe, wait_for_log
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = REPO / "models/diffdrive/adnode_p2"
@@ -43,49 +36,18 @@ RESPAWN_DELAY_S = 1.0
 #: Wall seconds a (re)started graph or planner may take to load and plan on a loaded machine.
 START_TIMEOUT_S = 180.0
 RESTART_TIMEOUT_S = 120.0
-DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
 PID = r"{node} \(pid (\d+)"
 
 
-class Probe:
-    """Every applied command (wall time, stamp, action), /clock, and the planner's sources."""
+def start_probe(domain: int) -> CommandProbe:
+    """The test's probe in its own ROS context on ``domain`` (:func:`stop_probe` ends both)."""
+    rclpy.init(domain_id=domain)
+    return CommandProbe("respawn_probe")
 
-    def __init__(self, domain: int) -> None:
-        rclpy.init(domain_id=domain)
-        self.node = rclpy.create_node("respawn_probe")
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self.applied: list[tuple[float, int, tuple[float, float]]] = []
-        self.clock: list[float] = []
-        self.sources: list[tuple[float, str]] = []
-        self.node.create_subscription(TwistStamped, "/cmd_applied", self._on_applied, DEEP_QOS)
-        self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(
-            time.monotonic()), DEEP_QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, DEEP_QOS)
 
-    def _on_applied(self, msg: TwistStamped) -> None:
-        self.applied.append((time.monotonic(), conv.stamp_ns(msg.header.stamp),
-                             (msg.twist.linear.x, msg.twist.angular.z)))
-
-    def _on_diag(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if status.name == "mppi_planner" and "stamp_ns" in values:
-                self.sources.append((time.monotonic(), values["source"]))
-
-    def spin_until(self, predicate, timeout: float) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
-
-    def steps_after(self, t: float) -> int:
-        return sum(1 for at, _, _ in self.applied if at > t)
-
-    def planned_after(self, t: float) -> bool:
-        return any(at > t and source == "plan" for at, source in self.sources)
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        rclpy.try_shutdown()
+def stop_probe(probe: CommandProbe) -> None:
+    probe.close()
+    rclpy.try_shutdown()
 
 
 class Graph:
@@ -109,16 +71,10 @@ class Graph:
         lines = [line for line in self.text().splitlines() if f": {after}" in line]
         return int(re.search(PID.format(node=node), lines[-1]).group(1))
 
-    def wait_for_text(self, pattern: str, probe: Probe | None, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if re.search(pattern, self.text()):
-                return True
-            if probe is not None:
-                probe.spin_until(lambda: False, 0.1)
-            else:
-                time.sleep(0.1)
-        return False
+    def wait_for_text(self, pattern: str, probe: CommandProbe | None, timeout: float) -> bool:
+        """Until the graph's output matches ``pattern``, the probe spinning meanwhile."""
+        return wait_for_log(self.out, pattern, timeout, poll_s=0.1, regex=True,
+                            between=probe.spin_for if probe is not None else None)
 
     def stop(self) -> int:
         if self.proc.poll() is None:
@@ -152,7 +108,7 @@ def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, doma
               "initial_state": [0.8, 0.4, 3.0, 0.0, 0.0, 0.0]}
     planner = {"model_path": str(MODEL), "lockstep_wait_s": LOCKSTEP_WAIT_S, "mode": mode,
                "num_samples": 128, "publish_planned_path": False}
-    probe = Probe(domain)
+    probe = start_probe(domain)
     graph = Graph(["sim_diffdrive", "--respawn", "--respawn-delay", str(RESPAWN_DELAY_S),
                    "--node-params", params_file(tmp_path, "sim_bridge", bridge),
                    "--node-params", params_file(tmp_path, "mppi_planner", planner),
@@ -190,7 +146,7 @@ def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, doma
         assert not re.search(rf"({others}) \(pid \d+\) (exited|was killed)", graph.text())
     finally:
         rc = graph.stop()
-        probe.close()
+        stop_probe(probe)
     text = graph.text()
     assert rc == 1, text   # a node exited during the run
     assert "graph sim_diffdrive: stopped" in text and "mppi_planner 0" in text, text
@@ -205,7 +161,7 @@ def test_without_respawn_the_others_keep_running_and_the_exit_is_reported(tmp_pa
     bridge = params_file(tmp_path, "sim_bridge", {"camera_width": 320, "camera_height": 240,
                                                   "lockstep_wait_s": LOCKSTEP_WAIT_S})
     (tmp_path / "run").mkdir()
-    probe = Probe(domain)
+    probe = start_probe(domain)
     graph = Graph(["sim_diffdrive", "--driver", "random", "--node-params", bridge],
                   tmp_path / "run", domain)
     try:
@@ -216,7 +172,7 @@ def test_without_respawn_the_others_keep_running_and_the_exit_is_reported(tmp_pa
         killed = kill(graph.pid("random_driver"))
         assert graph.wait_for_text(r"random_driver \(pid \d+\) was killed by SIGKILL; log "
                                    r"\S+random_driver\.log:\n    ", probe, 10.0), graph.text()
-        probe.spin_until(lambda: False, 3.0)
+        probe.spin_for(3.0)
         for name, pid in pids.items():   # still running
             os.kill(pid, 0)
         assert graph.proc.poll() is None
@@ -229,7 +185,7 @@ def test_without_respawn_the_others_keep_running_and_the_exit_is_reported(tmp_pa
         assert probe.steps_after(killed + 0.2) == 0
     finally:
         rc = graph.stop()
-        probe.close()
+        stop_probe(probe)
     text = graph.text()
     assert rc == 1, text
     stopped = re.search(r"stopped (.*) \(exit codes", text).group(1)
@@ -243,10 +199,7 @@ def test_without_respawn_the_others_keep_running_and_the_exit_is_reported(tmp_pa
         assert graph.wait_for_text(r"started .*random_driver \(pid \d+\)", None, 30.0)
         # killed once it runs (its log says it is up)
         log = tmp_path / "exit/logs/random_driver.log"
-        end = time.monotonic() + START_TIMEOUT_S
-        while not (log.is_file() and "actions held" in log.read_text()):
-            assert time.monotonic() < end, graph.text()
-            time.sleep(0.1)
+        assert wait_for_log(log, "actions held", START_TIMEOUT_S, poll_s=0.1), graph.text()
         kill(graph.pid("random_driver"))
         assert graph.proc.wait(60) == 1
     finally:

@@ -26,12 +26,7 @@ from adnode_ros.graph import (
     stop_graph,
 )
 from adnode_ros.launching import NodeProcess
-from adnode_ros.node_support import rclpy_messages as conv
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_testing import spin_until
+from ros_testing import CommandProbe
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = REPO / "models/diffdrive/adnode_p2"
@@ -42,8 +37,6 @@ STEPS_BETWEEN = 15
 DEAD_S = 3.0
 #: Wall seconds a restarted node may take to load (torch, the checkpoint) and match.
 RESTART_TIMEOUT_S = 90.0
-DEEP_QOS = QoSProfile(depth=500, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
 OVERRIDES = {
     "sim_bridge": {"camera_width": 320, "camera_height": 240, "lockstep_wait_s": LOCKSTEP_WAIT_S,
                    "initial_state": [0.8, 0.4, 3.0, 0.0, 0.0, 0.0], "episode_steps": 0},
@@ -51,41 +44,6 @@ OVERRIDES = {
     "mppi_planner": {"model_path": str(MODEL), "lockstep_wait_s": LOCKSTEP_WAIT_S,
                      "num_samples": 128, "publish_planned_path": False},
 }
-
-
-class Probe:
-    """Records every applied command (stamp, action) and the planner's per-step sources."""
-
-    def __init__(self) -> None:
-        self.node = rclpy.create_node("restart_probe")
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self.applied: list[tuple[float, int, tuple[float, float]]] = []
-        self.sources: list[tuple[float, str]] = []
-        self.node.create_subscription(TwistStamped, "/cmd_applied", self._on_applied, DEEP_QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, DEEP_QOS)
-
-    def _on_applied(self, msg: TwistStamped) -> None:
-        self.applied.append((time.monotonic(), conv.stamp_ns(msg.header.stamp),
-                             (msg.twist.linear.x, msg.twist.angular.z)))
-
-    def _on_diag(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if status.name == "mppi_planner" and "stamp_ns" in values:
-                self.sources.append((time.monotonic(), values["source"]))
-
-    def spin_until(self, predicate, timeout: float) -> bool:
-        return spin_until(self.ex, predicate, timeout, poll_s=0.02, spin_first=True)
-
-    def spin_for(self, seconds: float) -> None:
-        self.spin_until(lambda: False, seconds)
-
-    def steps_after(self, t: float) -> int:
-        return sum(1 for at, _, _ in self.applied if at > t)
-
-    def planned_after(self, t: float) -> float | None:
-        return next((at for at, source in self.sources if at > t and source == "plan"), None)
 
 
 def restart(name: str, log_dir: Path, env: dict[str, str]) -> NodeProcess:
@@ -107,7 +65,7 @@ def test_killing_and_restarting_the_planner_and_the_latent_node(tmp_path, domain
                      FASTDDS_PROFILE_ENV: str(config_dir() / FASTDDS_UDP_LOOPBACK_PROFILE)})
     os.environ.update(env)   # the probe's participant too (before rclpy.init)
     rclpy.init()
-    probe = Probe()
+    probe = CommandProbe("restart_probe")
     procs = start_graph("sim_diffdrive", tmp_path, OVERRIDES, env=env)
     by_name = {p.node: p for p in procs}
     logs = ", ".join(str(tmp_path / f"{p.node}.log") for p in procs)
@@ -141,7 +99,7 @@ def test_killing_and_restarting_the_planner_and_the_latent_node(tmp_path, domain
         probe.spin_for(0.5)
     finally:
         codes = stop_graph(list(by_name.values()))
-        probe.node.destroy_node()
+        probe.close()
         rclpy.try_shutdown()
     assert all(code == 0 for code in codes.values()), (codes, {
         name: by_name[name].log_tail(30) for name, code in codes.items() if code != 0})

@@ -35,7 +35,7 @@ import yaml
 from adnode_ros.data.bag_io import BagReader
 from adnode_ros.graph import FASTDDS_UDP_LOOPBACK_PROFILE, config_dir
 from adnode_ros.launching import ros_value
-from ros_testing import free_domain
+from ros_testing import free_domain, wait_for_log
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = str(REPO / "models/diffdrive/adnode_p2")
@@ -127,11 +127,11 @@ UP_LINES = {"latent_inference": "online learning", "mppi_planner": "waiting for 
 
 def wait_until_up(log_dir: Path, proc: subprocess.Popen, log: Path) -> None:
     deadline = time.monotonic() + RUN_TIMEOUT_S
-    while not all((log_dir / f"{n}.log").exists() and line in (log_dir / f"{n}.log").read_text()
-                  for n, line in UP_LINES.items()):
-        assert proc.poll() is None, f"the planner part exited:\n{_log_tail(log)}"
-        assert time.monotonic() < deadline, f"the planner part did not come up; logs {log_dir}"
-        time.sleep(0.2)
+    exited = lambda: "" if proc.poll() is None else \
+        f"the planner part exited:\n{_log_tail(log)}"   # noqa: E731
+    for node, line in UP_LINES.items():
+        assert wait_for_log(log_dir / f"{node}.log", line, deadline - time.monotonic(), exited,
+                            poll_s=0.2), f"the planner part did not come up; logs {log_dir}"
 
 
 def history_complete_from(bag: Path) -> int:
