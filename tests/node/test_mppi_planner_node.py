@@ -220,3 +220,32 @@ def test_each_critics_weights_are_parameters_of_their_own(ros, model_dir):
     with pytest.raises(SettingsError, match="path_critic.w_quaternion"):
         MPPIPlanner(parameter_overrides=[
             Parameter(k, value=v) for k, v in {**base, "path_critic.w_quaternion": 1.0}.items()])
+
+
+def test_rollout_markers_come_every_few_planned_steps_with_the_count_and_horizon(ros, model_dir):
+    from visualization_msgs.msg import MarkerArray
+
+    overrides = {"model_path": str(model_dir), **FAST_MPPI, "mode": "lockstep",
+                 "publish_rollouts": True, "rollouts_count": 6, "rollouts_every": 3}
+    ros.add(MPPIPlanner(parameter_overrides=[Parameter(k, value=v)
+                                             for k, v in overrides.items()]))
+    probe = ros.probe("rollouts_probe", listen={CMD: Twist, "/mppi/rollouts": MarkerArray},
+                      publish={ODOM: Odometry, LATENT: JointState})
+    assert ros.spin_until(lambda: probe.linked(ODOM, LATENT, CMD, "/mppi/rollouts"))
+    warmup, planned = 2, 7
+    for k in range(warmup + planned):
+        odom(probe, k * STEP_NS)
+        latent(probe, k * STEP_NS, complete=k >= warmup)
+        assert ros.spin_until(lambda n=k + 1: len(probe.got[CMD]) == n, timeout=5.0)
+    assert ros.spin_until(lambda: len(probe.got["/mppi/rollouts"]) == 3)   # planned 0, 3, 6
+    ros.spin_for(0.3)
+    got = probe.got["/mppi/rollouts"]
+    assert len(got) == 3
+    stamps = [conv.stamp_ns(m.markers[0].header.stamp) for m in got]
+    assert stamps == [(warmup + i) * STEP_NS for i in (0, 3, 6)]
+    for msg in got:
+        lines = [m for m in msg.markers if m.ns == conv.ROLLOUTS_NS]
+        assert len(lines) == 6
+        assert all(len(m.points) == FAST_MPPI["horizon"] + 1 for m in lines)
+        start = lines[0].points[0]   # row 0 of every rollout: the state planned from (float32)
+        assert (start.x, start.y) == pytest.approx(STATE[:2], abs=1e-6)

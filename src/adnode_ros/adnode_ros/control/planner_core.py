@@ -67,6 +67,13 @@ class PlannerNodeSettings:
     explore_prob: float = setting(0.0, "online learning: probability of a random (warm-up "
                                   "style) action instead of the planned one")
     publish_planned_path: bool = setting(True, "publish /robot/planned_path each planned step")
+    publish_rollouts: bool = setting(False, "publish a subset of MPPI's sampled rollouts, "
+                                     "coloured by cost, as visualization_msgs/MarkerArray on "
+                                     "/mppi/rollouts (RViz, the live view)")
+    rollouts_count: int = setting(32, "rollouts per /mppi/rollouts message (the first K "
+                                  "samples of the step; at most num_samples)")
+    rollouts_every: int = setting(5, "publish /mppi/rollouts every this many planned steps "
+                                  "(5 = 5 Hz on the diff-drive's 25 Hz loop)")
     max_odom_jump_m: float = setting(
         0.25, "odometry whose position moved more than this from both the previous odometry "
         "and the last one planned on, within an episode (stamps <= 3·dt apart), is a glitch: "
@@ -87,6 +94,9 @@ class PlannerNodeSettings:
             raise ValueError("lockstep_wait_s and odom_timeout_s must be > 0")
         if self.threads < 1:
             raise ValueError(f"threads must be >= 1, got {self.threads}")
+        if self.rollouts_count < 1 or self.rollouts_every < 1:
+            raise ValueError(f"rollouts_count and rollouts_every must be >= 1, got "
+                             f"{self.rollouts_count} and {self.rollouts_every}")
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError(f"explore_prob must be in [0, 1], got {self.explore_prob}")
         if self.max_odom_jump_m < 0.0 or not self.goal_limit_m > 0.0:
@@ -127,6 +137,8 @@ class Command:
         compute_s: wall time spent computing it, s.
         effective_samples: MPPI's effective sample size 1 / Σ w² of a planned step (1…N;
             how many samples the update averaged over), else None.
+        rollouts, rollout_costs: the sampled rollouts [K, H+1, nx] and their costs [K] a
+            planned step kept (``MPPI.keep_rollouts``), else None.
     """
 
     action: np.ndarray
@@ -135,6 +147,8 @@ class Command:
     trajectory: np.ndarray | None = None
     compute_s: float = 0.0
     effective_samples: float | None = None
+    rollouts: np.ndarray | None = None
+    rollout_costs: np.ndarray | None = None
 
 
 class JumpGuard:
@@ -280,10 +294,13 @@ class PlannerCore:
         action = result.action.detach().cpu().double().numpy()
         if not np.all(np.isfinite(action)):
             return self.safe(None, "the planner produced a non-finite action")
+        kept = {} if result.rollouts is None else {
+            "rollouts": result.rollouts.detach().cpu().double().numpy(),
+            "rollout_costs": result.rollout_costs.detach().cpu().double().numpy()}
         return Command(np.clip(action, self.low, self.high), SOURCE_PLAN,
                        trajectory=result.trajectory.detach().cpu().double().numpy(),
                        compute_s=time.perf_counter() - step.started_s,
-                       effective_samples=float(result.effective_samples))
+                       effective_samples=float(result.effective_samples), **kept)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ import numpy as np
 from adnode_ros.control.mppi import Critic, MPPISettings
 from adnode_ros.control.mppi.motion_model import StepModel
 from adnode_ros.control.planner_core import (
+    SOURCE_PLAN,
     SOURCE_SAFE,
     Command,
     MissedStep,
@@ -179,6 +180,9 @@ class PlannerSession:
     def _plan(self, step: ReadyStep | None) -> list[Answer]:
         if step is None or self._unheard():   # held before planning, not after
             return []
+        s = self.settings   # every rollouts_every-th planned step keeps rollouts to publish
+        wanted = s.publish_rollouts and self.counts[SOURCE_PLAN] % s.rollouts_every == 0
+        self.core.mppi.keep_rollouts = s.rollouts_count if wanted else 0
         return self._answer(step.stamp_ns, self.core.command(
             step.stamp_ns, step.state, step.z, step.history_complete))
 

@@ -189,6 +189,30 @@ def odom_fields_to_state(spec: RobotSpec, position: Any, orientation: Any, linea
     return state
 
 
+def state_positions(spec: RobotSpec, states: Any) -> np.ndarray:
+    """Positions in ``odom`` [..., 3] (m) of states [..., nx], as ``state_to_odom`` gives
+    them, for many states at once (``spec.position_indices``; the other axes zero)."""
+    x = np.asarray(states, dtype=np.float64)
+    out = np.zeros((*x.shape[:-1], 3))
+    out[..., :len(spec.position_indices)] = x[..., list(spec.position_indices)]
+    return out
+
+
+#: Colours (r, g, b) of the cheapest and the dearest rollout of a step; between them linearly.
+ROLLOUT_COLOURS = ((0.1, 0.8, 0.2), (0.9, 0.15, 0.1))
+
+
+def rollout_colours(costs: Any) -> np.ndarray:
+    """RGB [K, 3] of rollouts with ``costs`` [K]: green for the cheapest, red for the dearest,
+    linear in cost between them (all green when the costs are equal or not finite)."""
+    c = np.asarray(costs, dtype=np.float64)
+    lo, hi = (np.min(c), np.max(c)) if c.size and np.all(np.isfinite(c)) else (0.0, 0.0)
+    t = (c - lo) / (hi - lo) if hi > lo else np.zeros_like(c)
+    t = np.nan_to_num(np.clip(t, 0.0, 1.0))
+    a, b = (np.asarray(v) for v in ROLLOUT_COLOURS)
+    return a + t[:, None] * (b - a)
+
+
 def twist_slots(spec: RobotSpec) -> list[int]:
     """Indices into ``TWIST_FIELDS`` of the action components (from ``spec.command_fields``)."""
     fields = spec.command_fields

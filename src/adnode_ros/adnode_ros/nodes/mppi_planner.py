@@ -6,9 +6,11 @@ missing its odometry or latent with the safe command) or realtime (odometry stal
 decisions are control/planner_session.py's (the rules, NaN/Inf and quaternion rejections, the
 jump guard); this node adapts the messages. A goal or path outside ±``goal_limit_m`` (or not
 finite) is rejected (``rejected_tasks``) and the current task kept. Also publishes
-/robot/planned_path (the optimal rollout, nav_msgs/Path in ``odom``) and /diagnostics with the
-processing time of every step. The task is the ``task`` parameter until a /goal_pose (goal /
-hover) or /plan (diff-drive or Sphero path) arrives.
+/robot/planned_path (the optimal rollout, nav_msgs/Path in ``odom``), with ``publish_rollouts``
+/mppi/rollouts (a subset of the step's sampled rollouts coloured by cost, MarkerArray, every
+``rollouts_every`` planned steps) and /diagnostics with the processing time of every step.
+The task is the ``task`` parameter until a /goal_pose (goal / hover) or /plan (diff-drive or
+Sphero path) arrives.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.planner_core import SOURCE_SAFE, PlannerNodeSettings, check_goal
@@ -79,6 +82,8 @@ class MPPIPlanner(Node):
         else:
             self.pub_cmd = self.create_publisher(TwistStamped, self.spec.command_topic, qos)
         self.pub_path = self.create_publisher(Path, "/robot/planned_path", qos)
+        self.pub_rollouts = self.create_publisher(MarkerArray, "/mppi/rollouts", qos) \
+            if s.publish_rollouts else None
         self.pub_diag = diagnostics_publisher(self, self._publish_summary, qos)
         self.session = PlannerSession(s, ms, self.model, critic,
                                       lambda: self.pub_cmd.get_subscription_count() > 0,
@@ -175,6 +180,10 @@ class MPPIPlanner(Node):
             if command.trajectory is not None and self.settings.publish_planned_path:
                 self.pub_path.publish(conv.planned_path(self.spec, command.trajectory, stamp,
                                                         PATH_FRAME))
+            if command.rollouts is not None and self.pub_rollouts is not None:
+                self.pub_rollouts.publish(conv.rollout_markers(
+                    self.spec, command.rollouts, command.rollout_costs, command.trajectory,
+                    stamp, PATH_FRAME))
             if answer.diagnostics is not None:
                 level = DiagnosticStatus.WARN if command.source == SOURCE_SAFE \
                     else DiagnosticStatus.OK

@@ -43,4 +43,5 @@ SPEC = RobotSpec(
     command_topic="/cmd",
     state_to_odom=state_to_odom,
     odom_to_state=odom_to_state,
+    position_indices=(0,),
 )

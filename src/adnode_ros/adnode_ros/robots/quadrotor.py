@@ -68,4 +68,5 @@ SPEC = RobotSpec(
     odom_to_state=odom_to_state,
     quaternion_slice=(6, 10),
     invariant_indices=(0, 1, 2),
+    position_indices=(0, 1, 2),
 )

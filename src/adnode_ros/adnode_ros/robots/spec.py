@@ -41,6 +41,9 @@ class RobotSpec:
         heading_vector: (cos θ index, sin θ index) of a heading carried in the state as a unit
             vector (the Sphero): networks read both as plain components, a predicted state
             renormalises the pair, and the planar history frame takes θ from it.
+        position_indices: the state components that are the position in ``odom`` (x[, y[, z]];
+            the rest zero), as ``state_to_odom`` gives it: many states' positions at once
+            (the planner's rollout markers) without a call per state.
     """
 
     name: str
@@ -61,6 +64,7 @@ class RobotSpec:
     invariant_indices: tuple[int, ...] = ()
     planar_velocity: tuple[int, int, int] | None = None
     heading_vector: tuple[int, int] | None = None
+    position_indices: tuple[int, ...] = (0, 1)
 
     @property
     def nx(self) -> int:

@@ -1,9 +1,10 @@
 """Each critic's own weights (control/mppi/critics.py), one frozen section of MPPISettings per
 critic: the ROS parameters ``goal_critic.*``, ``path_critic.*``, ``quadrotor_critic.*`` and
-``msd_critic.*`` of the ``mppi_planner`` node, as nav2's MPPI controller namespaces each critic's parameters by its
-name. A task reads only its critic's section (control/tasks.make_critic); a preset file sets
-only the section of its task's critic. The defaults are the diff-drive goal and path presets',
-the quadrotor's and the mass-spring-damper's (control/mppi/settings.py says why each value).
+``msd_critic.*`` of the ``mppi_planner`` node, as nav2's MPPI controller namespaces each
+critic's parameters by its name. A task reads only its critic's section
+(control/tasks.make_critic); a preset file sets only the section of its task's critic. The
+defaults are the diff-drive goal and path presets', the quadrotor's and the
+mass-spring-damper's (control/mppi/settings.py says why each value).
 """
 
 from __future__ import annotations

@@ -57,6 +57,10 @@ class PlanResult:
             for ``/robot/planned_path``.
         min_cost: the lowest sample cost of the last iteration, scalar.
         effective_samples: 1 / Σ w², the effective sample size of the last iteration (1…N).
+        rollouts: the first ``MPPI.keep_rollouts`` sampled rollouts of the last iteration
+            [K, H+1, nx] (the samples are independent draws, so the first K are a fair subset;
+            e.g. for the planner's rollout markers), or None when none were asked for.
+        rollout_costs: their costs J [K], or None.
     """
 
     action: torch.Tensor
@@ -64,6 +68,8 @@ class PlanResult:
     trajectory: torch.Tensor
     min_cost: torch.Tensor
     effective_samples: torch.Tensor
+    rollouts: torch.Tensor | None = None
+    rollout_costs: torch.Tensor | None = None
 
 
 class MPPI:
@@ -76,7 +82,13 @@ class MPPI:
         critic: the cost (``GoalCritic``, ``PathCritic``, ``QuadrotorCritic``, ``MSDCritic``).
         noise: where ε comes from; default a :class:`GaussianNoise` seeded with
             ``settings.seed``.
+
+    ``keep_rollouts`` (default 0) asks the next steps for that many sampled rollouts and
+    their costs in :class:`PlanResult` (copies taken after the cost: the step itself is
+    unchanged).
     """
+
+    keep_rollouts: int = 0
 
     def __init__(self, settings: MPPISettings, motion_model: MotionModel, critic: Critic,
                  noise: NoiseSource | None = None) -> None:
@@ -177,6 +189,7 @@ def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
             cost = critic(rolled, flat) if b == 1 else critic(rolled.unflatten(0, (b, n)),
                                                               samples)
             cost = cost.view(b, n)                                   # J [B, N]
+            kept = _kept_rollouts(planners, rolled, cost)
             min_cost = cost.min(dim=1, keepdim=True).values
             weights = torch.softmax((min_cost - cost) / s.lambda_, dim=1)
             if b == 1:   # μ ← Σₙ wₙ Uₙ
@@ -195,5 +208,21 @@ def plan_batch(planners: Sequence[MPPI], states: np.ndarray | torch.Tensor,
             results.append(PlanResult(
                 action=torch.clamp(sequence[0], first.low, first.high), sequence=sequence,
                 trajectory=trajectories[i], min_cost=min_cost[i, 0],
-                effective_samples=1.0 / (weights[i] ** 2).sum()))
+                effective_samples=1.0 / (weights[i] ** 2).sum(), **kept[i]))
         return results
+
+
+def _kept_rollouts(planners: Sequence[MPPI], rolled: torch.Tensor, cost: torch.Tensor
+                   ) -> list[dict[str, torch.Tensor]]:
+    """Per planner, copies of its first ``keep_rollouts`` rollouts [K, H+1, nx] and costs [K]
+    of this iteration (the rollout buffer may be reused by the next rollout), as PlanResult
+    fields; empty for a planner that asks for none."""
+    kept: list[dict[str, torch.Tensor]] = []
+    for i, p in enumerate(planners):
+        k = min(p.keep_rollouts, cost.shape[1])
+        if k <= 0:
+            kept.append({})
+            continue
+        rows = rolled.unflatten(0, (len(planners), -1))[i, :k]
+        kept.append({"rollouts": rows.clone(), "rollout_costs": cost[i, :k].clone()})
+    return kept
