@@ -52,6 +52,7 @@ NODES = {
     "random_driver": "adnode_ros.nodes.random_driver:main",
     "texture_labeler": "adnode_ros.nodes.texture_labeler:main",
     "graph_bench_probe": "adnode_ros.nodes.graph_bench_probe:main",
+    "live_view": "adnode_ros.nodes.live_view:main",
 }
 
 setup(

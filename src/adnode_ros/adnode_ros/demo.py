@@ -71,7 +71,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
                      field: str = "radial", seed: int = 0, steps: int = STEP_LIMIT,
                      bag: Path | None = None, bridge: dict | None = None,
                      env: dict[str, str] | None = None,
-                     timeout_s: float = RUN_TIMEOUT_S) -> GoalRun:
+                     timeout_s: float = RUN_TIMEOUT_S, view: int | None = None) -> GoalRun:
     """One lock-step goal run of the diff-drive graph from pose ``start`` (x, y, θ).
 
     Args:
@@ -82,6 +82,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
         bag: record the graph's topics (config/bag_recorder.yaml) into this bag folder.
         bridge: further sim_bridge parameters (e.g. camera size).
         env: environment additions (ROS_DOMAIN_ID, …) for every process.
+        view: serve the run live on this port (graph.start_graph's ``view``).
     Raises RuntimeError when a node exits early or the monitor does not decide the run
     within ``timeout_s``.
     """
@@ -107,7 +108,7 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
     processes = []
     try:
         processes = start_graph("sim_diffdrive", out_dir, overrides, record=bag is not None,
-                                env=env)
+                                env=env, view=view)
         monitor_rc = wait_for_monitor(monitor, processes, began + timeout_s)
     except BaseException:
         stop_graph([monitor, *processes])
@@ -127,11 +128,12 @@ def run_goal_episode(start: tuple[float, float, float], out_dir: Path, model: st
 
 
 def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed: int = 0,
-             model: str = DEMO_MODEL, bound_steps: int = BOUND_STEPS) -> int:
+             model: str = DEMO_MODEL, bound_steps: int = BOUND_STEPS,
+             view: int | None = None) -> int:
     """Run the demo; writes ``out_dir/demo_trajectory.png`` and the bag ``out_dir/bag``;
     returns 0 when the graph ran, every node exited cleanly and the robot came within
     GOAL_TOLERANCE_M of the goal by step ``bound_steps`` (0: any step within ``steps``),
-    1 otherwise."""
+    1 otherwise. With ``view`` (a port) the run is served live (``adnode graph --view``)."""
     if bound_steps < 0 or steps < 1:
         raise ValueError(f"--steps must be >= 1 and --bound-steps >= 0, got {steps}, "
                          f"{bound_steps}")
@@ -143,7 +145,7 @@ def run_demo(out_dir: Path, steps: int = STEP_LIMIT, field: str = "radial", seed
         raise ValueError(f"{bag} exists; remove it or choose another --out")
     try:
         run = run_goal_episode(DEMO_START, out_dir, model=model, field=field, seed=seed,
-                               steps=steps, bag=bag)
+                               steps=steps, bag=bag, view=view)
     except RuntimeError as exc:
         print(f"demo failed: {exc}")
         return 1

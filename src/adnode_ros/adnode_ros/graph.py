@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from adnode_ros.launching import NodeProcess
-from adnode_ros.settings import package_config_dir
+from adnode_ros.settings import package_config_dir, read_ros_params_file
 
 PACKAGE = "adnode_ros"
 #: The source tree's config/ (editable installs and the repository).
@@ -123,6 +123,31 @@ class GraphNode:
 #: A params file, so that yours (read after it) can name more nodes.
 WAIT_FOR_LATENT = "sim_bridge_wait_for_latent.yaml"
 BRIDGE_WAITS = ("latent_inference",)
+#: The live view (``--view``, nodes/live_view.py): not part of any graph's tuple, added to the
+#: graph (its robot part) on request; the planner then publishes its rollout markers.
+VIEW_NODE = "live_view"
+GRAPH_ROBOTS = {"sim_diffdrive": "diffdrive", "sim_quadrotor": "quadrotor", "sphero": "sphero",
+                "sim_sphero": "sphero"}
+
+
+def view_node(name: str, port: int, model_path: str = "") -> GraphNode:
+    """The live view of graph ``name`` serving on ``port``, decoding the latent with the
+    checkpoint at ``model_path`` (empty: no decoding)."""
+    return GraphNode(VIEW_NODE, (), {"robot": GRAPH_ROBOTS[name], "port": port,
+                                     "model_path": model_path})
+
+
+def _latent_model(nodes: Sequence[GraphNode], overrides: Mapping[str, Mapping[str, Any]]
+                  ) -> str:
+    """The latent node's ``model_path`` (its override, else its params files), "" without."""
+    latent = next((n for n in nodes if n.executable == "latent_inference"), None)
+    if latent is None:
+        return ""
+    params: dict[str, Any] = {}
+    for f in latent.params_files:
+        params.update(read_ros_params_file(config_dir() / f, latent.executable))
+    params.update(latent.params, **overrides.get(latent.executable, {}))
+    return str(params.get("model_path", ""))
 
 GRAPHS: dict[str, tuple[GraphNode, ...]] = {
     # Driver mppi (the default): the closed loop over models/diffdrive/adnode_p2. Driver
@@ -279,7 +304,7 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
                 record: bool = False, env: Mapping[str, str] | None = None,
                 driver: str | None = None,
                 params_files: Mapping[str, Sequence[str | Path]] = {},
-                part: str | None = None) -> list[NodeProcess]:
+                part: str | None = None, view: int | None = None) -> list[NodeProcess]:
     """Start every node of graph ``name`` (of its ``part`` only, :func:`graph_nodes`) as a
     process, logs in ``log_dir/<node>.log``.
 
@@ -288,10 +313,13 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
     further params files read after the graph's own (yours: a calibrated tracker, your robot's
     driver settings); a key naming no node of the graph is an error, and so is a missing file;
     ``driver`` as in :func:`graph_nodes`. With ``record`` the sim_bridge waits for the recorder
-    (``wait_for_recorder``, unless an override says otherwise). Returns the processes in start
-    order.
+    (``wait_for_recorder``, unless an override says otherwise). With ``view`` (a port) the live
+    view runs too (:func:`view_node`, in the robot part) and the planner publishes its rollout
+    markers (``publish_rollouts``). Returns the processes in start order.
     """
     nodes = graph_nodes(name, record, driver, part)
+    if view is not None and part != "planner":
+        nodes = (*nodes, view_node(name, view, _latent_model(nodes, overrides)))
     unknown = (set(overrides) | set(params_files)) - {n.executable for n in nodes}
     if unknown:
         where = f"graph {name}" + (f" part {part}" if part else "")
@@ -309,6 +337,8 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
             files += [Path(f) for f in params_files.get(node.executable, ())]
             graph_params = {"wait_for_recorder": True} \
                 if record and node.executable == "sim_bridge" else {}
+            if view is not None and node.executable == "mppi_planner":
+                graph_params = {"publish_rollouts": True}
             started.append(NodeProcess(node.executable,
                                        {**node.params, **graph_params,
                                         **overrides.get(node.executable, {})},
@@ -424,12 +454,13 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
               params_files: Mapping[str, Sequence[str | Path]] = {},
               respawn: bool = False, respawn_delay_s: float = RESPAWN_DELAY_S,
               exit_on_node_exit: bool = False, env: Mapping[str, str] | None = None,
-              part: str | None = None) -> int:
+              part: str | None = None, view: int | None = None) -> int:
     """Start graph ``name`` (or its ``part``, :func:`graph_nodes`) and run it with launch
     semantics until Ctrl-C or SIGTERM: a node that exits is reported and the others keep
     running; with ``respawn`` it is restarted ``respawn_delay_s`` later; with
-    ``exit_on_node_exit`` the graph stops instead. Stops the recorder last. Returns 0 when no
-    node exited on its own and every node stopped cleanly."""
+    ``exit_on_node_exit`` the graph stops instead; ``view`` as in :func:`start_graph`. Stops
+    the recorder last. Returns 0 when no node exited on its own and every node stopped
+    cleanly."""
     if respawn and exit_on_node_exit:
         raise ValueError("--respawn and --exit-on-node-exit exclude each other")
     if not respawn_delay_s >= 0:
@@ -439,7 +470,7 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
     old = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return _watch_graph(name, log_dir, overrides, record, driver, params_files, respawn,
-                            respawn_delay_s, exit_on_node_exit, env, part)
+                            respawn_delay_s, exit_on_node_exit, env, part, view)
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
@@ -449,11 +480,12 @@ def _watch_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, 
                  record: bool, driver: str | None,
                  params_files: Mapping[str, Sequence[str | Path]], respawn: bool,
                  respawn_delay_s: float, exit_on_node_exit: bool,
-                 env: Mapping[str, str] | None, part: str | None) -> int:
+                 env: Mapping[str, str] | None, part: str | None,
+                 view: int | None = None) -> int:
     """:func:`run_graph` once its signal handlers are installed."""
     try:
         processes = start_graph(name, log_dir, overrides, record, env=env, driver=driver,
-                                params_files=params_files, part=part)
+                                params_files=params_files, part=part, view=view)
     except KeyboardInterrupt:   # start_graph has stopped what it had started
         print(f"graph {name}: interrupted while starting; stopped", flush=True)
         return 130

@@ -42,11 +42,14 @@ import numpy as np
 from adnode_ros.bench.common import machine_line, median, p99, table
 from adnode_ros.data.bag_io import BagWriter
 from adnode_ros.data.messages import (
+    CAMERA_INFO,
     CMD_APPLIED_TOPIC,
+    IMAGE,
     TWIST_STAMPED,
     action_to_twist_stamped,
+    camera_info_to_msg,
+    image_to_msg,
     jazzy_typestore,
-    stamp_to_sec_nanosec,
 )
 from adnode_ros.graph import (
     FASTDDS_PROFILE_ENV,
@@ -62,7 +65,6 @@ from adnode_ros.settings import setting
 from adnode_ros.stamps import NS_PER_S
 
 IMAGE_TOPIC, INFO_TOPIC = "/camera/image_raw", "/camera/camera_info"
-IMAGE, CAMERA_INFO = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
 #: The nodes between the camera and the plan, in pipeline order.
 PIPELINE = ("camera_blob_tracker", "state_estimator", "latent_inference", "mppi_planner")
 PROBE = "graph_bench_probe"
@@ -174,27 +176,9 @@ def render_bag(profile: Profile, out: Path, steps: int, seed: int) -> Path:
     return out
 
 
-def _header(stamp_ns: int, frame_id: str, ts):
-    sec, nanosec = stamp_to_sec_nanosec(stamp_ns)
-    return ts.types["std_msgs/msg/Header"](
-        stamp=ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
-        frame_id=frame_id)
-
-
 def _write_frame(bag: BagWriter, ts, info: dict, stamp_ns: int, image: np.ndarray) -> None:
-    h, w = image.shape[:2]
-    frame_id = "camera_optical_frame"
-    roi = ts.types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
-                                                        width=0, do_rectify=False)
-    bag.write(INFO_TOPIC, stamp_ns, ts.types[CAMERA_INFO](
-        header=_header(stamp_ns, frame_id, ts), height=h, width=w, distortion_model="plumb_bob",
-        d=np.asarray(info.get("D", [0.0] * 5), dtype=np.float64),
-        k=np.asarray(info["K"], dtype=np.float64),
-        r=np.eye(3).reshape(-1), p=np.asarray(info["P"], dtype=np.float64),
-        binning_x=0, binning_y=0, roi=roi))
-    bag.write(IMAGE_TOPIC, stamp_ns, ts.types[IMAGE](
-        header=_header(stamp_ns, frame_id, ts), height=h, width=w, encoding="bgr8",
-        is_bigendian=0, step=w * 3, data=np.ascontiguousarray(image, dtype=np.uint8).ravel()))
+    bag.write(INFO_TOPIC, stamp_ns, camera_info_to_msg(info, stamp_ns, ts))
+    bag.write(IMAGE_TOPIC, stamp_ns, image_to_msg(image, stamp_ns, ts))
 
 
 # -- running the graph ----------------------------------------------------------------------

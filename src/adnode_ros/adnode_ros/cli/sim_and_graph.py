@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from adnode_ros.viewer.settings import DEFAULT_PORT as DEFAULT_VIEW_PORT
+
 
 def _cmd_sim(args: argparse.Namespace) -> int:
     from adnode_ros.robots import get_robot
@@ -42,7 +44,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from adnode_ros.demo import run_demo
 
     return run_demo(out_dir=Path(args.out), steps=args.steps, field=args.field, seed=args.seed,
-                    model=args.model, bound_steps=args.bound_steps)
+                    model=args.model, bound_steps=args.bound_steps, view=args.view)
 
 
 def _cmd_graph(args: argparse.Namespace) -> int:
@@ -72,7 +74,8 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     return run_graph(args.name, log_dir, overrides, record=bool(args.record),
                      driver=args.driver, params_files=parse_node_params(args.node_params),
                      respawn=args.respawn, respawn_delay_s=args.respawn_delay,
-                     exit_on_node_exit=args.exit_on_node_exit, part=args.part)
+                     exit_on_node_exit=args.exit_on_node_exit, part=args.part,
+                     view=args.view)
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
@@ -160,7 +163,16 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    "(the README's claim for the shipped model; 0: any step within --steps)")
     p.add_argument("--field", default="radial", help="friction field")
     p.add_argument("--seed", type=int, default=0)
+    _add_view_argument(p)
     p.set_defaults(func=_cmd_demo)
+
+
+def _add_view_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--view", nargs="?", type=int, const=DEFAULT_VIEW_PORT, metavar="PORT",
+                   help="also serve the graph live over the Foxglove WebSocket protocol on "
+                   f"PORT (default {DEFAULT_VIEW_PORT}; live_view node, in the robot part) and "
+                   "let the planner publish its rollout markers (/mppi/rollouts): open "
+                   "ws://localhost:PORT in Foxglove with docs/viewer/foxglove_layout.json")
 
 
 def _add_graph_parser(sub: argparse._SubParsersAction) -> None:
@@ -196,6 +208,7 @@ def _add_graph_parser(sub: argparse._SubParsersAction) -> None:
                    help="a further params file for one node, read after the graph's own (e.g. "
                    "camera_blob_tracker=my_tracker.yaml from adnode calibrate, "
                    "sphero_driver=my_sphero.yaml); repeat for more")
+    _add_view_argument(p)
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>, with --part "
                    "out/graph/<name>_<part>)")
     p.set_defaults(func=_cmd_graph)

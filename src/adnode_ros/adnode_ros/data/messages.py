@@ -395,3 +395,35 @@ def joint_state_to_latent(msg: Any, nz: int | None = None) -> tuple[np.ndarray, 
     """(z [nz], history_complete) from a ``/robot/latent`` JointState."""
     _check_type(msg, JOINT_STATE)
     return joint_fields_to_latent(msg.name, msg.position, nz)
+
+
+#: The camera frames' frame id (the optical frame: z forward, x right, y down).
+CAMERA_FRAME = "camera_optical_frame"
+IMAGE, CAMERA_INFO = "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo"
+
+
+def image_to_msg(image_bgr: np.ndarray, stamp_ns: int, typestore: Typestore | None = None,
+                 frame_id: str = CAMERA_FRAME) -> Any:
+    """sensor_msgs/Image (bgr8) of a BGR uint8 image [H, W, 3]."""
+    ts = typestore or jazzy_typestore()
+    img = np.ascontiguousarray(image_bgr, dtype=np.uint8)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"expected a BGR image [H, W, 3], got shape {img.shape}")
+    h, w = img.shape[:2]
+    return ts.types[IMAGE](header=_header(stamp_ns, frame_id, ts), height=h, width=w,
+                           encoding="bgr8", is_bigendian=0, step=w * 3, data=img.ravel())
+
+
+def camera_info_to_msg(info: dict, stamp_ns: int, typestore: Typestore | None = None,
+                       frame_id: str = CAMERA_FRAME) -> Any:
+    """sensor_msgs/CameraInfo of a simulator's ``camera_info()`` dict (width, height, K [9],
+    P [12], D, distortion_model)."""
+    ts = typestore or jazzy_typestore()
+    roi = ts.types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
+                                                        width=0, do_rectify=False)
+    return ts.types[CAMERA_INFO](
+        header=_header(stamp_ns, frame_id, ts), height=int(info["height"]),
+        width=int(info["width"]), distortion_model=info.get("distortion_model", "plumb_bob"),
+        d=np.asarray(info.get("D", [0.0] * 5), dtype=np.float64),
+        k=np.asarray(info["K"], dtype=np.float64), r=np.eye(3).reshape(-1),
+        p=np.asarray(info["P"], dtype=np.float64), binning_x=0, binning_y=0, roi=roi)

@@ -160,6 +160,16 @@ class DynamicsModel(nn.Module):
             self.__dict__["_support_cache"] = cached
         return cached[1]
 
+    def nearest_factors(self, z: torch.Tensor) -> torch.Tensor | None:
+        """The training factors (``latent_anchors`` [K, ne]) whose Phase 1 latent g(e) is
+        nearest each row of ``z`` [B, nz] (what a latent says of the environment: the live
+        view's decoded texture or wind), [B, ne]; None for a model without anchors."""
+        support = self.latent_support()
+        if support.shape[0] == 0:
+            return None
+        distance = (z.to(support.dtype)[:, None, :] - support[None]).square().sum(dim=-1)
+        return self.latent_anchors[distance.argmin(dim=-1)]
+
     def decode_latent(self, z: torch.Tensor) -> torch.Tensor:
         """``raw``: z unchanged; ``nearest``: each row replaced by the nearest (Euclidean)
         point of :meth:`latent_support`."""
