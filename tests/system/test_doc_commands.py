@@ -65,6 +65,8 @@ SKIP = {
     ".venv/bin/adnode graph sim_diffdrive --part": "runs until Ctrl-C on two hosts: "
     "tests/system/test_graph_split.py runs both parts",
     ".venv/bin/adnode graph sphero": "needs a Sphero BOLT and a camera",
+    ".venv/bin/adnode graph sim_diffdrive --view": "runs until Ctrl-C, served to a viewer: "
+    "tests/system/test_live_view.py connects a Foxglove protocol client to it",
     ".venv/bin/ray start": "starts a Ray node on this host's network; "
     "tests/system/test_cluster_ray.py starts a two-node cluster in network namespaces",
     ".venv/bin/adnode calibrate --points my_table_points.yaml": "needs your table's points and "

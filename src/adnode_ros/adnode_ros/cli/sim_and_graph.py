@@ -78,6 +78,18 @@ def _cmd_graph(args: argparse.Namespace) -> int:
                      view=args.view)
 
 
+def _cmd_view_layout(args: argparse.Namespace) -> int:
+    from adnode_ros.viewer.layout import layout_json
+
+    text = layout_json(args.robot)
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
+    return 0
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     import cv2
 
@@ -134,6 +146,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     _add_graph_parser(sub)
 
+    p = sub.add_parser("view", help="the live view's files (adnode graph --view serves it)")
+    view_sub = p.add_subparsers(dest="view_command", required=True)
+    q = view_sub.add_parser("layout", help="the Foxglove layout of the live view (JSON; the "
+                            "shipped ones are docs/viewer/foxglove_<robot>.json)")
+    q.add_argument("--robot", default="diffdrive",
+                   choices=["diffdrive", "sphero", "quadrotor", "msd"])
+    q.add_argument("--out", help="write it to this file (default: print it)")
+    q.set_defaults(func=_cmd_view_layout)
+
     p = sub.add_parser("calibrate", help="camera pose from >= 4 known table points "
                        "(cv2.solvePnP) into the tracker's params file")
     p.add_argument("--points", required=True,
@@ -172,7 +193,7 @@ def _add_view_argument(p: argparse.ArgumentParser) -> None:
                    help="also serve the graph live over the Foxglove WebSocket protocol on "
                    f"PORT (default {DEFAULT_VIEW_PORT}; live_view node, in the robot part) and "
                    "let the planner publish its rollout markers (/mppi/rollouts): open "
-                   "ws://localhost:PORT in Foxglove with docs/viewer/foxglove_layout.json")
+                   "ws://localhost:PORT in Foxglove with docs/viewer/foxglove_<robot>.json")
 
 
 def _add_graph_parser(sub: argparse._SubParsersAction) -> None:

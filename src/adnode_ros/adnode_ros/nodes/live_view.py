@@ -3,7 +3,7 @@
 Subscribes to the graph's topics (viewer.live.SUBSCRIBED; each as serialized CDR, so a
 forwarded message is not decoded and encoded again) and serves them, with the derived
 /view/trail, /view/camera, /view/planner and /view/latent, on ``ws://host:port``: open it in
-Foxglove (Open connection → Foxglove WebSocket) with docs/viewer/foxglove_layout.json. It
+Foxglove (Open connection → Foxglove WebSocket) with docs/viewer/foxglove_<robot>.json. It
 publishes nothing into the graph. The planner's rollouts come from /mppi/rollouts
 (``mppi_planner`` with ``publish_rollouts``; ``adnode graph --view`` turns it on).
 """
