@@ -40,6 +40,13 @@ from pathlib import Path
 import numpy as np
 
 from adnode_ros.bench.common import machine_line, median, p99, table
+from adnode_ros.bench.graph_view import (
+    connect_viewer,
+    free_port,
+    start_view,
+    view_overrides,
+    view_report,
+)
 from adnode_ros.data.bag_io import BagWriter
 from adnode_ros.data.messages import (
     CAMERA_INFO,
@@ -224,10 +231,14 @@ def shm_segments(pid: int) -> int:
 
 
 def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
-                overrides: dict[str, dict], timeout_s: float, split: bool = False) -> dict:
+                overrides: dict[str, dict], timeout_s: float, split: bool = False,
+                view_port: int | None = None, tag: str = "") -> dict:
     """Run the pipeline and the probe over ``bag``; the probe's record plus CPU shares. With
-    ``split`` the planner part's nodes talk to the rest over UDP only (module docstring)."""
-    tag = profile.name + ("_split" if split else "")
+    ``split`` the planner part's nodes talk to the rest over UDP only (module docstring); with
+    ``view_port`` the live view runs too, the planner publishes its rollout markers and a
+    Foxglove protocol client stays connected, subscribed to every channel
+    (bench/graph_view.py). ``tag`` names the run's logs and record."""
+    tag = tag or profile.name + ("_split" if split else "")
     log_dir = work / f"logs_{tag}"
     log_dir.mkdir(parents=True, exist_ok=True)
     output = work / f"probe_{tag}.json"
@@ -237,11 +248,17 @@ def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
     env = graph_env()
     planner_env = split_env() if split else env
     procs: list[NodeProcess] = []
+    viewer = None
+    if view_port is not None:
+        overrides = view_overrides(overrides)
     try:
         for name, (files, params) in node_params(profile, overrides).items():
             procs.append(NodeProcess(name, params, log_dir=log_dir,
                                      env=planner_env if node_part(name) == "planner" else env,
                                      params_file=files))
+        if view_port is not None:
+            procs.append(start_view(profile.graph, view_port, log_dir, env))
+            viewer = connect_viewer(view_port)
         probe = NodeProcess(PROBE, {"bag": str(bag), "output": str(output), "rate": rate},
                             log_dir=log_dir, env=env)
         deadline = time.monotonic() + timeout_s
@@ -260,9 +277,14 @@ def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
             raise RuntimeError(f"{PROBE} exited with {probe.proc.returncode}; see "
                                f"{log_dir / (PROBE + '.log')}")
     finally:
+        view_counts = viewer.counts() if viewer is not None else None
+        if viewer is not None:
+            viewer.close()
         for p in procs:
             p.stop()
     record = json.loads(output.read_text())
+    if view_counts is not None:
+        record["view_messages"] = view_counts   # what the connected client received
     record["cpu_share"] = {n: (end_cpu[n] - start_cpu[n]) / wall for n in start_cpu}
     record["shm_segments"] = shm   # Fast DDS shared-memory segments each node maps
     output.write_text(json.dumps(record))
@@ -367,23 +389,39 @@ def node_timing(record: dict) -> dict[str, str]:
     return out
 
 
-def split_ratios(results: list[tuple[Profile, bool, dict]]) -> list[list[str]]:
+#: A run's label in the report: "" (the graph on one host), "split" (``--split``), "pair K" /
+#: "pair K view" (``--view``'s alternated pairs).
+SPLIT = "split"
+
+
+def split_ratios(results: list[tuple[Profile, str, dict]]) -> list[list[str]]:
     """Per profile run both ways: split / single of the p50 and p99 latency."""
-    lat = {(p.name, split): latencies_ms(p, rec).ms for p, split, rec in results}
+    lat = {(p.name, label): latencies_ms(p, rec).ms for p, label, rec in results}
     rows = []
-    for (name, split), split_lat in lat.items():
-        single = lat.get((name, False))
-        if split and single is not None and len(single) and len(split_lat):
+    for (name, label), split_lat in lat.items():
+        single = lat.get((name, ""))
+        if label == SPLIT and single is not None and len(single) and len(split_lat):
             rows.append([name, *(f"{f(split_lat) / f(single):.2f}" for f in (median, p99))])
     return rows
 
 
-def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
+def view_section(results: list[tuple[Profile, str, dict]]) -> list[str]:
+    """The ``--view`` pairs' section of the report (empty without them)."""
+    lat = {(p.name, label): latencies_ms(p, rec).ms for p, label, rec in results}
+    pairs = [(name, lat[(name, label)], lat[(name, f"{label} view")])
+             for (name, label) in lat if label.startswith("pair ") and
+             not label.endswith(" view") and (name, f"{label} view") in lat]
+    received = [(f"{p.name} {label}", rec.get("view_messages", {}))
+                for p, label, rec in results if label.endswith(" view")]
+    return view_report(pairs, received) if pairs else []
+
+
+def report(results: list[tuple[Profile, str, dict]], header: str) -> str:
     rows, node_rows, hop_rows = [], [], []
-    for profile, split, rec in results:
+    for profile, label, rec in results:
         got = latencies_ms(profile, rec)
         lat = got.ms
-        name = f"{profile.name} split" if split else profile.name
+        name = f"{profile.name} {label}".strip()
         plan = [float(v["compute_ms"]) for v in rec["diagnostics"].get("mppi_planner", [])
                 if "compute_ms" in v and v.get("source") == "plan"]
         step_ms = median(plan) if plan else float("nan")
@@ -392,7 +430,8 @@ def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
         rows.append([name, f"{profile.fps:g}", f"{1 / profile.control_dt_s:g}",
                      f"{got.planned} / {got.control}",
                      *(f"{f(lat):.1f}" if len(lat) else "—" for f in (median, p99)),
-                     f"{np.max(got.late_ms):.1f}" if len(got.late_ms) else "—", f"{got.stalls}", f"{step_ms:.2f}", f"{bound:.1f}", verdict])
+                     f"{np.max(got.late_ms):.1f}" if len(got.late_ms) else "—",
+                     f"{got.stalls}", f"{step_ms:.2f}", f"{bound:.1f}", verdict])
         hops = hop_latencies_ms(rec)
         hop_rows.append([name, *(f"{hops.get(t, float('nan')):.1f}"
                                          for t in ("/robot/pose", "/robot/odom", "/robot/latent",
@@ -422,13 +461,23 @@ def report(results: list[tuple[Profile, bool, dict]], header: str) -> str:
                "/robot/latent (latent)", "/robot/planned_path (planner)"], hop_rows), "",
         "Per node (processing time from its /diagnostics; CPU share = CPU time / playing time, "
         "100% = one core):", "",
-        table(["profile", "node", "processing", "CPU share"], node_rows), *split_lines])
+        table(["profile", "node", "processing", "CPU share"], node_rows), *split_lines,
+        *view_section(results)])
+
+
+def _labels(args: argparse.Namespace) -> list[str]:
+    """The runs of each profile: one host (and split), or ``--view``'s alternated pairs."""
+    if args.view:
+        return [f"pair {k}{v}" for k in range(1, args.view + 1) for v in ("", " view")]
+    return ["", SPLIT] if args.split else [""]
 
 
 def run(args: argparse.Namespace) -> int:
     """``adnode bench graph``."""
     if args.steps < 10:
         raise ValueError("--steps must be >= 10")
+    if args.view and args.split:
+        raise ValueError("--view and --split are separate comparisons: run them one by one")
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     overrides: dict[str, dict] = {}
@@ -445,14 +494,18 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {name}: rendering {args.steps} control steps of frames into {bag} …",
                   flush=True)
             render_bag(profile, bag, args.steps, args.seed)
-        for split in (False, True) if args.split else (False,):
-            print(f"  {name}: running the graph{' split (UDP between the parts)' if split else ''}"
-                  " …", flush=True)
-            results.append((profile, split, run_profile(profile, bag, work, args.rate,
-                                                        overrides, args.timeout, split)))
+        for label in _labels(args):
+            print(f"  {name}: running the graph {label or 'on one host'} …", flush=True)
+            port = free_port() if label.endswith(" view") else None
+            tag = f"{name}_{label.replace(' ', '_')}" if label else name
+            results.append((profile, label, run_profile(profile, bag, work, args.rate,
+                                                        overrides, args.timeout,
+                                                        label == SPLIT, port, tag)))
     header = (f"adnode bench graph: {machine_line()} (this process; latent_inference and "
               f"mppi_planner: {args.threads or 'their files'} torch thread(s)); {args.steps} "
               f"control steps per profile, bag_player rate {args.rate:g}"
-              + ("; each profile on one host, then split" if args.split else ""))
+              + ("; each profile on one host, then split" if args.split else "")
+              + (f"; {args.view} alternated pairs without / with the live view"
+                 if args.view else ""))
     print(report(results, header))
     return 0

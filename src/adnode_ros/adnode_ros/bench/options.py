@@ -62,6 +62,10 @@ def add_graph_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=float, default=900.0,
                    help="give up on a profile after this many wall seconds")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--view", type=int, nargs="?", const=3, default=0, metavar="PAIRS",
+                   help="run each profile in PAIRS (default 3) alternated pairs without and "
+                   "with the live view (live_view, the planner's rollout markers, a connected "
+                   "Foxglove protocol client); reports with / without of p50 and p99")
     p.add_argument("--split", action="store_true",
                    help="also run each profile as the graph split over two hosts (adnode "
                    "graph --part) on this one: latent_inference + mppi_planner over UDP on "
