@@ -244,7 +244,7 @@ def test_rollout_markers_come_every_few_planned_steps_with_the_count_and_horizon
     stamps = [conv.stamp_ns(m.markers[0].header.stamp) for m in got]
     assert stamps == [(warmup + i) * STEP_NS for i in (0, 3, 6)]
     for msg in got:
-        lines = [m for m in msg.markers if m.ns == conv.ROLLOUTS_NS]
+        lines = [m for m in msg.markers if m.ns == "mppi_rollouts"]
         assert len(lines) == 6
         assert all(len(m.points) == FAST_MPPI["horizon"] + 1 for m in lines)
         start = lines[0].points[0]   # row 0 of every rollout: the state planned from (float32)

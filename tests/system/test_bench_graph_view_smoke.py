@@ -30,6 +30,7 @@ def test_bench_graph_view_runs_a_pair_and_reports_its_ratios(tmp_path, capsys):
     assert re.search(r"\| diffdrive +\| median +\|", out)
     viewed = json.loads((tmp_path / "probe_diffdrive_pair_1_view.json").read_text())
     received = viewed["view_messages"]
-    assert received.get("/mppi/rollouts", 0) >= 1 and received.get("/robot/pose", 0) > STEPS
+    # the view takes the newest message of each topic 10 times a second (a 0.8 s run)
+    assert received.get("/mppi/rollouts", 0) >= 1 and received.get("/robot/pose", 0) >= 2
     plain = json.loads((tmp_path / "probe_diffdrive_pair_1.json").read_text())
     assert "view_messages" not in plain and "live_view" not in plain["cpu_share"]

@@ -7,8 +7,10 @@ import pytest
 import torch
 from adnode_ros.control.mppi import MPPI, FunctionMotionModel, GoalCritic, MPPISettings
 from adnode_ros.control.mppi.optimizer import plan_batch
-from adnode_ros.data.messages import rollout_colours, state_positions
+from adnode_ros.data.messages import jazzy_typestore, rollout_colours, state_positions
 from adnode_ros.robots import ROBOT_NAMES, get_robot
+
+TS = jazzy_typestore()
 
 
 def unicycle(dt):
@@ -89,22 +91,54 @@ def test_rollout_colours_run_from_green_to_red_with_the_cost():
     assert np.all(rollout_colours([1.0, np.nan]) == rollout_colours([0.0, 0.0]))
 
 
-def test_rollout_markers_hold_one_line_per_rollout_and_the_optimal_one():
+def rclpy_markers(spec, rollouts, costs, trajectory, stamp, frame):
+    """The reference: the same MarkerArray built as rclpy messages."""
+    from adnode_ros.data import marker_cdr as mc
     from adnode_ros.node_support import rclpy_messages as conv
-    from visualization_msgs.msg import Marker
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
 
-    spec = get_robot("quadrotor")
-    rollouts = np.zeros((5, 4, spec.nx))
-    rollouts[..., 6] = 1.0
-    rollouts[..., 2] = np.arange(4)        # z rises along each rollout
-    rollouts[:, :, 0] = np.arange(5)[:, None]
-    msg = conv.rollout_markers(spec, rollouts, np.arange(5.0), rollouts[0], 123, "odom")
-    assert msg.markers[0].action == Marker.DELETEALL
-    lines = [m for m in msg.markers if m.ns == conv.ROLLOUTS_NS]
-    assert [m.id for m in lines] == list(range(5))
-    assert all(len(m.points) == 4 and m.type == Marker.LINE_STRIP for m in lines)
-    assert [p.z for p in lines[2].points] == [0.0, 1.0, 2.0, 3.0]
-    assert lines[3].points[0].x == 3.0
-    assert lines[0].color.g > lines[0].color.r and lines[4].color.r > lines[4].color.g
-    (optimal,) = [m for m in msg.markers if m.ns == conv.OPTIMAL_NS]
-    assert len(optimal.points) == 4 and optimal.header.stamp.nanosec == 123
+    def line(ns, marker_id, points, rgba, width):
+        m = Marker(ns=ns, id=marker_id, type=Marker.LINE_STRIP, action=Marker.ADD)
+        m.header.stamp, m.header.frame_id = conv.stamp_msg(stamp), frame
+        m.scale.x = width
+        m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in rgba)
+        m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
+        return m
+
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header.stamp, clear.header.frame_id = conv.stamp_msg(stamp), frame
+    out = MarkerArray(markers=[clear])
+    for k, (points, rgb) in enumerate(zip(state_positions(spec, rollouts),
+                                          rollout_colours(costs), strict=True)):
+        out.markers.append(line(mc.ROLLOUTS_NS, k, points, (*rgb, mc.ROLLOUT_ALPHA),
+                                mc.ROLLOUT_WIDTH_M))
+    if trajectory is not None:
+        out.markers.append(line(mc.OPTIMAL_NS, 0, state_positions(spec, trajectory),
+                                mc.OPTIMAL_RGBA, mc.OPTIMAL_WIDTH_M))
+    return out
+
+
+@pytest.mark.parametrize("robot, k, h", [("quadrotor", 5, 4), ("diffdrive", 32, 21),
+                                         ("sphero", 1, 1), ("msd", 0, 3)])
+def test_the_marker_cdr_is_the_message_rclpy_would_serialise(robot, k, h):
+    from adnode_ros.data.marker_cdr import rollout_markers_cdr
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    spec = get_robot(robot)
+    rng = np.random.default_rng(k)
+    rollouts = rng.normal(size=(k, h, spec.nx))
+    costs = rng.uniform(0, 5, size=k)
+    for trajectory in (rollouts[0] if k else rng.normal(size=(h, spec.nx)), None):
+        ours = rollout_markers_cdr(spec, rollouts, costs, trajectory, 1_234_567_891, "odom")
+        reference = rclpy_markers(spec, rollouts, costs, trajectory, 1_234_567_891, "odom")
+        theirs = serialize_message(reference)   # (its padding bytes are not zeroed)
+        assert len(ours) == len(theirs)
+        back = deserialize_message(ours, MarkerArray)
+        assert back == deserialize_message(theirs, MarkerArray)   # float32 colours rounded
+        decoded = TS.deserialize_cdr(ours, "visualization_msgs/msg/MarkerArray")   # the view's
+        assert [len(m.points) for m in decoded.markers] == [len(m.points) for m in back.markers]
+        assert len(back.markers) == 1 + k + (trajectory is not None)
+        if k:
+            assert back.markers[1].points[-1].x == state_positions(spec, rollouts)[0, -1, 0]

@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PoseStamped, Twist, TwistStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from visualization_msgs.msg import Marker, MarkerArray
 
 from adnode_ros.data.messages import (
     BASE_FRAME,
@@ -22,10 +21,8 @@ from adnode_ros.data.messages import (
     TWIST_FIELDS,
     QuaternionError,
     odom_fields_to_state,
-    rollout_colours,
     sec_nanosec_to_stamp,
     stamp_to_sec_nanosec,
-    state_positions,
     state_to_odom_fields,
     twist_slots,
     unit_quaternion,
@@ -209,44 +206,3 @@ def planned_path(spec: RobotSpec, trajectory: np.ndarray, stamp: int, frame_id: 
         msg.poses.append(ps)
     return msg
 
-
-#: Marker namespaces of /mppi/rollouts: the sampled rollouts and the optimal one.
-ROLLOUTS_NS, OPTIMAL_NS = "mppi_rollouts", "mppi_optimal"
-#: Line widths (m) of the rollout and optimal-trajectory markers.
-ROLLOUT_WIDTH_M, OPTIMAL_WIDTH_M = 0.004, 0.012
-
-
-def _line_strip(ns: str, marker_id: int, points: np.ndarray, rgb, width: float,
-                stamp: int, frame_id: str) -> Marker:
-    m = Marker()
-    m.header.stamp = stamp_msg(stamp)
-    m.header.frame_id = frame_id
-    m.ns, m.id, m.type, m.action = ns, marker_id, Marker.LINE_STRIP, Marker.ADD
-    m.pose.orientation.w = 1.0
-    m.scale.x = width
-    m.color.r, m.color.g, m.color.b = (float(v) for v in rgb)
-    m.color.a = 1.0 if ns == OPTIMAL_NS else 0.6
-    m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
-    return m
-
-
-def rollout_markers(spec: RobotSpec, rollouts: np.ndarray, costs: np.ndarray,
-                    trajectory: np.ndarray | None, stamp: int, frame_id: str) -> MarkerArray:
-    """visualization_msgs/MarkerArray of one MPPI step (as nav2's MPPI controller shows its
-    trajectories): a DELETEALL, then one LINE_STRIP per sampled rollout [K, H+1, nx]
-    (namespace ``mppi_rollouts``, id k, coloured by cost: :func:`rollout_colours`) and the
-    optimal trajectory [H+1, nx] (``mppi_optimal``, id 0), all stamped ``stamp`` ns."""
-    out = MarkerArray()
-    clear = Marker()
-    clear.header.stamp = stamp_msg(stamp)
-    clear.header.frame_id = frame_id
-    clear.action = Marker.DELETEALL
-    out.markers.append(clear)
-    points = state_positions(spec, rollouts)
-    for k, (line, rgb) in enumerate(zip(points, rollout_colours(costs), strict=True)):
-        out.markers.append(_line_strip(ROLLOUTS_NS, k, line, rgb, ROLLOUT_WIDTH_M, stamp,
-                                       frame_id))
-    if trajectory is not None:
-        out.markers.append(_line_strip(OPTIMAL_NS, 0, state_positions(spec, trajectory),
-                                       (0.1, 0.4, 1.0), OPTIMAL_WIDTH_M, stamp, frame_id))
-    return out

@@ -31,6 +31,7 @@ from adnode_ros.control.mppi import MPPISettings
 from adnode_ros.control.planner_core import SOURCE_SAFE, PlannerNodeSettings, check_goal
 from adnode_ros.control.planner_session import LOG_THROTTLE_S, Answer, PlannerSession
 from adnode_ros.control.tasks import goal_pose_task, make_critic
+from adnode_ros.data.marker_cdr import rollout_markers_cdr
 from adnode_ros.data.messages import joint_fields_to_latent
 from adnode_ros.dynamics import CheckpointError, load_model
 from adnode_ros.node_support import rclpy_messages as conv
@@ -181,7 +182,7 @@ class MPPIPlanner(Node):
                 self.pub_path.publish(conv.planned_path(self.spec, command.trajectory, stamp,
                                                         PATH_FRAME))
             if command.rollouts is not None and self.pub_rollouts is not None:
-                self.pub_rollouts.publish(conv.rollout_markers(
+                self.pub_rollouts.publish(rollout_markers_cdr(   # CDR bytes: see the module
                     self.spec, command.rollouts, command.rollout_costs, command.trajectory,
                     stamp, PATH_FRAME))
             if answer.diagnostics is not None:
