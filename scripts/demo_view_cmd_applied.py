@@ -3,7 +3,10 @@
 Runs ``adnode demo`` alternately without ``--view`` and with it (a Foxglove protocol client
 connected and subscribed to every channel while it runs), ``--pairs`` times, each into its own
 folder under ``--out``, and compares the recorded bags' /cmd_applied (stamps and the float64
-values of every field) with the first run's. The view only listens, so every run must match;
+values of every field) with the first run's, over the commands both recorded: the graph is
+stopped on the wall clock once the goal monitor has decided, so a run's bag may hold a step or
+two more after the goal; the step the goal was reached at must be the same. The view only
+listens, so every run must match;
 the lock-step graph's waits are wall time, so on a loaded machine a run can differ for reasons
 of its own (the start-up watchdog): run it on a quiet one.
 
@@ -13,6 +16,7 @@ of its own (the start-up watchdog): run it on a quiet one.
 from __future__ import annotations
 
 import argparse
+import re
 import socket
 import subprocess
 import sys
@@ -36,6 +40,12 @@ def applied(bag: Path) -> list[tuple]:
                  m.twist.linear.x, m.twist.linear.y, m.twist.linear.z,
                  m.twist.angular.x, m.twist.angular.y, m.twist.angular.z)
                 for _, _, m in reader.messages(["/cmd_applied"])]
+
+
+def reached_step(log: Path) -> int | None:
+    """The step ``adnode demo`` says the goal was reached at (None: not reached)."""
+    match = re.search(r"reached the goal .* at step (\d+)", log.read_text())
+    return int(match.group(1)) if match else None
 
 
 def run_demo(out: Path, view: bool) -> tuple[list[tuple], dict[str, int]]:
@@ -64,19 +74,22 @@ def main() -> int:
     parser.add_argument("--out", default="out/demo_view")
     args = parser.parse_args()
     root = Path(args.out) / time.strftime("%Y%m%dT%H%M%S")
-    first, results = None, []
+    first, first_step, results = None, None, []
     for k in range(1, args.pairs + 1):
         for view in (False, True):
             name = f"pair{k}_{'view' if view else 'plain'}"
             cmds, counts = run_demo(root / name, view)
-            first = first if first is not None else cmds
-            same = cmds == first
+            step = reached_step((root / name).with_suffix(".log"))
+            if first is None:
+                first, first_step = cmds, step
+            n = min(len(cmds), len(first))
+            same = cmds[:n] == first[:n] and step == first_step and step is not None
             results.append(same)
             extra = f"; the client received {sum(counts.values())} messages on " \
                     f"{len(counts)} channels" if view else ""
-            print(f"{name}: {len(cmds)} /cmd_applied, "
-                  f"{'identical to' if same else 'DIFFERENT from'} the first run{extra}",
-                  flush=True)
+            print(f"{name}: goal at step {step}, {len(cmds)} /cmd_applied recorded, the "
+                  f"{n} both hold {'identical to' if same else 'DIFFERENT from'} the first "
+                  f"run's{extra}", flush=True)
     print(f"{sum(results)} of {len(results)} runs identical (bit for bit) to the first")
     return 0 if all(results) else 1
 
