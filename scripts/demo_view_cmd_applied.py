@@ -17,20 +17,13 @@ from __future__ import annotations
 
 import argparse
 import re
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 from adnode_ros.data.bag_io import BagReader
-from adnode_ros.viewer.client import FoxgloveClient
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from adnode_ros.viewer.client import FoxgloveClient, free_port
 
 
 def applied(bag: Path) -> list[tuple]:

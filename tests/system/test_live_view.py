@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +18,7 @@ import yaml
 from adnode_ros.data.messages import header_stamp_ns, jazzy_typestore
 from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.robots import get_robot
-from adnode_ros.viewer.client import FoxgloveClient
+from adnode_ros.viewer.client import FoxgloveClient, free_port
 from geometry_msgs.msg import PoseStamped
 from ros_testing import ProbeNode
 from visualization_msgs.msg import MarkerArray
@@ -29,12 +28,6 @@ REPO = Path(__file__).resolve().parents[2]
 ROLLOUTS, HORIZON = 32, 20
 ROLLOUT_MESSAGES, POSES = 4, 40
 START_TIMEOUT_S = 180.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Heard(ProbeNode):

@@ -42,7 +42,6 @@ import numpy as np
 from adnode_ros.bench.common import machine_line, median, p99, table
 from adnode_ros.bench.graph_view import (
     connect_viewer,
-    free_port,
     start_view,
     view_overrides,
     view_report,
@@ -70,6 +69,7 @@ from adnode_ros.launching import NodeProcess
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 from adnode_ros.stamps import NS_PER_S
+from adnode_ros.viewer.client import free_port
 
 IMAGE_TOPIC, INFO_TOPIC = "/camera/image_raw", "/camera/camera_info"
 #: The nodes between the camera and the plan, in pipeline order.

@@ -6,7 +6,6 @@ frame → path p50 and p99 and their medians over the pairs, measured in the sam
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 import numpy as np
@@ -18,13 +17,6 @@ from adnode_ros.viewer.client import FoxgloveClient
 
 #: How long the bench waits for the view's server, wall s.
 VIEW_CONNECT_S = 120.0
-
-
-def free_port() -> int:
-    """A TCP port free on this host now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def view_overrides(overrides: dict[str, dict]) -> dict[str, dict]:

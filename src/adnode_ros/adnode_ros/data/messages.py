@@ -289,7 +289,8 @@ def command_msgtype(spec: RobotSpec) -> str:
     return TWIST if spec.command_topic == "/cmd_vel" else TWIST_STAMPED
 
 
-def _header(stamp_ns: int, frame_id: str, ts: Typestore) -> Any:
+def header_msg(stamp_ns: int, frame_id: str, ts: Typestore) -> Any:
+    """std_msgs/Header stamped ``stamp_ns`` (ns) in ``frame_id``."""
     sec, nanosec = stamp_to_sec_nanosec(stamp_ns)
     return ts.types["std_msgs/msg/Header"](
         stamp=ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
@@ -323,7 +324,7 @@ def state_to_odometry(spec: RobotSpec, state: Any, stamp_ns: int,
             w=float(f.orientation[3])))
     covariance = np.zeros(36, dtype=np.float64)
     return ts.types[ODOMETRY](
-        header=_header(stamp_ns, ODOM_FRAME, ts),
+        header=header_msg(stamp_ns, ODOM_FRAME, ts),
         child_frame_id=BASE_FRAME,
         pose=ts.types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
         twist=ts.types["geometry_msgs/msg/TwistWithCovariance"](
@@ -351,7 +352,7 @@ def action_to_twist_stamped(spec: RobotSpec, action: Any, stamp_ns: int,
     """``geometry_msgs/msg/TwistStamped`` carrying an action [nu] (``/cmd``, ``/cmd_applied``),
     stamped with the state stamp it answers."""
     ts = typestore or jazzy_typestore()
-    return ts.types[TWIST_STAMPED](header=_header(stamp_ns, frame_id, ts),
+    return ts.types[TWIST_STAMPED](header=header_msg(stamp_ns, frame_id, ts),
                                    twist=_twist(*action_to_twist_fields(spec, action), ts))
 
 
@@ -366,7 +367,7 @@ def twist_to_action(spec: RobotSpec, msg: Any) -> np.ndarray:
 def _joint_state(names: list[str], positions: np.ndarray, stamp_ns: int,
                  ts: Typestore) -> Any:
     empty = np.zeros(0, dtype=np.float64)
-    return ts.types[JOINT_STATE](header=_header(stamp_ns, "", ts), name=names,
+    return ts.types[JOINT_STATE](header=header_msg(stamp_ns, "", ts), name=names,
                                  position=positions.astype(np.float64), velocity=empty,
                                  effort=empty.copy())
 
@@ -410,7 +411,7 @@ def image_to_msg(image_bgr: np.ndarray, stamp_ns: int, typestore: Typestore | No
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"expected a BGR image [H, W, 3], got shape {img.shape}")
     h, w = img.shape[:2]
-    return ts.types[IMAGE](header=_header(stamp_ns, frame_id, ts), height=h, width=w,
+    return ts.types[IMAGE](header=header_msg(stamp_ns, frame_id, ts), height=h, width=w,
                            encoding="bgr8", is_bigendian=0, step=w * 3, data=img.ravel())
 
 
@@ -422,7 +423,7 @@ def camera_info_to_msg(info: dict, stamp_ns: int, typestore: Typestore | None = 
     roi = ts.types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
                                                         width=0, do_rectify=False)
     return ts.types[CAMERA_INFO](
-        header=_header(stamp_ns, frame_id, ts), height=int(info["height"]),
+        header=header_msg(stamp_ns, frame_id, ts), height=int(info["height"]),
         width=int(info["width"]), distortion_model=info.get("distortion_model", "plumb_bob"),
         d=np.asarray(info.get("D", [0.0] * 5), dtype=np.float64),
         k=np.asarray(info["K"], dtype=np.float64), r=np.eye(3).reshape(-1),

@@ -12,6 +12,7 @@ client answers ``subscribe`` with its own subscription ids; each message comes a
 from __future__ import annotations
 
 import json
+import socket
 import struct
 import threading
 import time
@@ -125,6 +126,13 @@ class FoxgloveClient:
         """Stop reading and close the connection."""
         self._stop.set()
         self._thread.join(timeout=5.0)
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port free on ``host`` now (for a view to serve on)."""
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
 
 
 def _connect(url: str, timeout_s: float) -> ClientConnection:

@@ -29,10 +29,10 @@ import numpy as np
 
 from adnode_ros.data.messages import (
     ODOM_FRAME,
+    header_msg,
     header_stamp_ns,
     jazzy_typestore,
     joint_state_to_latent,
-    stamp_to_sec_nanosec,
 )
 from adnode_ros.perception.blob_tracker import BlobTracker, BlobTrackerSettings, decode_image
 from adnode_ros.perception.camera import CalibrationError, CameraIntrinsics
@@ -145,17 +145,11 @@ class LiveView:
 
     def trail_path(self) -> Any:
         """nav_msgs/Path of the kept odometry poses, stamped with the newest."""
-        types = self.ts.types
-        poses = [types["geometry_msgs/msg/PoseStamped"](header=self._header(stamp), pose=pose)
-                 for stamp, pose in self.trail]
-        return types[PATH_TYPE](header=self._header(self.trail[-1][0]), poses=poses)
-
-    def _header(self, stamp_ns: int) -> Any:
-        sec, nanosec = stamp_to_sec_nanosec(max(0, stamp_ns))
-        types = self.ts.types
-        return types["std_msgs/msg/Header"](
-            stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
-            frame_id=ODOM_FRAME)
+        types, ts = self.ts.types, self.ts
+        poses = [types["geometry_msgs/msg/PoseStamped"](
+            header=header_msg(stamp, ODOM_FRAME, ts), pose=pose) for stamp, pose in self.trail]
+        return types[PATH_TYPE](header=header_msg(self.trail[-1][0], ODOM_FRAME, ts),
+                                poses=poses)
 
     def _on_camera_info(self, msg: Any) -> None:
         try:
