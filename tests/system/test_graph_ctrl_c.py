@@ -26,10 +26,11 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+import rclpy
 import yaml
 from adnode_ros.data.messages import jazzy_typestore
 from mcap_ros2.reader import read_ros2_messages
-from ros_testing import free_domain, wait_for_log
+from ros_testing import CommandProbe, free_domain, wait_for_log
 from rosbags.highlevel import AnyReader
 
 #: The issue asks for 20; ADNODE_CTRL_C_RUNS may ask for more (a soak) or fewer (development).
@@ -96,14 +97,29 @@ def bridge_files(tmp_path: Path) -> dict[str, Path]:
     return files
 
 
+def wait_for_applied(domain: int, steps: int, timeout: float) -> int:
+    """Until the graph on ``domain`` has applied ``steps`` commands (/cmd_applied heard by a
+    probe of its own), at most ``timeout`` wall s; how many were heard."""
+    rclpy.init(domain_id=domain)
+    try:
+        probe = CommandProbe("ctrl_c_probe")
+        probe.spin_until(lambda: len(probe.applied) >= steps, timeout)
+        heard = len(probe.applied)
+        probe.close()
+    finally:
+        rclpy.try_shutdown()
+    return heard
+
+
 def interrupted_run(tmp_path: Path, run: int, bridge: Path, delay: float, domains,
-                    sigint=signal.SIG_DFL) -> tuple[dict[str, int], str]:
+                    sigint=signal.SIG_DFL, after_steps: int = 0) -> tuple[dict[str, int], str]:
     """Start the recording graph with SIGINT's disposition ``sigint`` (SIG_IGN: as a shell
-    starts a background job), send SIGINT ``delay`` s after it started stepping, and check
-    that it stopped cleanly with a complete bag; (what the bag lists per topic, the graph's
-    output)."""
+    starts a background job), send SIGINT ``delay`` s after it started stepping (with
+    ``after_steps``: after that many commands were applied, then ``delay``), and check that it
+    stopped cleanly with a complete bag; (what the bag lists per topic, the graph's output)."""
     bag, logs, out = tmp_path / f"bag{run}", tmp_path / f"logs{run}", tmp_path / f"out{run}"
-    env = {**os.environ, "ROS_DOMAIN_ID": str(free_domain(domains))}
+    domain = free_domain(domains)
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     with out.open("w") as stdout:
         proc = subprocess.Popen(
             [sys.executable, "-m", "adnode_ros.cli", "graph", "sim_diffdrive", "--driver",
@@ -116,6 +132,9 @@ def interrupted_run(tmp_path: Path, run: int, bridge: Path, delay: float, domain
                             exited=lambda: "" if proc.poll() is None
                             else f"the graph exited early: {proc.returncode}"), \
             f"no 'recorder ready' in {logs / 'sim_bridge.log'} within {START_TIMEOUT_S} s"
+        if after_steps:   # a loaded machine may take seconds from "ready" to the first step
+            assert wait_for_applied(domain, after_steps, START_TIMEOUT_S) >= after_steps, \
+                f"run {run}: fewer than {after_steps} commands applied in {START_TIMEOUT_S} s"
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)   # Ctrl-C
         rc = proc.wait(STOP_TIMEOUT_S)
@@ -169,8 +188,8 @@ def test_a_graph_started_with_sigint_ignored_stops_on_sigint(tmp_path):
     installs its own handler, so SIGINT stops it as Ctrl-C does, every node exits 0 and the
     bag is complete (interrupted_run's checks)."""
     domains = random.Random(f"{os.getpid()}-sigint-ignored")
-    got, text = interrupted_run(tmp_path, 0, bridge_files(tmp_path)["lockstep"], 1.0, domains,
-                                sigint=signal.SIG_IGN)
+    got, text = interrupted_run(tmp_path, 0, bridge_files(tmp_path)["lockstep"], 0.5, domains,
+                                sigint=signal.SIG_IGN, after_steps=3)
     assert "stopping (the recorder last)" in text and got["/cmd_applied"] >= 1
 
 
