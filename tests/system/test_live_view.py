@@ -131,7 +131,12 @@ def test_a_foxglove_client_sees_the_graphs_pose_and_rollouts(tmp_path, domain):
     complete = [z for z in latent if z["history_complete"]]
     assert complete and all(len(z["z"]) == 8 for z in latent)
     labels = set(get_robot("diffdrive").env_factor_labels)
-    assert all(set(z["decoded"]) == labels and set(z["true"]) == labels for z in complete)
+    assert all(set(z["decoded"]) == labels for z in complete)
+    # the true factors from the first /sim/env_factors the view took on (the two topics match
+    # their publishers each in its own time at start-up)
+    known = next((i for i, z in enumerate(complete) if z["true"]), len(complete))
+    assert known <= len(complete) // 2 and all(set(z["true"]) == labels
+                                                for z in complete[known:]), complete[:known + 1]
     text = out.read_text()
     assert "live_view (pid" in text, text
 

@@ -40,11 +40,14 @@ PIPELINE_TOPICS = ("/robot/pose", "/robot/odom", "/robot/latent", "/robot/planne
 POLL_S = 0.05
 #: The hops between the frame and the plan whose arrival is recorded too.
 HOPS = {"/robot/pose": PoseStamped, "/robot/odom": Odometry, "/robot/latent": JointState}
-#: The pipeline's own subscriptions that must exist too (topic: how many, the probe's aside):
-#: a node announces its publishers before its model is loaded, and a run that starts before
-#: the planner subscribes plans nothing (a fresh clone's first start compiles every module).
-PIPELINE_INPUTS = {"/camera/image_raw": 1, "/robot/pose": 1, "/robot/odom": 2,
-                   "/robot/latent": 1}
+#: The pipeline's own subscriptions that must exist too (topic: the nodes that subscribe): a node
+#: announces its publishers before its model is loaded, and a run that starts before the planner
+#: subscribes plans nothing (a fresh clone's first start compiles every module). Named by node,
+#: not counted: the live view (``--view``) subscribes to the same topics.
+PIPELINE_INPUTS = {"/camera/image_raw": {"camera_blob_tracker"},
+                   "/robot/pose": {"state_estimator"},
+                   "/robot/odom": {"latent_inference", "mppi_planner"},
+                   "/robot/latent": {"mppi_planner"}}
 
 
 def cdr_header_stamp_ns(data: bytes) -> int:
@@ -103,7 +106,8 @@ class GraphBenchProbe(Node):
 
     def _pipeline_up(self) -> bool:
         return all(self.count_publishers(t) > 0 for t in PIPELINE_TOPICS) and all(
-            self.count_subscribers(t) >= n + (t in HOPS) for t, n in PIPELINE_INPUTS.items())
+            nodes <= {info.node_name for info in self.get_subscriptions_info_by_topic(t)}
+            for t, nodes in PIPELINE_INPUTS.items())
 
     def run(self) -> None:
         s = self.settings

@@ -51,15 +51,18 @@ FORWARDED = {
     "/plan": "nav_msgs/msg/Path",
     "/robot/planned_path": "nav_msgs/msg/Path",
     "/mppi/rollouts": "visualization_msgs/msg/MarkerArray",
+    "/sim/env_factors": "sensor_msgs/msg/JointState",   # before /robot/latent: see SUBSCRIBED
     "/robot/latent": "sensor_msgs/msg/JointState",
-    "/sim/env_factors": "sensor_msgs/msg/JointState",
     "/cmd_applied": "geometry_msgs/msg/TwistStamped",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
 }
 #: Read but not forwarded (a raw frame is ~1 MB: /view/camera carries it, annotated, as JPEG).
 IMAGE_TOPIC, IMAGE_TYPE = "/camera/image_raw", "sensor_msgs/msg/Image"
-#: Every topic the view subscribes to.
+#: Every topic the view subscribes to, in the order the node subscribes. rclpy's executor
+#: takes the ready subscriptions of a node in that order, so the newest /sim/env_factors is
+#: taken before the /robot/latent of the same view tick and /view/latent's ``true`` is that
+#: step's (empty until the first /sim/env_factors arrived).
 SUBSCRIBED = {**FORWARDED, IMAGE_TOPIC: IMAGE_TYPE}
 TRAIL, CAMERA, PLANNER, LATENT = "/view/trail", "/view/camera", "/view/planner", "/view/latent"
 PATH_TYPE, JPEG_TYPE = "nav_msgs/msg/Path", "sensor_msgs/msg/CompressedImage"
