@@ -40,11 +40,14 @@ class StopFlag:
 
 
 def spin_until_signal(node: Node,
-                      drain: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None
+                      drain: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None,
+                      step: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None
                       ) -> None:
     """Spin ``node`` until SIGINT or SIGTERM (or an external shutdown), then run
     ``drain(executor, flag)`` if given (the context is still up: it may take what has
-    arrived). Replaces rclpy's signal handlers for the rest of the process."""
+    arrived). Each round is ``step(executor, flag)`` (default: one ``spin_once`` that waits at
+    most ``SPIN_PERIOD_S``; the live view takes what has arrived at its own rate). Replaces
+    rclpy's signal handlers for the rest of the process."""
     flag = StopFlag()
     rclpy.signals.uninstall_signal_handlers()
     signal.signal(signal.SIGINT, flag)
@@ -53,7 +56,10 @@ def spin_until_signal(node: Node,
     executor.add_node(node)
     try:
         while not flag.count and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+            if step is None:
+                executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+            else:
+                step(executor, flag)
         if drain is not None and rclpy.ok():
             drain(executor, flag)
     finally:

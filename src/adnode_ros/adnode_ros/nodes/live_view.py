@@ -10,19 +10,16 @@ publishes nothing into the graph. The planner's rollouts come from /mppi/rollout
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from dataclasses import replace
 
-import rclpy
-import rclpy.signals
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from adnode_ros.node_support.model_location import ModelLocation, node_checkpoint
-from adnode_ros.node_support.orderly_stop import StopFlag
+from adnode_ros.node_support.orderly_stop import StopFlag, spin_until_signal
 from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
 from adnode_ros.node_support.runtime import message_class, run_node
 from adnode_ros.viewer.live import SUBSCRIBED, LiveView
@@ -72,25 +69,18 @@ class LiveViewNode(Node):
 
 def spin_at_view_rate(node: LiveViewNode) -> None:
     """Every 1 / ``view_hz`` s take what has arrived (each subscription's newest message, the
-    QoS depth), then sleep, until SIGINT or SIGTERM (node_support/orderly_stop.py's flag)."""
-    flag = StopFlag()
-    rclpy.signals.uninstall_signal_handlers()
-    signal.signal(signal.SIGINT, flag)
-    signal.signal(signal.SIGTERM, flag)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    QoS depth), then sleep, until SIGINT or SIGTERM (node_support/orderly_stop.py)."""
     period = 1.0 / node.settings.view_hz
-    try:
-        while not flag.count and rclpy.ok():
-            started = time.monotonic()
-            before = -1
-            while node.taken != before and not flag.count:   # until nothing more is ready
-                before = node.taken
-                executor.spin_once(timeout_sec=0.0)
-            time.sleep(max(0.0, period - (time.monotonic() - started)))
-    finally:
-        executor.remove_node(node)
-        executor.shutdown()
+
+    def take_what_arrived(executor: SingleThreadedExecutor, flag: StopFlag) -> None:
+        started = time.monotonic()
+        before = -1
+        while node.taken != before and not flag.count:   # until nothing more is ready
+            before = node.taken
+            executor.spin_once(timeout_sec=0.0)
+        time.sleep(max(0.0, period - (time.monotonic() - started)))
+
+    spin_until_signal(node, step=take_what_arrived)
 
 
 def main(args=None) -> int:
