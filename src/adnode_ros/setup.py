@@ -53,6 +53,7 @@ NODES = {
     "texture_labeler": "adnode_ros.nodes.texture_labeler:main",
     "graph_bench_probe": "adnode_ros.nodes.graph_bench_probe:main",
     "live_view": "adnode_ros.nodes.live_view:main",
+    "node_container": "adnode_ros.nodes.node_container:main",
 }
 
 setup(

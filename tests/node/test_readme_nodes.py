@@ -53,7 +53,8 @@ def test_every_parameter_of_the_node_is_in_its_readme_table(node):
     rows = {m.group(1): (m.group(2), m.group(3)) for line in sections[node].splitlines()
             if (m := PARAM_ROW.match(line))}
     declared = {name: (tp, default) for name, tp, default, _ in npt.param_rows(node)}
-    assert declared, f"{node} declares no parameters (the scan of its source failed?)"
+    assert declared or "no parameters of its own" in sections[node], \
+        f"{node} declares no parameters (the scan of its source failed?)"
     missing = sorted(set(declared) - set(rows))
     stale = sorted(set(rows) - set(declared))
     assert not missing and not stale, (

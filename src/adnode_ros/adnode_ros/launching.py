@@ -24,22 +24,42 @@ def ros_value(value) -> str:
     return repr(value)
 
 
+def ros_args(params: dict | None, params_file: Path | Sequence[Path] | None) -> list[str]:
+    """``--ros-args`` with the params files (later ones win, as with ros2 run), then each
+    parameter as ``-p name:=value``."""
+    args = ["--ros-args"]
+    files = [params_file] if isinstance(params_file, (str, Path)) else params_file or []
+    for path in files:
+        args += ["--params-file", str(path)]
+    for key, value in (params or {}).items():
+        args += ["-p", f"{key}:={ros_value(value)}"]
+    return args
+
+
+#: A node of a container: (executable, parameters, params files).
+Composed = tuple[str, dict, Sequence[Path]]
+
+
 class NodeProcess:
-    """One node executable as a child process; ``stop()`` sends SIGINT and waits."""
+    """One node executable as a child process; ``stop()`` sends SIGINT and waits. With
+    ``composed`` the process is a node container (nodes/node_container.py) holding those
+    nodes, each with its own parameters and params files; ``node`` then names it (its log)."""
 
     def __init__(self, node: str, params: dict | None = None, log_dir: Path | None = None,
                  env: dict[str, str] | None = None,
-                 params_file: Path | Sequence[Path] | None = None, append_log: bool = False
-                 ) -> None:
+                 params_file: Path | Sequence[Path] | None = None, append_log: bool = False,
+                 composed: Sequence[Composed] | None = None) -> None:
         self._args = (node, params, log_dir, env, params_file)
+        self._composed = composed
         #: How many times this node was started before this process (respawn).
         self.restarts = 0
-        cmd = [sys.executable, "-m", f"adnode_ros.nodes.{node}", "--ros-args"]
-        files = [params_file] if isinstance(params_file, (str, Path)) else params_file or []
-        for path in files:  # later files win, as with ros2 run
-            cmd += ["--params-file", str(path)]
-        for key, value in (params or {}).items():
-            cmd += ["-p", f"{key}:={ros_value(value)}"]
+        if composed:
+            cmd = [sys.executable, "-m", "adnode_ros.nodes.node_container"]
+            for executable, own, files in composed:
+                cmd += [executable, *ros_args(own, files), "--"]
+        else:
+            cmd = [sys.executable, "-m", f"adnode_ros.nodes.{node}",
+                   *ros_args(params, params_file)]
         self.node = node
         self.log_path = (log_dir / f"{node}.log") if log_dir else None
         out = open(self.log_path, "a" if append_log else "w") \
@@ -55,7 +75,7 @@ class NodeProcess:
             with open(self.log_path, "a") as log:
                 log.write(f"--- respawned ({self.restarts + 1}) after exit code "
                           f"{self.proc.returncode} ---\n")
-        new = NodeProcess(*self._args, append_log=True)
+        new = NodeProcess(*self._args, append_log=True, composed=self._composed)
         new.restarts = self.restarts + 1
         return new
 

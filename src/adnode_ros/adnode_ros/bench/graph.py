@@ -25,6 +25,10 @@ among them), latent_inference and mppi_planner on config/fastdds_udp_loopback.xm
 memory: everything between the parts goes through UDP, as between hosts, over loopback). The
 table gives the split rows beside the single-host ones and the ratio split / single of the
 median and p99 latency, measured in the same run.
+
+With ``--compose`` every profile also runs with its pipeline in one node container
+(nodes/node_container.py: the four nodes in one process on one executor, their parameters
+unchanged); the table gives composed / separate of the median and p99, same run.
 """
 
 from __future__ import annotations
@@ -230,9 +234,25 @@ def shm_segments(pid: int) -> int:
     return sum("/dev/shm/fastrtps_" in line for line in maps.splitlines())
 
 
+def pipeline_processes(profile: Profile, overrides: dict[str, dict], log_dir: Path,
+                       env: dict[str, str], split: bool, compose: bool) -> list[NodeProcess]:
+    """The pipeline's nodes as processes: one each, or with ``compose`` one node container
+    (``split``: one per graph part, each with its part's environment)."""
+    parts: dict[str, list] = {}
+    for name, (files, params) in node_params(profile, overrides).items():
+        parts.setdefault(node_part(name) if split else "pipeline", []).append(
+            (name, params, files))
+    part_env = {part: split_env() if part == "planner" else env for part in parts}
+    if compose:
+        return [NodeProcess(f"node_container_{part}", log_dir=log_dir, env=part_env[part],
+                            composed=nodes) for part, nodes in parts.items()]
+    return [NodeProcess(name, params, log_dir=log_dir, env=part_env[part], params_file=files)
+            for part, nodes in parts.items() for name, params, files in nodes]
+
+
 def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
                 overrides: dict[str, dict], timeout_s: float, split: bool = False,
-                view_port: int | None = None, tag: str = "") -> dict:
+                view_port: int | None = None, tag: str = "", compose: bool = False) -> dict:
     """Run the pipeline and the probe over ``bag``; the probe's record plus CPU shares. With
     ``split`` the planner part's nodes talk to the rest over UDP only (module docstring); with
     ``view_port`` the live view runs too, the planner publishes its rollout markers and a
@@ -246,16 +266,12 @@ def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
     for path in (output, marker):
         path.unlink(missing_ok=True)
     env = graph_env()
-    planner_env = split_env() if split else env
     procs: list[NodeProcess] = []
     viewer = None
     if view_port is not None:
         overrides = view_overrides(overrides)
     try:
-        for name, (files, params) in node_params(profile, overrides).items():
-            procs.append(NodeProcess(name, params, log_dir=log_dir,
-                                     env=planner_env if node_part(name) == "planner" else env,
-                                     params_file=files))
+        procs += pipeline_processes(profile, overrides, log_dir, env, split, compose)
         if view_port is not None:
             procs.append(start_view(profile.graph, view_port, log_dir, env))
             viewer = connect_viewer(view_port)
@@ -391,17 +407,17 @@ def node_timing(record: dict) -> dict[str, str]:
 
 #: A run's label in the report: "" (the graph on one host), "split" (``--split``), "pair K" /
 #: "pair K view" (``--view``'s alternated pairs).
-SPLIT = "split"
+SPLIT, COMPOSED = "split", "composed"
 
 
-def split_ratios(results: list[tuple[Profile, str, dict]]) -> list[list[str]]:
-    """Per profile run both ways: split / single of the p50 and p99 latency."""
+def variant_ratios(results: list[tuple[Profile, str, dict]], variant: str) -> list[list[str]]:
+    """Per profile run both ways: ``variant`` / the plain run of the p50 and p99 latency."""
     lat = {(p.name, label): latencies_ms(p, rec).ms for p, label, rec in results}
     rows = []
-    for (name, label), split_lat in lat.items():
+    for (name, label), variant_lat in lat.items():
         single = lat.get((name, ""))
-        if label == SPLIT and single is not None and len(single) and len(split_lat):
-            rows.append([name, *(f"{f(split_lat) / f(single):.2f}" for f in (median, p99))])
+        if label == variant and single is not None and len(single) and len(variant_lat):
+            rows.append([name, *(f"{f(variant_lat) / f(single):.2f}" for f in (median, p99))])
     return rows
 
 
@@ -439,12 +455,21 @@ def report(results: list[tuple[Profile, str, dict]], header: str) -> str:
         timing = node_timing(rec)
         for node, share in rec["cpu_share"].items():
             node_rows.append([name, node, timing.get(node, "—"), f"{100 * share:.0f}%"])
-    ratios = split_ratios(results)
+        for node in (n for n in PIPELINE if n not in rec["cpu_share"] and n in timing):
+            node_rows.append([name, node, timing[node], "in the container"])
+    ratios = variant_ratios(results, SPLIT)
     split_lines = ["", "The graph split over two hosts (``--split``: latent_inference and "
                    "mppi_planner over UDP on loopback, no shared memory; the camera pipeline "
                    "on shared memory) against the single-host graph, same run:", "",
                    table(["profile", "split / single p50", "split / single p99"], ratios)] \
         if ratios else []
+    composed = variant_ratios(results, COMPOSED)
+    if composed:
+        split_lines += ["", "The pipeline in one node container (``--compose``: tracker, "
+                        "estimator, latent and planner in one process on one executor) against "
+                        "one process per node, same run:", "",
+                        table(["profile", "composed / separate p50",
+                               "composed / separate p99"], composed)]
     return "\n".join([
         header, "",
         "Frame → /robot/planned_path (bag_player publishes the frame stamped s → the bench "
@@ -469,15 +494,16 @@ def _labels(args: argparse.Namespace) -> list[str]:
     """The runs of each profile: one host (and split), or ``--view``'s alternated pairs."""
     if args.view:
         return [f"pair {k}{v}" for k in range(1, args.view + 1) for v in ("", " view")]
-    return ["", SPLIT] if args.split else [""]
+    return [""] + ([SPLIT] if args.split else []) + ([COMPOSED] if args.compose else [])
 
 
 def run(args: argparse.Namespace) -> int:
     """``adnode bench graph``."""
     if args.steps < 10:
         raise ValueError("--steps must be >= 10")
-    if args.view and args.split:
-        raise ValueError("--view and --split are separate comparisons: run them one by one")
+    if args.view and (args.split or args.compose):
+        raise ValueError("--view and --split / --compose are separate comparisons: run them "
+                         "one by one")
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     overrides: dict[str, dict] = {}
@@ -500,11 +526,14 @@ def run(args: argparse.Namespace) -> int:
             tag = f"{name}_{label.replace(' ', '_')}" if label else name
             results.append((profile, label, run_profile(profile, bag, work, args.rate,
                                                         overrides, args.timeout,
-                                                        label == SPLIT, port, tag)))
+                                                        label == SPLIT, port, tag,
+                                                        compose=label == COMPOSED)))
     header = (f"adnode bench graph: {machine_line()} (this process; latent_inference and "
               f"mppi_planner: {args.threads or 'their files'} torch thread(s)); {args.steps} "
               f"control steps per profile, bag_player rate {args.rate:g}"
               + ("; each profile on one host, then split" if args.split else "")
+              + ("; each profile one process per node, then composed" if args.compose
+                 else "")
               + (f"; {args.view} alternated pairs without / with the live view"
                  if args.view else ""))
     print(report(results, header))

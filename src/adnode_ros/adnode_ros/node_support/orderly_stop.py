@@ -39,11 +39,11 @@ class StopFlag:
         self.count += 1
 
 
-def spin_until_signal(node: Node,
+def spin_until_signal(node: Node | Sequence[Node],
                       drain: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None,
                       step: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None
                       ) -> None:
-    """Spin ``node`` until SIGINT or SIGTERM (or an external shutdown), then run
+    """Spin ``node`` (or each of several on one executor) until SIGINT or SIGTERM (or an external shutdown), then run
     ``drain(executor, flag)`` if given (the context is still up: it may take what has
     arrived). Each round is ``step(executor, flag)`` (default: one ``spin_once`` that waits at
     most ``SPIN_PERIOD_S``; the live view takes what has arrived at its own rate). Replaces
@@ -52,8 +52,10 @@ def spin_until_signal(node: Node,
     rclpy.signals.uninstall_signal_handlers()
     signal.signal(signal.SIGINT, flag)
     signal.signal(signal.SIGTERM, flag)
+    nodes = [node] if isinstance(node, Node) else list(node)
     executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    for each in nodes:
+        executor.add_node(each)
     try:
         while not flag.count and rclpy.ok():
             if step is None:
@@ -63,7 +65,8 @@ def spin_until_signal(node: Node,
         if drain is not None and rclpy.ok():
             drain(executor, flag)
     finally:
-        executor.remove_node(node)
+        for each in nodes:
+            executor.remove_node(each)
         executor.shutdown()
 
 

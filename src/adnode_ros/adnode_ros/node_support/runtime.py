@@ -9,7 +9,7 @@ import re
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -100,6 +100,17 @@ def run_node(factory: Callable[[], Node], args=None,
     unreadable params file
     included) prints one line naming the problem and exits 2, an exception of a type in
     ``exit_codes`` one line and its code."""
+    return run_nodes([(factory, None)], args, None if run is None else lambda n: run(n[0]),
+                     exit_codes)
+
+
+def run_nodes(factories: Sequence[tuple[Callable[[], Node], list[str] | None]], args=None,
+              run: Callable[[list[Node]], None] | None = None,
+              exit_codes: dict[type[Exception], int] | None = None) -> int:
+    """:func:`run_node` for several nodes in one process (nodes/node_container.py): each
+    (factory, its own command line or None) is made in order, then ``run(nodes)`` (default:
+    one executor spins them all until SIGINT or SIGTERM); the params files of each node's own
+    command line are checked as the process's are and named in its parameter errors."""
     use_command_line(args)
     # Ctrl-C ends the node however it was started: a process started with SIGINT ignored (a
     # background job of a script) would otherwise never hear it before the spin installs its
@@ -107,6 +118,8 @@ def run_node(factory: Callable[[], Node], args=None,
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         check_params_files(sys.argv if args is None else args)
+        for _, own in factories:
+            check_params_files(own or [])
         rclpy.init(args=args)
     except SettingsError as exc:   # a params file that is missing or not YAML
         print(f"error: {exc}", file=sys.stderr)
@@ -114,13 +127,16 @@ def run_node(factory: Callable[[], Node], args=None,
     except _rclpy.RCLError as exc:   # what rcl rejects beyond that
         print(f"error: {rcl_problem(exc)}", file=sys.stderr)
         return 2
-    node = None
+    nodes: list[Node] = []
     codes = tuple((exit_codes or {}).items())
     try:
-        node = factory()
-        (run or spin_until_signal)(node)
+        for factory, own in factories:
+            if own is not None:
+                use_command_line(own)
+            nodes.append(factory())
+        (run or spin_until_signal)(nodes)
         if rclpy.ok():
-            wait_for_acks(list(node.publishers), EXIT_ACK_TIMEOUT_S)
+            wait_for_acks([p for node in nodes for p in node.publishers], EXIT_ACK_TIMEOUT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except _rclpy.RCLError:
@@ -141,7 +157,7 @@ def run_node(factory: Callable[[], Node], args=None,
         stuck = threading.Timer(STUCK_TEARDOWN_EXIT_S, _exit_after_stuck_teardown)
         stuck.daemon = True
         stuck.start()
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         stuck.cancel()

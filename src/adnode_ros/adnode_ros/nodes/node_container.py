@@ -1,0 +1,93 @@
+"""node_container: several of the package's nodes in one process, spun by one executor (what
+rclcpp's component container does for C++ nodes).
+
+    python -m adnode_ros.nodes.node_container NODE [--ros-args ARGS --] [NODE [--ros-args ARGS --]] ...
+
+Each NODE is an executable of :data:`COMPOSABLE`; the ``--ros-args`` block after it (params
+files, ``-p``, remappings) is that node's alone (rclpy's ``cli_args`` with
+``use_global_arguments=False``), so each node reads exactly the parameters it reads as its own
+process. Its topics, QoS and messages are unchanged; what changes is the way between the nodes:
+they share one DDS participant (Fast DDS delivers between its own endpoints without a
+transport) and one thread, so a frame's hops from the tracker to the planner cost no process
+switches (docs/nodes.md, "Composed camera pipeline"). ``adnode graph`` starts the camera
+pipeline this way (graph.COMPOSED). Exit codes as a node's: 2 for a bad parameter or an
+unknown NODE, named.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable
+
+from rclpy.node import Node
+
+from adnode_ros.node_support.runtime import run_nodes
+
+#: The nodes a container can hold: executable → (module, node class). Nodes with their own
+#: spin (bag_recorder's drain, live_view's rate, the bridges' orderly stop) run as processes.
+COMPOSABLE = {
+    "camera_blob_tracker": ("adnode_ros.nodes.camera_blob_tracker", "CameraBlobTracker"),
+    "state_estimator": ("adnode_ros.nodes.state_estimator", "StateEstimatorNode"),
+    "texture_labeler": ("adnode_ros.nodes.texture_labeler", "TextureLabelerNode"),
+    "latent_inference": ("adnode_ros.nodes.latent_inference", "LatentInference"),
+    "mppi_planner": ("adnode_ros.nodes.mppi_planner", "MPPIPlanner"),
+}
+
+
+def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
+    """``NODE [--ros-args ... --] ...`` as [(executable, its own arguments)]; ValueError naming
+    an unknown node, a repeated one, a ``--ros-args`` block before any node, or none at all."""
+    out: list[tuple[str, list[str]]] = []
+    inside = False
+    for arg in argv:
+        if inside:
+            if arg == "--":
+                inside = False
+            else:
+                out[-1][1].append(arg)
+        elif arg == "--":   # the end of a block that was never opened: nothing to end
+            continue
+        elif arg == "--ros-args":
+            if not out:
+                raise ValueError("node_container: --ros-args before any node; give "
+                                 "NODE [--ros-args ... --] for each node")
+            inside = True
+            out[-1][1].append(arg)
+        elif arg in COMPOSABLE:
+            if any(name == arg for name, _ in out):
+                raise ValueError(f"node_container: {arg} given twice (one of each node)")
+            out.append((arg, []))
+        else:
+            raise ValueError(f"node_container: unknown node {arg!r}; composable: "
+                             f"{', '.join(COMPOSABLE)}")
+    if not out:
+        raise ValueError(f"node_container: no node given; composable: {', '.join(COMPOSABLE)}")
+    return out
+
+
+def node_factory(executable: str, own_args: list[str]) -> Callable[[], Node]:
+    """A factory of ``executable``'s node reading only ``own_args``."""
+    module, cls = COMPOSABLE[executable]
+
+    def make() -> Node:
+        node_class = getattr(importlib.import_module(module), cls)
+        return node_class(cli_args=own_args or None, use_global_arguments=False)
+
+    return make
+
+
+def main(args=None) -> int:
+    """Entry point of the ``node_container`` executable."""
+    argv = list(sys.argv[1:] if args is None else args)
+    try:
+        composition = parse_composition(argv)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return run_nodes([(node_factory(name, own), own) for name, own in composition],
+                     args=[sys.argv[0] if args is None else "node_container"])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
