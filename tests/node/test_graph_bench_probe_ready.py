@@ -1,42 +1,71 @@
-"""The bench probe plays only once the pipeline's own nodes subscribe: the live view
-(``adnode bench graph --view``) subscribes to the same topics, and a count of subscriptions
-let the bag play before the planner had subscribed (a fresh clone's CI run: 0 of 21 control
-frames got a path)."""
+"""The bench probe plays only once every pipeline node reports its inputs matched to a
+publisher (``inputs_without_publisher`` in its /diagnostics summary): discovery is per pair of
+participants, and a fresh clone's CI run had played the bag before the latent node's
+/robot/odom matched the estimator (0 of 21 control frames planned, the live view's
+subscriptions standing in for the planner's in a count)."""
 
 from __future__ import annotations
 
+from adnode_ros.node_support.runtime import (
+    INPUTS_WITHOUT_PUBLISHER,
+    diagnostic_array,
+    inputs_without_publisher,
+)
 from adnode_ros.nodes.graph_bench_probe import (
     HOPS,
     PIPELINE_INPUTS,
     PIPELINE_TOPICS,
     GraphBenchProbe,
 )
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, Image
+from geometry_msgs.msg import TwistStamped
 
-TYPES = {**HOPS, "/camera/image_raw": Image, "/robot/planned_path": Path}
-
-
-def subscriber(name: str, topics) -> Node:
-    node = Node(name)
-    for topic in topics:
-        node.create_subscription(TYPES[topic], topic, lambda _m: None, 1)
-    return node
+TYPES = {**HOPS, "/camera/image_raw": Image, "/camera/camera_info": CameraInfo,
+         "/robot/planned_path": Path, "/cmd_applied": TwistStamped}
 
 
-def test_the_live_views_subscriptions_do_not_stand_in_for_the_pipelines(ros, tmp_path):
+def test_a_summary_lists_the_inputs_no_publisher_matches(ros):
+    node = ros.add(Node("listener"))
+    for topic in ("/robot/pose", "/robot/odom"):
+        node.create_subscription(TYPES[topic], topic, lambda _m: None, 10)
+    assert inputs_without_publisher(node) == "/robot/odom,/robot/pose"
+    ros.add(Node("talker")).create_publisher(TYPES["/robot/pose"], "/robot/pose", 10)
+    assert ros.spin_until(lambda: inputs_without_publisher(node) == "/robot/odom")
+    values = {kv.key: kv.value for kv in diagnostic_array(
+        node, DiagnosticStatus.OK, "ok", {"a": 1}, summary=True).status[0].values}
+    assert values == {"a": "1", INPUTS_WITHOUT_PUBLISHER: "/robot/odom"}
+    per_step = diagnostic_array(node, DiagnosticStatus.OK, "ok", {"a": 1}).status[0].values
+    assert [kv.key for kv in per_step] == ["a"]
+
+
+def test_the_probe_waits_for_each_pipeline_node_to_report_its_inputs_matched(ros, tmp_path):
     probe = ros.add(GraphBenchProbe(parameter_overrides=[
         Parameter("bag", value=str(tmp_path / "b")), Parameter("output", value="o.json")]))
-    publishers = ros.add(Node("publishers"))
+    others = ros.add(Node("pipeline_stand_in"))
     for topic in PIPELINE_TOPICS:
-        publishers.create_publisher(TYPES[topic], topic, 1)
-    # the view and a second copy of it: more subscriptions on every input than the pipeline has
-    ros.add(subscriber("live_view", PIPELINE_INPUTS))
-    ros.add(subscriber("another_viewer", PIPELINE_INPUTS))
-    ros.spin_for(1.0)
+        others.create_publisher(TYPES[topic], topic, 10)
+    # a viewer subscribing to every input: more subscriptions than the pipeline has
+    viewer = ros.add(Node("live_view"))
+    for topics in PIPELINE_INPUTS.values():
+        for topic in topics:
+            viewer.create_subscription(TYPES[topic], topic, lambda _m: None, 1)
+    diagnostics = others.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+    def report(node: str, unmatched: str) -> None:
+        diagnostics.publish(DiagnosticArray(status=[DiagnosticStatus(name=node, values=[
+            KeyValue(key=INPUTS_WITHOUT_PUBLISHER, value=unmatched)])]))
+
+    assert ros.spin_until(lambda: diagnostics.get_subscription_count() > 0)
+    ros.spin_for(0.5)
     assert not probe._pipeline_up()
-    for node in sorted(set().union(*PIPELINE_INPUTS.values())):
-        ros.add(subscriber(node, [t for t, nodes in PIPELINE_INPUTS.items() if node in nodes]))
+    # every node reports, the latent node with /robot/odom not matched yet
+    for node in PIPELINE_INPUTS:
+        report(node, "/goal_pose,/robot/odom" if node == "latent_inference" else "/goal_pose")
+    ros.spin_for(0.5)
+    assert not probe._pipeline_up()
+    report("latent_inference", "/goal_pose,/sim/env_factors")
     assert ros.spin_until(probe._pipeline_up, timeout=10.0)

@@ -141,10 +141,12 @@ def history_complete_from(bag: Path) -> int:
                    for _, _, m in reader.messages(["/robot/latent"]) if m.position[-1] == 1.0)
 
 
-def goal_episode(out: Path, parts: dict[str | None, Host], monitor: Host) -> Episode:
+def goal_episode(out: Path, parts: dict[str | None, Host], monitor: Host,
+                 graph_args: tuple[str, ...] = ()) -> Episode:
     """One lock-step goal episode: each part (None: the whole graph) started as its own
-    ``adnode graph`` process group on its host, the goal_monitor beside the robot part. The
-    planner part is stopped first, the robot part (its recorder last) after it."""
+    ``adnode graph`` process group (with ``graph_args``) on its host, the goal_monitor beside
+    the robot part. The planner part is stopped first, the robot part (its recorder last)
+    after it."""
     files = write_node_params(out / "params")
     bag = out / "bag"
     record = out / "goal_run.npz"
@@ -170,6 +172,7 @@ def goal_episode(out: Path, parts: dict[str | None, Host], monitor: Host) -> Epi
             cmd = [*parts[part].prefix, sys.executable, "-m", "adnode_ros.cli", "graph",
                    "sim_diffdrive", "--log-dir", str(out / f"logs_{part or 'all'}")]
             cmd += ["--part", part] if part else []
+            cmd += graph_args
             cmd += ["--record", str(bag)] if part in (None, "robot") else []
             for node in PART_NODES[part]:
                 cmd += ["--node-params", f"{node}={files[node]}"]
@@ -245,6 +248,23 @@ def test_split_graph_over_udp_on_loopback_equals_the_single_host_graph(single_ho
     shm = json.loads((tmp_path / "shm_segments.json").read_text())
     assert not any(shm.values()), f"shared memory in use: {shm}"
     check_episode(split, single_host)
+
+
+def test_the_graph_with_its_pipeline_in_one_container_equals_the_single_host_graph(
+        single_host, tmp_path):
+    """``adnode graph --compose``: tracker, estimator, latent and planner in one node container
+    (one process, one executor) apply the same commands as one process per node."""
+    domain = free_domain(random.Random(f"{os.getpid()}-composed"))
+    env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    composed = goal_episode(tmp_path, {None: Host([], env)}, Host([], env),
+                            graph_args=("--compose",))
+    assert set(composed.pids["None"]) == {"sim_bridge", "node_container", "bag_recorder"}
+    logs = tmp_path / "logs_all"
+    log = (logs / "node_container.log").read_text()
+    assert "[latent_inference]" in log and "[mppi_planner]" in log, log
+    assert not any((logs / f"{node}.log").exists() for node in (
+        "camera_blob_tracker", "state_estimator", "latent_inference", "mppi_planner"))
+    check_episode(composed, single_host)
 
 
 # -- two network namespaces -----------------------------------------------------------------

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from adnode_ros.launching import NodeProcess
+from adnode_ros.launching import COMPOSABLE, CONTAINER, NodeProcess
 from adnode_ros.settings import package_config_dir, read_ros_params_file
 
 PACKAGE = "adnode_ros"
@@ -304,9 +304,13 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
                 record: bool = False, env: Mapping[str, str] | None = None,
                 driver: str | None = None,
                 params_files: Mapping[str, Sequence[str | Path]] = {},
-                part: str | None = None, view: int | None = None) -> list[NodeProcess]:
+                part: str | None = None, view: int | None = None,
+                compose: bool = False) -> list[NodeProcess]:
     """Start every node of graph ``name`` (of its ``part`` only, :func:`graph_nodes`) as a
-    process, logs in ``log_dir/<node>.log``.
+    process, logs in ``log_dir/<node>.log``; with ``compose`` the graph's nodes of
+    :data:`~adnode_ros.launching.COMPOSABLE` (the camera pipeline, latent and
+    planner) run in one node container, ``node_container`` (its log holds theirs), where the
+    first of them would start.
 
     ``overrides`` maps an executable to ``-p`` parameters that win over its params files
     (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); ``params_files`` maps an executable to
@@ -330,19 +334,26 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
     cfg = config_dir()
     log_dir.mkdir(parents=True, exist_ok=True)
     env = graph_env(env)
+    launched: list[tuple[str, dict, list[Path]]] = []
+    for node in nodes:
+        files = [cfg / f for f in node.params_files]
+        files += [Path(f) for f in params_files.get(node.executable, ())]
+        graph_params = {"wait_for_recorder": True} \
+            if record and node.executable == "sim_bridge" else {}
+        if view is not None and node.executable == "mppi_planner":
+            graph_params = {"publish_rollouts": True}
+        launched.append((node.executable, {**node.params, **graph_params,
+                                           **overrides.get(node.executable, {})}, files))
+    composed = [n for n in launched if n[0] in COMPOSABLE] if compose else []
     started: list[NodeProcess] = []
     try:
-        for node in nodes:
-            files = [cfg / f for f in node.params_files]
-            files += [Path(f) for f in params_files.get(node.executable, ())]
-            graph_params = {"wait_for_recorder": True} \
-                if record and node.executable == "sim_bridge" else {}
-            if view is not None and node.executable == "mppi_planner":
-                graph_params = {"publish_rollouts": True}
-            started.append(NodeProcess(node.executable,
-                                       {**node.params, **graph_params,
-                                        **overrides.get(node.executable, {})},
-                                       log_dir=log_dir, env=env, params_file=files))
+        for executable, params, files in launched:
+            if len(composed) < 2 or executable not in COMPOSABLE:
+                started.append(NodeProcess(executable, params, log_dir=log_dir, env=env,
+                                           params_file=files))
+            elif executable == composed[0][0]:
+                started.append(NodeProcess(CONTAINER, log_dir=log_dir, env=env,
+                                           composed=composed))
     except BaseException:
         stop_graph(started)
         raise
@@ -454,11 +465,13 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
               params_files: Mapping[str, Sequence[str | Path]] = {},
               respawn: bool = False, respawn_delay_s: float = RESPAWN_DELAY_S,
               exit_on_node_exit: bool = False, env: Mapping[str, str] | None = None,
-              part: str | None = None, view: int | None = None) -> int:
+              part: str | None = None, view: int | None = None,
+              compose: bool = False) -> int:
     """Start graph ``name`` (or its ``part``, :func:`graph_nodes`) and run it with launch
     semantics until Ctrl-C or SIGTERM: a node that exits is reported and the others keep
     running; with ``respawn`` it is restarted ``respawn_delay_s`` later; with
-    ``exit_on_node_exit`` the graph stops instead; ``view`` as in :func:`start_graph`. Stops
+    ``exit_on_node_exit`` the graph stops instead; ``view`` and ``compose`` as in
+    :func:`start_graph` (a respawn restarts the container: every node in it). Stops
     the recorder last. Returns 0 when no node exited on its own and every node stopped
     cleanly."""
     if respawn and exit_on_node_exit:
@@ -470,7 +483,7 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
     old = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return _watch_graph(name, log_dir, overrides, record, driver, params_files, respawn,
-                            respawn_delay_s, exit_on_node_exit, env, part, view)
+                            respawn_delay_s, exit_on_node_exit, env, part, view, compose)
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
@@ -481,11 +494,12 @@ def _watch_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, 
                  params_files: Mapping[str, Sequence[str | Path]], respawn: bool,
                  respawn_delay_s: float, exit_on_node_exit: bool,
                  env: Mapping[str, str] | None, part: str | None,
-                 view: int | None = None) -> int:
+                 view: int | None = None, compose: bool = False) -> int:
     """:func:`run_graph` once its signal handlers are installed."""
     try:
         processes = start_graph(name, log_dir, overrides, record, env=env, driver=driver,
-                                params_files=params_files, part=part, view=view)
+                                params_files=params_files, part=part, view=view,
+                                compose=compose)
     except KeyboardInterrupt:   # start_graph has stopped what it had started
         print(f"graph {name}: interrupted while starting; stopped", flush=True)
         return 130

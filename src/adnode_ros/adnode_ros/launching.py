@@ -36,6 +36,18 @@ def ros_args(params: dict | None, params_file: Path | Sequence[Path] | None) -> 
     return args
 
 
+#: The executable of a node container (nodes/node_container.py).
+CONTAINER = "node_container"
+#: The nodes a container can hold: executable → (module, node class). Nodes with their own
+#: spin (bag_recorder's drain, live_view's rate, the bridges' and drivers' orderly stop) run
+#: as processes of their own.
+COMPOSABLE = {
+    "camera_blob_tracker": ("adnode_ros.nodes.camera_blob_tracker", "CameraBlobTracker"),
+    "state_estimator": ("adnode_ros.nodes.state_estimator", "StateEstimatorNode"),
+    "texture_labeler": ("adnode_ros.nodes.texture_labeler", "TextureLabelerNode"),
+    "latent_inference": ("adnode_ros.nodes.latent_inference", "LatentInference"),
+    "mppi_planner": ("adnode_ros.nodes.mppi_planner", "MPPIPlanner"),
+}
 #: A node of a container: (executable, parameters, params files).
 Composed = tuple[str, dict, Sequence[Path]]
 
@@ -54,7 +66,7 @@ class NodeProcess:
         #: How many times this node was started before this process (respawn).
         self.restarts = 0
         if composed:
-            cmd = [sys.executable, "-m", "adnode_ros.nodes.node_container"]
+            cmd = [sys.executable, "-m", f"adnode_ros.nodes.{CONTAINER}"]
             for executable, own, files in composed:
                 cmd += [executable, *ros_args(own, files), "--"]
         else:

@@ -69,7 +69,7 @@ from adnode_ros.graph import (
     graph_env,
     node_part,
 )
-from adnode_ros.launching import NodeProcess
+from adnode_ros.launching import CONTAINER, NodeProcess
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 from adnode_ros.stamps import NS_PER_S
@@ -244,7 +244,7 @@ def pipeline_processes(profile: Profile, overrides: dict[str, dict], log_dir: Pa
             (name, params, files))
     part_env = {part: split_env() if part == "planner" else env for part in parts}
     if compose:
-        return [NodeProcess(f"node_container_{part}", log_dir=log_dir, env=part_env[part],
+        return [NodeProcess(f"{CONTAINER}_{part}", log_dir=log_dir, env=part_env[part],
                             composed=nodes) for part, nodes in parts.items()]
     return [NodeProcess(name, params, log_dir=log_dir, env=part_env[part], params_file=files)
             for part, nodes in parts.items() for name, params, files in nodes]

@@ -73,12 +73,28 @@ def diagnostics_publisher(node: Node, summary: Callable[[], None],
     return pub
 
 
-def diagnostic_array(node: Node, level: bytes, message: str, values: dict) -> DiagnosticArray:
-    """A DiagnosticArray with one status named after the node."""
+#: The key of a node's summary status listing its subscriptions that match no publisher.
+INPUTS_WITHOUT_PUBLISHER = "inputs_without_publisher"
+
+
+def inputs_without_publisher(node: Node) -> str:
+    """The node's subscribed topics that no publisher matches yet, sorted, comma-separated
+    ("" when every input is matched): discovery is per pair of participants, so another node
+    seeing a publisher and this subscription does not mean they have matched each other."""
+    return ",".join(sorted({sub.topic_name for sub in node.subscriptions
+                            if sub.get_publisher_count() == 0}))
+
+
+def diagnostic_array(node: Node, level: bytes, message: str, values: dict,
+                     summary: bool = False) -> DiagnosticArray:
+    """A DiagnosticArray with one status named after the node; a node's periodic ``summary``
+    also carries :data:`INPUTS_WITHOUT_PUBLISHER`."""
     msg = DiagnosticArray()
     msg.header.stamp = node.get_clock().now().to_msg()
     status = DiagnosticStatus(level=level, name=node.get_name(), message=message,
                               hardware_id="adnode_ros")
+    if summary:
+        values = {**values, INPUTS_WITHOUT_PUBLISHER: inputs_without_publisher(node)}
     status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
     msg.status = [status]
     return msg

@@ -131,7 +131,7 @@ class BagRecorder(Node):
         message = f"no publisher yet: {', '.join(missing)}" if missing else "ok"
         values = dict(self.received, bag=str(self.path), queued=self.writer.pending,
                       splits=self.writer.timed_splits, ready=self.ready)
-        self.pub_diag.publish(diagnostic_array(self, level, message, values))
+        self.pub_diag.publish(diagnostic_array(self, level, message, values, summary=True))
 
     def destroy_node(self) -> None:
         """Write out the queue, close the last split and the final metadata.yaml, then the

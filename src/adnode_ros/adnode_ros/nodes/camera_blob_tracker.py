@@ -99,7 +99,7 @@ class CameraBlobTracker(Node):
         values.update(self.callback_s.values(), **self.track_s.values(),
                       windowed_frames=self.tracker.windowed,
                       whole_frames=self.tracker.whole)
-        self.pub_diag.publish(diagnostic_array(self, level, message, values))
+        self.pub_diag.publish(diagnostic_array(self, level, message, values, summary=True))
 
 
 def main(args=None) -> int:

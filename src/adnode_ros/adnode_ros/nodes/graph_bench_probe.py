@@ -6,8 +6,8 @@ every camera frame (keyed by the frame's header stamp), the wall time at which e
 /robot/planned_path arrives (keyed by its stamp) and, for the hops in between, each
 /robot/pose, /robot/odom and /robot/latent, and every /diagnostics status. It also
 subscribes to /cmd_vel, the command a lock-step planner waits to have a consumer for. It waits
-for the pipeline's publishers and subscriptions, writes ``<output>.playing`` when playback
-starts, plays the bag, listens ``settle_s`` more, writes the JSON record to ``output`` and
+for the pipeline's publishers and for each pipeline node's summary to report its inputs matched
+(:data:`PIPELINE_INPUTS`), writes ``<output>.playing`` when playback starts, plays the bag, listens ``settle_s`` more, writes the JSON record to ``output`` and
 exits 0.
 """
 
@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from adnode_ros.bench.graph import IMAGE_TOPIC, GraphProbeSettings
 from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
-from adnode_ros.node_support.runtime import LOCKSTEP_QOS, run_node
+from adnode_ros.node_support.runtime import INPUTS_WITHOUT_PUBLISHER, LOCKSTEP_QOS, run_node
 from adnode_ros.nodes.bag_player import BagPlayer
 from adnode_ros.settings import SettingsError
 
@@ -40,14 +40,17 @@ PIPELINE_TOPICS = ("/robot/pose", "/robot/odom", "/robot/latent", "/robot/planne
 POLL_S = 0.05
 #: The hops between the frame and the plan whose arrival is recorded too.
 HOPS = {"/robot/pose": PoseStamped, "/robot/odom": Odometry, "/robot/latent": JointState}
-#: The pipeline's own subscriptions that must exist too (topic: the nodes that subscribe): a node
-#: announces its publishers before its model is loaded, and a run that starts before the planner
-#: subscribes plans nothing (a fresh clone's first start compiles every module). Named by node,
-#: not counted: the live view (``--view``) subscribes to the same topics.
-PIPELINE_INPUTS = {"/camera/image_raw": {"camera_blob_tracker"},
-                   "/robot/pose": {"state_estimator"},
-                   "/robot/odom": {"latent_inference", "mppi_planner"},
-                   "/robot/latent": {"mppi_planner"}}
+#: The inputs each pipeline node must have matched to a publisher before playing (its periodic
+#: /diagnostics summary lists the ones it has not: INPUTS_WITHOUT_PUBLISHER). A node announces
+#: its publishers before its model is loaded; discovery is per pair of participants, so the
+#: probe seeing a publisher and a subscription does not mean they have matched each other (a
+#: loaded machine's CI run: the latent node's /robot/odom matched the estimator only after the
+#: bag had played, 0 of 21 frames planned); a count of subscriptions is no proof either (the
+#: live view subscribes to the same topics).
+PIPELINE_INPUTS = {"camera_blob_tracker": ("/camera/image_raw", "/camera/camera_info"),
+                   "state_estimator": ("/robot/pose",),
+                   "latent_inference": ("/robot/odom", "/cmd_applied"),
+                   "mppi_planner": ("/robot/odom", "/robot/latent")}
 
 
 def cdr_header_stamp_ns(data: bytes) -> int:
@@ -106,8 +109,13 @@ class GraphBenchProbe(Node):
 
     def _pipeline_up(self) -> bool:
         return all(self.count_publishers(t) > 0 for t in PIPELINE_TOPICS) and all(
-            nodes <= {info.node_name for info in self.get_subscriptions_info_by_topic(t)}
-            for t, nodes in PIPELINE_INPUTS.items())
+            self._matched(node, topics) for node, topics in PIPELINE_INPUTS.items())
+
+    def _matched(self, node: str, topics: tuple[str, ...]) -> bool:
+        """Whether ``node``'s latest summary says each of ``topics`` has a publisher."""
+        summaries = [v for v in self.diagnostics.get(node, []) if INPUTS_WITHOUT_PUBLISHER in v]
+        return bool(summaries) and not set(topics) & set(
+            summaries[-1][INPUTS_WITHOUT_PUBLISHER].split(","))
 
     def run(self) -> None:
         s = self.settings
@@ -123,9 +131,10 @@ class GraphBenchProbe(Node):
             while not self._pipeline_up():
                 if time.monotonic() > deadline:
                     raise SettingsError(f"node {self.get_name()}: the pipeline's publishers "
-                                        f"({', '.join(PIPELINE_TOPICS)}) and subscriptions "
-                                        f"({', '.join(PIPELINE_INPUTS)}) did not all appear "
-                                        f"within {s.startup_timeout_s} s")
+                                        f"({', '.join(PIPELINE_TOPICS)}) did not all appear, "
+                                        f"or its nodes ({', '.join(PIPELINE_INPUTS)}) did not "
+                                        "all report their inputs matched, within "
+                                        f"{s.startup_timeout_s} s")
                 time.sleep(POLL_S)
             time.sleep(s.start_delay_s)
             player.publishers_by_topic[IMAGE_TOPIC] = _TimedPublisher(

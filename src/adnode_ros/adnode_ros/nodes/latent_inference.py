@@ -174,7 +174,8 @@ class LatentInference(Node):
             values.update(self.worker.diagnostics(), online_latent_swaps=self.swaps)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         self.pub_diag.publish(diagnostic_array(self, level, "ok" if not bad else
-                                               f"{bad} inputs rejected or unanswerable", values))
+                                               f"{bad} inputs rejected or unanswerable", values,
+                                               summary=True))
 
     def destroy_node(self) -> None:
         """Stop online learning and save the adapted model, then the node."""

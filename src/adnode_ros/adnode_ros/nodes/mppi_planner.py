@@ -195,7 +195,7 @@ class MPPIPlanner(Node):
         level = DiagnosticStatus.WARN if self.session.counts[SOURCE_SAFE] \
             else DiagnosticStatus.OK
         self.pub_diag.publish(diagnostic_array(self, level, self.session.last_note or "ok",
-                                               self.session.summary()))
+                                               self.session.summary(), summary=True))
 
 
 def main(args=None) -> int:

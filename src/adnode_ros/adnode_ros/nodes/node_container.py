@@ -1,17 +1,17 @@
 """node_container: several of the package's nodes in one process, spun by one executor (what
 rclcpp's component container does for C++ nodes).
 
-    python -m adnode_ros.nodes.node_container NODE [--ros-args ARGS --] [NODE [--ros-args ARGS --]] ...
+    python -m adnode_ros.nodes.node_container NODE [--ros-args ARGS --] [NODE ...] ...
 
-Each NODE is an executable of :data:`COMPOSABLE`; the ``--ros-args`` block after it (params
-files, ``-p``, remappings) is that node's alone (rclpy's ``cli_args`` with
+Each NODE is an executable of :data:`adnode_ros.launching.COMPOSABLE`; the ``--ros-args`` block
+after it (params files, ``-p``, remappings) is that node's alone (rclpy's ``cli_args`` with
 ``use_global_arguments=False``), so each node reads exactly the parameters it reads as its own
 process. Its topics, QoS and messages are unchanged; what changes is the way between the nodes:
 they share one DDS participant (Fast DDS delivers between its own endpoints without a
 transport) and one thread, so a frame's hops from the tracker to the planner cost no process
-switches (docs/nodes.md, "Composed camera pipeline"). ``adnode graph`` starts the camera
-pipeline this way (graph.COMPOSED). Exit codes as a node's: 2 for a bad parameter or an
-unknown NODE, named.
+switch (docs/nodes.md, node_container). ``adnode graph --compose`` and ``adnode bench graph
+--compose`` start the camera pipeline this way. Exit codes as a node's: 2 for a bad parameter
+or an unknown NODE, named.
 """
 
 from __future__ import annotations
@@ -22,18 +22,8 @@ from collections.abc import Callable
 
 from rclpy.node import Node
 
+from adnode_ros.launching import COMPOSABLE
 from adnode_ros.node_support.runtime import run_nodes
-
-#: The nodes a container can hold: executable → (module, node class). Nodes with their own
-#: spin (bag_recorder's drain, live_view's rate, the bridges' orderly stop) run as processes.
-COMPOSABLE = {
-    "camera_blob_tracker": ("adnode_ros.nodes.camera_blob_tracker", "CameraBlobTracker"),
-    "state_estimator": ("adnode_ros.nodes.state_estimator", "StateEstimatorNode"),
-    "texture_labeler": ("adnode_ros.nodes.texture_labeler", "TextureLabelerNode"),
-    "latent_inference": ("adnode_ros.nodes.latent_inference", "LatentInference"),
-    "mppi_planner": ("adnode_ros.nodes.mppi_planner", "MPPIPlanner"),
-}
-
 
 def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
     """``NODE [--ros-args ... --] ...`` as [(executable, its own arguments)]; ValueError naming

@@ -75,7 +75,8 @@ class RandomDriverNode(Node):
     def _publish_diagnostics(self) -> None:
         values = dict(self.counts, episodes=self.driver.episodes.episodes,
                       returning_now=self.driver.returning, mode=self.settings.mode)
-        self.pub_diag.publish(diagnostic_array(self, DiagnosticStatus.OK, "ok", values))
+        self.pub_diag.publish(diagnostic_array(self, DiagnosticStatus.OK, "ok", values,
+                                               summary=True))
 
 
 def main(args=None) -> int:

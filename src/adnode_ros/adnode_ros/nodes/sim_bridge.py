@@ -182,7 +182,7 @@ class SimBridge(Node):
         level = DiagnosticStatus.WARN if self.session.counts["rejected"] else DiagnosticStatus.OK
         self.pub_diag.publish(diagnostic_array(self, level, self.session.last_note or "ok",
                                                {**self.session.diagnostics(),
-                                                "started": self.started}))
+                                                "started": self.started}, summary=True))
 
     def destroy_node(self) -> None:
         """Let the subscribers acknowledge what was published, then print it per topic

@@ -189,7 +189,7 @@ class SpheroDriver(Node):
         why = self.link.last_error if state != LinkState.CONNECTED else \
             (f"battery {battery.state}" if battery and battery.state != "OK" else "")
         message = f"{state.value}: {why}" if why else state.value
-        self.pub_diag.publish(diagnostic_array(self, level, message, values))
+        self.pub_diag.publish(diagnostic_array(self, level, message, values, summary=True))
 
     def destroy_node(self) -> None:
         """Stop the robot and disconnect, then destroy the node (once; later calls do

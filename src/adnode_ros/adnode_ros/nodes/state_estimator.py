@@ -97,7 +97,8 @@ class StateEstimatorNode(Node):
                       mode=self.settings.mode)
         values.update(self.callback_s.values())
         self.pub_diag.publish(diagnostic_array(self, level, "ok" if not rejected else
-                                               f"{rejected} poses rejected", values))
+                                               f"{rejected} poses rejected", values,
+                                               summary=True))
 
 
 def main(args=None) -> int:

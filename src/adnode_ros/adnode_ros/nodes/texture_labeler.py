@@ -74,7 +74,8 @@ class TextureLabelerNode(Node):
         message = "ok" if not bad else f"{self.counts['off_table']} poses off the table, " \
             f"{self.counts['rejected']} rejected"
         self.pub_diag.publish(diagnostic_array(self, level, message,
-                                               dict(self.counts, layout=self.labeler.layout.name)))
+                                               dict(self.counts, layout=self.labeler.layout.name),
+                                               summary=True))
 
 
 def main(args=None) -> int:
