@@ -4,7 +4,8 @@
 bag_player --loop replays a pre-rendered bag (at most 30 s: the overhead camera at 50 fps, its
 camera_info and the applied commands of a sim drive) with /clock, into camera_blob_tracker ->
 state_estimator -> latent_inference (AD-NODE P2) -> mppi_planner in realtime mode (25 Hz: one
-command per odometry), each node its own process with its params file from config/. Runs
+command per odometry), in one node container as ``adnode graph`` runs them (``--separate``: each
+node its own process), each node with its params file from config/. Runs
 ``--minutes`` of wall time, then checks what the issue asks:
 
 * memory flat: every process's RSS grows < 5 % from the end of the first minute to the end;
@@ -162,6 +163,9 @@ def main() -> int:
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     parser.add_argument("--model", default=str(REPO / "models/diffdrive/adnode_p2"))
+    parser.add_argument("--separate", action="store_true",
+                        help="one process per node (default: the four nodes in one node "
+                        "container, as adnode graph runs them)")
     args = parser.parse_args()
     if not 0 < args.bag_seconds <= 30 or args.minutes < 2:
         parser.error("--bag-seconds must be in (0, 30] and --minutes >= 2")
@@ -179,7 +183,7 @@ def main() -> int:
 
     import rclpy
     from adnode_ros.graph import config_dir, graph_env, stop_graph
-    from adnode_ros.launching import NodeProcess
+    from adnode_ros.launching import CONTAINER, NodeProcess
 
     env = graph_env({"ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]})
     os.environ.update(env)
@@ -195,8 +199,10 @@ def main() -> int:
     logs.mkdir(exist_ok=True)
     rclpy.init()
     probe = Probe()
-    procs = [NodeProcess(n, {"use_sim_time": True, **params.get(n, {})}, log_dir=logs, env=env,
-                         params_file=[cfg / f for f in files[n]]) for n in NODES]
+    nodes = [(n, {"use_sim_time": True, **params.get(n, {})}, [cfg / f for f in files[n]])
+             for n in NODES]
+    procs = [NodeProcess(n, p, log_dir=logs, env=env, params_file=f) for n, p, f in nodes] \
+        if args.separate else [NodeProcess(CONTAINER, log_dir=logs, env=env, composed=nodes)]
     procs.append(NodeProcess("bag_player", {
         "bag": str(bag), "topics": REPLAYED, "loop": True, "loop_gap_s": LOOP_GAP_S,
         "clock": True, "wait_for_subscribers_s": 60.0, "start_delay_s": 1.0,

@@ -21,7 +21,7 @@ def test_quick_table4_runs_through_the_graph_and_resumes(tmp_path, capsys):
     assert adnode(args) == 0
     raw = out / "raw" / "table4"
     assert (tmp_path / "logs" / table4.scenario_name("goal", "layout1") / "adnode_p2_seed0"
-            / "mppi_planner.log"
+            / "node_container.log"   # the pipeline's nodes, as the graph runs them
             ).is_file()
     records = {m: [json.loads(line) for line in (raw / f"{m}.jsonl").read_text().splitlines()]
                for m in table4.MODELS}

@@ -1,10 +1,12 @@
 """``adnode graph`` with launch semantics (issue 15): ``kill -9`` of one node.
 
-* ``--respawn``, lock-step: the graph reports the planner's exit and restarts it; while it is
-  gone the bridge waits (re-publishing; no step is applied), and the restarted planner resumes
-  planning. Every /cmd_applied stamp is unique and spaced by dt.
-* ``--respawn``, realtime: while the planner is gone the bridge applies the safe command (zero)
-  after its command timeout; the restarted planner plans again; stamps unique, spaced by dt.
+* ``--respawn``, lock-step, the pipeline in its node container (the default): the graph reports
+  the container's exit and restarts it; while it is gone the bridge waits (re-publishing; no
+  step is applied), and the restarted planner resumes planning. Every /cmd_applied stamp is
+  unique and spaced by dt.
+* ``--respawn``, realtime, ``--separate``: while the planner is gone the bridge applies the safe
+  command (zero) after its command timeout; the restarted planner plans again; stamps unique,
+  spaced by dt.
 * without ``--respawn``: the exit is reported (name, signal, log lines) and every other node
   keeps running until Ctrl-C; with ``--exit-on-node-exit`` the graph stops itself instead.
 """
@@ -97,8 +99,15 @@ def kill(pid: int) -> float:
     return time.monotonic()
 
 
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
-def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, domain, mode):
+#: (bridge and planner mode, how the graph runs the pipeline): killed is the process holding
+#: the planner, the node container (the graphs' default: the pipeline's four nodes) or, with
+#: ``--separate``, mppi_planner's own.
+LAYOUTS = [("lockstep", "composed"), ("realtime", "separate")]
+
+
+@pytest.mark.parametrize(("mode", "layout"), LAYOUTS)
+def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, domain, mode,
+                                                                  layout):
     try:
         load_model(MODEL, robot="diffdrive")
     except CheckpointError as exc:
@@ -109,7 +118,9 @@ def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, doma
     planner = {"model_path": str(MODEL), "lockstep_wait_s": LOCKSTEP_WAIT_S, "mode": mode,
                "num_samples": 128, "publish_planned_path": False}
     probe = start_probe(domain)
+    holder = "node_container" if layout == "composed" else "mppi_planner"
     graph = Graph(["sim_diffdrive", "--respawn", "--respawn-delay", str(RESPAWN_DELAY_S),
+                   *(["--separate"] if layout == "separate" else []),
                    "--node-params", params_file(tmp_path, "sim_bridge", bridge),
                    "--node-params", params_file(tmp_path, "mppi_planner", planner),
                    "--node-params", params_file(tmp_path, "latent_inference",
@@ -119,10 +130,10 @@ def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, doma
         assert probe.spin_until(lambda: probe.planned_after(0.0)
                                 and len(probe.applied) >= STEPS_BETWEEN, START_TIMEOUT_S), \
             graph.text()
-        killed = kill(graph.pid("mppi_planner"))
-        assert graph.wait_for_text(r"mppi_planner \(pid \d+\) was killed by SIGKILL", probe,
+        killed = kill(graph.pid(holder))
+        assert graph.wait_for_text(rf"{holder} \(pid \d+\) was killed by SIGKILL", probe,
                                    10.0), graph.text()
-        assert graph.wait_for_text(r"respawned mppi_planner \(pid \d+, restart 1\)", probe,
+        assert graph.wait_for_text(rf"respawned {holder} \(pid \d+, restart 1\)", probe,
                                    10.0 + RESPAWN_DELAY_S), graph.text()
         respawned = time.monotonic()
         assert probe.spin_until(lambda: probe.planned_after(respawned)
@@ -142,14 +153,15 @@ def test_respawned_planner_resumes_and_every_step_is_applied_once(tmp_path, doma
                     break
                 safe_tail += 1
             assert safe_tail >= 2, before
-        others = "sim_bridge|camera_blob_tracker|state_estimator|latent_inference"
+        others = "sim_bridge" if layout == "composed" else \
+            "sim_bridge|camera_blob_tracker|state_estimator|latent_inference"
         assert not re.search(rf"({others}) \(pid \d+\) (exited|was killed)", graph.text())
     finally:
         rc = graph.stop()
         stop_probe(probe)
     text = graph.text()
     assert rc == 1, text   # a node exited during the run
-    assert "graph sim_diffdrive: stopped" in text and "mppi_planner 0" in text, text
+    assert "graph sim_diffdrive: stopped" in text and f"{holder} 0" in text, text
     stamps = [s for _, s, _ in probe.applied]
     assert len(set(stamps)) == len(stamps)
     assert np.all(np.diff(stamps) == STEP_NS), np.unique(np.diff(stamps))
@@ -167,7 +179,7 @@ def test_without_respawn_the_others_keep_running_and_the_exit_is_reported(tmp_pa
     try:
         assert probe.spin_until(lambda: len(probe.applied) >= STEPS_BETWEEN, START_TIMEOUT_S), \
             graph.text()
-        names = ("sim_bridge", "camera_blob_tracker", "state_estimator")
+        names = ("sim_bridge", "node_container")   # the tracker and estimator in it
         pids = {n: graph.pid(n) for n in names}
         killed = kill(graph.pid("random_driver"))
         assert graph.wait_for_text(r"random_driver \(pid \d+\) was killed by SIGKILL; log "

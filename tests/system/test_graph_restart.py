@@ -66,7 +66,8 @@ def test_killing_and_restarting_the_planner_and_the_latent_node(tmp_path, domain
     os.environ.update(env)   # the probe's participant too (before rclpy.init)
     rclpy.init()
     probe = CommandProbe("restart_probe")
-    procs = start_graph("sim_diffdrive", tmp_path, OVERRIDES, env=env)
+    # one process per node (adnode graph --separate): the faults tested are single nodes'
+    procs = start_graph("sim_diffdrive", tmp_path, OVERRIDES, env=env, compose=False)
     by_name = {p.node: p for p in procs}
     logs = ", ".join(str(tmp_path / f"{p.node}.log") for p in procs)
     recovery: dict[str, float] = {}

@@ -129,9 +129,10 @@ def wait_until_up(log_dir: Path, proc: subprocess.Popen, log: Path) -> None:
     deadline = time.monotonic() + RUN_TIMEOUT_S
     exited = lambda: "" if proc.poll() is None else \
         f"the planner part exited:\n{_log_tail(log)}"   # noqa: E731
-    for node, line in UP_LINES.items():
-        assert wait_for_log(log_dir / f"{node}.log", line, deadline - time.monotonic(), exited,
-                            poll_s=0.2), f"the planner part did not come up; logs {log_dir}"
+    for node, line in UP_LINES.items():   # in the part's node container's log (the default)
+        assert wait_for_log(log_dir / "node_container.log", rf"\[{node}\]: .*{line}",
+                            deadline - time.monotonic(), exited, poll_s=0.2, regex=True), \
+            f"the planner part did not come up; logs {log_dir}"
 
 
 def history_complete_from(bag: Path) -> int:
@@ -196,9 +197,9 @@ def goal_episode(out: Path, parts: dict[str | None, Host], monitor: Host,
             pids[str(part)] = {name: int(pid) for name, pid in
                                re.findall(r"(\w+) \(pid (\d+)\)", found.group(1))}
             assert all(Path(f"/proc/{pid}").exists() for pid in pids[str(part)].values())
-        shm = {name: sum(SHM_SEGMENT in line for line in
-                         Path(f"/proc/{pid}/maps").read_text().splitlines())
-               for per_part in pids.values() for name, pid in per_part.items()}
+        shm = {f"{part} {name}": sum(SHM_SEGMENT in line for line in
+                                     Path(f"/proc/{pid}/maps").read_text().splitlines())
+               for part, per_part in pids.items() for name, pid in per_part.items()}
         (out / "shm_segments.json").write_text(json.dumps(shm))
     finally:
         for part in sorted(procs, key=lambda p: p != "planner"):
@@ -227,11 +228,12 @@ def check_episode(split: Episode, single: Episode) -> None:
 
 @pytest.fixture(scope="module")
 def single_host(tmp_path_factory) -> Episode:
-    """The reference: the whole graph in one ``adnode graph`` (shared memory, localhost)."""
+    """The reference: the whole graph in one ``adnode graph``, one process per node
+    (``--separate``; shared memory, localhost)."""
     out = tmp_path_factory.mktemp("single_host")
     domain = free_domain(random.Random(f"{os.getpid()}-split-single"))
     env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    return goal_episode(out, {None: Host([], env)}, Host([], env))
+    return goal_episode(out, {None: Host([], env)}, Host([], env), graph_args=("--separate",))
 
 
 def test_split_graph_over_udp_on_loopback_equals_the_single_host_graph(single_host, tmp_path):
@@ -242,9 +244,10 @@ def test_split_graph_over_udp_on_loopback_equals_the_single_host_graph(single_ho
            "FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir() / FASTDDS_UDP_LOOPBACK_PROFILE)}
     split = goal_episode(tmp_path, {"robot": Host([], dict(env)),
                                     "planner": Host([], dict(env))}, Host([], dict(env)))
-    assert set(split.pids["robot"]) == {"sim_bridge", "camera_blob_tracker", "state_estimator",
-                                        "bag_recorder"}
-    assert set(split.pids["planner"]) == {"latent_inference", "mppi_planner"}
+    # each part's pipeline nodes in its own node container (the tracker and estimator; the
+    # latent node and planner)
+    assert set(split.pids["robot"]) == {"sim_bridge", "node_container", "bag_recorder"}
+    assert set(split.pids["planner"]) == {"node_container"}
     shm = json.loads((tmp_path / "shm_segments.json").read_text())
     assert not any(shm.values()), f"shared memory in use: {shm}"
     check_episode(split, single_host)
@@ -252,12 +255,11 @@ def test_split_graph_over_udp_on_loopback_equals_the_single_host_graph(single_ho
 
 def test_the_graph_with_its_pipeline_in_one_container_equals_the_single_host_graph(
         single_host, tmp_path):
-    """``adnode graph --compose``: tracker, estimator, latent and planner in one node container
-    (one process, one executor) apply the same commands as one process per node."""
+    """``adnode graph`` (the default): tracker, estimator, latent and planner in one node
+    container (one process, one executor) apply the same commands as one process per node."""
     domain = free_domain(random.Random(f"{os.getpid()}-composed"))
     env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    composed = goal_episode(tmp_path, {None: Host([], env)}, Host([], env),
-                            graph_args=("--compose",))
+    composed = goal_episode(tmp_path, {None: Host([], env)}, Host([], env))
     assert set(composed.pids["None"]) == {"sim_bridge", "node_container", "bag_recorder"}
     logs = tmp_path / "logs_all"
     log = (logs / "node_container.log").read_text()

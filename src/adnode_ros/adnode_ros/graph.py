@@ -305,12 +305,13 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
                 driver: str | None = None,
                 params_files: Mapping[str, Sequence[str | Path]] = {},
                 part: str | None = None, view: int | None = None,
-                compose: bool = False) -> list[NodeProcess]:
+                compose: bool = True) -> list[NodeProcess]:
     """Start every node of graph ``name`` (of its ``part`` only, :func:`graph_nodes`) as a
-    process, logs in ``log_dir/<node>.log``; with ``compose`` the graph's nodes of
-    :data:`~adnode_ros.launching.COMPOSABLE` (the camera pipeline, latent and
-    planner) run in one node container, ``node_container`` (its log holds theirs), where the
-    first of them would start.
+    process, logs in ``log_dir/<node>.log``. With ``compose`` (the default) the graph's nodes of
+    :data:`~adnode_ros.launching.COMPOSABLE` (the camera pipeline, latent and planner; two
+    or more of them) run in one node container, ``node_container`` (its log holds theirs),
+    where the first of them would start: the frame → path latency of the realtime graphs
+    meets its target only so (benchmarks/README.md). ``compose=False``: one process each.
 
     ``overrides`` maps an executable to ``-p`` parameters that win over its params files
     (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); ``params_files`` maps an executable to
@@ -466,7 +467,7 @@ def run_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, Any
               respawn: bool = False, respawn_delay_s: float = RESPAWN_DELAY_S,
               exit_on_node_exit: bool = False, env: Mapping[str, str] | None = None,
               part: str | None = None, view: int | None = None,
-              compose: bool = False) -> int:
+              compose: bool = True) -> int:
     """Start graph ``name`` (or its ``part``, :func:`graph_nodes`) and run it with launch
     semantics until Ctrl-C or SIGTERM: a node that exits is reported and the others keep
     running; with ``respawn`` it is restarted ``respawn_delay_s`` later; with
@@ -494,7 +495,7 @@ def _watch_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, 
                  params_files: Mapping[str, Sequence[str | Path]], respawn: bool,
                  respawn_delay_s: float, exit_on_node_exit: bool,
                  env: Mapping[str, str] | None, part: str | None,
-                 view: int | None = None, compose: bool = False) -> int:
+                 view: int | None = None, compose: bool = True) -> int:
     """:func:`run_graph` once its signal handlers are installed."""
     try:
         processes = start_graph(name, log_dir, overrides, record, env=env, driver=driver,

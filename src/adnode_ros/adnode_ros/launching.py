@@ -73,6 +73,8 @@ class NodeProcess:
             cmd = [sys.executable, "-m", f"adnode_ros.nodes.{node}",
                    *ros_args(params, params_file)]
         self.node = node
+        #: The executables this process runs (a container's nodes, else ``node``).
+        self.nodes = tuple(name for name, _, _ in composed) if composed else (node,)
         self.log_path = (log_dir / f"{node}.log") if log_dir else None
         out = open(self.log_path, "a" if append_log else "w") \
             if self.log_path else subprocess.DEVNULL  # noqa: SIM115
@@ -112,3 +114,9 @@ class NodeProcess:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
         return self.proc.returncode
+
+
+def log_of(processes: Sequence[NodeProcess], executable: str) -> Path | None:
+    """The log of the process that runs ``executable`` (its own, or its container's); None
+    when none of ``processes`` runs it or it has no log."""
+    return next((p.log_path for p in processes if executable in p.nodes), None)

@@ -7,8 +7,8 @@ For each profile (diff-drive: 50 fps camera, 25 Hz control, planner in lock-step
    inside the arena, every camera frame (/camera/image_raw bgr8 + /camera/camera_info) and the
    applied action of every step (/cmd_applied, stamped with its state's stamp), so rendering
    does not compete for the cores while the graph runs and the latent's history fills;
-2. starts camera_blob_tracker, state_estimator, latent_inference and mppi_planner as separate
-   processes (their graph's params files, ``use_sim_time``) and the probe
+2. starts camera_blob_tracker, state_estimator, latent_inference and mppi_planner in one node
+   container (their graph's params files, ``use_sim_time``) and the probe
    (``nodes/graph_bench_probe.py``), which replays the bag through the real ``bag_player``
    node (with /clock) and records the wall time each frame is published and each
    /robot/planned_path is received, plus every node's /diagnostics;
@@ -26,9 +26,10 @@ memory: everything between the parts goes through UDP, as between hosts, over lo
 table gives the split rows beside the single-host ones and the ratio split / single of the
 median and p99 latency, measured in the same run.
 
-With ``--compose`` every profile also runs with its pipeline in one node container
-(nodes/node_container.py: the four nodes in one process on one executor, their parameters
-unchanged); the table gives composed / separate of the median and p99, same run.
+The pipeline runs as the graphs run it: in one node container (nodes/node_container.py: the
+four nodes in one process on the events executor, their parameters unchanged). With
+``--separate`` every profile also runs with one process per node (``adnode graph
+--separate``); the table gives separate / composed of the median and p99, same run.
 """
 
 from __future__ import annotations
@@ -252,7 +253,7 @@ def pipeline_processes(profile: Profile, overrides: dict[str, dict], log_dir: Pa
 
 def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
                 overrides: dict[str, dict], timeout_s: float, split: bool = False,
-                view_port: int | None = None, tag: str = "", compose: bool = False) -> dict:
+                view_port: int | None = None, tag: str = "", compose: bool = True) -> dict:
     """Run the pipeline and the probe over ``bag``; the probe's record plus CPU shares. With
     ``split`` the planner part's nodes talk to the rest over UDP only (module docstring); with
     ``view_port`` the live view runs too, the planner publishes its rollout markers and a
@@ -407,7 +408,7 @@ def node_timing(record: dict) -> dict[str, str]:
 
 #: A run's label in the report: "" (the graph on one host), "split" (``--split``), "pair K" /
 #: "pair K view" (``--view``'s alternated pairs).
-SPLIT, COMPOSED = "split", "composed"
+SPLIT, SEPARATE = "split", "separate"
 
 
 def variant_ratios(results: list[tuple[Profile, str, dict]], variant: str) -> list[list[str]]:
@@ -463,13 +464,13 @@ def report(results: list[tuple[Profile, str, dict]], header: str) -> str:
                    "on shared memory) against the single-host graph, same run:", "",
                    table(["profile", "split / single p50", "split / single p99"], ratios)] \
         if ratios else []
-    composed = variant_ratios(results, COMPOSED)
-    if composed:
-        split_lines += ["", "The pipeline in one node container (``--compose``: tracker, "
-                        "estimator, latent and planner in one process on one executor) against "
-                        "one process per node, same run:", "",
-                        table(["profile", "composed / separate p50",
-                               "composed / separate p99"], composed)]
+    separate = variant_ratios(results, SEPARATE)
+    if separate:
+        split_lines += ["", "The pipeline in one node container (the graphs' default: tracker, "
+                        "estimator, latent and planner in one process on the events executor) "
+                        "against one process per node (``--separate``), same run:", "",
+                        table(["profile", "separate / composed p50",
+                               "separate / composed p99"], separate)]
     return "\n".join([
         header, "",
         "Frame → /robot/planned_path (bag_player publishes the frame stamped s → the bench "
@@ -494,15 +495,15 @@ def _labels(args: argparse.Namespace) -> list[str]:
     """The runs of each profile: one host (and split), or ``--view``'s alternated pairs."""
     if args.view:
         return [f"pair {k}{v}" for k in range(1, args.view + 1) for v in ("", " view")]
-    return [""] + ([SPLIT] if args.split else []) + ([COMPOSED] if args.compose else [])
+    return [""] + ([SPLIT] if args.split else []) + ([SEPARATE] if args.separate else [])
 
 
 def run(args: argparse.Namespace) -> int:
     """``adnode bench graph``."""
     if args.steps < 10:
         raise ValueError("--steps must be >= 10")
-    if args.view and (args.split or args.compose):
-        raise ValueError("--view and --split / --compose are separate comparisons: run them "
+    if args.view and (args.split or args.separate):
+        raise ValueError("--view and --split / --separate are separate comparisons: run them "
                          "one by one")
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -527,12 +528,12 @@ def run(args: argparse.Namespace) -> int:
             results.append((profile, label, run_profile(profile, bag, work, args.rate,
                                                         overrides, args.timeout,
                                                         label == SPLIT, port, tag,
-                                                        compose=label == COMPOSED)))
+                                                        compose=label != SEPARATE)))
     header = (f"adnode bench graph: {machine_line()} (this process; latent_inference and "
               f"mppi_planner: {args.threads or 'their files'} torch thread(s)); {args.steps} "
               f"control steps per profile, bag_player rate {args.rate:g}"
               + ("; each profile on one host, then split" if args.split else "")
-              + ("; each profile one process per node, then composed" if args.compose
+              + ("; each profile composed, then one process per node" if args.separate
                  else "")
               + (f"; {args.view} alternated pairs without / with the live view"
                  if args.view else ""))

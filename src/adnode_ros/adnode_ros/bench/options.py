@@ -70,9 +70,9 @@ def add_graph_arguments(p: argparse.ArgumentParser) -> None:
                    help="also run each profile as the graph split over two hosts (adnode "
                    "graph --part) on this one: latent_inference + mppi_planner over UDP on "
                    "loopback, no shared memory; reports split / single")
-    p.add_argument("--compose", action="store_true",
-                   help="also run each profile with the pipeline's nodes in one node "
-                   "container (one process, one executor); reports composed / separate")
+    p.add_argument("--separate", action="store_true",
+                   help="also run each profile with one process per node (the graphs run the "
+                   "pipeline in one node container); reports separate / composed")
 
 
 EVAL_CELLS = ("goal", "quadrotor")

@@ -75,7 +75,7 @@ def _cmd_graph(args: argparse.Namespace) -> int:
                      driver=args.driver, params_files=parse_node_params(args.node_params),
                      respawn=args.respawn, respawn_delay_s=args.respawn_delay,
                      exit_on_node_exit=args.exit_on_node_exit, part=args.part,
-                     view=args.view, compose=args.compose)
+                     view=args.view, compose=not args.separate)
 
 
 def _cmd_view_layout(args: argparse.Namespace) -> int:
@@ -230,10 +230,11 @@ def _add_graph_parser(sub: argparse._SubParsersAction) -> None:
                    "camera_blob_tracker=my_tracker.yaml from adnode calibrate, "
                    "sphero_driver=my_sphero.yaml); repeat for more")
     _add_view_argument(p)
-    p.add_argument("--compose", action="store_true",
-                   help="run the camera pipeline, latent_inference and mppi_planner in one "
-                   "process on one executor (node_container; fewer hops, lower latency); a "
-                   "crash or --respawn then takes the whole container")
+    p.add_argument("--separate", action="store_true",
+                   help="one process per node; by default the camera pipeline, "
+                   "latent_inference and mppi_planner run in one process on one executor "
+                   "(node_container: fewer hops, lower latency), so a crash, and --respawn, "
+                   "take that whole container")
     p.add_argument("--log-dir", help="node logs (default out/graph/<name>, with --part "
                    "out/graph/<name>_<part>)")
     p.set_defaults(func=_cmd_graph)

@@ -395,7 +395,7 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
     """Run one episode through the graph (module docstring) and return what the monitor
     recorded. Raises RuntimeError when a node fails or the episode does not end in time."""
     from adnode_ros.graph import graph_env, start_graph, stop_graph, wait_for_monitor
-    from adnode_ros.launching import NodeProcess
+    from adnode_ros.launching import NodeProcess, log_of
 
     log_dir.mkdir(parents=True, exist_ok=True)
     record = log_dir / "monitor.npz"
@@ -414,7 +414,7 @@ def run_graph_episode(episode: Episode, model_dir: Path, settings: MPPISettings,
         if options.hardware:
             processes = start_graph("sphero", log_dir, overrides, env=env, driver="mppi",
                                     params_files=options.params_files)
-            _wait_for_log(log_dir / "mppi_planner.log", PLANNER_READY_LOG, processes,
+            _wait_for_log(log_of(processes, "mppi_planner"), PLANNER_READY_LOG, processes,
                           PLANNER_READY_TIMEOUT_S)
             monitor = NodeProcess("goal_monitor", monitor_params, log_dir=log_dir, env=env)
         else:   # the monitor first: it must see the episode's first lock-step state

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 import rclpy
 import rclpy.signals
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
@@ -41,19 +41,20 @@ class StopFlag:
 
 def spin_until_signal(node: Node | Sequence[Node],
                       drain: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None,
-                      step: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None
-                      ) -> None:
+                      step: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None,
+                      executor_class: Callable[[], Executor] = SingleThreadedExecutor) -> None:
     """Spin ``node`` (or each of several on one executor) until SIGINT or SIGTERM (or an external shutdown), then run
     ``drain(executor, flag)`` if given (the context is still up: it may take what has
     arrived). Each round is ``step(executor, flag)`` (default: one ``spin_once`` that waits at
-    most ``SPIN_PERIOD_S``; the live view takes what has arrived at its own rate). Replaces
-    rclpy's signal handlers for the rest of the process."""
+    most ``SPIN_PERIOD_S``; the live view takes what has arrived at its own rate), on an
+    ``executor_class()`` (the node container's: rclpy's events executor). Replaces rclpy's
+    signal handlers for the rest of the process."""
     flag = StopFlag()
     rclpy.signals.uninstall_signal_handlers()
     signal.signal(signal.SIGINT, flag)
     signal.signal(signal.SIGTERM, flag)
     nodes = [node] if isinstance(node, Node) else list(node)
-    executor = SingleThreadedExecutor()
+    executor = executor_class()
     for each in nodes:
         executor.add_node(each)
     try:

@@ -1,15 +1,16 @@
 """node_container: several of the package's nodes in one process, spun by one executor (what
 rclcpp's component container does for C++ nodes).
 
-    python -m adnode_ros.nodes.node_container NODE [--ros-args ARGS --] [NODE ...] ...
+    python -m adnode_ros.nodes.node_container [--executor events|single] \
+        NODE [--ros-args ARGS --] [NODE ...] ...
 
 Each NODE is an executable of :data:`adnode_ros.launching.COMPOSABLE`; the ``--ros-args`` block
 after it (params files, ``-p``, remappings) is that node's alone (rclpy's ``cli_args`` with
 ``use_global_arguments=False``), so each node reads exactly the parameters it reads as its own
 process. Its topics, QoS and messages are unchanged; what changes is the way between the nodes:
 they share one DDS participant (Fast DDS delivers between its own endpoints without a
-transport) and one thread, so a frame's hops from the tracker to the planner cost no process
-switch (docs/nodes.md, node_container). ``adnode graph --compose`` and ``adnode bench graph
+transport) and one thread (:data:`EXECUTORS`), so a frame's hops from the tracker to the planner
+cost no process switch (docs/nodes.md, node_container). ``adnode graph --compose`` and ``adnode bench graph
 --compose`` start the camera pipeline this way. Exit codes as a node's: 2 for a bad parameter
 or an unknown NODE, named.
 """
@@ -20,9 +21,12 @@ import importlib
 import sys
 from collections.abc import Callable
 
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from adnode_ros.launching import COMPOSABLE
+from adnode_ros.node_support.orderly_stop import spin_until_signal
 from adnode_ros.node_support.runtime import run_nodes
 
 def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
@@ -67,16 +71,36 @@ def node_factory(executable: str, own_args: list[str]) -> Callable[[], Node]:
     return make
 
 
+#: ``--executor``: how the container dispatches its nodes' callbacks, one thread either way.
+#: ``events`` (default): rclpy's events executor (rclpy.experimental), which dispatches from C++
+#: as events arrive instead of rebuilding a wait set of every node's entities per callback
+#: (measured, benchmarks/README.md: the frame → path p99 of both bench profiles met only with
+#: it); ``single``: rclpy's SingleThreadedExecutor, as each node's own process spins.
+EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
+
+
+def split_executor(argv: list[str]) -> tuple[str, list[str]]:
+    """(``--executor`` value, the rest of ``argv``); ValueError naming an unknown one."""
+    if not argv or argv[0] != "--executor":
+        return "events", argv
+    if len(argv) < 2 or argv[1] not in EXECUTORS:
+        raise ValueError(f"node_container: --executor takes one of {', '.join(EXECUTORS)}")
+    return argv[1], argv[2:]
+
+
 def main(args=None) -> int:
     """Entry point of the ``node_container`` executable."""
     argv = list(sys.argv[1:] if args is None else args)
     try:
+        executor, argv = split_executor(argv)
         composition = parse_composition(argv)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return run_nodes([(node_factory(name, own), own) for name, own in composition],
-                     args=[sys.argv[0] if args is None else "node_container"])
+                     args=[sys.argv[0] if args is None else "node_container"],
+                     run=lambda nodes: spin_until_signal(
+                         nodes, executor_class=EXECUTORS[executor]))
 
 
 if __name__ == "__main__":
