@@ -307,11 +307,9 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
                 part: str | None = None, view: int | None = None,
                 compose: bool = True) -> list[NodeProcess]:
     """Start every node of graph ``name`` (of its ``part`` only, :func:`graph_nodes`) as a
-    process, logs in ``log_dir/<node>.log``. With ``compose`` (the default) the graph's nodes of
-    :data:`~adnode_ros.launching.COMPOSABLE` (the camera pipeline, latent and planner; two
-    or more of them) run in one node container, ``node_container`` (its log holds theirs),
-    where the first of them would start: the frame → path latency of the realtime graphs
-    meets its target only so (benchmarks/README.md). ``compose=False``: one process each.
+    process, logs in ``log_dir/<node>.log``; with ``compose`` (default) two or more of its
+    :data:`~adnode_ros.launching.COMPOSABLE` nodes run in one ``node_container`` (its log
+    theirs) where the first would start (the latency bound needs it, benchmarks/README.md).
 
     ``overrides`` maps an executable to ``-p`` parameters that win over its params files
     (e.g. ``{"sim_bridge": {"initial_state": [...]}}``); ``params_files`` maps an executable to
@@ -346,7 +344,7 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
         launched.append((node.executable, {**node.params, **graph_params,
                                            **overrides.get(node.executable, {})}, files))
     composed = [n for n in launched if n[0] in COMPOSABLE] if compose else []
-    started: list[NodeProcess] = []
+    started = []
     try:
         for executable, params, files in launched:
             if len(composed) < 2 or executable not in COMPOSABLE:
