@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from adnode_ros.launching import COMPOSABLE, CONTAINER, NodeProcess
+from adnode_ros.launching import NodeProcess, node_processes
 from adnode_ros.settings import package_config_dir, read_ros_params_file
 
 PACKAGE = "adnode_ros"
@@ -343,16 +343,10 @@ def start_graph(name: str, log_dir: Path, overrides: Mapping[str, Mapping[str, A
             graph_params = {"publish_rollouts": True}
         launched.append((node.executable, {**node.params, **graph_params,
                                            **overrides.get(node.executable, {})}, files))
-    composed = [n for n in launched if n[0] in COMPOSABLE] if compose else []
-    started = []
+    started: list[NodeProcess] = []
     try:
-        for executable, params, files in launched:
-            if len(composed) < 2 or executable not in COMPOSABLE:
-                started.append(NodeProcess(executable, params, log_dir=log_dir, env=env,
-                                           params_file=files))
-            elif executable == composed[0][0]:
-                started.append(NodeProcess(CONTAINER, log_dir=log_dir, env=env,
-                                           composed=composed))
+        for proc in node_processes(launched, log_dir, env, compose):
+            started.append(proc)   # each as it starts: stopped if a later one fails
     except BaseException:
         stop_graph(started)
         raise

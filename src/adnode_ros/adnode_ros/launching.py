@@ -7,7 +7,7 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import yaml
@@ -120,3 +120,18 @@ def log_of(processes: Sequence[NodeProcess], executable: str) -> Path | None:
     """The log of the process that runs ``executable`` (its own, or its container's); None
     when none of ``processes`` runs it or it has no log."""
     return next((p.log_path for p in processes if executable in p.nodes), None)
+
+
+def node_processes(nodes: Sequence[Composed], log_dir: Path | None,
+                   env: dict[str, str] | None, compose: bool,
+                   container: str = CONTAINER) -> Iterator[NodeProcess]:
+    """Start ``nodes`` ((executable, parameters, params files), in start order) as processes,
+    yielding each once started: one per node, or with ``compose`` the :data:`COMPOSABLE` ones
+    (two or more) in one node container named ``container`` where the first would start."""
+    held = [n for n in nodes if n[0] in COMPOSABLE] if compose else []
+    held = held if len(held) > 1 else []
+    for executable, params, files in nodes:
+        if all(executable != h[0] for h in held):
+            yield NodeProcess(executable, params, log_dir=log_dir, env=env, params_file=files)
+        elif executable == held[0][0]:
+            yield NodeProcess(container, log_dir=log_dir, env=env, composed=held)

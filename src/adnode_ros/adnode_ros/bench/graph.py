@@ -70,7 +70,7 @@ from adnode_ros.graph import (
     graph_env,
     node_part,
 )
-from adnode_ros.launching import CONTAINER, NodeProcess
+from adnode_ros.launching import CONTAINER, NodeProcess, node_processes
 from adnode_ros.robots import get_robot
 from adnode_ros.settings import setting
 from adnode_ros.stamps import NS_PER_S
@@ -243,12 +243,9 @@ def pipeline_processes(profile: Profile, overrides: dict[str, dict], log_dir: Pa
     for name, (files, params) in node_params(profile, overrides).items():
         parts.setdefault(node_part(name) if split else "pipeline", []).append(
             (name, params, files))
-    part_env = {part: split_env() if part == "planner" else env for part in parts}
-    if compose:
-        return [NodeProcess(f"{CONTAINER}_{part}", log_dir=log_dir, env=part_env[part],
-                            composed=nodes) for part, nodes in parts.items()]
-    return [NodeProcess(name, params, log_dir=log_dir, env=part_env[part], params_file=files)
-            for part, nodes in parts.items() for name, params, files in nodes]
+    return [proc for part, nodes in parts.items() for proc in node_processes(
+        nodes, log_dir, split_env() if part == "planner" else env, compose,
+        container=f"{CONTAINER}_{part}")]
 
 
 def run_profile(profile: Profile, bag: Path, work: Path, rate: float,
@@ -406,8 +403,8 @@ def node_timing(record: dict) -> dict[str, str]:
     return out
 
 
-#: A run's label in the report: "" (the graph on one host), "split" (``--split``), "pair K" /
-#: "pair K view" (``--view``'s alternated pairs).
+#: A run's label in the report: "" (the graph on one host, as it runs), "split" (``--split``),
+#: "separate" (``--separate``), "pair K" / "pair K view" (``--view``'s alternated pairs).
 SPLIT, SEPARATE = "split", "separate"
 
 

@@ -40,8 +40,8 @@ class StopFlag:
 
 
 def spin_until_signal(node: Node | Sequence[Node],
-                      drain: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None,
-                      step: Callable[[SingleThreadedExecutor, StopFlag], None] | None = None,
+                      drain: Callable[[Executor, StopFlag], None] | None = None,
+                      step: Callable[[Executor, StopFlag], None] | None = None,
                       executor_class: Callable[[], Executor] = SingleThreadedExecutor) -> None:
     """Spin ``node`` (or each of several on one executor) until SIGINT or SIGTERM (or an external shutdown), then run
     ``drain(executor, flag)`` if given (the context is still up: it may take what has
