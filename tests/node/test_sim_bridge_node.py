@@ -109,3 +109,32 @@ def test_nan_command_is_rejected_and_the_safe_action_applied(graph, ros):
     probe.send(CMD, conv.twist_from_action(SPEC, [3.0, -0.5]))
     assert spin_until(ros, lambda: len(got_applied) == 2)
     assert got_applied[-1].twist.linear.x == 1.0 and got_applied[-1].twist.angular.z == -0.5
+
+
+def test_a_named_subscriber_that_reports_an_unmatched_input_holds_the_first_state(ros):
+    """wait_for_subscribers: the named node subscribes to /cmd_applied (matched), but its
+    summary says its /robot/odom has no publisher yet: no state goes out until it says none
+    is unmatched (discovery is per pair of participants; node_support/start_gate.py)."""
+    from adnode_ros.node_support.runtime import INPUTS_WITHOUT_PUBLISHER
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    latent = ros.probe("latent_inference", listen={APPLIED: TwistStamped},
+                       publish={"/diagnostics": DiagnosticArray})
+    ros.add(SimBridge(parameter_overrides=[
+        Parameter("robot", value="diffdrive"), Parameter("camera_width", value=64),
+        Parameter("camera_height", value=48), Parameter("lockstep_wait_s", value=0.3),
+        Parameter("wait_for_subscribers", value=["latent_inference"])]))
+    truth = ros.probe("truth_probe", listen={TRUTH: Odometry})
+
+    def report(unmatched: str) -> None:
+        latent.send("/diagnostics", DiagnosticArray(status=[DiagnosticStatus(
+            name="latent_inference", values=[KeyValue(key=INPUTS_WITHOUT_PUBLISHER,
+                                                      value=unmatched)])]))
+
+    assert spin_until(ros, lambda: latent.linked("/diagnostics", APPLIED))
+    for _ in range(10):   # 2 s of reports that an input is not matched
+        report("/robot/odom")
+        ros.spin_for(0.2)
+    assert not truth.got[TRUTH] and not latent.got[APPLIED]
+    report("")
+    assert spin_until(ros, lambda: truth.got[TRUTH], timeout=10)

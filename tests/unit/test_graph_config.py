@@ -171,12 +171,14 @@ def test_node_params_files_are_read_after_the_graphs_own(tmp_path, monkeypatch):
     mine.write_text("camera_blob_tracker:\n  ros__parameters:\n    patch_height_m: 0.07\n")
     started = []
 
-    class Recorder:
-        def __init__(self, node, params, log_dir, env, params_file):
-            started.append((node, [Path(f) for f in params_file]))
+    class Recorder:   # each node as started, on its own or in the graph's node container
+        def __init__(self, node, params=None, log_dir=None, env=None, params_file=None,
+                     composed=None):
+            for name, _, files in composed or [(node, params, params_file)]:
+                started.append((name, [Path(f) for f in files]))
             self.node = node
 
-    monkeypatch.setattr("adnode_ros.graph.NodeProcess", Recorder)
+    monkeypatch.setattr("adnode_ros.launching.NodeProcess", Recorder)
     start_graph("sphero", tmp_path, params_files=parse_node_params(
         [f"camera_blob_tracker={mine}"]))
     files = dict(started)["camera_blob_tracker"]
@@ -216,12 +218,14 @@ def test_the_diffdrive_graph_drives_by_the_planner_unless_told_random():
 def test_a_recording_graph_makes_the_bridge_wait_for_the_recorder(tmp_path, monkeypatch):
     started = {}
 
-    class Recorder:
-        def __init__(self, node, params, log_dir, env, params_file):
-            started[node] = params
+    class Recorder:   # each node as started, on its own or in the graph's node container
+        def __init__(self, node, params=None, log_dir=None, env=None, params_file=None,
+                     composed=None):
+            for name, own, _ in composed or [(node, params, params_file)]:
+                started[name] = own
             self.node = node
 
-    monkeypatch.setattr("adnode_ros.graph.NodeProcess", Recorder)
+    monkeypatch.setattr("adnode_ros.launching.NodeProcess", Recorder)
     start_graph("sim_diffdrive", tmp_path, record=True, driver="random")
     assert started["sim_bridge"]["wait_for_recorder"] is True
     started.clear()

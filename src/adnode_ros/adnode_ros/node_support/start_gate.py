@@ -7,19 +7,29 @@ has to be matched before the first.
   subscription the graph shows (the bag then holds every topic from its first message);
 * named nodes (the latent node, whose history needs step 0's pair; a goal_monitor deciding the
   run): each has a subscription of one of the bridge's topics and the bridge's publisher has
-  matched every subscription of that topic (over a network discovery can take seconds).
+  matched every subscription of that topic (over a network discovery can take seconds); a
+  named node that publishes /diagnostics has also reported every input of its own matched
+  (``inputs_without_publisher`` empty in its summary): the latent node's /robot/odom comes
+  from the estimator, not the bridge, and discovery is per pair of participants (a loaded
+  machine once lost steps 0-2's odometry to the latent node: its history was complete at
+  step 8).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
+from adnode_ros.node_support.runtime import INPUTS_WITHOUT_PUBLISHER, LOCKSTEP_QOS
+
+#: Where the named nodes' summaries come.
+DIAGNOSTICS = "/diagnostics"
 
 #: The recorder's announcement: the last one reaches a bridge that starts later.
 READY_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -37,8 +47,13 @@ class StartGate:
         self.wait_for_recorder = wait_for_recorder
         self.subscribers = tuple(subscribers)
         self.recorded: set[str] | None = None
+        #: Each node's latest ``inputs_without_publisher`` (its /diagnostics summary).
+        self.unmatched_inputs: dict[str, str] = {}
         if wait_for_recorder:
             node.create_subscription(String, RECORDER_READY_TOPIC, self._on_ready, READY_QOS)
+        self._diagnostics = node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, LOCKSTEP_QOS) \
+            if self.subscribers else None
 
     @property
     def needed(self) -> bool:
@@ -51,6 +66,19 @@ class StartGate:
 
     def _on_ready(self, msg: String) -> None:
         self.recorded = set(msg.data.split())
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name in self.subscribers:
+                for kv in status.values:
+                    if kv.key == INPUTS_WITHOUT_PUBLISHER:
+                        self.unmatched_inputs[status.name] = kv.value
+
+    def _inputs_unmatched(self, name: str) -> bool:
+        """Whether ``name`` publishes /diagnostics and has not reported all inputs matched."""
+        reports = any(i.node_name == name
+                      for i in self.node.get_publishers_info_by_topic(DIAGNOSTICS))
+        return reports and self.unmatched_inputs.get(name) != ""
 
     def _unmatched(self, pub: Publisher) -> bool:
         shown = len(self.node.get_subscriptions_info_by_topic(pub.topic_name))
@@ -73,18 +101,24 @@ class StartGate:
             theirs = [p for p in self.publishers()
                       if any(i.node_name == name
                              for i in self.node.get_subscriptions_info_by_topic(p.topic_name))]
-            if not theirs or any(self._unmatched(p) for p in theirs):
+            if not theirs or any(self._unmatched(p) for p in theirs) \
+                    or self._inputs_unmatched(name):
                 waiting.append(name)
         return waiting
 
     def open(self) -> bool:
-        """Whether the first state may go out now."""
-        return self.unmatched_recorded_topics() == [] and not self.unmatched_subscribers()
+        """Whether the first state may go out now (then the gate stops listening)."""
+        is_open = self.unmatched_recorded_topics() == [] and not self.unmatched_subscribers()
+        if is_open and self._diagnostics is not None:
+            self.node.destroy_subscription(self._diagnostics)
+            self._diagnostics = None
+        return is_open
 
     def waiting_for(self) -> str:
         """What the gate still waits for, in words."""
         missing = self.unmatched_recorded_topics()
         what = [f"bag_recorder's announcement on {RECORDER_READY_TOPIC}"] if missing is None \
             else [f"its subscriptions of {', '.join(missing)} to match"] if missing else []
-        what += [f"{name} to subscribe and match" for name in self.unmatched_subscribers()]
+        what += [f"{name} to subscribe and match (and report its inputs matched)"
+                 for name in self.unmatched_subscribers()]
         return "; ".join(what)
