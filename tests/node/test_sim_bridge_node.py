@@ -113,8 +113,9 @@ def test_nan_command_is_rejected_and_the_safe_action_applied(graph, ros):
 
 def test_a_named_subscriber_that_reports_an_unmatched_input_holds_the_first_state(ros):
     """wait_for_subscribers: the named node subscribes to /cmd_applied (matched), but its
-    summary says its /robot/odom has no publisher yet: no state goes out until it says none
-    is unmatched (discovery is per pair of participants; node_support/start_gate.py)."""
+    summary says its /clock, which the bridge publishes, has no publisher yet: no state
+    goes out until it names only inputs nobody publishes (discovery is per pair of
+    participants; node_support/start_gate.py)."""
     from adnode_ros.node_support.runtime import INPUTS_WITHOUT_PUBLISHER
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
@@ -133,8 +134,8 @@ def test_a_named_subscriber_that_reports_an_unmatched_input_holds_the_first_stat
 
     assert spin_until(ros, lambda: latent.linked("/diagnostics", APPLIED))
     for _ in range(10):   # 2 s of reports that an input is not matched
-        report("/robot/odom")
+        report("/clock")
         ros.spin_for(0.2)
     assert not truth.got[TRUTH] and not latent.got[APPLIED]
-    report("")
+    report("/goal_pose")   # an input nobody publishes does not hold it
     assert spin_until(ros, lambda: truth.got[TRUTH], timeout=10)

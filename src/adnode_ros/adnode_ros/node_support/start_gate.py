@@ -8,8 +8,9 @@ has to be matched before the first.
 * named nodes (the latent node, whose history needs step 0's pair; a goal_monitor deciding the
   run): each has a subscription of one of the bridge's topics and the bridge's publisher has
   matched every subscription of that topic (over a network discovery can take seconds); a
-  named node that publishes /diagnostics has also reported every input of its own matched
-  (``inputs_without_publisher`` empty in its summary): the latent node's /robot/odom comes
+  named node that publishes /diagnostics has also reported its own inputs matched (its
+  summary's ``inputs_without_publisher`` names no topic the graph shows a publisher of): the
+  latent node's /robot/odom comes
   from the estimator, not the bridge, and discovery is per pair of participants (a loaded
   machine once lost steps 0-2's odometry to the latent node: its history was complete at
   step 8).
@@ -75,10 +76,15 @@ class StartGate:
                         self.unmatched_inputs[status.name] = kv.value
 
     def _inputs_unmatched(self, name: str) -> bool:
-        """Whether ``name`` publishes /diagnostics and has not reported all inputs matched."""
-        reports = any(i.node_name == name
-                      for i in self.node.get_publishers_info_by_topic(DIAGNOSTICS))
-        return reports and self.unmatched_inputs.get(name) != ""
+        """Whether ``name`` publishes /diagnostics and has not reported its inputs matched: no
+        summary yet, or one naming an input the graph shows a publisher of (an input nobody
+        publishes, e.g. the planner's /goal_pose, does not hold the gate)."""
+        if not any(i.node_name == name
+                   for i in self.node.get_publishers_info_by_topic(DIAGNOSTICS)):
+            return False
+        unmatched = self.unmatched_inputs.get(name)
+        return unmatched is None or any(
+            self.node.count_publishers(topic) > 0 for topic in unmatched.split(",") if topic)
 
     def _unmatched(self, pub: Publisher) -> bool:
         shown = len(self.node.get_subscriptions_info_by_topic(pub.topic_name))
