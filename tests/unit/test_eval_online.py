@@ -111,7 +111,21 @@ def test_protocol_seeds_and_the_adaptation_scenario():
     assert [protocol.online_seed(s) for s in (0, 7, 8, 15, 39)] == [0, 0, 1, 1, 4]
     seeds = {s for g in range(5) for s in protocol.episode_seeds(g)}
     assert len(seeds) == 50 and min(seeds) >= 1000  # disjoint from every table's seeds
-    assert protocol.digest() != replace(protocol, explore_prob=0.2).digest()
+    for form in "ab":   # a setting both forms read moves both digests
+        assert protocol.digest(form) != replace(protocol, explore_prob=0.2).digest(form)
+    assert protocol.digest("a") != protocol.digest("b")
+    # a setting of one form leaves the other form's digest (and records) as they are
+    tuned_b = replace(protocol, estimator=replace(protocol.estimator, change_threshold=5.0))
+    assert tuned_b.digest("a") == protocol.digest("a")
+    assert tuned_b.digest("b") != protocol.digest("b")
+    tuned_a = replace(protocol, prior_trajectories=8,
+                      updater=replace(protocol.updater, lr=5e-4))
+    assert tuned_a.digest("b") == protocol.digest("b")
+    assert tuned_a.digest("a") != protocol.digest("a")
+    assert "estimator" not in protocol.as_dict("a") and "updater" in protocol.as_dict("a")
+    assert "updater" not in protocol.as_dict("b") and "estimator" in protocol.as_dict("b")
+    with pytest.raises(ValueError, match="online form"):
+        protocol.digest("c")
     sc = online_scenario()
     adapt_sc = adaptation_scenario(sc, protocol)
     assert adapt_sc.task == "hover" and adapt_sc.wind == sc.wind and adapt_sc.step_limit == 250

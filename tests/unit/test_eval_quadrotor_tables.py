@@ -134,7 +134,7 @@ def test_table3_quick_online_rows_adapt_per_wind_and_form(tmp_path):
     for form in "ab":
         rows = records(raw / f"adnode_p2_online_{form}.jsonl")
         assert {r["online_seed"] for r in rows} == {0} and len(rows) == 4
-        assert rows[0]["checkpoint"].endswith(online.QUICK_PROTOCOL.digest())
+        assert rows[0]["checkpoint"].endswith(online.QUICK_PROTOCOL.digest(form))
     assert "| AD-NODE (P2) + online (b) |" in report.markdown
     assert "– (n 1" not in report.markdown  # the quick circle has a window too
 

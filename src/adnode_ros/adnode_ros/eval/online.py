@@ -59,6 +59,10 @@ from adnode_ros.training.online.latent_regression import LatentRegressionUpdater
 #: The model adapted online and the two forms.
 BASE_KIND = "adnode_p2"
 FORMS = ("a", "b")
+#: Per form, the protocol fields only the other form reads: left out of its digest. Form (a)
+#: regresses h with replayed training runs (``updater``, ``prior_trajectories``); form (b)
+#: runs the factor estimator (``estimator``).
+OTHER_FORM_FIELDS = {"a": ("estimator",), "b": ("updater", "prior_trajectories")}
 #: Second word of the exploration generator's seed (the warm-up and start streams differ).
 EXPLORE_STREAM = 0xE8F1
 #: Second word of the seed of form (a)'s replayed training-distribution runs.
@@ -120,12 +124,21 @@ class OnlineProtocol:
         if not 0.0 <= self.explore_prob <= 1.0:
             raise ValueError(f"explore_prob must be in [0, 1], got {self.explore_prob}")
 
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+    def as_dict(self, form: str | None = None) -> dict[str, Any]:
+        """The protocol's fields; with ``form``, only those that form reads
+        (:data:`OTHER_FORM_FIELDS` of the other form left out)."""
+        values = asdict(self)
+        if form is not None:
+            online_kind(form)   # a known form, or a clear error
+            for name in OTHER_FORM_FIELDS[form]:
+                values.pop(name)
+        return values
 
-    def digest(self) -> str:
-        """16 hex digits identifying the protocol (part of every online episode's key)."""
-        text = json.dumps(self.as_dict(), sort_keys=True)
+    def digest(self, form: str) -> str:
+        """16 hex digits identifying what ``form`` runs of the protocol: part of each of its
+        episodes' keys and of its adapted checkpoints'. A setting of one form leaves the
+        other form's digest, and so its records, as they are."""
+        text = json.dumps(self.as_dict(form), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def online_seed(self, eval_seed: int) -> int:
@@ -278,7 +291,7 @@ def adapt(base: DynamicsModel, scenario: Scenario, form: str, online_seed: int,
     log = {"form": form, "online_seed": online_seed, "scenario": adapt_sc.name,
            "wind": {"name": adapt_sc.wind.name, **adapt_sc.wind.options},
            "step_limit": adapt_sc.step_limit, "num_samples": settings.num_samples,
-           "protocol": protocol.as_dict(), "protocol_digest": protocol.digest(),
+           "protocol": protocol.as_dict(form), "protocol_digest": protocol.digest(form),
            "samples": hook.samples, "explored": hook.explored,
            "updates": updater.updates if updater is not None else estimator.updates,
            "losses": [round(v, 6) for v in hook.losses], "episodes": episodes}
@@ -323,7 +336,7 @@ class AdaptedModels:
         path = self.path(scenario, kind, online_seed, step_limit)
         if path in self._cache:
             return self._cache[path]
-        expected = {"base_digest": self.base_digest, "protocol_digest": self.protocol.digest(),
+        expected = {"base_digest": self.base_digest, "protocol_digest": self.protocol.digest(form),
                     "num_samples": settings.num_samples, "form": form,
                     "step_limit": adaptation_scenario(scenario, self.protocol,
                                                       step_limit).step_limit}

@@ -57,15 +57,15 @@ def oracle_digest() -> str:
 def row_digests(models_root: str | Path, robot: str, kind: str, protocol: OnlineProtocol
                 ) -> tuple[Path | None, str, str]:
     """(checkpoint folder, episode-key digest, checkpoint digest) of a row: a checkpoint kind,
-    the oracle (no checkpoint) or an online row (the base checkpoint; its key adds the
-    protocol's digest)."""
+    the oracle (no checkpoint) or an online row (the base checkpoint; its key adds the digest
+    of what its form runs of the protocol)."""
     if kind == ORACLE_KIND:
         if robot != "quadrotor":
             raise ValueError(f"the oracle row exists for the quadrotor only, not {robot}")
         return None, oracle_digest(), ""
     path = resolve_checkpoint(models_root, robot, BASE_KIND if kind in ONLINE_KINDS else kind)
     digest = checkpoint_digest(path)
-    key = f"{digest}+{protocol.digest()}" if kind in ONLINE_KINDS else digest
+    key = f"{digest}+{protocol.digest(ONLINE_KINDS[kind])}" if kind in ONLINE_KINDS else digest
     return path, key, digest
 
 
