@@ -4,6 +4,8 @@ rclcpp's component container does for C++ nodes).
     python -m adnode_ros.nodes.node_container [--executor events|single] \
         NODE [--ros-args ARGS --] [NODE ...] ...
 
+(``--executor`` may stand anywhere outside a ``--ros-args ... --`` block.)
+
 Each NODE is an executable of :data:`adnode_ros.launching.COMPOSABLE`; the ``--ros-args`` block
 after it (params files, ``-p``, remappings) is that node's alone (rclpy's ``cli_args`` with
 ``use_global_arguments=False``), so each node reads exactly the parameters it reads as its own
@@ -80,12 +82,32 @@ EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
 
 
 def split_executor(argv: list[str]) -> tuple[str, list[str]]:
-    """(``--executor`` value, the rest of ``argv``); ValueError naming an unknown one."""
-    if not argv or argv[0] != "--executor":
-        return "events", argv
-    if len(argv) < 2 or argv[1] not in EXECUTORS:
-        raise ValueError(f"node_container: --executor takes one of {', '.join(EXECUTORS)}")
-    return argv[1], argv[2:]
+    """(``--executor`` value, the rest of ``argv``): ``--executor NAME`` or ``--executor=NAME``
+    anywhere outside a node's ``--ros-args ... --`` block (inside one it is that node's
+    argument); ValueError naming an unknown value or a second ``--executor``."""
+    chosen: str | None = None
+    rest: list[str] = []
+    inside = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        i += 1
+        if inside or not (arg == "--executor" or arg.startswith("--executor=")):
+            inside = arg != "--" if inside else arg == "--ros-args"
+            rest.append(arg)
+            continue
+        if "=" in arg:
+            value = arg.split("=", 1)[1]
+        else:
+            value = argv[i] if i < len(argv) else ""
+            i += 1
+        if value not in EXECUTORS:
+            raise ValueError(f"node_container: --executor takes one of {', '.join(EXECUTORS)}"
+                             f", got {value!r}")
+        if chosen is not None:
+            raise ValueError("node_container: --executor given twice")
+        chosen = value
+    return chosen or "events", rest
 
 
 def main(args=None) -> int:
