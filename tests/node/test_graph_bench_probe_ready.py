@@ -9,20 +9,21 @@ from __future__ import annotations
 from adnode_ros.node_support.runtime import (
     INPUTS_WITHOUT_PUBLISHER,
     diagnostic_array,
+    inputs_matched,
     inputs_without_publisher,
 )
 from adnode_ros.nodes.graph_bench_probe import (
     HOPS,
-    PIPELINE_INPUTS,
+    PIPELINE_NODES,
     PIPELINE_TOPICS,
     GraphBenchProbe,
 )
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image
-from geometry_msgs.msg import TwistStamped
 
 TYPES = {**HOPS, "/camera/image_raw": Image, "/camera/camera_info": CameraInfo,
          "/robot/planned_path": Path, "/cmd_applied": TwistStamped}
@@ -42,6 +43,14 @@ def test_a_summary_lists_the_inputs_no_publisher_matches(ros):
     assert [kv.key for kv in per_step] == ["a"]
 
 
+def test_one_reading_of_a_reported_input_list():
+    published = {"/robot/odom"}.__contains__
+    assert not inputs_matched(None, published)   # no summary heard yet
+    assert inputs_matched("", published)
+    assert not inputs_matched("/goal_pose,/robot/odom", published)
+    assert inputs_matched("/goal_pose,/sim/env_factors", published)   # nobody publishes them
+
+
 def test_the_probe_waits_for_each_pipeline_node_to_report_its_inputs_matched(ros, tmp_path):
     probe = ros.add(GraphBenchProbe(parameter_overrides=[
         Parameter("bag", value=str(tmp_path / "b")), Parameter("output", value="o.json")]))
@@ -50,9 +59,8 @@ def test_the_probe_waits_for_each_pipeline_node_to_report_its_inputs_matched(ros
         others.create_publisher(TYPES[topic], topic, 10)
     # a viewer subscribing to every input: more subscriptions than the pipeline has
     viewer = ros.add(Node("live_view"))
-    for topics in PIPELINE_INPUTS.values():
-        for topic in topics:
-            viewer.create_subscription(TYPES[topic], topic, lambda _m: None, 1)
+    for topic, msgtype in TYPES.items():
+        viewer.create_subscription(msgtype, topic, lambda _m: None, 1)
     diagnostics = others.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
     def report(node: str, unmatched: str) -> None:
@@ -63,7 +71,7 @@ def test_the_probe_waits_for_each_pipeline_node_to_report_its_inputs_matched(ros
     ros.spin_for(0.5)
     assert not probe._pipeline_up()
     # every node reports, the latent node with /robot/odom not matched yet
-    for node in PIPELINE_INPUTS:
+    for node in PIPELINE_NODES:
         report(node, "/goal_pose,/robot/odom" if node == "latent_inference" else "/goal_pose")
     ros.spin_for(0.5)
     assert not probe._pipeline_up()

@@ -85,6 +85,15 @@ def inputs_without_publisher(node: Node) -> str:
                             if sub.get_publisher_count() == 0}))
 
 
+def inputs_matched(unmatched: str | None, has_publisher: Callable[[str], bool]) -> bool:
+    """Whether a node's reported :data:`INPUTS_WITHOUT_PUBLISHER` (None: no summary heard yet)
+    names no topic that ``has_publisher`` says the graph publishes: an input nobody publishes
+    (e.g. the planner's /goal_pose before a goal is sent) does not count as unmatched. The one
+    reading of the key, for the bridge's start gate and the bench probe."""
+    return unmatched is not None and not any(
+        has_publisher(topic) for topic in unmatched.split(",") if topic)
+
+
 def diagnostic_array(node: Node, level: bytes, message: str, values: dict,
                      summary: bool = False) -> DiagnosticArray:
     """A DiagnosticArray with one status named after the node; a node's periodic ``summary``

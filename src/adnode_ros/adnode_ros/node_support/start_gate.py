@@ -27,7 +27,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
-from adnode_ros.node_support.runtime import INPUTS_WITHOUT_PUBLISHER, LOCKSTEP_QOS
+from adnode_ros.node_support.runtime import (
+    INPUTS_WITHOUT_PUBLISHER,
+    LOCKSTEP_QOS,
+    inputs_matched,
+)
 
 #: Where the named nodes' summaries come.
 DIAGNOSTICS = "/diagnostics"
@@ -82,9 +86,8 @@ class StartGate:
         if not any(i.node_name == name
                    for i in self.node.get_publishers_info_by_topic(DIAGNOSTICS)):
             return False
-        unmatched = self.unmatched_inputs.get(name)
-        return unmatched is None or any(
-            self.node.count_publishers(topic) > 0 for topic in unmatched.split(",") if topic)
+        return not inputs_matched(self.unmatched_inputs.get(name),
+                                  lambda topic: self.node.count_publishers(topic) > 0)
 
     def _unmatched(self, pub: Publisher) -> bool:
         shown = len(self.node.get_subscriptions_info_by_topic(pub.topic_name))

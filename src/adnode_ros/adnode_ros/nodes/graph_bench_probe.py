@@ -7,8 +7,8 @@ every camera frame (keyed by the frame's header stamp), the wall time at which e
 /robot/pose, /robot/odom and /robot/latent, and every /diagnostics status. It also
 subscribes to /cmd_vel, the command a lock-step planner waits to have a consumer for. It waits
 for the pipeline's publishers and for each pipeline node's summary to report its inputs matched
-(:data:`PIPELINE_INPUTS`), writes ``<output>.playing`` when playback starts, plays the bag, listens ``settle_s`` more, writes the JSON record to ``output`` and
-exits 0.
+(:data:`PIPELINE_NODES`), writes ``<output>.playing`` when playback starts, plays the bag,
+listens ``settle_s`` more, writes the JSON record to ``output`` and exits 0.
 """
 
 from __future__ import annotations
@@ -31,7 +31,12 @@ from sensor_msgs.msg import JointState
 from adnode_ros.bench.graph import IMAGE_TOPIC, GraphProbeSettings
 from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
-from adnode_ros.node_support.runtime import INPUTS_WITHOUT_PUBLISHER, LOCKSTEP_QOS, run_node
+from adnode_ros.node_support.runtime import (
+    INPUTS_WITHOUT_PUBLISHER,
+    LOCKSTEP_QOS,
+    inputs_matched,
+    run_node,
+)
 from adnode_ros.nodes.bag_player import BagPlayer
 from adnode_ros.settings import SettingsError
 
@@ -40,17 +45,15 @@ PIPELINE_TOPICS = ("/robot/pose", "/robot/odom", "/robot/latent", "/robot/planne
 POLL_S = 0.05
 #: The hops between the frame and the plan whose arrival is recorded too.
 HOPS = {"/robot/pose": PoseStamped, "/robot/odom": Odometry, "/robot/latent": JointState}
-#: The inputs each pipeline node must have matched to a publisher before playing (its periodic
-#: /diagnostics summary lists the ones it has not: INPUTS_WITHOUT_PUBLISHER). A node announces
-#: its publishers before its model is loaded; discovery is per pair of participants, so the
-#: probe seeing a publisher and a subscription does not mean they have matched each other (a
-#: loaded machine's CI run: the latent node's /robot/odom matched the estimator only after the
-#: bag had played, 0 of 21 frames planned); a count of subscriptions is no proof either (the
-#: live view subscribes to the same topics).
-PIPELINE_INPUTS = {"camera_blob_tracker": ("/camera/image_raw", "/camera/camera_info"),
-                   "state_estimator": ("/robot/pose",),
-                   "latent_inference": ("/robot/odom", "/cmd_applied"),
-                   "mppi_planner": ("/robot/odom", "/robot/latent")}
+#: The nodes whose periodic /diagnostics summary must report their inputs matched before playing
+#: (INPUTS_WITHOUT_PUBLISHER, read by runtime.inputs_matched as the bridge's start gate reads
+#: it: every input the graph publishes, the player's camera and /cmd_applied included, has a
+#: publisher matched). A node announces its publishers before its model is loaded; discovery is
+#: per pair of participants, so the probe seeing a publisher and a subscription does not mean
+#: they have matched each other (a loaded machine's CI run: the latent node's /robot/odom
+#: matched the estimator only after the bag had played, 0 of 21 frames planned); a count of
+#: subscriptions is no proof either (the live view subscribes to the same topics).
+PIPELINE_NODES = ("camera_blob_tracker", "state_estimator", "latent_inference", "mppi_planner")
 
 
 def cdr_header_stamp_ns(data: bytes) -> int:
@@ -109,13 +112,14 @@ class GraphBenchProbe(Node):
 
     def _pipeline_up(self) -> bool:
         return all(self.count_publishers(t) > 0 for t in PIPELINE_TOPICS) and all(
-            self._matched(node, topics) for node, topics in PIPELINE_INPUTS.items())
+            self._matched(node) for node in PIPELINE_NODES)
 
-    def _matched(self, node: str, topics: tuple[str, ...]) -> bool:
-        """Whether ``node``'s latest summary says each of ``topics`` has a publisher."""
+    def _matched(self, node: str) -> bool:
+        """Whether ``node``'s latest summary reports its inputs matched
+        (:func:`~adnode_ros.node_support.runtime.inputs_matched`)."""
         summaries = [v for v in self.diagnostics.get(node, []) if INPUTS_WITHOUT_PUBLISHER in v]
-        return bool(summaries) and not set(topics) & set(
-            summaries[-1][INPUTS_WITHOUT_PUBLISHER].split(","))
+        return inputs_matched(summaries[-1][INPUTS_WITHOUT_PUBLISHER] if summaries else None,
+                              lambda topic: self.count_publishers(topic) > 0)
 
     def run(self) -> None:
         s = self.settings
@@ -132,7 +136,7 @@ class GraphBenchProbe(Node):
                 if time.monotonic() > deadline:
                     raise SettingsError(f"node {self.get_name()}: the pipeline's publishers "
                                         f"({', '.join(PIPELINE_TOPICS)}) did not all appear, "
-                                        f"or its nodes ({', '.join(PIPELINE_INPUTS)}) did not "
+                                        f"or its nodes ({', '.join(PIPELINE_NODES)}) did not "
                                         "all report their inputs matched, within "
                                         f"{s.startup_timeout_s} s")
                 time.sleep(POLL_S)

@@ -12,9 +12,9 @@ after it (params files, ``-p``, remappings) is that node's alone (rclpy's ``cli_
 process. Its topics, QoS and messages are unchanged; what changes is the way between the nodes:
 they share one DDS participant (Fast DDS delivers between its own endpoints without a
 transport) and one thread (:data:`EXECUTORS`), so a frame's hops from the tracker to the planner
-cost no process switch (docs/nodes.md, node_container). ``adnode graph --compose`` and ``adnode bench graph
---compose`` start the camera pipeline this way. Exit codes as a node's: 2 for a bad parameter
-or an unknown NODE, named.
+cost no process switch (docs/nodes.md, node_container). ``adnode graph`` and ``adnode bench
+graph`` start the camera pipeline this way (``--separate``: one process per node). Exit codes
+as a node's: 2 for a bad parameter or an unknown NODE, named.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from rclpy.node import Node
 from adnode_ros.launching import COMPOSABLE
 from adnode_ros.node_support.orderly_stop import spin_until_signal
 from adnode_ros.node_support.runtime import run_nodes
+
 
 def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
     """``NODE [--ros-args ... --] ...`` as [(executable, its own arguments)]; ValueError naming
