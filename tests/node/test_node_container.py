@@ -9,7 +9,7 @@ import sys
 
 import pytest
 from adnode_ros.graph import config_dir
-from adnode_ros.nodes.node_container import COMPOSABLE, parse_composition, split_executor
+from adnode_ros.nodes.node_container import COMPOSABLE, parse_arguments
 from diagnostic_msgs.msg import DiagnosticArray
 
 CONTAINER = [sys.executable, "-m", "adnode_ros.nodes.node_container"]
@@ -18,24 +18,24 @@ CONTAINER = [sys.executable, "-m", "adnode_ros.nodes.node_container"]
 def test_each_node_gets_the_arguments_after_it():
     argv = ["camera_blob_tracker", "--ros-args", "-p", "a:=1", "--", "state_estimator",
             "mppi_planner", "--ros-args", "--params-file", "f.yaml", "--"]
-    assert parse_composition(argv) == [
+    assert parse_arguments(argv)[1] == [
         ("camera_blob_tracker", ["--ros-args", "-p", "a:=1"]), ("state_estimator", []),
         ("mppi_planner", ["--ros-args", "--params-file", "f.yaml"])]
 
 
-@pytest.mark.parametrize(("argv", "executor", "rest"), [
-    (["state_estimator"], "events", ["state_estimator"]),
-    (["--executor", "single", "state_estimator"], "single", ["state_estimator"]),
-    (["state_estimator", "--executor=single"], "single", ["state_estimator"]),
+@pytest.mark.parametrize(("argv", "executor", "nodes"), [
+    (["state_estimator"], "events", [("state_estimator", [])]),
+    (["--executor", "single", "state_estimator"], "single", [("state_estimator", [])]),
+    (["state_estimator", "--executor=single"], "single", [("state_estimator", [])]),
     (["state_estimator", "--ros-args", "-p", "a:=1", "--", "--executor", "single",
       "mppi_planner"], "single",
-     ["state_estimator", "--ros-args", "-p", "a:=1", "--", "mppi_planner"]),
+     [("state_estimator", ["--ros-args", "-p", "a:=1"]), ("mppi_planner", [])]),
     # inside a node's --ros-args block it is that node's argument, not the container's
     (["state_estimator", "--ros-args", "--executor", "single", "--"], "events",
-     ["state_estimator", "--ros-args", "--executor", "single", "--"]),
+     [("state_estimator", ["--ros-args", "--executor", "single"])]),
 ])
-def test_executor_is_read_anywhere_outside_a_ros_args_block(argv, executor, rest):
-    assert split_executor(argv) == (executor, rest)
+def test_executor_is_read_anywhere_outside_a_ros_args_block(argv, executor, nodes):
+    assert parse_arguments(argv) == (executor, nodes)
 
 
 @pytest.mark.parametrize(("argv", "named"), [
@@ -46,7 +46,7 @@ def test_executor_is_read_anywhere_outside_a_ros_args_block(argv, executor, rest
 ])
 def test_a_bad_executor_is_named(argv, named):
     with pytest.raises(ValueError, match=named):
-        split_executor(argv)
+        parse_arguments(argv)
     run = subprocess.run(CONTAINER + argv, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2 and named in run.stderr, run.stderr
 
@@ -59,7 +59,7 @@ def test_a_bad_executor_is_named(argv, named):
 ])
 def test_a_bad_composition_is_named(argv, named):
     with pytest.raises(ValueError, match=named):
-        parse_composition(argv)
+        parse_arguments(argv)
     run = subprocess.run(CONTAINER + argv, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2 and f"error: node_container: {named}" in run.stderr, run.stderr
     if "unknown" in named or "no node" in named:

@@ -31,13 +31,25 @@ from adnode_ros.launching import COMPOSABLE
 from adnode_ros.node_support.orderly_stop import spin_until_signal
 from adnode_ros.node_support.runtime import run_nodes
 
+#: ``--executor``: how the container dispatches its nodes' callbacks, one thread either way.
+#: ``events`` (default): rclpy's events executor (rclpy.experimental), which dispatches from C++
+#: as events arrive instead of rebuilding a wait set of every node's entities per callback
+#: (measured, benchmarks/README.md: the frame → path p99 of both bench profiles met only with
+#: it); ``single``: rclpy's SingleThreadedExecutor, as each node's own process spins.
+EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
 
-def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
-    """``NODE [--ros-args ... --] ...`` as [(executable, its own arguments)]; ValueError naming
-    an unknown node, a repeated one, a ``--ros-args`` block before any node, or none at all."""
+
+def parse_arguments(argv: list[str]) -> tuple[str, list[tuple[str, list[str]]]]:
+    """``[--executor NAME] NODE [--ros-args ... --] ...`` as (the :data:`EXECUTORS` key,
+    [(executable, its own arguments)]). ``--executor NAME`` (or ``--executor=NAME``) may stand
+    anywhere outside a node's ``--ros-args ... --`` block; inside one it is that node's
+    argument. ValueError naming an unknown or repeated node or ``--executor`` value, a
+    ``--ros-args`` block before any node, or no node at all."""
+    executor: str | None = None
     out: list[tuple[str, list[str]]] = []
     inside = False
-    for arg in argv:
+    args = iter(argv)
+    for arg in args:
         if inside:
             if arg == "--":
                 inside = False
@@ -45,6 +57,14 @@ def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
                 out[-1][1].append(arg)
         elif arg == "--":   # the end of a block that was never opened: nothing to end
             continue
+        elif arg == "--executor" or arg.startswith("--executor="):
+            value = arg.split("=", 1)[1] if "=" in arg else next(args, "")
+            if value not in EXECUTORS:
+                raise ValueError(f"node_container: --executor takes one of "
+                                 f"{', '.join(EXECUTORS)}, got {value!r}")
+            if executor is not None:
+                raise ValueError("node_container: --executor given twice")
+            executor = value
         elif arg == "--ros-args":
             if not out:
                 raise ValueError("node_container: --ros-args before any node; give "
@@ -60,7 +80,7 @@ def parse_composition(argv: list[str]) -> list[tuple[str, list[str]]]:
                              f"{', '.join(COMPOSABLE)}")
     if not out:
         raise ValueError(f"node_container: no node given; composable: {', '.join(COMPOSABLE)}")
-    return out
+    return executor or "events", out
 
 
 def node_factory(executable: str, own_args: list[str]) -> Callable[[], Node]:
@@ -74,49 +94,12 @@ def node_factory(executable: str, own_args: list[str]) -> Callable[[], Node]:
     return make
 
 
-#: ``--executor``: how the container dispatches its nodes' callbacks, one thread either way.
-#: ``events`` (default): rclpy's events executor (rclpy.experimental), which dispatches from C++
-#: as events arrive instead of rebuilding a wait set of every node's entities per callback
-#: (measured, benchmarks/README.md: the frame → path p99 of both bench profiles met only with
-#: it); ``single``: rclpy's SingleThreadedExecutor, as each node's own process spins.
-EXECUTORS = {"events": EventsExecutor, "single": SingleThreadedExecutor}
-
-
-def split_executor(argv: list[str]) -> tuple[str, list[str]]:
-    """(``--executor`` value, the rest of ``argv``): ``--executor NAME`` or ``--executor=NAME``
-    anywhere outside a node's ``--ros-args ... --`` block (inside one it is that node's
-    argument); ValueError naming an unknown value or a second ``--executor``."""
-    chosen: str | None = None
-    rest: list[str] = []
-    inside = False
-    i = 0
-    while i < len(argv):
-        arg = argv[i]
-        i += 1
-        if inside or not (arg == "--executor" or arg.startswith("--executor=")):
-            inside = arg != "--" if inside else arg == "--ros-args"
-            rest.append(arg)
-            continue
-        if "=" in arg:
-            value = arg.split("=", 1)[1]
-        else:
-            value = argv[i] if i < len(argv) else ""
-            i += 1
-        if value not in EXECUTORS:
-            raise ValueError(f"node_container: --executor takes one of {', '.join(EXECUTORS)}"
-                             f", got {value!r}")
-        if chosen is not None:
-            raise ValueError("node_container: --executor given twice")
-        chosen = value
-    return chosen or "events", rest
-
 
 def main(args=None) -> int:
     """Entry point of the ``node_container`` executable."""
     argv = list(sys.argv[1:] if args is None else args)
     try:
-        executor, argv = split_executor(argv)
-        composition = parse_composition(argv)
+        executor, composition = parse_arguments(argv)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
