@@ -11,6 +11,7 @@ from adnode_ros.node_support.runtime import (
     diagnostic_array,
     inputs_matched,
     inputs_without_publisher,
+    note_input_reports,
 )
 from adnode_ros.nodes.graph_bench_probe import (
     HOPS,
@@ -49,6 +50,26 @@ def test_one_reading_of_a_reported_input_list():
     assert inputs_matched("", published)
     assert not inputs_matched("/goal_pose,/robot/odom", published)
     assert inputs_matched("/goal_pose,/sim/env_factors", published)   # nobody publishes them
+
+
+def test_each_nodes_latest_summary_is_its_report():
+    def status(name: str, **values: str) -> DiagnosticStatus:
+        return DiagnosticStatus(name=name, values=[KeyValue(key=k, value=v)
+                                                   for k, v in values.items()])
+
+    reports: dict[str, str] = {}
+    note_input_reports(DiagnosticArray(status=[
+        status("latent_inference", inputs_without_publisher="/robot/odom"),
+        status("mppi_planner", inputs_without_publisher="")]), reports)
+    assert reports == {"latent_inference": "/robot/odom", "mppi_planner": ""}
+    # a per-step status (no key) keeps the last report; a later summary replaces it
+    note_input_reports(DiagnosticArray(status=[status("latent_inference", swaps="1")]), reports)
+    assert reports["latent_inference"] == "/robot/odom"
+    note_input_reports(DiagnosticArray(status=[
+        status("latent_inference", inputs_without_publisher=""),
+        status("mppi_planner", inputs_without_publisher="/goal_pose")]), reports,
+        names=("latent_inference",))
+    assert reports == {"latent_inference": "", "mppi_planner": ""}   # only the named node
 
 
 def test_the_probe_waits_for_each_pipeline_node_to_report_its_inputs_matched(ros, tmp_path):

@@ -85,6 +85,18 @@ def inputs_without_publisher(node: Node) -> str:
                             if sub.get_publisher_count() == 0}))
 
 
+def note_input_reports(msg: DiagnosticArray, reports: dict[str, str],
+                       names: Sequence[str] | None = None) -> None:
+    """Keep in ``reports`` (node name -> value) each status's :data:`INPUTS_WITHOUT_PUBLISHER`,
+    the latest per node, of the statuses named in ``names`` (None: every one); a status
+    without the key (not a periodic summary) leaves the node's last report as it is."""
+    for status in msg.status:
+        if names is None or status.name in names:
+            for kv in status.values:
+                if kv.key == INPUTS_WITHOUT_PUBLISHER:
+                    reports[status.name] = kv.value
+
+
 def inputs_matched(unmatched: str | None, has_publisher: Callable[[str], bool]) -> bool:
     """Whether a node's reported :data:`INPUTS_WITHOUT_PUBLISHER` (None: no summary heard yet)
     names no topic that ``has_publisher`` says the graph publishes: an input nobody publishes

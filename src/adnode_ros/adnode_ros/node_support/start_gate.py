@@ -10,10 +10,9 @@ has to be matched before the first.
   matched every subscription of that topic (over a network discovery can take seconds); a
   named node that publishes /diagnostics has also reported its own inputs matched (its
   summary's ``inputs_without_publisher`` names no topic the graph shows a publisher of): the
-  latent node's /robot/odom comes
-  from the estimator, not the bridge, and discovery is per pair of participants (a loaded
-  machine once lost steps 0-2's odometry to the latent node: its history was complete at
-  step 8).
+  latent node's /robot/odom comes from the estimator, not the bridge, and discovery is per pair
+  of participants (a loaded machine once lost steps 0-2's odometry to the latent node: its
+  history was complete at step 8).
 """
 
 from __future__ import annotations
@@ -27,11 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from adnode_ros.data.record_replay import RECORDER_READY_TOPIC
-from adnode_ros.node_support.runtime import (
-    INPUTS_WITHOUT_PUBLISHER,
-    LOCKSTEP_QOS,
-    inputs_matched,
-)
+from adnode_ros.node_support.runtime import LOCKSTEP_QOS, inputs_matched, note_input_reports
 
 #: Where the named nodes' summaries come.
 DIAGNOSTICS = "/diagnostics"
@@ -73,11 +68,7 @@ class StartGate:
         self.recorded = set(msg.data.split())
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name in self.subscribers:
-                for kv in status.values:
-                    if kv.key == INPUTS_WITHOUT_PUBLISHER:
-                        self.unmatched_inputs[status.name] = kv.value
+        note_input_reports(msg, self.unmatched_inputs, self.subscribers)
 
     def _inputs_unmatched(self, name: str) -> bool:
         """Whether ``name`` publishes /diagnostics and has not reported its inputs matched: no

@@ -32,9 +32,9 @@ from adnode_ros.bench.graph import IMAGE_TOPIC, GraphProbeSettings
 from adnode_ros.node_support import rclpy_messages as conv
 from adnode_ros.node_support.parameters import declare_settings, reject_unknown_parameters
 from adnode_ros.node_support.runtime import (
-    INPUTS_WITHOUT_PUBLISHER,
     LOCKSTEP_QOS,
     inputs_matched,
+    note_input_reports,
     run_node,
 )
 from adnode_ros.nodes.bag_player import BagPlayer
@@ -93,6 +93,8 @@ class GraphBenchProbe(Node):
         for topic, msgtype in HOPS.items():
             self.create_subscription(msgtype, topic, self._hop(self.hops[topic]), LOCKSTEP_QOS)
         self.diagnostics: dict[str, list[dict[str, str]]] = {}
+        #: Each node's latest ``inputs_without_publisher`` (runtime.note_input_reports).
+        self.input_reports: dict[str, str] = {}
         self.create_subscription(Path, "/robot/planned_path", self._on_path, LOCKSTEP_QOS)
         self.create_subscription(Twist, "/cmd_vel", lambda _msg: None, LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
@@ -109,6 +111,7 @@ class GraphBenchProbe(Node):
         for status in msg.status:
             self.diagnostics.setdefault(status.name, []).append(
                 {kv.key: kv.value for kv in status.values})
+        note_input_reports(msg, self.input_reports)
 
     def _pipeline_up(self) -> bool:
         return all(self.count_publishers(t) > 0 for t in PIPELINE_TOPICS) and all(
@@ -117,8 +120,7 @@ class GraphBenchProbe(Node):
     def _matched(self, node: str) -> bool:
         """Whether ``node``'s latest summary reports its inputs matched
         (:func:`~adnode_ros.node_support.runtime.inputs_matched`)."""
-        summaries = [v for v in self.diagnostics.get(node, []) if INPUTS_WITHOUT_PUBLISHER in v]
-        return inputs_matched(summaries[-1][INPUTS_WITHOUT_PUBLISHER] if summaries else None,
+        return inputs_matched(self.input_reports.get(node),
                               lambda topic: self.count_publishers(topic) > 0)
 
     def run(self) -> None:
