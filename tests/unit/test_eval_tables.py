@@ -164,15 +164,21 @@ def test_cli_eval_run_reports_a_bad_scenario_as_one_line(tmp_path, capsys):
     assert "bad.yaml: key 'robot': expected one of diffdrive" in err
 
 
-def test_kinds_runs_only_those_rows_and_a_last_run_summarises_all(tmp_path, models_dir, capsys):
+def test_kinds_runs_only_those_rows_and_the_summary_keeps_every_row(tmp_path, models_dir,
+                                                                   capsys):
     out = tmp_path / "results"
     common = ["--quick", "--models", str(models_dir), "--out", str(out), "--threads", "1"]
     assert main(["eval", "table1", *common, "--kinds", "adnode_p2", "fixed_node"]) == 0
     assert sorted(p.name for p in (out / "raw" / "table1").glob("*.jsonl")) == [
         "adnode_p2.jsonl", "fixed_node.jsonl"]
-    assert "| CaDM |" not in (out / "table1.md").read_text()
+    text = (out / "table1.md").read_text()
+    assert "| CaDM | not run |" in text and "the summary is of them all" in text
+    fixed_row = next(line for line in text.splitlines() if line.startswith("| Fixed NODE |"))
+    # a later process's rows keep the earlier one's in the summary
     assert main(["eval", "table1", *common, "--kinds", "cadm", "--resume"]) == 0
     assert len((out / "raw" / "table1" / "adnode_p2.jsonl").read_text().splitlines()) == 4
+    text = (out / "table1.md").read_text()
+    assert fixed_row in text.splitlines() and "| CaDM | not run |" not in text
     assert main(["eval", "table1", *common, "--kinds", "boat"]) == 1
     assert "table1 has no row for boat" in capsys.readouterr().err
 

@@ -389,14 +389,26 @@ def _run_remote(todo: Sequence[tuple[Job, tuple[int, ...]]],
 
 
 def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str | Path,
-             out_dir: str | Path | None, options: RunOptions, command: str = "") -> TableReport:
-    """Run a table spec's episodes and write its summary and plots (module docstring)."""
+             out_dir: str | Path | None, options: RunOptions, command: str = "",
+             whole: TableSpec | None = None) -> TableReport:
+    """Run a table spec's episodes and write its summary and plots (module docstring).
+    ``whole``: the table that ``spec`` is some rows or columns of; the summary is then of the
+    whole table, every cell's episodes read from the raw records as ``summary_only`` reads
+    them (so a run of a few rows, e.g. parallel processes' ``--kinds``, keeps the other rows
+    in ``<table>.md``)."""
     out = Path(out_dir) if out_dir is not None else (QUICK_OUT if options.quick else DEFAULT_OUT)
     raw_dir = out / "raw" / spec.name
     started = time.perf_counter()
     jobs = _jobs(spec.cells, scenarios, options)
     records = run_jobs(list(jobs.values()), models_root, raw_dir, options, spec.name)
+    episodes = len(records)
     wall = time.perf_counter() - started
+    shown, shown_jobs = spec, jobs
+    if whole is not None and not options.summary_only:
+        read_only = replace(options, summary_only=True)
+        shown, shown_jobs = whole, _jobs(whole.cells, scenarios, read_only)
+        records = run_jobs(list(shown_jobs.values()), models_root, raw_dir, read_only,
+                           spec.name)
     paper = read_paper_results()
     header = [
         f"Command: `{command or spec.name}`" + (" (quick: not comparable to the paper)"
@@ -408,12 +420,16 @@ def run_spec(spec: TableSpec, scenarios: dict[str, Scenario], models_root: str |
         (f"Raw results: `{raw_dir}/<model>.jsonl`; paper values: "
         f"{PAPER_RESULTS_NAME}."),
     ]
-    text = summarize_table(spec, records, jobs, paper, header)
+    if shown is not spec:
+        header.append("This run had only some of the table's cells; the summary is of them all, "
+                      "each read from the raw records as `--summary-only` reads them.")
+    text = summarize_table(shown, records, shown_jobs, paper, header)
     out.mkdir(parents=True, exist_ok=True)
     md = out / f"{spec.name}.md"
     md.write_text(text)
-    pngs = table_plots(list(jobs.values()), raw_dir, out / "plots" / spec.name, options.plot_seeds)
-    return TableReport(text, md, tuple(pngs), len(records))
+    pngs = table_plots(list(shown_jobs.values()), raw_dir, out / "plots" / spec.name,
+                       options.plot_seeds)
+    return TableReport(text, md, tuple(pngs), episodes)
 
 
 def _batches(jobs: Iterable[Job]) -> str:
@@ -465,8 +481,8 @@ def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path
     """Run the paper table ``name`` (``table1``, ``table2``, ``table3``, ``table5``,
     ``table6``, ``table7``) or the online-learning experiment (``online``); with ``kinds``,
     only those model rows; with ``scenarios`` (file names, e.g. ``table3_hover_fan.yaml``),
-    only those columns (cells whose scenario changed; a last run without it summarises
-    them all)."""
+    only those columns (cells whose scenario changed). Either way the summary is of the whole
+    table, the other cells from their raw records (a cell still missing runs says so)."""
     if name not in TABLES:
         raise ValueError(f"unknown table {name!r}; choose one of {', '.join(TABLES)}")
     spec = TABLES[name]
@@ -474,10 +490,12 @@ def run_table(name: str, models_root: str | Path = "models", out_dir: str | Path
         spec = _only_cells(spec, "scenario", scenarios, "column", "scenarios")
     if kinds:
         spec = _only_cells(spec, "model", kinds, "row", "models")
-    spec = _without_missing_variants(spec, models_root)
+    whole = _without_missing_variants(TABLES[name], models_root)
+    spec = whole if spec is TABLES[name] else _without_missing_variants(spec, models_root)
     folder = scenario_dir()
-    scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in spec.cells}
-    return run_spec(spec, scenarios, models_root, out_dir, options, command)
+    scenarios = {c.scenario: load_scenario(folder / c.scenario) for c in whole.cells}
+    return run_spec(spec, scenarios, models_root, out_dir, options, command,
+                    whole if spec is not whole else None)
 
 
 def run_scenario_file(path: str | Path, models: Sequence[str], models_root: str | Path = "models",
