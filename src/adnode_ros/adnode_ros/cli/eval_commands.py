@@ -212,7 +212,8 @@ def _add_table_parsers(eval_sub: argparse._SubParsersAction) -> None:
         _add_eval_run_options(q)
         _add_batch_options(q)
         q.add_argument("--kinds", nargs="+", help="only these model rows (e.g. to run a table's "
-                       "rows in parallel processes; the summary keeps the other rows, from their records)")
+                       "rows in parallel processes; the summary keeps the other rows, read "
+                       "from their records)")
         q.add_argument("--scenarios", nargs="+", help="only these columns, by scenario file "
                        "(e.g. table3_hover_fan.yaml: cells whose scenario changed)")
         q.add_argument("--summary-only", action="store_true",
